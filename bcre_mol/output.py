@@ -1,0 +1,252 @@
+"""The output Dataset, its atomic netCDF4 writer and the restart reader.
+
+Layout (docs: INTERFACE.md, "Output"): coordinates ``t`` and ``x`` (cell centres), cell edges
+``x_edges`` on dimension ``x_face``; fields ``R, S, h, r, v, exchange`` on ``(t, x)``; the mass
+balance ``mass, inflow, outflow, source, mass_error`` on ``t`` (MODEL.md, "Mass balance"):
+
+    mass(t)       = sum_i (R_i + S_i) dx
+    mass_error(t) = mass(t) - mass(0) - inflow(t) + outflow(t) - source(t)
+
+The model is dimensionless, so every variable has ``units = "1"``.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import importlib.metadata
+import os
+import pathlib
+import tempfile
+from collections.abc import Iterator, Mapping
+from typing import Any
+
+import numpy as np
+import xarray as xr
+
+from .errors import ConfigError
+
+__all__ = ["atomic_path", "build_dataset", "last_state", "open_dataset", "write_netcdf"]
+
+CONVENTIONS = "CF-1.10"
+
+_FIELD_NAMES = {
+    "R": "rolling phase mass per unit length",
+    "S": "static phase mass per unit length",
+    "h": "static phase height",
+    "r": "rolling phase thickness",
+    "v": "rolling velocity at cell centres",
+    "exchange": "dS/dt, exchange rate (positive: accretion)",
+}
+
+
+def _version(distribution: str) -> str:
+    try:
+        return importlib.metadata.version(distribution)
+    except importlib.metadata.PackageNotFoundError:
+        return "unknown"
+
+
+def _netcdf_attr(value: Any) -> str | int | float:
+    """One attribute value as netCDF can store it: str, int or float."""
+    if value is None:
+        return ""
+    if isinstance(value, (bool, np.bool_)):
+        return int(value)
+    if isinstance(value, (int, np.integer)):
+        return int(value)
+    if isinstance(value, (float, np.floating)):
+        return float(value)
+    return str(value)
+
+
+def _attrs(long_name: str, **extra: str) -> dict[str, str]:
+    return {"units": "1", "long_name": long_name, **extra}
+
+
+def build_dataset(
+    *,
+    x: np.ndarray,
+    x_edges: np.ndarray,
+    t: np.ndarray,
+    R: np.ndarray,
+    S: np.ndarray,
+    v: np.ndarray,
+    exchange: np.ndarray,
+    inflow: np.ndarray,
+    outflow: np.ndarray,
+    source: np.ndarray,
+    rho_s: float,
+    rho_r: float,
+    dx: float,
+    attrs: Mapping[str, Any],
+) -> xr.Dataset:
+    """Assemble the output Dataset of a run.
+
+    ``x`` (n,) cell centres, ``x_edges`` (n+1,), ``t`` (m,); ``R, S, v, exchange`` (m, n);
+    ``inflow, outflow, source`` (m,) cumulative masses through the left face, the right face and
+    from sources. ``h = S / rho_s``, ``r = R / rho_r``, ``mass`` and ``mass_error`` are derived
+    here. ``attrs`` (title, config, status, solver counters, ...) are copied, converted to netCDF
+    types (bool -> int, None -> ""), and completed with ``Conventions`` and the versions of
+    ``bcre_mol``, ``sksundae`` and ``numpy``.
+    """
+    x = np.asarray(x, dtype=float)
+    x_edges = np.asarray(x_edges, dtype=float)
+    t = np.asarray(t, dtype=float)
+    n, m = x.size, t.size
+    if x.ndim != 1 or t.ndim != 1 or x_edges.shape != (n + 1,):
+        raise ValueError(
+            f"build_dataset: x {x.shape}, t {t.shape} must be 1-D and x_edges {x_edges.shape} "
+            f"must have shape ({n + 1},)"
+        )
+    fields = {}
+    for name, value in (("R", R), ("S", S), ("v", v), ("exchange", exchange)):
+        value = np.asarray(value, dtype=float)
+        if value.shape != (m, n):
+            raise ValueError(f"build_dataset: {name} has shape {value.shape}, expected {(m, n)}")
+        fields[name] = value
+    series = {}
+    for name, value in (("inflow", inflow), ("outflow", outflow), ("source", source)):
+        value = np.asarray(value, dtype=float)
+        if value.shape != (m,):
+            raise ValueError(f"build_dataset: {name} has shape {value.shape}, expected {(m,)}")
+        series[name] = value
+
+    R, S = fields["R"], fields["S"]
+    mass = np.sum(R + S, axis=1) * dx
+    mass0 = mass[0] if m else 0.0
+    mass_error = mass - mass0 - series["inflow"] + series["outflow"] - series["source"]
+
+    tx = ("t", "x")
+    data_vars = {
+        "R": (tx, R, _attrs(_FIELD_NAMES["R"])),
+        "S": (tx, S, _attrs(_FIELD_NAMES["S"])),
+        "h": (tx, S / rho_s, _attrs(_FIELD_NAMES["h"], description=f"h = S / rho_s, rho_s = {rho_s!r}")),
+        "r": (tx, R / rho_r, _attrs(_FIELD_NAMES["r"], description=f"r = R / rho_r, rho_r = {rho_r!r}")),
+        "v": (tx, fields["v"], _attrs(_FIELD_NAMES["v"])),
+        "exchange": (tx, fields["exchange"], _attrs(_FIELD_NAMES["exchange"])),
+        "mass": ("t", mass, _attrs(
+            "total mass R+S",
+            description=f"mass(t) = sum_i (R_i + S_i) dx, dx = {dx!r}",
+        )),
+        "inflow": ("t", series["inflow"], _attrs(
+            "cumulative mass in through the left face",
+            description="inflow(t) = integral from t0 to t of the rolling flux F at the left face "
+                        "(positive: into the domain)",
+        )),
+        "outflow": ("t", series["outflow"], _attrs(
+            "cumulative mass out through the right face",
+            description="outflow(t) = integral from t0 to t of the rolling flux F at the right "
+                        "face (positive: out of the domain)",
+        )),
+        "source": ("t", series["source"], _attrs(
+            "cumulative mass added by sources",
+            description="source(t) = integral from t0 to t of sum_i (source_R_i + source_S_i) dx",
+        )),
+        "mass_error": ("t", mass_error, _attrs(
+            "mass balance error",
+            description="mass_error(t) = mass(t) - mass(t0) - inflow(t) + outflow(t) - source(t)",
+        )),
+    }
+    coords = {
+        "t": ("t", t, _attrs("time")),
+        "x": ("x", x, _attrs("position along the pile (downhill +x)")),
+        "x_edges": ("x_face", x_edges, _attrs("cell edges along the pile (downhill +x)")),
+    }
+    ds = xr.Dataset(data_vars, coords=coords)
+    ds.attrs = {key: _netcdf_attr(value) for key, value in attrs.items()}
+    ds.attrs.update(
+        Conventions=CONVENTIONS,
+        bcre_mol=_version("bcre-mol"),
+        sksundae=_version("scikit-sundae"),
+        numpy=np.__version__,
+    )
+    return ds
+
+
+def _umask() -> int:
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
+@contextlib.contextmanager
+def atomic_path(path: str | os.PathLike, suffix: str) -> Iterator[pathlib.Path]:
+    """Yield a temporary path next to ``path``; on success rename it onto ``path``.
+
+    The parent folder is created if missing. On any exception the temporary file is removed,
+    ``path`` is left untouched and the exception propagates. The final file gets the usual
+    permissions (0666 minus the umask), not mkstemp's 0600.
+    """
+    target = pathlib.Path(path)
+    target.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp_name = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.", suffix=suffix)
+    os.close(fd)
+    tmp = pathlib.Path(tmp_name)
+    try:
+        yield tmp
+        os.chmod(tmp, 0o666 & ~_umask())
+        os.replace(tmp, target)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+
+
+def write_netcdf(ds: xr.Dataset, path: str | os.PathLike) -> pathlib.Path:
+    """Write ``ds`` as netCDF4 to ``path`` atomically (temporary file + ``os.replace``)."""
+    target = pathlib.Path(path)
+    encoding = {name: {"_FillValue": None} for name in ds.variables}
+    with atomic_path(target, ".nc.tmp") as tmp:
+        ds.to_netcdf(tmp, mode="w", format="NETCDF4", engine="netcdf4", encoding=encoding)
+    return target
+
+
+def open_dataset(path: str | os.PathLike) -> xr.Dataset:
+    """Read a netCDF file fully into memory and close it (so it can be overwritten later)."""
+    return xr.load_dataset(path, engine="netcdf4")
+
+
+def _grid(x: np.ndarray) -> str:
+    if x.size == 0:
+        return "0 cells"
+    return f"{x.size} cells, centres x = {x[0]:.6g} ... {x[-1]:.6g}"
+
+
+def last_state(
+    path: str | os.PathLike, *, x_expected: np.ndarray | None = None
+) -> tuple[float, np.ndarray, np.ndarray]:
+    """``(t_last, R_last, S_last)`` of a bcre-mol output file, for ``initial.from`` restarts.
+
+    Raises ConfigError (one line naming ``initial.from``) if the file is missing, unreadable,
+    not a bcre-mol file, or, when ``x_expected`` is given, made on another grid.
+    """
+    p = pathlib.Path(path)
+    if not p.is_file():
+        raise ConfigError(f"initial.from: restart file '{p}' does not exist")
+    try:
+        ds = open_dataset(p)
+    except Exception as exc:  # netCDF4/HDF5 raise a variety of types for a bad file
+        reason = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        raise ConfigError(f"initial.from: cannot read '{p}' as netCDF ({reason})") from exc
+    if not all(name in ds.variables for name in ("t", "R", "S")) or any(
+        ds[name].dims != ("t", "x") for name in ("R", "S")
+    ):
+        raise ConfigError(
+            f"initial.from: '{p}' is not a bcre-mol output file (needs t and R(t, x), S(t, x))"
+        )
+    if ds.sizes["t"] == 0:
+        raise ConfigError(f"initial.from: '{p}' holds no output times")
+    if x_expected is not None:
+        x_expected = np.asarray(x_expected, dtype=float)
+        x_file = np.asarray(ds["x"].values if "x" in ds.variables else [], dtype=float)
+        span = float(np.ptp(x_expected)) if x_expected.size else 0.0
+        tol = 1e-12 * (span if span > 0 else 1.0)
+        if x_file.shape != x_expected.shape or np.any(np.abs(x_file - x_expected) > tol):
+            raise ConfigError(
+                f"initial.from: '{p}' was made on another grid ({_grid(x_file)}) "
+                f"than the config's ({_grid(x_expected)})"
+            )
+    R = np.array(ds["R"].values[-1], dtype=float)
+    S = np.array(ds["S"].values[-1], dtype=float)
+    if not (np.all(np.isfinite(R)) and np.all(np.isfinite(S))):
+        raise ConfigError(f"initial.from: the last state in '{p}' is not finite (NaN or inf)")
+    return float(ds["t"].values[-1]), R, S

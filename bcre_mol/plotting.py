@@ -1,0 +1,184 @@
+"""Figures of an output Dataset (the ``bcre-mol plot`` command) and side-by-side comparisons.
+
+Profiles are drawn as in the paper's figures: the static phase ``h`` filled grey, the free
+surface ``h + r`` as a line on top. Figures are built on matplotlib's Agg canvas directly
+(no pyplot), so nothing global (backend, open figures) is touched; files are written
+atomically like the netCDF output.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import pathlib
+from collections.abc import Mapping
+
+import numpy as np
+import xarray as xr
+
+from .output import atomic_path
+
+__all__ = ["plot_comparison", "plot_dataset"]
+
+DPI = 120
+_STATIC_GREY = "0.55"
+
+
+def _figure(width: float, height: float):
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(width, height), layout="constrained")
+    FigureCanvasAgg(fig)
+    return fig
+
+
+def _save(fig, path: str | os.PathLike) -> pathlib.Path:
+    target = pathlib.Path(path)
+    try:
+        with atomic_path(target, ".png.tmp") as tmp:
+            fig.savefig(tmp, format="png", dpi=DPI)
+    finally:
+        fig.clear()
+    return target
+
+
+def _time_indices(n_times: int, wanted: int) -> np.ndarray:
+    """Up to ``wanted`` evenly spread indices into ``n_times`` output times, first and last included."""
+    wanted = max(1, min(wanted, n_times))
+    return np.unique(np.round(np.linspace(0, n_times - 1, wanted)).astype(int))
+
+
+def _vertical_range(surfaces: list[tuple[np.ndarray, np.ndarray]]) -> tuple[float, float]:
+    """Axis limits covering every ``h`` and ``h + r``, with a small margin."""
+    lo = min(float(np.nanmin(h)) for h, _ in surfaces)
+    hi = max(float(np.nanmax(h + r)) for h, r in surfaces)
+    pad = 0.05 * (hi - lo) if hi > lo else 0.5 * max(abs(hi), 1.0)
+    return lo - pad, hi + pad
+
+
+def _profile(ax, x, h, r, *, base: float, colour, label: str, alpha: float) -> None:
+    """Static phase filled grey from ``base`` up to ``h``; ``h + r`` as a line on top."""
+    ax.fill_between(x, base, h, color=_STATIC_GREY, alpha=alpha, linewidth=0)
+    ax.plot(x, h, color=_STATIC_GREY, linewidth=0.6)
+    ax.plot(x, h + r, color=colour, linewidth=1.4, label=label)
+
+
+def _t_edges(t: np.ndarray) -> np.ndarray:
+    if t.size == 1:
+        return np.array([t[0] - 0.5, t[0] + 0.5])
+    mid = 0.5 * (t[1:] + t[:-1])
+    return np.concatenate([[2 * t[0] - mid[0]], mid, [2 * t[-1] - mid[-1]]])
+
+
+def _x_edges(ds: xr.Dataset) -> np.ndarray:
+    if "x_edges" in ds.variables:
+        return np.asarray(ds["x_edges"].values, dtype=float)
+    return _t_edges(np.asarray(ds["x"].values, dtype=float))
+
+
+def _title(ds: xr.Dataset) -> str:
+    title = str(ds.attrs.get("title", ""))
+    if str(ds.attrs.get("status", "")) == "failed":
+        title = f"{title} (solver failed)" if title else "solver failed"
+    return title
+
+
+def plot_dataset(ds: xr.Dataset, path: str | os.PathLike, *, times: int = 4) -> pathlib.Path:
+    """Profiles of ``h`` and ``h + r`` at ``times`` output times, a space-time map of ``R`` and
+    the mass balance error ``mass_error(t)`` (with ``mass(t)`` when it changes); PNG at 120 dpi.
+    """
+    x = np.asarray(ds["x"].values, dtype=float)
+    t = np.asarray(ds["t"].values, dtype=float)
+    if t.size == 0:
+        raise ValueError("plot_dataset: the dataset holds no output times")
+    from matplotlib import colormaps
+
+    fig = _figure(11.0, 8.0)
+    grid = fig.add_gridspec(2, 2, height_ratios=[1.1, 1.0])
+    ax_prof = fig.add_subplot(grid[0, :])
+    ax_map = fig.add_subplot(grid[1, 0])
+    ax_mass = fig.add_subplot(grid[1, 1])
+
+    # (1) profiles, the paper's style
+    picks = _time_indices(t.size, times)
+    surfaces = [(ds["h"].values[i], ds["r"].values[i]) for i in picks]
+    lo, hi = _vertical_range(surfaces)
+    colours = colormaps["viridis"](np.linspace(0.0, 0.9, len(picks)))
+    alpha = max(0.12, 0.5 / len(picks))
+    for (h, r), i, colour in zip(surfaces, picks, colours):
+        _profile(ax_prof, x, h, r, base=lo, colour=colour, label=f"t = {t[i]:.4g}", alpha=alpha)
+    ax_prof.set_ylim(lo, hi)
+    ax_prof.set_xlim(x[0], x[-1])
+    ax_prof.set_xlabel("x")
+    ax_prof.set_ylabel("h (grey), h + r (lines)")
+    ax_prof.legend(loc="best", fontsize="small")
+
+    # (2) space-time map of R
+    mesh = ax_map.pcolormesh(_x_edges(ds), _t_edges(t), ds["R"].values, shading="flat",
+                             cmap="viridis")
+    fig.colorbar(mesh, ax=ax_map, label="R")
+    ax_map.set_xlabel("x")
+    ax_map.set_ylabel("t")
+    ax_map.set_title("rolling phase R(x, t)", fontsize="medium")
+
+    # (3) mass balance
+    error = np.asarray(ds["mass_error"].values, dtype=float)
+    ax_mass.axhline(0.0, color="0.7", linewidth=0.8)
+    ax_mass.plot(t, error, color="tab:red", marker="." if t.size < 60 else None,
+                 label="mass_error")
+    ax_mass.set_xlabel("t")
+    ax_mass.set_ylabel("mass_error", color="tab:red")
+    ax_mass.ticklabel_format(axis="y", style="sci", scilimits=(-3, 3))
+    ax_mass.set_title("mass_error = mass - mass(0) - inflow + outflow - source",
+                      fontsize="medium")
+    mass = np.asarray(ds["mass"].values, dtype=float)
+    if np.ptp(mass) > 1e-9 * max(float(np.max(np.abs(mass))), 1e-300):
+        ax_total = ax_mass.twinx()
+        ax_total.plot(t, mass, color="tab:blue", linewidth=1.0, label="mass")
+        ax_total.set_ylabel("mass = sum (R + S) dx", color="tab:blue")
+        ax_total.tick_params(axis="y", colors="tab:blue")
+    ax_mass.tick_params(axis="y", colors="tab:red")
+
+    fig.suptitle(_title(ds))
+    return _save(fig, path)
+
+
+def plot_comparison(
+    datasets: Mapping[str, xr.Dataset],
+    path: str | os.PathLike,
+    *,
+    time: float | None = None,
+    title: str = "",
+) -> pathlib.Path:
+    """One panel per labelled dataset (the paper's figures 3-5), all at the output time nearest
+    ``time`` (default: the last time every dataset reaches); shared axes, static phase grey,
+    ``h + r`` on top. The time actually shown is in each panel's label.
+    """
+    if not datasets:
+        raise ValueError("plot_comparison: no datasets given")
+    if time is None:
+        time = min(float(ds["t"].values[-1]) for ds in datasets.values())
+    shown = {label: ds.sel(t=time, method="nearest") for label, ds in datasets.items()}
+    surfaces = [(snap["h"].values, snap["r"].values) for snap in shown.values()]
+    lo, hi = _vertical_range(surfaces)
+
+    ncols = min(len(shown), 3)
+    nrows = math.ceil(len(shown) / ncols)
+    fig = _figure(4.2 * ncols, 3.4 * nrows)
+    axes = fig.subplots(nrows, ncols, sharex=True, sharey=True, squeeze=False).ravel()
+    for ax, (label, snap), (h, r) in zip(axes, shown.items(), surfaces):
+        x = np.asarray(snap["x"].values, dtype=float)
+        _profile(ax, x, h, r, base=lo, colour="k", label="h + r", alpha=0.6)
+        ax.set_title(f"{label} (t = {float(snap['t']):.4g})", fontsize="medium")
+        ax.set_xlabel("x")
+    for ax in axes[len(shown):]:
+        ax.set_visible(False)
+    for ax in axes[::ncols]:
+        ax.set_ylabel("h (grey), h + r")
+    axes[0].set_ylim(lo, hi)
+    xs = [np.asarray(ds["x"].values, dtype=float) for ds in datasets.values()]
+    axes[0].set_xlim(min(x[0] for x in xs), max(x[-1] for x in xs))
+    if title:
+        fig.suptitle(title)
+    return _save(fig, path)
