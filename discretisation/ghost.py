@@ -1,0 +1,112 @@
+"""Ghost cells: the one place where boundaries become extra cell values.
+
+Every stencil in this project reads an *extended* array ``ue`` of length
+``n + 2 g``: ``ue[g:g+n]`` is the interior, ``ue[:g]`` and ``ue[g+n:]`` the
+ghosts.  Each boundary kind makes the ghosts an affine function of the
+interior values, ``ue = G @ u + c``; :meth:`GhostCells.extend` applies it and
+:meth:`GhostCells.matrix` returns ``G`` (sparse, at most two entries per ghost
+row) so that Jacobians can be folded back onto the interior unknowns.
+
+Kinds (mirrored on the right side, ``k = 1 .. g`` counts outward):
+
+``periodic``  ``u_{-k} = u_{n-k}``
+``even``      mirror about the face, ``u_{-k} = u_{k-1}``  (zero normal derivative)
+``constant``  ``u_{-k} = u_0``  (zero-order extrapolation)
+``linear``    ``u_{-k} = u_0 + k (u_0 - u_1)``  (zero curvature: linear extrapolation)
+``odd``       antisymmetric about the face value ``b``: ``u_{-k} = 2 b - u_{k-1}``,
+              so the face value (mean of the two neighbours) is held at ``b``
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+
+KINDS = ("periodic", "even", "constant", "linear", "odd")
+
+
+@dataclass(frozen=True)
+class GhostCells:
+    """Affine ghost-cell builder for one field on ``n`` cells with ``g`` ghosts per side."""
+
+    n: int
+    g: int
+    left: str
+    right: str
+    left_value: float = 0.0
+    right_value: float = 0.0
+
+    def __post_init__(self) -> None:
+        for side, kind in (("left", self.left), ("right", self.right)):
+            if kind not in KINDS:
+                raise ValueError(f"unknown ghost kind {side}={kind!r}; allowed {KINDS}")
+        if (self.left == "periodic") != (self.right == "periodic"):
+            raise ValueError("periodic ghosts must be periodic on both sides")
+        if self.n < self.g or self.n < 2:
+            raise ValueError(f"need at least max(2, g={self.g}) cells, got {self.n}")
+        object.__setattr__(self, "_rules", self._build_rules())
+
+    def _rule(self, kind: str, k: int, value: float):
+        """Rule for ghost ``k`` (1-based outward) on the *left* side, in left-side indices."""
+        n = self.n
+        if kind == "periodic":
+            return [(n - k, 1.0)], 0.0
+        if kind == "even":
+            return [(k - 1, 1.0)], 0.0
+        if kind == "constant":
+            return [(0, 1.0)], 0.0
+        if kind == "linear":
+            return [(0, 1.0 + k), (1, -float(k))], 0.0
+        # odd
+        return [(k - 1, -1.0)], 2.0 * value
+
+    def _build_rules(self):
+        """List of (ext_index, [(interior_index, weight), ...], constant)."""
+        n, g = self.n, self.g
+        rules = []
+        for k in range(1, g + 1):
+            terms, c = self._rule(self.left, k, self.left_value)
+            rules.append((g - k, terms, c))
+            terms, c = self._rule(self.right, k, self.right_value)
+            # mirror: left index m  <->  right index n - 1 - m (periodic is its own mirror)
+            if self.right == "periodic":
+                terms = [(k - 1, 1.0)]
+            else:
+                terms = [(n - 1 - m, w) for m, w in terms]
+            rules.append((g + n - 1 + k, terms, c))
+        return rules
+
+    @property
+    def size(self) -> int:
+        return self.n + 2 * self.g
+
+    def extend(self, u: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+        """Return the extended array ``G @ u + c`` (written into ``out`` if given)."""
+        if out is None:
+            out = np.empty(self.size + 0, dtype=np.result_type(u, float))
+        g, n = self.g, self.n
+        out[g:g + n] = u
+        for j, terms, c in self._rules:
+            val = c
+            for m, w in terms:
+                val = val + w * u[m]
+            out[j] = val
+        return out
+
+    def matrix(self) -> tuple[sp.csr_matrix, np.ndarray]:
+        """``(G, c)`` with ``extend(u) == G @ u + c``; ``G`` is ``(n + 2g, n)`` CSR."""
+        g, n = self.g, self.n
+        rows = list(range(g, g + n))
+        cols = list(range(n))
+        vals = [1.0] * n
+        const = np.zeros(self.size)
+        for j, terms, c in self._rules:
+            const[j] = c
+            for m, w in terms:
+                rows.append(j)
+                cols.append(m)
+                vals.append(w)
+        G = sp.coo_matrix((vals, (rows, cols)), shape=(self.size, n)).tocsr()
+        G.sum_duplicates()
+        return G, const

@@ -1,0 +1,117 @@
+"""Sparsity pattern and CSC assembly of the Jacobian of an interleaved multi-field state.
+
+The state is ordered cell by cell, ``y = [u0_0, u1_0, u0_1, u1_1, ...]`` for
+``nfields`` fields, optionally followed by a few scalar states.  A cell equation
+that reads its neighbours up to ``r`` cells away then has a Jacobian of
+half-bandwidth ``nfields * r + (nfields - 1)``; field-by-field ordering would make
+it ``n``.
+
+The Jacobian is described by *blocks*: a block says "rows ``rows[e]`` depend on
+field ``b`` at extended cell index ``j[e]``" (``j`` may lie in the ghost region,
+``-g <= j < n + g``).  Ghost dependencies are folded back onto the interior
+through the ghost maps ``G`` of :mod:`discretisation.ghost`.  Values are written
+by the caller into :attr:`JacobianAssembler.values` (one view per block) and
+:meth:`JacobianAssembler.assemble` returns them summed into CSC order of the
+fixed pattern, the 1-D layout SUNDIALS' sparse matrices (and scikit-sundae's
+``jacfn``) expect.  Memory is linear in ``n``: nothing ``n x n`` is formed.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+import scipy.sparse as sp
+
+from .ghost import GhostCells
+
+
+@dataclass(frozen=True)
+class Block:
+    rows: np.ndarray   # (L,) row of the full Jacobian
+    field: int         # which field the dependency is on
+    j: np.ndarray      # (L,) extended cell index, interior-relative (-g .. n+g-1)
+
+
+def cell_blocks(n: int, nfields: int, offsets: dict[tuple[int, int], Sequence[int]]):
+    """Blocks for cell equations: ``offsets[(a, b)]`` lists the ``k`` with
+    ``d f_a,i / d u_b,i+k != 0``.  Returns ``(keys, blocks)`` with keys ``(a, b, k)``."""
+    i = np.arange(n)
+    keys, blocks = [], []
+    for (a, b), ks in sorted(offsets.items()):
+        for k in sorted(ks):
+            keys.append((a, b, k))
+            blocks.append(Block(rows=nfields * i + a, field=b, j=i + k))
+    return keys, blocks
+
+
+class JacobianAssembler:
+    """Fixed CSC pattern plus a vectorised ``values -> CSC data`` map (see module doc)."""
+
+    def __init__(self, n: int, nfields: int, ghosts: Sequence[GhostCells],
+                 blocks: Sequence[Block], size: int | None = None) -> None:
+        self.n, self.nfields = n, nfields
+        self.size = size if size is not None else nfields * n
+        g = ghosts[0].g
+        mats = [gh.matrix()[0] for gh in ghosts]
+        lengths = [len(b.rows) for b in blocks]
+        starts = np.concatenate([[0], np.cumsum(lengths)]).astype(np.int64)
+        total = int(starts[-1])
+        # interior entries: one (row, col) each, weight 1, value index = entry index
+        rows_all = np.concatenate([b.rows for b in blocks]).astype(np.int64)
+        j_all = np.concatenate([b.j for b in blocks]).astype(np.int64)
+        f_all = np.concatenate([np.full(len(b.rows), b.field) for b in blocks]).astype(np.int64)
+        inner = (j_all >= 0) & (j_all < n)
+        cols_inner = nfields * j_all[inner] + f_all[inner]
+        # ghost entries: expand through the ghost maps (few: only near the ends)
+        gidx = np.flatnonzero(~inner)
+        g_rows, g_cols, g_w, g_src = [], [], [], []
+        for e in gidx:
+            G = mats[f_all[e]]
+            r = j_all[e] + g
+            lo, hi = G.indptr[r], G.indptr[r + 1]
+            for m, w in zip(G.indices[lo:hi], G.data[lo:hi]):
+                g_rows.append(rows_all[e]); g_cols.append(nfields * m + f_all[e])
+                g_w.append(w); g_src.append(e)
+        g_rows = np.asarray(g_rows, np.int64); g_cols = np.asarray(g_cols, np.int64)
+        keys_inner = cols_inner * self.size + rows_all[inner]
+        keys_ghost = g_cols * self.size + g_rows
+        ukeys, inv = np.unique(np.concatenate([keys_inner, keys_ghost]), return_inverse=True)
+        self.nnz = int(ukeys.size)
+        itype = np.int32 if self.nnz < 2**31 - 1 else np.int64
+        pos_main = np.full(total, self.nnz, dtype=itype)     # ghost entries -> dummy bin
+        pos_main[inner] = inv[:keys_inner.size]
+        self._pos_main = pos_main
+        self._g_pos = inv[keys_inner.size:].astype(np.int64)
+        self._g_w = np.asarray(g_w, float)
+        self._g_src = np.asarray(g_src, np.int64)
+        cols = ukeys // self.size
+        rows = ukeys - cols * self.size
+        indptr = np.zeros(self.size + 1, np.int64)
+        np.add.at(indptr, cols + 1, 1)
+        self.indptr = np.cumsum(indptr)
+        self.indices = rows
+        self._values = np.zeros(total)
+        self.values = [self._values[starts[k]:starts[k + 1]] for k in range(len(blocks))]
+        self.lower = int(np.max(rows - cols)) if self.nnz else 0
+        self.upper = int(np.max(cols - rows)) if self.nnz else 0
+
+    def pattern(self) -> sp.csc_matrix:
+        """The sparsity pattern as a CSC matrix of ones (``size x size``)."""
+        return sp.csc_matrix((np.ones(self.nnz), self.indices, self.indptr),
+                             shape=(self.size, self.size))
+
+    def assemble(self, out: np.ndarray | None = None) -> np.ndarray:
+        """Sum the block values (already written into :attr:`values`) into CSC data."""
+        data = np.bincount(self._pos_main, weights=self._values, minlength=self.nnz + 1)[:self.nnz]
+        if self._g_pos.size:
+            np.add.at(data, self._g_pos, self._g_w * self._values[self._g_src])
+        if out is not None:
+            out[:] = data
+            return out
+        return data
+
+    def matrix(self) -> sp.csc_matrix:
+        """The current values as a CSC matrix (for tests and preconditioners)."""
+        return sp.csc_matrix((self.assemble(), self.indices, self.indptr),
+                             shape=(self.size, self.size))
