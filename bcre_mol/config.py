@@ -1,0 +1,590 @@
+"""The run configuration: schema with defaults, strict validation, TOML in and out.
+
+A config is a TOML file (read with :mod:`tomllib`) whose sections and keys are those of
+``INTERFACE.md``; every key has a default, so an empty file is a valid run. Validation is
+strict: unknown sections or keys, wrong types, out-of-range or non-finite numbers and
+bad expressions raise :class:`ConfigError` with one line naming the dotted key and what
+is allowed. The result, :class:`Config`, holds the fully resolved config (every default
+filled in, ``repose_angle_deg`` turned into ``tan_theta_r``, a relative restart path
+made absolute) and writes it back as TOML that loads to an equal config.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+import os
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+from types import MappingProxyType
+from typing import Any, Mapping
+
+from bcre_mol.errors import ConfigError
+from bcre_mol.expressions import compile_expression
+
+__all__ = ["Config", "ConfigError", "DEFAULTS", "load_config", "parse_set_option"]
+
+
+@dataclass(frozen=True)
+class _Field:
+    """One config key: its kind, default (``None``: optional, no default) and limits."""
+
+    kind: str  # "float" | "int" | "choice" | "outputs"
+    default: Any = None
+    choices: tuple[str, ...] = ()
+    lower: float | None = None
+    lower_open: bool = False  # lower bound excluded
+    upper: float | None = None
+    upper_open: bool = False  # upper bound excluded
+    why: str = ""  # appended to the range message
+
+
+def _float(default, **limits) -> _Field:
+    return _Field("float", default, **limits)
+
+
+def _choice(default: str, *choices: str) -> _Field:
+    return _Field("choice", default, choices=choices)
+
+
+_NONNEGATIVE = {"lower": 0.0}
+_POSITIVE = {"lower": 0.0, "lower_open": True}
+
+_SCHEMA: dict[str, dict[str, _Field]] = {
+    "grid": {
+        "x_min": _float(0.0),
+        "x_max": _float(10.0),
+        "cells": _Field("int", 400, lower=3),
+    },
+    "model": {
+        "rolling": _choice("conservative", "conservative", "bcre"),
+        "exchange": _choice("alamino-prado", "bcre", "boutreux", "alamino-prado",
+                            "thermodynamic"),
+        "velocity": _choice("constant", "constant", "gradient", "slope", "equivalent"),
+    },
+    "parameters": {
+        "gamma": _float(1.0, **_NONNEGATIVE),
+        "kappa": _float(0.0, **_NONNEGATIVE),
+        "xi": _float(0.1, **_POSITIVE),
+        "rho_s": _float(1.0, **_POSITIVE),
+        "rho_r": _float(1.0, **_POSITIVE),
+        "tan_theta_r": _float(0.5, **_NONNEGATIVE),
+        "repose_angle_deg": _float(None, lower=0.0, upper=90.0, upper_open=True),
+        "diffusion": _float(0.0, **_NONNEGATIVE),
+        "v": _float(1.0),
+        "alpha": _float(0.0, upper=0.0, why=(
+            " (with v = alpha dR/dx the rolling equation gets -alpha R d2R/dx2: "
+            "backward diffusion, ill-posed, for alpha > 0)")),
+        "beta": _float(0.0),
+        "delta": _float(1.0),
+        "v_s": _float(0.1),
+        "beta_e": _float(1.0, **_NONNEGATIVE),
+    },
+    "boundary": {
+        "left": _choice("wall", "wall", "inflow", "periodic"),
+        "right": _choice("outflow", "outflow", "wall", "periodic"),
+        "inflow_flux": _float(0.0, **_NONNEGATIVE),
+        "static_left": _choice("free", "free", "fixed"),
+        "static_right": _choice("free", "free", "fixed"),
+        "static_left_value": _float(0.0),
+        "static_right_value": _float(0.0),
+    },
+    "time": {
+        "t_end": _float(5.0, **_POSITIVE),
+        "outputs": _Field("outputs", 51),
+    },
+    "numerics": {
+        "advection": _choice("muscl", "upwind1", "muscl"),
+        "limiter": _choice("vanleer", "minmod", "vanleer", "mc", "superbee"),
+        "slope": _choice("upwind", "upwind", "central"),
+    },
+    "solver": {
+        "rtol": _float(1e-6, lower=0.0, lower_open=True, upper=1.0, upper_open=True),
+        "atol": _float(1e-9, **_POSITIVE),
+        "linear_solver": _choice("auto", "auto", "band", "sparse", "gmres"),
+        "jacobian": _choice("analytic", "analytic", "fd"),
+        "max_steps": _Field("int", 1_000_000, lower=1),
+    },
+}
+_TITLE_DEFAULT = "avalanche on a heap"
+# [initial]: expressions of x, one of each pair, or a restart file
+_INITIAL_PAIRS = (("S", "h"), ("R", "r"))
+_INITIAL_DEFAULTS = {"S": "0.55 * (10 - x)", "R": "0.3 * exp(-((x - 2) / 0.3)**2)"}
+_INITIAL_KEYS = ("S", "h", "R", "r", "from")
+# [source]: optional expressions of x and t
+_SOURCE_KEYS = ("R", "S")
+
+# the order of the top level, as written by to_toml
+_SECTIONS = ("title", "grid", "model", "parameters", "boundary", "initial", "source",
+             "time", "numerics", "solver")
+
+
+def _defaults() -> dict:
+    data: dict[str, Any] = {"title": _TITLE_DEFAULT}
+    for section in _SECTIONS[1:]:
+        if section == "initial":
+            data[section] = dict(_INITIAL_DEFAULTS)
+        elif section == "source":
+            data[section] = {}
+        else:
+            data[section] = {key: field.default for key, field in _SCHEMA[section].items()
+                             if field.default is not None}
+    return data
+
+
+DEFAULTS: dict = _defaults()
+"""The default config, fully resolved (a copy: changing it changes nothing)."""
+
+
+# --------------------------------------------------------------------------------------
+# validation
+# --------------------------------------------------------------------------------------
+def _show(value: Any) -> str:
+    """A value as it would be written in TOML, for messages."""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, str):
+        return repr(value)
+    text = repr(value)
+    return text if len(text) <= 60 else text[:57] + "..."
+
+
+def _check_float(name: str, value: Any, field: _Field) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ConfigError(f"{name} = {_show(value)}: must be a number, "
+                          f"not {_kind_of(value)}")
+    value = float(value)
+    if not math.isfinite(value):
+        raise ConfigError(f"{name} = {_show(value)}: must be a finite number")
+    low_ok = (field.lower is None or value > field.lower
+              or (value == field.lower and not field.lower_open))
+    high_ok = (field.upper is None or value < field.upper
+               or (value == field.upper and not field.upper_open))
+    if not (low_ok and high_ok):
+        raise ConfigError(f"{name} = {_show(value)}: must be {_range_text(field)}"
+                          f"{field.why}")
+    return value
+
+
+def _range_text(field: _Field) -> str:
+    if field.lower is not None and field.upper is not None:
+        left = "(" if field.lower_open else "["
+        right = ")" if field.upper_open else "]"
+        return f"in {left}{field.lower:g}, {field.upper:g}{right}"
+    if field.lower is not None:
+        return f"{'>' if field.lower_open else '>='} {field.lower:g}"
+    return f"{'<' if field.upper_open else '<='} {field.upper:g}"
+
+
+def _check_int(name: str, value: Any, field: _Field) -> int:
+    if isinstance(value, bool) or not isinstance(value, int):
+        raise ConfigError(f"{name} = {_show(value)}: must be an integer, "
+                          f"not {_kind_of(value)}")
+    if field.lower is not None and value < field.lower:
+        raise ConfigError(f"{name} = {value}: must be an integer >= {field.lower:g}")
+    return value
+
+
+def _check_choice(name: str, value: Any, field: _Field) -> str:
+    if not isinstance(value, str) or value not in field.choices:
+        raise ConfigError(f"{name} = {_show(value)}: must be one of "
+                          f"{', '.join(field.choices)}")
+    return value
+
+
+def _check_outputs(name: str, value: Any, field: _Field) -> int | list[float]:
+    if isinstance(value, int) and not isinstance(value, bool):
+        if value < 2:
+            raise ConfigError(f"{name} = {value}: must be an integer >= 2 (the number of "
+                              f"output times) or a list of times")
+        return value
+    if not isinstance(value, list):
+        raise ConfigError(f"{name} = {_show(value)}: must be an integer >= 2 (the number "
+                          f"of output times) or a list of times, not {_kind_of(value)}")
+    if not value:
+        raise ConfigError(f"{name} = []: the list of output times must not be empty")
+    times = []
+    for item in value:
+        if isinstance(item, bool) or not isinstance(item, (int, float)):
+            raise ConfigError(f"{name}: output time {_show(item)} must be a number, "
+                              f"not {_kind_of(item)}")
+        if not math.isfinite(item):
+            raise ConfigError(f"{name}: output time {_show(item)} must be finite")
+        times.append(float(item))
+    for before, after in zip(times, times[1:]):
+        if not after > before:
+            raise ConfigError(f"{name}: the output times must be strictly increasing "
+                              f"({after!r} follows {before!r})")
+    return times
+
+
+_CHECKERS = {"float": _check_float, "int": _check_int, "choice": _check_choice,
+             "outputs": _check_outputs}
+
+
+def _kind_of(value: Any) -> str:
+    if isinstance(value, bool):
+        return "a boolean"
+    if isinstance(value, str):
+        return "a string"
+    if isinstance(value, int):
+        return "an integer"
+    if isinstance(value, float):
+        return "a float"
+    if isinstance(value, list):
+        return "a list"
+    if isinstance(value, Mapping):
+        return "a table"
+    return type(value).__name__
+
+
+def _section_table(raw: Mapping, section: str) -> Mapping:
+    table = raw.get(section, {})
+    if not isinstance(table, Mapping):
+        raise ConfigError(f"{section} = {_show(table)}: must be a table ([{section}]), "
+                          f"not {_kind_of(table)}")
+    return table
+
+
+def _check_known(section: str, table: Mapping, allowed: tuple[str, ...]) -> None:
+    for key in table:
+        if key not in allowed:
+            raise ConfigError(f"unknown key '{section}.{key}' (allowed in [{section}]: "
+                              f"{', '.join(allowed)})")
+
+
+def _validate(raw: Mapping, base_dir: str | os.PathLike | None = None) -> dict:
+    """Check ``raw`` (a parsed TOML document) and return the resolved config dict.
+
+    ``base_dir`` is where a relative ``initial.from`` path is taken from (the config
+    file's folder); ``None`` means the current directory.
+    """
+    if not isinstance(raw, Mapping):
+        raise ConfigError(f"config: must be a table of sections, not {_kind_of(raw)}")
+    for section in raw:
+        if section not in _SECTIONS:
+            raise ConfigError(f"unknown section '{section}' (allowed: "
+                              f"{', '.join(_SECTIONS)})")
+    data: dict[str, Any] = {"title": _validate_title(raw.get("title", _TITLE_DEFAULT))}
+    for section in _SECTIONS[1:]:
+        table = _section_table(raw, section)
+        if section == "initial":
+            data[section] = _validate_initial(table, base_dir)
+        elif section == "source":
+            data[section] = _validate_source(table)
+        else:
+            data[section] = _validate_section(section, table)
+    _check_consistency(data, raw)
+    return data
+
+
+def _validate_title(title: Any) -> str:
+    if not isinstance(title, str) or not title.strip():
+        raise ConfigError(f"title = {_show(title)}: must be a non-empty string")
+    return title
+
+
+def _validate_section(section: str, table: Mapping) -> dict:
+    schema = _SCHEMA[section]
+    _check_known(section, table, tuple(schema))
+    resolved = {}
+    for key, field in schema.items():
+        name = f"{section}.{key}"
+        if key in table:
+            resolved[key] = _CHECKERS[field.kind](name, table[key], field)
+        elif field.default is not None:
+            resolved[key] = field.default
+    if section == "parameters":
+        _resolve_repose_angle(resolved)
+    return resolved
+
+
+def _resolve_repose_angle(parameters: dict) -> None:
+    """Keep only ``tan_theta_r``: ``repose_angle_deg`` (degrees) is converted."""
+    if "repose_angle_deg" not in parameters:
+        return
+    # the default tan_theta_r was filled in only if the user did not give it
+    angle = parameters.pop("repose_angle_deg")
+    parameters["tan_theta_r"] = math.tan(math.radians(angle))
+
+
+def _validate_expression(name: str, value: Any, variables: tuple[str, ...]) -> str:
+    expression = compile_expression(value, key=name, variables=variables)
+    return expression.text
+
+
+def _validate_initial(table: Mapping, base_dir) -> dict:
+    _check_known("initial", table, _INITIAL_KEYS)
+    if "from" in table:
+        for key in ("S", "h", "R", "r"):
+            if key in table:
+                raise ConfigError(f"initial.from cannot be combined with initial.{key}: "
+                                  f"a restart takes R and S from the file")
+        path = table["from"]
+        if not isinstance(path, (str, os.PathLike)) or not os.fspath(path).strip():
+            raise ConfigError(f"initial.from = {_show(path)}: must be a file path "
+                              f"(a non-empty string)")
+        path = os.fspath(path)
+        base = os.fspath(base_dir) if base_dir is not None else os.getcwd()
+        return {"from": os.path.normpath(os.path.join(base, os.path.expanduser(path)))}
+    resolved = {}
+    for pair in _INITIAL_PAIRS:
+        given = [key for key in pair if key in table]
+        if len(given) > 1:
+            raise ConfigError(f"initial.{pair[0]} and initial.{pair[1]}: give at most one "
+                              f"of the two (mass per length {pair[0]} or height {pair[1]})")
+        key = given[0] if given else pair[0]
+        value = table[key] if given else _INITIAL_DEFAULTS[key]
+        resolved[key] = _validate_expression(f"initial.{key}", value, ("x",))
+    return resolved
+
+
+def _validate_source(table: Mapping) -> dict:
+    _check_known("source", table, _SOURCE_KEYS)
+    return {key: _validate_expression(f"source.{key}", table[key], ("x", "t"))
+            for key in _SOURCE_KEYS if key in table}
+
+
+def _check_consistency(data: dict, raw: Mapping) -> None:
+    """The rules that tie keys together."""
+    grid, model, parameters = data["grid"], data["model"], data["parameters"]
+    boundary, time = data["boundary"], data["time"]
+    given = _section_table(raw, "parameters")
+    if "tan_theta_r" in given and "repose_angle_deg" in given:
+        raise ConfigError("parameters.tan_theta_r and parameters.repose_angle_deg: give "
+                          "one of the two, not both")
+    if not grid["x_max"] > grid["x_min"]:
+        raise ConfigError(f"grid.x_max = {grid['x_max']!r}: must be greater than "
+                          f"grid.x_min = {grid['x_min']!r}")
+    if model["rolling"] != "bcre" and parameters["diffusion"] != 0.0:
+        raise ConfigError(f"parameters.diffusion = {parameters['diffusion']!r}: only used "
+                          f"by model.rolling = 'bcre' (model.rolling is "
+                          f"'{model['rolling']}'); set it to 0 or use rolling = 'bcre'")
+    if model["velocity"] == "equivalent" and parameters["beta_e"] == 0.0:
+        raise ConfigError("parameters.beta_e = 0.0: must be > 0 with model.velocity = "
+                          "'equivalent' (v = -(xi / beta_e) / (R + xi) [...])")
+    if (boundary["left"] == "periodic") != (boundary["right"] == "periodic"):
+        raise ConfigError(f"boundary.left = '{boundary['left']}', boundary.right = "
+                          f"'{boundary['right']}': periodic on one side needs periodic "
+                          f"on the other (set both to 'periodic' or neither)")
+    if boundary["inflow_flux"] != 0.0 and boundary["left"] != "inflow":
+        raise ConfigError(f"boundary.inflow_flux = {boundary['inflow_flux']!r}: only used "
+                          f"with boundary.left = 'inflow' (boundary.left is "
+                          f"'{boundary['left']}')")
+    outputs = time["outputs"]
+    if isinstance(outputs, list) and outputs[-1] > time["t_end"]:
+        raise ConfigError(f"time.outputs: output time {outputs[-1]!r} is after "
+                          f"time.t_end = {time['t_end']!r}")
+
+
+# --------------------------------------------------------------------------------------
+# TOML writing
+# --------------------------------------------------------------------------------------
+def _toml_string(text: str) -> str:
+    """A TOML basic string (double quotes, escapes for quotes, backslash, controls)."""
+    escapes = {'"': '\\"', "\\": "\\\\", "\b": "\\b", "\t": "\\t", "\n": "\\n",
+               "\f": "\\f", "\r": "\\r"}
+    out = []
+    for char in text:
+        if char in escapes:
+            out.append(escapes[char])
+        elif ord(char) < 0x20 or ord(char) == 0x7F:
+            out.append(f"\\u{ord(char):04X}")
+        else:
+            out.append(char)
+    return '"' + "".join(out) + '"'
+
+
+def _toml_value(value: Any) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, int):
+        return str(value)
+    if isinstance(value, float):
+        return repr(value)  # finite (validated); repr round-trips exactly
+    if isinstance(value, str):
+        return _toml_string(value)
+    if isinstance(value, list):
+        return "[" + ", ".join(_toml_value(item) for item in value) + "]"
+    raise TypeError(f"cannot write {type(value).__name__} as TOML")
+
+
+def _to_toml(data: Mapping) -> str:
+    lines = [f"title = {_toml_value(data['title'])}"]
+    for section in _SECTIONS[1:]:
+        lines += ["", f"[{section}]"]
+        lines += [f"{key} = {_toml_value(value)}" for key, value in data[section].items()]
+    return "\n".join(lines) + "\n"
+
+
+# --------------------------------------------------------------------------------------
+# the Config object
+# --------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Config:
+    """A validated, fully resolved config.
+
+    ``data`` is the nested dict ``{"title": str, "grid": {...}, ...}`` with every
+    default filled in. Constructing a ``Config`` validates ``data``; use
+    :func:`load_config` to read files or TOML text.
+    """
+
+    data: dict
+
+    def __post_init__(self):
+        object.__setattr__(self, "data", _validate(self.data))
+
+    def __getitem__(self, section: str):
+        """A section as a read-only mapping (``"title"`` gives the string)."""
+        if section not in self.data:
+            raise KeyError(section)
+        value = self.data[section]
+        if isinstance(value, dict):
+            return MappingProxyType(copy.deepcopy(value))
+        return value
+
+    def get(self, dotted: str, default: Any = None) -> Any:
+        """The value at a dotted key such as ``"parameters.gamma"``, or ``default``."""
+        value: Any = self.data
+        for part in dotted.split("."):
+            if not isinstance(value, dict) or part not in value:
+                return default
+            value = value[part]
+        return copy.deepcopy(value)
+
+    def with_overrides(self, overrides: Mapping[str, Any]) -> "Config":
+        """A new config with dotted keys replaced, validated again.
+
+        Giving one key of an exclusive group replaces the others: ``repose_angle_deg``
+        replaces ``tan_theta_r`` (and back), ``initial.h`` replaces ``initial.S``,
+        ``initial.r`` replaces ``initial.R``, ``initial.from`` replaces the initial
+        expressions and an expression replaces ``initial.from``.
+        """
+        data = self.to_dict()
+        split = {}
+        for dotted in overrides:
+            if not isinstance(dotted, str):
+                raise ConfigError(f"override key {dotted!r}: must be a dotted string")
+            parts = dotted.split(".")
+            if parts == ["title"]:
+                split[dotted] = ("title", None)
+            elif len(parts) == 2 and all(parts):
+                if parts[0] not in _SECTIONS[1:]:
+                    raise ConfigError(f"unknown section '{parts[0]}' in '{dotted}' "
+                                      f"(allowed: {', '.join(_SECTIONS)})")
+                split[dotted] = (parts[0], parts[1])
+            else:
+                raise ConfigError(f"unknown key '{dotted}': expected 'section.key' "
+                                  f"or 'title'")
+        given = set(split.values())
+        for section, key in given:
+            for other in _REPLACES.get((section, key), ()):
+                if (section, other) not in given:
+                    data[section].pop(other, None)
+        for dotted, (section, key) in split.items():
+            if key is None:
+                data["title"] = overrides[dotted]
+            else:
+                data[section][key] = overrides[dotted]
+        return Config(data)
+
+    def to_toml(self) -> str:
+        """TOML text that :func:`load_config` reads back to an equal ``Config``."""
+        return _to_toml(self.data)
+
+    def to_dict(self) -> dict:
+        """A deep copy of the resolved config."""
+        return copy.deepcopy(self.data)
+
+    def __hash__(self) -> int:
+        return hash(self.to_toml())
+
+
+# key -> the keys of its exclusive group that an override of it removes
+_REPLACES: dict[tuple[str, str], tuple[str, ...]] = {
+    ("parameters", "repose_angle_deg"): ("tan_theta_r",),
+    ("parameters", "tan_theta_r"): ("repose_angle_deg",),
+    ("initial", "S"): ("h", "from"),
+    ("initial", "h"): ("S", "from"),
+    ("initial", "R"): ("r", "from"),
+    ("initial", "r"): ("R", "from"),
+    ("initial", "from"): ("S", "h", "R", "r"),
+}
+
+
+# --------------------------------------------------------------------------------------
+# loading
+# --------------------------------------------------------------------------------------
+def _one_line(exc: Exception) -> str:
+    return " ".join(str(exc).split())
+
+
+def _parse_toml(text: str, where: str) -> dict:
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{where}: invalid TOML: {_one_line(exc)}") from None
+
+
+def _load_file(path: str | os.PathLike) -> Config:
+    shown = os.fspath(path)
+    try:
+        text = Path(path).read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise ConfigError(f"config file '{shown}' not found") from None
+    except IsADirectoryError:
+        raise ConfigError(f"config file '{shown}' is a directory") from None
+    except UnicodeDecodeError as exc:
+        raise ConfigError(f"config file '{shown}': not UTF-8 text ({exc.reason})") from None
+    except OSError as exc:
+        raise ConfigError(f"config file '{shown}': cannot read it "
+                          f"({exc.strerror or _one_line(exc)})") from None
+    raw = _parse_toml(text, f"config file '{shown}'")
+    base_dir = os.path.dirname(os.path.abspath(shown))
+    return Config(_validate(raw, base_dir))
+
+
+def load_config(source: str | os.PathLike | Mapping | Config | None = None) -> Config:
+    """Read a config.
+
+    ``None`` or ``""``: the defaults. A :class:`Config`: itself. A mapping: validated.
+    An ``os.PathLike``: the file. A ``str``: TOML text if it contains a newline or
+    ``=``, else a file path. A relative ``initial.from`` is taken from the config
+    file's folder (from the current directory for text and mappings).
+    """
+    if source is None:
+        return Config(_defaults())
+    if isinstance(source, Config):
+        return source
+    if isinstance(source, os.PathLike):
+        return _load_file(source)
+    if isinstance(source, str):
+        if not source.strip():
+            return Config(_defaults())
+        if "\n" in source or "=" in source:
+            return Config(_validate(_parse_toml(source, "config")))
+        return _load_file(source)
+    if isinstance(source, Mapping):
+        return Config(_validate(source))
+    raise ConfigError(f"config: expected a file path, TOML text, a mapping or a Config, "
+                      f"not {type(source).__name__}")
+
+
+def parse_set_option(item: str) -> tuple[str, Any]:
+    """Split a ``--set KEY=VALUE`` item; the value is read as TOML, else as a string.
+
+    ``"parameters.gamma=2"`` gives ``("parameters.gamma", 2)``; ``"model.exchange=bcre"``
+    gives ``("model.exchange", "bcre")`` since ``bcre`` is not a TOML value.
+    """
+    key, equals, text = item.partition("=")
+    key = key.strip()
+    if not equals or not key:
+        raise ConfigError(f"--set {item}: expected KEY=VALUE")
+    try:
+        parsed = tomllib.loads("v = " + text)
+    except tomllib.TOMLDecodeError:
+        return key, text.strip()
+    if list(parsed) != ["v"]:  # the value smuggled in more TOML: take it literally
+        return key, text.strip()
+    return key, parsed["v"]
