@@ -1,0 +1,172 @@
+"""CVODE (BDF) driver.  It knows nothing of the model: it takes ``rhs``, an
+optional analytic ``jac`` (CSC data of ``pattern``), the pattern's bandwidths and
+``y0``.
+
+Linear solvers
+--------------
+``band``    SUNDIALS' band solver with its own banded difference-quotient Jacobian
+            (``lband + uband + 1`` RHS calls per Jacobian).  scikit-sundae allocates an
+            ``N x N`` array when ``band`` is combined with a ``jacfn`` or a ``sparsity``
+            argument, so this driver passes neither: memory stays ``O(N * bandwidth)``.
+``sparse``  SuperLU_MT on the CSC pattern, with the analytic Jacobian (``jac``) or,
+            without one, scikit-sundae's column-grouped difference quotients.
+``gmres``   matrix-free Newton-Krylov (SPGMR); with ``jac`` given, left-preconditioned
+            by an incomplete-free sparse LU of ``I - gamma J`` (scipy ``splu``),
+            refactorised only when CVODE asks for it.
+
+The driver steps with CVODE's one-step mode and a stop time at every output time,
+so it counts steps, reports progress after each one and, when a step fails,
+still returns every output reached plus the last state computed.
+"""
+from __future__ import annotations
+
+import time as _time
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+import scipy.sparse as sp
+
+LINEAR_SOLVERS = ("band", "sparse", "gmres")
+
+
+@dataclass
+class IntegrationResult:
+    t: np.ndarray
+    y: np.ndarray                 # (len(t), size)
+    success: bool
+    message: str
+    steps: int = 0
+    rhs_evals: int = 0
+    jac_evals: int = 0
+    linear_setups: int = 0
+    wall_time_s: float = 0.0
+    linear_solver: str = ""
+    stats: dict = field(default_factory=dict)
+
+
+class _Counted:
+    """Wraps the user callbacks and counts their calls."""
+
+    def __init__(self, rhs, jac):
+        self.rhs_fn, self.jac_fn = rhs, jac
+        self.nrhs = 0
+        self.njac = 0
+        self.nsetup = 0
+
+    def rhs(self, t, y, ydot):
+        self.nrhs += 1
+        self.rhs_fn(t, y, ydot)
+
+    def jac(self, t, y, ydot, JJ):
+        self.njac += 1
+        self.jac_fn(t, y, JJ)
+
+
+class _Preconditioner:
+    """``P = I - gamma J`` with the analytic sparse Jacobian, factorised by ``splu``."""
+
+    def __init__(self, counted: _Counted, pattern: sp.csc_matrix):
+        from scipy.sparse.linalg import splu
+        self._splu = splu
+        self.c = counted
+        self.pattern = pattern.tocsc()
+        self.data = np.zeros(self.pattern.nnz)
+        self.eye = sp.identity(pattern.shape[0], format="csc")
+        self.lu = None
+
+    def setup(self, t, y, yp, jok, jnew, gamma):
+        if not jok:
+            self.c.njac += 1
+            self.c.jac_fn(t, y, self.data)
+            jnew[0] = 1
+        else:
+            jnew[0] = 0
+        self.c.nsetup += 1
+        J = sp.csc_matrix((self.data, self.pattern.indices, self.pattern.indptr),
+                          shape=self.pattern.shape)
+        self.lu = self._splu((self.eye - gamma * J).tocsc(), permc_spec="COLAMD")
+
+    def solve(self, t, y, yp, rvec, zvec, gamma, delta, lr):
+        zvec[:] = self.lu.solve(np.asarray(rvec))
+
+
+def integrate(rhs: Callable, y0: np.ndarray, t_out: np.ndarray, *,
+              jac: Callable | None = None, pattern: sp.spmatrix | None = None,
+              bandwidth: tuple[int, int] | None = None, linear_solver: str = "sparse",
+              rtol: float = 1e-6, atol: float | np.ndarray = 1e-9,
+              nonnegative: np.ndarray | None = None, max_steps: int = 1_000_000,
+              progress: Callable[[float, int], None] | None = None,
+              **cvode_options) -> IntegrationResult:
+    """Integrate ``dy/dt = rhs(t, y)`` from ``t_out[0]`` through every ``t_out``.
+
+    ``rhs(t, y, ydot)`` and ``jac(t, y, JJ)`` write in place.  ``nonnegative``
+    lists indices kept ``>= 0`` by CVODE's inequality constraints.  ``progress(t,
+    steps)`` is called after every internal step.  Extra keyword arguments go to
+    ``sksundae.cvode.CVODE`` (e.g. ``max_order``, ``max_step``, ``first_step``).
+    """
+    from sksundae.cvode import CVODE, CVODEPrecond
+
+    t_out = np.asarray(t_out, float)
+    y0 = np.asarray(y0, float)
+    counted = _Counted(rhs, jac)
+    opts = dict(method="BDF", rtol=rtol, atol=atol, max_num_steps=max(int(max_steps), 1))
+    if nonnegative is not None and len(nonnegative):
+        opts["constraints_idx"] = np.asarray(nonnegative, dtype=int)
+        opts["constraints_type"] = np.ones(len(nonnegative), dtype=int)
+    if linear_solver == "band":
+        if bandwidth is None:
+            raise ValueError("the band solver needs the bandwidths")
+        opts.update(linsolver="band", lband=int(bandwidth[0]), uband=int(bandwidth[1]))
+    elif linear_solver == "sparse":
+        if pattern is None:
+            raise ValueError("the sparse solver needs the sparsity pattern")
+        opts.update(linsolver="sparse", sparsity=sp.csc_matrix(pattern))
+        if jac is not None:
+            opts["jacfn"] = counted.jac
+    elif linear_solver == "gmres":
+        opts.update(linsolver="gmres", krylov_dim=cvode_options.pop("krylov_dim", 20))
+        if jac is not None and pattern is not None:
+            pre = _Preconditioner(counted, pattern)
+            opts["precond"] = CVODEPrecond(pre.setup, pre.solve, side="left")
+    else:
+        raise ValueError(f"unknown linear solver {linear_solver!r}; allowed {LINEAR_SOLVERS}")
+    opts.update(cvode_options)
+
+    import warnings
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        solver = CVODE(counted.rhs, **opts)
+    start = _time.perf_counter()
+    solver.init_step(float(t_out[0]), y0)
+    ts, ys = [float(t_out[0])], [y0.copy()]
+    steps, success, message = 0, True, "reached the final time"
+    t_now, y_now = float(t_out[0]), y0
+    for t_next in t_out[1:]:
+        while t_now < t_next:
+            if steps >= max_steps:
+                success = False
+                message = (f"reached solver.max_steps = {max_steps} at t = {t_now:.6g} "
+                           f"before t_end = {t_out[-1]:.6g}")
+                break
+            res = solver.step(float(t_next), method="onestep", tstop=float(t_next))
+            if not res.success:
+                success, message = False, f"CVODE failed at t = {t_now:.6g}: {res.message}"
+                break
+            steps += 1
+            t_now, y_now = float(res.t), res.y
+            if progress is not None:
+                progress(t_now, steps)
+        if not success:
+            break
+        ts.append(float(t_next))
+        ys.append(np.array(y_now, copy=True))
+    if not success and t_now > ts[-1]:
+        ts.append(t_now)
+        ys.append(np.array(y_now, copy=True))
+    wall = _time.perf_counter() - start
+    return IntegrationResult(
+        t=np.asarray(ts), y=np.asarray(ys), success=success, message=message, steps=steps,
+        rhs_evals=counted.nrhs, jac_evals=counted.njac, linear_setups=counted.nsetup,
+        wall_time_s=wall, linear_solver=linear_solver,
+    )

@@ -1,0 +1,131 @@
+"""From a validated :class:`~bcre_mol.config.Config` to a ready-to-integrate problem:
+the grid, the ghost cells of each boundary kind, the semi-discrete system, the
+initial state (expressions or a restart file) and the output times.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from discretisation import GhostCells, UniformGrid
+
+from .config import Config
+from .errors import ConfigError
+from .expressions import compile_expression
+from .output import last_state
+from .parameters import Parameters
+from .system import GHOSTS, Boundaries, SemiDiscreteSystem
+
+#: ghost kind of the rolling phase for each boundary name (``discretisation.ghost``)
+ROLLING_GHOSTS = {"wall": "even", "inflow": "constant", "outflow": "constant",
+                  "periodic": "periodic"}
+#: ghost kind of the static phase: ``free`` = zero curvature, ``fixed`` = face value held
+STATIC_GHOSTS = {"free": "linear", "fixed": "odd"}
+
+
+@dataclass
+class Problem:
+    config: Config
+    grid: UniformGrid
+    params: Parameters
+    system: SemiDiscreteSystem
+    y0: np.ndarray
+    t_out: np.ndarray
+
+
+def _ghosts(cfg: Config, n: int) -> tuple[GhostCells, GhostCells]:
+    b = cfg["boundary"]
+    gR = GhostCells(n, GHOSTS, ROLLING_GHOSTS[b["left"]], ROLLING_GHOSTS[b["right"]])
+    if b["left"] == "periodic":
+        gS = GhostCells(n, GHOSTS, "periodic", "periodic")
+    else:
+        gS = GhostCells(n, GHOSTS, STATIC_GHOSTS[b["static_left"]],
+                        STATIC_GHOSTS[b["static_right"]],
+                        float(b["static_left_value"]), float(b["static_right_value"]))
+    return gR, gS
+
+
+def _source(cfg: Config, name: str, x: np.ndarray):
+    text = cfg["source"].get(name)
+    if text is None:
+        return None
+    expr = compile_expression(text, key=f"source.{name}", variables=("x", "t"))
+
+    def evaluate(t: float, _x=x) -> np.ndarray:
+        val = np.broadcast_to(expr(x=_x, t=np.float64(t)), _x.shape).astype(float)
+        if not np.all(np.isfinite(val)):
+            bad = _x[~np.isfinite(val)][0]
+            raise ConfigError(f"source.{name}: not finite at x = {bad:.6g}, t = {t:.6g}")
+        return val
+
+    if not expr.depends_on("t"):
+        cached = evaluate(0.0)
+        return lambda t, _c=cached: _c
+    return evaluate
+
+
+def _initial_field(cfg: Config, x: np.ndarray, mass: str, height: str, rho: float):
+    init = cfg["initial"]
+    key = mass if mass in init else height
+    expr = compile_expression(init[key], key=f"initial.{key}", variables=("x",))
+    val = np.broadcast_to(expr(x=x), x.shape).astype(float)
+    if not np.all(np.isfinite(val)):
+        bad = x[~np.isfinite(val)][0]
+        raise ConfigError(f"initial.{key}: not finite at x = {bad:.6g} (NaN or inf)")
+    return val if key == mass else rho * val, key
+
+
+def initial_state(cfg: Config, grid: UniformGrid, params: Parameters):
+    """``(t0, R, S)``: from the expressions, or from the last time of ``initial.from``."""
+    init = cfg["initial"]
+    if "from" in init:
+        t0, R, S = last_state(init["from"], x_expected=grid.centres)
+        key_R = "from"
+    else:
+        t0 = 0.0
+        R, key_R = _initial_field(cfg, grid.centres, "R", "r", params.rho_r)
+        S, _ = _initial_field(cfg, grid.centres, "S", "h", params.rho_s)
+    if np.any(R < 0):
+        bad = grid.centres[np.argmax(R < 0)]
+        raise ConfigError(f"initial.{key_R}: the rolling phase must be >= 0, "
+                          f"but is {R.min():.3g} at x = {bad:.6g}")
+    return t0, R, S
+
+
+def output_times(cfg: Config, t0: float) -> np.ndarray:
+    """Output times from ``t0`` to ``time.t_end``: evenly spaced, or the given list
+    (with ``t0`` and ``t_end`` added when missing)."""
+    t_end = float(cfg["time"]["t_end"])
+    outputs = cfg["time"]["outputs"]
+    if t_end <= t0:
+        raise ConfigError(f"time.t_end = {t_end:g}: must be after the start time t = {t0:g}"
+                          + (" of initial.from" if "from" in cfg["initial"] else ""))
+    if isinstance(outputs, int):
+        return np.linspace(t0, t_end, outputs)
+    times = np.asarray(outputs, float)
+    if times[0] < t0:
+        raise ConfigError(f"time.outputs: times must be >= the start time t = {t0:g}")
+    if times[0] > t0:
+        times = np.concatenate([[t0], times])
+    if times[-1] < t_end:
+        times = np.concatenate([times, [t_end]])
+    return times
+
+
+def build_problem(cfg: Config) -> Problem:
+    """Everything :func:`bcre_mol.simulate` integrates, built from a validated config."""
+    g = cfg["grid"]
+    grid = UniformGrid(float(g["x_min"]), float(g["x_max"]), int(g["cells"]))
+    params = Parameters.from_mapping(cfg["parameters"])
+    gR, gS = _ghosts(cfg, grid.cells)
+    b, m, num = cfg["boundary"], cfg["model"], cfg["numerics"]
+    system = SemiDiscreteSystem(
+        grid=grid, params=params, rolling=m["rolling"], exchange=m["exchange"],
+        velocity=m["velocity"], advection=num["advection"], limiter=num["limiter"],
+        slope=num["slope"], ghost_R=gR, ghost_S=gS,
+        boundaries=Boundaries(b["left"], b["right"], float(b["inflow_flux"])),
+        source_R=_source(cfg, "R", grid.centres), source_S=_source(cfg, "S", grid.centres),
+    )
+    t0, R, S = initial_state(cfg, grid, params)
+    return Problem(cfg, grid, params, system, system.pack(R, S), output_times(cfg, t0))

@@ -1,0 +1,102 @@
+"""``simulate``: config -> problem -> semi-discrete system -> CVODE -> Dataset."""
+from __future__ import annotations
+
+from typing import Callable
+
+import numpy as np
+import xarray as xr
+
+from .config import Config, load_config
+from .errors import ConfigError
+from .integrator import IntegrationResult, integrate
+from .output import build_dataset
+from .problem import Problem, build_problem
+
+
+class IntegrationError(RuntimeError):
+    """The integrator stopped before ``t_end``; ``.dataset`` holds what was computed."""
+
+    def __init__(self, message: str, dataset: xr.Dataset):
+        super().__init__(message)
+        self.dataset = dataset
+
+
+def choose_linear_solver(problem: Problem, requested: str) -> str:
+    """Resolve ``solver.linear_solver``.
+
+    ``auto``: ``band`` (SUNDIALS' banded difference quotients, no Jacobian
+    assembly, ``O(N)`` memory) unless the boundaries are periodic, whose
+    wrap-around makes the band as wide as the grid; then ``sparse`` with the
+    analytic Jacobian.  ``benchmarks/run.py`` measures the choice.
+    """
+    periodic = problem.config["boundary"]["left"] == "periodic"
+    if requested == "auto":
+        return "sparse" if periodic else "band"
+    if requested == "band" and periodic:
+        raise ConfigError("solver.linear_solver = 'band': not with periodic boundaries "
+                          "(the wrap-around couples the first and last cells, so the band "
+                          "would be as wide as the grid); use sparse, gmres or auto")
+    return requested
+
+
+def solve(problem: Problem, progress: Callable[[float, int], None] | None = None,
+          ) -> IntegrationResult:
+    """Integrate a built problem with the solver settings of its config."""
+    s = problem.config["solver"]
+    system = problem.system
+    linsolver = choose_linear_solver(problem, s["linear_solver"])
+    analytic = s["jacobian"] == "analytic"
+    asm = system.assembler if linsolver != "band" else None
+    bandwidth = None
+    if linsolver == "band":
+        asm_bw = system.assembler
+        bandwidth = (asm_bw.lower, asm_bw.upper)
+    return integrate(
+        system.rhs, problem.y0, problem.t_out,
+        jac=system.jacobian if (analytic and linsolver != "band") else None,
+        pattern=asm.pattern() if asm is not None else None,
+        bandwidth=bandwidth, linear_solver=linsolver,
+        rtol=float(s["rtol"]), atol=float(s["atol"]),
+        nonnegative=np.arange(0, 2 * system.n, 2), max_steps=int(s["max_steps"]),
+        progress=progress,
+    )
+
+
+def to_dataset(problem: Problem, result: IntegrationResult) -> xr.Dataset:
+    """The output Dataset of INTERFACE.md for one integration."""
+    system, grid, p = problem.system, problem.grid, problem.params
+    n = system.n
+    Y = result.y
+    R, S = Y[:, 0:2 * n:2], Y[:, 1:2 * n:2]
+    diag = [system.diagnostics(y) for y in Y]
+    cfg = problem.config
+    attrs = {
+        "title": cfg["title"], "config": cfg.to_toml(),
+        "status": "ok" if result.success else "failed", "message": result.message,
+        "method": "mol-cvode-bdf", "linear_solver": result.linear_solver,
+        "steps": result.steps, "rhs_evals": result.rhs_evals, "jac_evals": result.jac_evals,
+        "linear_setups": result.linear_setups, "wall_time_s": result.wall_time_s,
+    }
+    return build_dataset(
+        x=grid.centres, x_edges=grid.edges, t=result.t, R=R, S=S,
+        v=np.array([d[0] for d in diag]), exchange=np.array([d[1] for d in diag]),
+        inflow=Y[:, 2 * n], outflow=Y[:, 2 * n + 1], source=Y[:, 2 * n + 2],
+        rho_s=p.rho_s, rho_r=p.rho_r, dx=grid.dx, attrs=attrs,
+    )
+
+
+def simulate(config: str | dict | Config | None = None, *,
+             progress: Callable[[float, int], None] | None = None) -> xr.Dataset:
+    """Run one simulation and return its Dataset (layout of INTERFACE.md).
+
+    ``config`` is a path, a TOML string, a dict or a :class:`Config` (``None``: the
+    default example).  Raises :class:`ConfigError` for bad input and
+    :class:`IntegrationError` (carrying the partial Dataset) if CVODE fails.
+    """
+    cfg = load_config(config)
+    problem = build_problem(cfg)
+    result = solve(problem, progress)
+    ds = to_dataset(problem, result)
+    if not result.success:
+        raise IntegrationError(result.message, ds)
+    return ds
