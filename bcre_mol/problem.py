@@ -34,7 +34,8 @@ class Problem:
     t_out: np.ndarray
 
 
-def _ghosts(cfg: Config, n: int) -> tuple[GhostCells, GhostCells]:
+def ghost_cells(cfg: Config, n: int) -> tuple[GhostCells, GhostCells]:
+    """Ghost-cell builders ``(rolling, static)`` for the ``[boundary]`` of ``cfg``."""
     b = cfg["boundary"]
     gR = GhostCells(n, GHOSTS, ROLLING_GHOSTS[b["left"]], ROLLING_GHOSTS[b["right"]])
     if b["left"] == "periodic":
@@ -46,7 +47,8 @@ def _ghosts(cfg: Config, n: int) -> tuple[GhostCells, GhostCells]:
     return gR, gS
 
 
-def _source(cfg: Config, name: str, x: np.ndarray):
+def source_function(cfg: Config, name: str, x: np.ndarray):
+    """``s(t) -> array`` at the cell centres ``x`` for ``source.<name>``, or ``None``."""
     text = cfg["source"].get(name)
     if text is None:
         return None
@@ -118,14 +120,14 @@ def build_problem(cfg: Config) -> Problem:
     g = cfg["grid"]
     grid = UniformGrid(float(g["x_min"]), float(g["x_max"]), int(g["cells"]))
     params = Parameters.from_mapping(cfg["parameters"])
-    gR, gS = _ghosts(cfg, grid.cells)
+    gR, gS = ghost_cells(cfg, grid.cells)
     b, m, num = cfg["boundary"], cfg["model"], cfg["numerics"]
     system = SemiDiscreteSystem(
         grid=grid, params=params, rolling=m["rolling"], exchange=m["exchange"],
         velocity=m["velocity"], advection=num["advection"], limiter=num["limiter"],
         slope=num["slope"], ghost_R=gR, ghost_S=gS,
         boundaries=Boundaries(b["left"], b["right"], float(b["inflow_flux"])),
-        source_R=_source(cfg, "R", grid.centres), source_S=_source(cfg, "S", grid.centres),
+        source_R=source_function(cfg, "R", grid.centres), source_S=source_function(cfg, "S", grid.centres),
     )
     t0, R, S = initial_state(cfg, grid, params)
     return Problem(cfg, grid, params, system, system.pack(R, S), output_times(cfg, t0))

@@ -62,8 +62,10 @@ def solve(problem: Problem, progress: Callable[[float, int], None] | None = None
     )
 
 
-def to_dataset(problem: Problem, result: IntegrationResult) -> xr.Dataset:
-    """The output Dataset of INTERFACE.md for one integration."""
+def to_dataset(problem: Problem, result: IntegrationResult, *, method: str = "mol-cvode-bdf",
+               extra_attrs: dict | None = None) -> xr.Dataset:
+    """The output Dataset of INTERFACE.md for one integration (``result.y`` rows are
+    interleaved states with the three mass-balance states at the end)."""
     system, grid, p = problem.system, problem.grid, problem.params
     n = system.n
     Y = result.y
@@ -73,9 +75,10 @@ def to_dataset(problem: Problem, result: IntegrationResult) -> xr.Dataset:
     attrs = {
         "title": cfg["title"], "config": cfg.to_toml(),
         "status": "ok" if result.success else "failed", "message": result.message,
-        "method": "mol-cvode-bdf", "linear_solver": result.linear_solver,
+        "method": method, "linear_solver": result.linear_solver,
         "steps": result.steps, "rhs_evals": result.rhs_evals, "jac_evals": result.jac_evals,
         "linear_setups": result.linear_setups, "wall_time_s": result.wall_time_s,
+        **(extra_attrs or {}),
     }
     return build_dataset(
         x=grid.centres, x_edges=grid.edges, t=result.t, R=R, S=S,
