@@ -45,6 +45,35 @@ class IntegrationResult:
     stats: dict = field(default_factory=dict)
 
 
+class _Unconstrained(float):
+    """The constraint type 0 ("no constraint"), in a form scikit-sundae accepts.
+
+    scikit-sundae 1.2 allocates CVODE's constraints vector with ``N_VNew_Serial``
+    (uninitialised memory) and writes only the listed indices, so every other entry
+    holds whatever was in memory: random constraints on ``S`` and the mass states,
+    or CVODE's "illegal values in constraints vector" (seen here, run to run).  So
+    every index must be listed; but its validator admits only -2, -1, 1, 2.  This
+    float equals 1 for that membership test and is stored as 0.0.
+    """
+
+    def __new__(cls):
+        return super().__new__(cls, 0.0)
+
+    def __eq__(self, other):
+        return other == 1 or float.__eq__(self, other)
+
+    __hash__ = float.__hash__
+
+
+def constraint_options(size: int, nonnegative) -> dict:
+    """``constraints_idx``/``constraints_type`` for CVODE: ``>= 0`` on ``nonnegative``,
+    explicitly unconstrained everywhere else (see :class:`_Unconstrained`)."""
+    types = [_Unconstrained()] * size
+    for i in np.asarray(nonnegative, dtype=int):
+        types[i] = 1
+    return {"constraints_idx": np.arange(size), "constraints_type": types}
+
+
 class _Counted:
     """Wraps the user callbacks and counts their calls."""
 
@@ -112,8 +141,7 @@ def integrate(rhs: Callable, y0: np.ndarray, t_out: np.ndarray, *,
     counted = _Counted(rhs, jac)
     opts = dict(method="BDF", rtol=rtol, atol=atol, max_num_steps=max(int(max_steps), 1))
     if nonnegative is not None and len(nonnegative):
-        opts["constraints_idx"] = np.asarray(nonnegative, dtype=int)
-        opts["constraints_type"] = np.ones(len(nonnegative), dtype=int)
+        opts.update(constraint_options(y0.size, nonnegative))
     if linear_solver == "band":
         if bandwidth is None:
             raise ValueError("the band solver needs the bandwidths")
