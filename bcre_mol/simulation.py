@@ -26,12 +26,15 @@ def choose_linear_solver(problem: Problem, requested: str) -> str:
 
     ``auto``: ``band`` (SUNDIALS' banded difference quotients, no Jacobian
     assembly, ``O(N)`` memory) unless the boundaries are periodic, whose
-    wrap-around makes the band as wide as the grid; then ``sparse`` with the
-    analytic Jacobian.  ``benchmarks/run.py`` measures the choice.
+    wrap-around makes the band as wide as the grid; then ``gmres`` preconditioned
+    by the sparse LU of ``I - gamma J`` with the analytic Jacobian.  Measured
+    (default example, t_end = 1): band 0.77 s vs sparse 2.1 s vs gmres 1.7 s at
+    4000 cells; periodic MUSCL advection at 400 cells, rtol 1e-10: gmres 3.4 s vs
+    sparse (SuperLU_MT) 11.3 s.  ``benchmarks/run.py`` re-measures the choice.
     """
     periodic = problem.config["boundary"]["left"] == "periodic"
     if requested == "auto":
-        return "sparse" if periodic else "band"
+        return "gmres" if periodic else "band"
     if requested == "band" and periodic:
         raise ConfigError("solver.linear_solver = 'band': not with periodic boundaries "
                           "(the wrap-around couples the first and last cells, so the band "
