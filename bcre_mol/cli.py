@@ -166,10 +166,19 @@ def build_parser() -> argparse.ArgumentParser:
     for ep in entry_points(group="bcre_mol.commands"):
         try:
             register = ep.load()
-        except ImportError:      # a plugin whose package is not importable: skip it
+        except ImportError as exc:   # keep the command, explain why it cannot run
+            _unavailable(sub, ep.name, exc)
             continue
         register(sub)
     return p
+
+
+def _unavailable(sub, name: str, exc: Exception) -> None:
+    def fail(args, _msg=f"{name}: unavailable ({exc.__class__.__name__}: {exc})"):
+        raise ConfigError(_msg)
+    q = sub.add_parser(name, help=f"(unavailable: {exc})")
+    q.add_argument("rest", nargs=argparse.REMAINDER)
+    q.set_defaults(func=fail)
 
 
 def main(argv: list[str] | None = None) -> int:
