@@ -1,0 +1,116 @@
+"""The bundled example configs (``bcre-mol examples``, ``bcre-mol example NAME``).
+
+Each example is one TOML file in this package, a complete and commented config that runs
+as it is:
+
+``avalanche``       the default run: equal in effect to an empty config (INTERFACE.md).
+``open-table``      pouring onto an empty table whose edge holds ``S = 0``: a heap grows to
+                    the repose slope.
+``fig3-diffusion``  the paper's figure 3: ``v = alpha dR/dx + delta`` (eq. IS1) spreads and
+                    lowers the bump, more for larger ``|alpha|``, vs a constant velocity.
+``fig4-front``      figure 4: ``v = beta R + delta`` steepens the downhill flank into a front.
+``fig5-barrier``    figure 5: the slope law (eq. velo) holds the grains against the uphill wall
+                    of a crater, more for a smaller ``v_s``, vs a slope-independent velocity.
+
+The figure examples (and ``open-table``) are comparisons: the file is the first variant and
+:data:`EXAMPLE_VARIANTS` lists the others as dotted-key overrides;
+:func:`run_comparison` runs them all.
+"""
+
+from __future__ import annotations
+
+import pathlib
+from importlib import resources
+from typing import Any
+
+from bcre_mol.errors import ConfigError
+
+__all__ = ["DEFAULT", "EXAMPLE_VARIANTS", "example_path", "example_text", "list_examples",
+           "load_example", "run_comparison"]
+
+DEFAULT = "avalanche"
+"""The example run when no config is given (it equals the built-in defaults)."""
+
+EXAMPLE_VARIANTS: dict[str, dict[str, dict[str, Any]]] = {
+    # the paper's panels (a) constant velocity, (b), (c) gradient law with two alpha < 0;
+    # the file is the larger |alpha|
+    "fig3-diffusion": {
+        "gradient, alpha = -1": {},
+        "gradient, alpha = -0.25": {"parameters.alpha": -0.25},
+        "constant v = 1": {"model.velocity": "constant"},
+    },
+    # beta > 0: the front forms on the downhill flank; beta = 0: the bump only diffuses;
+    # beta < 0: the front forms on the uphill flank
+    "fig4-front": {
+        "beta = 2": {},
+        "beta = 0": {"parameters.beta": 0.0},
+        "beta = -1": {"parameters.beta": -1.0},
+    },
+    # panels (b), (c) slope law with two v_s; (a) the same gradient law everywhere
+    "fig5-barrier": {
+        "slope law, v_s = 0.05": {},
+        "slope law, v_s = 0.25": {"parameters.v_s": 0.25},
+        "slope-independent": {"model.velocity": "gradient"},
+    },
+    # the signed exchange law fills the heap up to the wall; the modulus law grows a tent
+    "open-table": {
+        "boutreux exchange": {},
+        "alamino-prado exchange": {"model.exchange": "alamino-prado"},
+    },
+}
+"""For each comparison example: ``{label: {dotted_key: value}}``; the first label is the
+example file itself (no overrides)."""
+
+
+def _folder():
+    return resources.files(__name__)
+
+
+def list_examples() -> list[str]:
+    """The names of the bundled examples, sorted."""
+    return sorted(entry.name[: -len(".toml")] for entry in _folder().iterdir()
+                  if entry.name.endswith(".toml") and entry.is_file())
+
+
+def _check(name: str) -> str:
+    available = list_examples()
+    if not isinstance(name, str) or name not in available:
+        raise ConfigError(f"unknown example {name!r} (available: {', '.join(available)})")
+    return name
+
+
+def example_path(name: str) -> pathlib.Path:
+    """The file of the example ``name`` (the package is installed as files, not zipped)."""
+    return pathlib.Path(str(_folder() / f"{_check(name)}.toml"))
+
+
+def example_text(name: str) -> str:
+    """The TOML text of the example ``name``; :class:`ConfigError` if there is none."""
+    return (_folder() / f"{_check(name)}.toml").read_text(encoding="utf-8")
+
+
+def load_example(name: str):
+    """The example ``name`` as a validated :class:`bcre_mol.Config`."""
+    from bcre_mol.config import load_config
+
+    return load_config(example_text(name))
+
+
+def run_comparison(name: str, *, cells: int | None = None,
+                   t_end: float | None = None) -> dict:
+    """Run every variant of the example ``name``: ``{label: Dataset}`` in the order of
+    :data:`EXAMPLE_VARIANTS` (the example file first). ``cells`` and ``t_end`` override the
+    grid and the end time of every variant. An example without variants gives one entry,
+    labelled with its title.
+    """
+    from bcre_mol.simulation import simulate
+
+    base = load_example(name)
+    variants = EXAMPLE_VARIANTS.get(name, {base["title"]: {}})
+    common: dict[str, Any] = {}
+    if cells is not None:
+        common["grid.cells"] = cells
+    if t_end is not None:
+        common["time.t_end"] = t_end
+    return {label: simulate(base.with_overrides({**overrides, **common}))
+            for label, overrides in variants.items()}
