@@ -100,6 +100,14 @@ class SemiDiscreteSystem:
         self._Re = np.empty(n + 2 * GHOSTS)
         self._Se = np.empty(n + 2 * GHOSTS)
         self._assembler: JacobianAssembler | None = None
+        # a velocity law that reads no local quantity (``constant``) gives the same face
+        # velocities at every call: evaluate it once (read-only, shared by rhs and jac)
+        self._v_face = None
+        if not self.velocity_law.needs:
+            v = np.array(self.velocity_law(params, like=np.empty(n + 1)), dtype=float)
+            v.flags.writeable = False
+            self._v_face = v
+            self._v_face_sign = 1 if np.all(v >= 0.0) else (-1 if np.all(v < 0.0) else 0)
 
     # ------------------------------------------------------------------ fields
     def split(self, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -182,27 +190,18 @@ class SemiDiscreteSystem:
     def _flux(self, Re, Se, jac=False):
         """Face fluxes ``F_f``, ``f = 0 .. n`` (and their linear forms)."""
         g, p = GHOSTS, self.p
-        if jac:
-            q, qlin = self._face_locals(Re, Se, True)
-            v, dv = self.velocity_law(p, **q, jac=True)
-            uL, uR, dL, dR = face_states(Re, g, self.advection, self.limiter, jac=True)
-        else:
-            v = self.velocity_law(p, **self._face_locals(Re, Se, False))
-            uL, uR = face_states(Re, g, self.advection, self.limiter)
+        if not jac:
+            return self._flux_value(Re, Se)
+        q, qlin = self._face_locals(Re, Se, True)
+        v, dv = self.velocity_law(p, **q, jac=True)
+        uL, uR, dL, dR = face_states(Re, g, self.advection, self.limiter, jac=True)
         pos = v >= 0.0
         Rstar = np.where(pos, uL, uR)
         F = v * Rstar
         D = self.rolling.diffusion
         if D:
             F -= D * stencils.face_difference(Re, g, self.dx)
-        if self.bc.left == "wall":
-            F[0] = 0.0
-        elif self.bc.left == "inflow":
-            F[0] = self.bc.inflow_flux
-        if self.bc.right == "wall":
-            F[-1] = 0.0
-        if not jac:
-            return F
+        self._flux_boundaries(F)
         Flin = _axpy({}, Rstar, _chain(dv, qlin))
         for m in sorted(set(dL) | set(dR)):
             _axpy(Flin, v, {(RFIELD, m): np.where(pos, dL.get(m, 0.0), dR.get(m, 0.0))})
@@ -216,6 +215,36 @@ class SemiDiscreteSystem:
                 c[-1] = 0.0
             Flin[key] = c
         return F, Flin
+
+    def _flux_boundaries(self, F):
+        if self.bc.left == "wall":
+            F[0] = 0.0
+        elif self.bc.left == "inflow":
+            F[0] = self.bc.inflow_flux
+        if self.bc.right == "wall":
+            F[-1] = 0.0
+
+    def _flux_value(self, Re, Se):
+        """Face fluxes only (the right-hand side): the same arithmetic as the Jacobian
+        path, with fewer temporaries."""
+        g = GHOSTS
+        uL, uR = face_states(Re, g, self.advection, self.limiter)
+        v = self._v_face
+        if v is None:
+            v = self.velocity_law(self.p, **self._face_locals(Re, Se, False))
+            F = np.where(v >= 0.0, uL, uR)
+        elif self._v_face_sign > 0:
+            F = np.array(uL, dtype=float, copy=True) if uL.base is not None else uL
+        elif self._v_face_sign < 0:
+            F = np.array(uR, dtype=float, copy=True) if uR.base is not None else uR
+        else:
+            F = np.where(v >= 0.0, uL, uR)
+        F *= v
+        D = self.rolling.diffusion
+        if D:
+            F -= D * stencils.face_difference(Re, g, self.dx)
+        self._flux_boundaries(F)
+        return F
 
     def _sources(self, t):
         zero = None
@@ -233,7 +262,11 @@ class SemiDiscreteSystem:
         dR = ydot[0:2 * n:2]
         np.subtract(F[:-1], F[1:], out=dR)
         dR /= dx
-        dR -= self.rolling.exchange_factor * E
+        phi = self.rolling.exchange_factor
+        if phi == 1.0:
+            dR -= E
+        else:
+            dR -= phi * E
         ydot[1:2 * n:2] = E
         sR, sS = self._sources(t)
         total = 0.0

@@ -46,6 +46,17 @@ class GhostCells:
         if self.n < self.g or self.n < 2:
             raise ValueError(f"need at least max(2, g={self.g}) cells, got {self.n}")
         object.__setattr__(self, "_rules", self._build_rules())
+        # the rules as index arrays: ghost j = sum_t w[j, t] u[src[j, t]] + c[j]
+        width = max(len(terms) for _, terms, _ in self._rules)
+        dst = np.array([j for j, _, _ in self._rules], dtype=np.intp)
+        src = np.zeros((len(self._rules), width), dtype=np.intp)
+        w = np.zeros((len(self._rules), width))
+        for r, (_, terms, _) in enumerate(self._rules):
+            for t, (m, wt) in enumerate(terms):
+                src[r, t], w[r, t] = m, wt
+        const = np.array([c for _, _, c in self._rules], dtype=float)
+        object.__setattr__(self, "_vec", (dst, src, w, const, width == 1 and not const.any()
+                                          and bool(np.all(w == 1.0))))
 
     def _rule(self, kind: str, k: int, value: float):
         """Rule for ghost ``k`` (1-based outward) on the *left* side, in left-side indices."""
@@ -87,11 +98,11 @@ class GhostCells:
             out = np.empty(self.size + 0, dtype=np.result_type(u, float))
         g, n = self.g, self.n
         out[g:g + n] = u
-        for j, terms, c in self._rules:
-            val = c
-            for m, w in terms:
-                val = val + w * u[m]
-            out[j] = val
+        dst, src, w, const, copy_only = self._vec
+        if copy_only:                    # periodic, even, constant: plain copies
+            out[dst] = u[src[:, 0]]
+        else:
+            out[dst] = (w * u[src]).sum(axis=1) + const
         return out
 
     def matrix(self) -> tuple[sp.csr_matrix, np.ndarray]:

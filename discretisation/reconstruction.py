@@ -71,6 +71,37 @@ def superbee(a, b):
 LIMITERS: dict[str, Callable] = {
     "minmod": minmod, "vanleer": vanleer, "mc": mc, "superbee": superbee,
 }
+
+
+# --- value-only forms (the right-hand side needs no partials) -------------------------
+# Each returns exactly the ``sigma`` of its limiter above (same arithmetic, same order),
+# with fewer temporaries; ``face_states(jac=False)`` uses them.
+
+def _minmod_value(a, b):
+    ok = _agree(a, b)
+    return np.where(ok & (np.abs(a) <= np.abs(b)), a, np.where(ok, b, 0.0))
+
+
+def _vanleer_value(a, b):
+    p = a * b
+    ok = p > 0.0
+    num = 2.0 * a
+    num *= b
+    return np.divide(num, a + b, out=np.zeros_like(num), where=ok)
+
+
+def _mc_value(a, b):
+    return mc(a, b)[0]
+
+
+def _superbee_value(a, b):
+    return superbee(a, b)[0]
+
+
+LIMITER_VALUES: dict[str, Callable] = {
+    "minmod": _minmod_value, "vanleer": _vanleer_value, "mc": _mc_value,
+    "superbee": _superbee_value,
+}
 SCHEMES = ("upwind1", "muscl")
 
 
@@ -88,19 +119,23 @@ def face_states(ue: np.ndarray, g: int, scheme: str = "muscl", limiter: str = "v
         raise ValueError(f"unknown reconstruction {scheme!r}; allowed {SCHEMES}")
     if g < 2:
         raise ValueError("muscl needs two ghost cells")
-    phi = LIMITERS[limiter]
     # slopes for cells f-2 .. f+1 relative to each face are slices of one slope array
     n = ue.shape[0] - 2 * g
     d = np.diff(ue)                      # d[j] = ue[j+1] - ue[j]
     a, b = d[:-1], d[1:]                 # backward/forward differences of ext cells 1 .. n+2g-2
-    sig, sa, sb = phi(a, b)
     # ext cell e has slope index e-1 ; face f: left cell ext g-1+f, right cell ext g+f
     lo = g - 2
+    if not jac:
+        # only the slopes of ext cells g-1 .. g+n are read
+        sig = LIMITER_VALUES[limiter](a[lo:lo + n + 2], b[lo:lo + n + 2])
+        sig *= 0.5
+        uL = face_view(ue, g, 0) + sig[:n + 1]
+        uR = face_view(ue, g, 1) - sig[1:]
+        return uL, uR
+    sig, sa, sb = LIMITERS[limiter](a, b)
     sL, sR = sig[lo:lo + n + 1], sig[lo + 1:lo + n + 2]
     uL = face_view(ue, g, 0) + 0.5 * sL
     uR = face_view(ue, g, 1) - 0.5 * sR
-    if not jac:
-        return uL, uR
     aL, bL = sa[lo:lo + n + 1], sb[lo:lo + n + 1]
     aR, bR = sa[lo + 1:lo + n + 2], sb[lo + 1:lo + n + 2]
     # sigma_j depends on u_{j-1} (-a'), u_j (a' - b'), u_{j+1} (b')

@@ -63,8 +63,14 @@ def godunov_abs(ue, g, dx, jac=False):
     backward/forward differences: upwind for characteristics that leave a kink,
     so craters and ridges do not oscillate as with ``|central|``.
     """
-    pm = backward(ue, g, dx)
-    pp = forward(ue, g, dx)
+    n = ue.shape[0] - 2 * g
+    d = np.subtract(ue[g:g + n + 1], ue[g - 1:g + n])
+    d /= dx
+    pm, pp = d[:-1], d[1:]              # backward, forward differences (same arithmetic)
+    if not jac:
+        val = np.negative(pp)
+        np.maximum(val, pm, out=val)
+        return np.maximum(val, 0.0, out=val)
     a = np.maximum(pm, 0.0)
     b = -np.minimum(pp, 0.0)
     val = np.maximum(a, b)
