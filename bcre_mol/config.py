@@ -79,6 +79,7 @@ _SCHEMA: dict[str, dict[str, _Field]] = {
         "beta": _float(0.0),
         "delta": _float(1.0),
         "v_s": _float(0.1),
+        "slope_switch_width": _float(0.0, **_NONNEGATIVE),
         "beta_e": _float(1.0, **_NONNEGATIVE),
     },
     "boundary": {

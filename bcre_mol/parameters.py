@@ -13,7 +13,9 @@ class Parameters:
     ``tan_theta_r`` tangent of the angle of repose, ``diffusion`` D of eq. B1,
     ``v`` constant velocity, ``alpha, beta, delta`` of the gradient expansion
     ``v = alpha dR/dx + beta R + delta``, ``v_s`` velocity up a positive slope
-    (eq. velo), ``beta_e`` thermodynamic exchange coefficient (eq. EE2).
+    (eq. velo), ``slope_switch_width`` optional width (in ``dh/dx``) of a smoothed
+    switch between the two branches of eq. velo (0: the paper's sharp switch),
+    ``beta_e`` thermodynamic exchange coefficient (eq. EE2).
     """
 
     gamma: float = 1.0
@@ -28,6 +30,7 @@ class Parameters:
     beta: float = 0.0
     delta: float = 1.0
     v_s: float = 0.1
+    slope_switch_width: float = 0.0
     beta_e: float = 1.0
 
     @classmethod

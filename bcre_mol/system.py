@@ -136,7 +136,9 @@ class SemiDiscreteSystem:
             q["dRdx"], d = stencils.face_difference(Re, g, dx, jac=True)
             lin["dRdx"] = _lin(RFIELD, d)
         if "dhdx" in needs:
-            q["dhdx"] = stencils.face_difference(Se, g, dx) / self.p.rho_s
+            dS, d = stencils.face_difference(Se, g, dx, jac=True)
+            q["dhdx"] = dS / self.p.rho_s
+            lin["dhdx"] = _lin(SFIELD, {k: c / self.p.rho_s for k, c in d.items()})
         if "absdS" in needs:
             dS, d = stencils.face_difference(Se, g, dx, jac=True)
             q["absdS"] = np.abs(dS)
@@ -158,6 +160,7 @@ class SemiDiscreteSystem:
             dS, d = diff(Se, g, dx, jac=True)
             q["dSdx"], lin["dSdx"] = dS, _lin(SFIELD, d)
             q["dhdx"] = dS / self.p.rho_s
+            lin["dhdx"] = _lin(SFIELD, {k: c / self.p.rho_s for k, c in d.items()})
         if "absdS" in names:
             fn = stencils.godunov_abs if self.slope == "upwind" else stencils.central_abs
             q["absdS"], d = fn(Se, g, dx, jac=True); lin["absdS"] = _lin(SFIELD, d)

@@ -61,13 +61,27 @@ def slope(p: Parameters, *, R, dRdx, dhdx, jac=False, **_):
 
     ``v = alpha dR/dx + beta R + delta`` where ``dh/dx <= 0`` (downhill),
     ``v = v_s`` where ``dh/dx > 0`` (grains climbing a barrier of static grains).
+
+    The sharp switch makes ``dR/dt`` discontinuous in the state: where the static
+    surface is flat and evolving (a crater bottom with exchange), ``dh/dx`` chatters
+    around 0 and an implicit integrator crawls.  ``slope_switch_width = eps > 0``
+    replaces the step by ``w = (1 - tanh(dh/dx / eps)) / 2``,
+    ``v = w v_gradient + (1 - w) v_s`` (a regularisation of eq. velo; 0 keeps it exact).
     """
-    down = dhdx <= 0.0
     vg = p.alpha * dRdx + p.beta * R + p.delta
-    v = np.where(down, vg, p.v_s)
+    eps = p.slope_switch_width
+    if eps > 0.0:
+        th = np.tanh(dhdx / eps)
+        w = 0.5 * (1.0 - th)
+    else:
+        w = (dhdx <= 0.0).astype(float)
+    v = w * vg + (1.0 - w) * p.v_s
     if not jac:
         return v
-    return v, {"R": np.where(down, p.beta, 0.0), "dRdx": np.where(down, p.alpha, 0.0)}
+    d = {"R": w * p.beta, "dRdx": w * p.alpha}
+    if eps > 0.0:
+        d["dhdx"] = -0.5 * (1.0 - th * th) / eps * (vg - p.v_s)
+    return v, d
 
 
 @_register("equivalent", needs=("R", "absdS", "d2S"))

@@ -79,3 +79,10 @@ def test_bandwidth_is_interleaved_and_small():
     pb = build_problem(_config("alamino-prado", "equivalent", "muscl"))
     a = pb.system.assembler
     assert a.lower <= 5 and a.upper <= 5      # 2 * radius + 1 with radius 2
+
+
+@pytest.mark.parametrize("exchange", ["alamino-prado", "thermodynamic"])
+def test_jacobian_smoothed_slope_switch(exchange):
+    """With parameters.slope_switch_width > 0 the slope law depends smoothly on dh/dx."""
+    cfg = _config(exchange, "slope", "muscl").with_overrides({"parameters.slope_switch_width": 0.5})
+    _check(cfg)

@@ -118,3 +118,14 @@ def test_velocity_partials(name):
         up = dict(q, **{key: q[key] + h}); dn = dict(q, **{key: q[key] - h})
         num = (law(P, like=A([0.0]), **up) - law(P, like=A([0.0]), **dn)) / (2 * h)
         assert float(np.asarray(val).ravel()[0]) == pytest.approx(float(num[0]), rel=1e-6, abs=1e-9)
+
+
+def test_smoothed_slope_switch():
+    from dataclasses import replace
+    p = replace(P, slope_switch_width=0.1)
+    law = VELOCITY_LAWS["slope"]
+    vg = -0.3 * 0.4 + 0.5 * 0.2 + 1.0
+    at = lambda s: float(law(p, R=A([0.2]), dRdx=A([0.4]), dhdx=A([s]))[0])
+    assert at(0.0) == pytest.approx(0.5 * (vg + 0.05))          # midway on the switch
+    assert at(-1.0) == pytest.approx(vg, rel=1e-8)              # 10 widths downhill
+    assert at(1.0) == pytest.approx(0.05, rel=1e-7)             # 10 widths uphill

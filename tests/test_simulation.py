@@ -118,3 +118,16 @@ def test_thermodynamic_equivalent_equals_alamino_prado_run():
     np.testing.assert_allclose(th.S.isel(t=-1), ap.S.isel(t=-1), atol=1e-8)
     np.testing.assert_allclose(th.R.isel(t=-1), ap.R.isel(t=-1), atol=1e-8)
     np.testing.assert_allclose(th.exchange.isel(t=0), ap.exchange.isel(t=0), rtol=1e-12, atol=1e-15)
+
+
+def test_smoothed_slope_switch_makes_the_barrier_with_exchange_tractable():
+    """fig5-barrier with the exchange on: the sharp switch of eq. velo chatters at the
+    crater bottom (measured: > 20000 steps to reach t = 2.3); a switch width of 0.02
+    in dh/dx takes ~1500 steps to t = 6.  We require completion within 6000 steps."""
+    from bcre_mol.examples import load_example
+    cfg = load_example("fig5-barrier").with_overrides({
+        "parameters.gamma": 0.1, "parameters.slope_switch_width": 0.02,
+        "solver.max_steps": 6000})
+    ds = bcre_mol.simulate(cfg)
+    assert ds.attrs["status"] == "ok" and float(ds.t[-1]) == pytest.approx(6.0)
+    assert float(abs(ds.mass_error).max()) < 1e-6 * float(ds.mass[0])
