@@ -51,9 +51,8 @@ def solve(problem: Problem, progress: Callable[[float, int], None] | None = None
     analytic = s["jacobian"] == "analytic"
     asm = system.assembler if linsolver != "band" else None
     bandwidth = None
-    if linsolver == "band":
-        asm_bw = system.assembler
-        bandwidth = (asm_bw.lower, asm_bw.upper)
+    if linsolver == "band":   # the band only: no full-size pattern (memory at 10^6 cells)
+        bandwidth = system.bandwidths()
     return integrate(
         system.rhs, problem.y0, problem.t_out,
         jac=system.jacobian if (analytic and linsolver != "band") else None,

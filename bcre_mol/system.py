@@ -86,6 +86,7 @@ class SemiDiscreteSystem:
                  ghost_R: GhostCells, ghost_S: GhostCells, boundaries: Boundaries,
                  source_R: Callable[[float], np.ndarray] | None = None,
                  source_S: Callable[[float], np.ndarray] | None = None) -> None:
+        self._init_kwargs = {k: v for k, v in locals().items() if k not in ("self", "n")}
         self.grid, self.p = grid, params
         self.n = n = grid.cells
         self.dx = grid.dx
@@ -326,6 +327,28 @@ class SemiDiscreteSystem:
             self._assembler = JacobianAssembler(self.n, 2, [self.ghost_R, self.ghost_S],
                                                 blocks, size=self.size)
         return self._assembler
+
+    def bandwidths(self) -> tuple[int, int]:
+        """``(lower, upper)`` half-bandwidths of :meth:`pattern`, without building the
+        pattern at full size (at 10^6 cells that costs ~0.5 GB and seconds, and the band
+        solver never needs it).  The band of a non-periodic pattern does not depend on the
+        number of cells (the stencil offsets, the ghost folding near the ends and the
+        ``Q_out`` row are the same on every grid), so it is read off a 16-cell copy of
+        this system; a periodic pattern (no useful band) or a built one is used as is."""
+        small_n = 16
+        if (self._assembler is not None or self.n <= 4 * small_n
+                or self.ghost_R.left == "periodic" or self.ghost_S.left == "periodic"):
+            a = self.assembler
+            return a.lower, a.upper
+        from dataclasses import replace
+
+        kw = dict(self._init_kwargs)
+        g = self.grid
+        kw.update(grid=UniformGrid(g.x_min, g.x_max, small_n),
+                  ghost_R=replace(self.ghost_R, n=small_n),
+                  ghost_S=replace(self.ghost_S, n=small_n), source_R=None, source_S=None)
+        a = SemiDiscreteSystem(**kw).assembler
+        return a.lower, a.upper
 
     def jacobian(self, t: float, y: np.ndarray, JJ: np.ndarray) -> None:
         """Write the analytic Jacobian ``df/dy`` into ``JJ`` (CSC data of :meth:`pattern`)."""
