@@ -130,7 +130,9 @@ class SemiDiscreteSystem:
     def _face_locals(self, Re, Se, jac):
         """Arguments of the velocity law at faces (and their linear forms)."""
         g, dx, needs = GHOSTS, self.dx, self.velocity_law.needs
-        q, lin = {"like": np.empty(self.n + 1)}, {}
+        q, lin = {"like": np.empty(Re.shape[0] - 2 * g + 1)}, {}
+        if not jac:
+            return self._face_values(Re, Se, q)
         if "R" in needs:
             q["R"], d = stencils.face_mean(Re, g, jac=True); lin["R"] = _lin(RFIELD, d)
         if "dRdx" in needs:
@@ -148,10 +150,46 @@ class SemiDiscreteSystem:
             q["d2S"], d = stencils.face_second(Se, g, dx, jac=True); lin["d2S"] = _lin(SFIELD, d)
         return (q, lin) if jac else q
 
+    def _face_values(self, Re, Se, q):
+        """:meth:`_face_locals` without the linear forms (same values)."""
+        g, dx, needs = GHOSTS, self.dx, self.velocity_law.needs
+        if "R" in needs:
+            q["R"] = stencils.face_mean(Re, g)
+        if "dRdx" in needs:
+            q["dRdx"] = stencils.face_difference(Re, g, dx)
+        if "dhdx" in needs:
+            q["dhdx"] = stencils.face_difference(Se, g, dx) / self.p.rho_s
+        if "absdS" in needs:
+            q["absdS"] = np.abs(stencils.face_difference(Se, g, dx))
+        if "d2S" in needs:
+            q["d2S"] = stencils.face_second(Se, g, dx)
+        return q
+
+    def _cell_values(self, Re, Se, names, q):
+        """:meth:`_cell_locals` without the linear forms (same values)."""
+        g, dx = GHOSTS, self.dx
+        if "R" in names:
+            q["R"] = stencils.cell_view(Re, g, 0)
+        if "dRdx" in names:
+            q["dRdx"] = stencils.central(Re, g, dx)
+        if "dSdx" in names or "dhdx" in names:
+            diff = stencils.forward if self.slope == "upwind" else stencils.central
+            dS = diff(Se, g, dx)
+            q["dSdx"] = dS
+            q["dhdx"] = dS / self.p.rho_s
+        if "absdS" in names:
+            fn = stencils.godunov_abs if self.slope == "upwind" else stencils.central_abs
+            q["absdS"] = fn(Se, g, dx)
+        if "d2S" in names:
+            q["d2S"] = stencils.second(Se, g, dx)
+        return q
+
     def _cell_locals(self, Re, Se, names, jac):
         """Arguments of the exchange / velocity laws at cell centres."""
         g, dx = GHOSTS, self.dx
-        q, lin = {"like": np.empty(self.n)}, {}
+        q, lin = {"like": np.empty(Re.shape[0] - 2 * g)}, {}
+        if not jac:
+            return self._cell_values(Re, Se, names, q)
         if "R" in names:
             q["R"] = stencils.cell_view(Re, g, 0); lin["R"] = {(RFIELD, 0): 1.0}
         if "dRdx" in names:
@@ -228,12 +266,15 @@ class SemiDiscreteSystem:
         if self.bc.right == "wall":
             F[-1] = 0.0
 
-    def _flux_value(self, Re, Se):
+    def _flux_value(self, Re, Se, first=True, last=True, f0=0):
         """Face fluxes only (the right-hand side): the same arithmetic as the Jacobian
-        path, with fewer temporaries."""
+        path, with fewer temporaries.  ``Re``, ``Se`` may be a chunk of the extended
+        arrays (faces ``f0 ..``); ``first`` / ``last``: it holds the boundary face."""
         g = GHOSTS
         uL, uR = face_states(Re, g, self.advection, self.limiter)
         v = self._v_face
+        if v is not None:
+            v = v[f0:f0 + uL.shape[0]]
         if v is None:
             v = self.velocity_law(self.p, **self._face_locals(Re, Se, False))
             F = np.where(v >= 0.0, uL, uR)
@@ -247,7 +288,16 @@ class SemiDiscreteSystem:
         D = self.rolling.diffusion
         if D:
             F -= D * stencils.face_difference(Re, g, self.dx)
-        self._flux_boundaries(F)
+        if first and last:
+            self._flux_boundaries(F)
+        else:
+            if first:
+                if self.bc.left == "wall":
+                    F[0] = 0.0
+                elif self.bc.left == "inflow":
+                    F[0] = self.bc.inflow_flux
+            if last and self.bc.right == "wall":
+                F[-1] = 0.0
         return F
 
     def _sources(self, t):
@@ -257,25 +307,44 @@ class SemiDiscreteSystem:
         return sR, sS
 
     # ----------------------------------------------------------------- rhs
+    #: cells per block of the right-hand side: every temporary of a block fits in the
+    #: L2 cache, and the peak memory of a call no longer grows with the grid
+    CHUNK = 32768
+
     def rhs(self, t: float, y: np.ndarray, ydot: np.ndarray) -> None:
-        """Write ``f(t, y)`` into ``ydot`` (in place, no allocation of state size)."""
-        n, dx = self.n, self.dx
+        """Write ``f(t, y)`` into ``ydot`` (in place, no allocation of state size).
+
+        Large grids are evaluated in blocks of :attr:`CHUNK` cells (each block reads
+        its stencil neighbours from the extended arrays): the laws are local, so the
+        values are exactly those of one pass over the whole grid."""
+        n, dx, g = self.n, self.dx, GHOSTS
         Re, Se = self._extend(y)
-        F = self._flux(Re, Se)
-        E = self._exchange(Re, Se)
-        dR = ydot[0:2 * n:2]
-        np.subtract(F[:-1], F[1:], out=dR)
-        dR /= dx
         phi = self.rolling.exchange_factor
-        if phi == 1.0:
-            dR -= E
-        else:
-            dR -= phi * E
-        ydot[1:2 * n:2] = E
+        F_first = F_last = 0.0
+        chunk = self.CHUNK if n > self.CHUNK else n
+        for i0 in range(0, n, chunk):
+            i1 = min(i0 + chunk, n)
+            first, last = i0 == 0, i1 == n
+            Rc, Sc = Re[i0:i1 + 2 * g], Se[i0:i1 + 2 * g]
+            F = self._flux_value(Rc, Sc, first, last, i0)
+            E = self._exchange(Rc, Sc)
+            dR = ydot[2 * i0:2 * i1:2]
+            np.subtract(F[:-1], F[1:], out=dR)
+            dR /= dx
+            if phi == 1.0:
+                dR -= E
+            else:
+                dR -= phi * E
+            ydot[2 * i0 + 1:2 * i1:2] = E
+            if first:
+                F_first = F[0]
+            if last:
+                F_last = F[-1]
+        F = (F_first, F_last)
         sR, sS = self._sources(t)
         total = 0.0
         if sR is not None:
-            dR += sR
+            ydot[0:2 * n:2] += sR
             total += sR.sum() * dx
         if sS is not None:
             ydot[1:2 * n:2] += sS
