@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import time as _time
 from dataclasses import dataclass, field
+from collections.abc import Sequence
 from typing import Callable
 
 import numpy as np
@@ -65,13 +66,38 @@ class _Unconstrained(float):
     __hash__ = float.__hash__
 
 
+_UNCONSTRAINED = _Unconstrained()
+
+
+class _ConstraintTypes(Sequence):
+    """The constraint types as a lazy sequence: ``1`` where the mask is set, else
+    :data:`_UNCONSTRAINED`.  A mask byte per entry instead of a list of references (16
+    MB at 10^6 cells, kept for the solver's lifetime inside scikit-sundae's options)."""
+
+    def __init__(self, mask: np.ndarray):
+        self._mask = mask
+
+    def __len__(self) -> int:
+        return int(self._mask.size)
+
+    def __getitem__(self, i):
+        if isinstance(i, slice):
+            return [self[j] for j in range(*i.indices(len(self)))]
+        return 1 if self._mask[i] else _UNCONSTRAINED
+
+    def __iter__(self):
+        for start in range(0, self._mask.size, 65536):
+            for flag in self._mask[start:start + 65536].tolist():
+                yield 1 if flag else _UNCONSTRAINED
+
+
 def constraint_options(size: int, nonnegative) -> dict:
     """``constraints_idx``/``constraints_type`` for CVODE: ``>= 0`` on ``nonnegative``,
-    explicitly unconstrained everywhere else (see :class:`_Unconstrained`)."""
-    types = [_Unconstrained()] * size
-    for i in np.asarray(nonnegative, dtype=int):
-        types[i] = 1
-    return {"constraints_idx": np.arange(size), "constraints_type": types}
+    explicitly unconstrained everywhere else (see :class:`_Unconstrained`).  Both are
+    lazy (a ``range`` and a mask-backed sequence): scikit-sundae only iterates them."""
+    mask = np.zeros(size, dtype=bool)
+    mask[np.asarray(nonnegative, dtype=int)] = True
+    return {"constraints_idx": range(size), "constraints_type": _ConstraintTypes(mask)}
 
 
 class _Counted:
@@ -167,7 +193,10 @@ def integrate(rhs: Callable, y0: np.ndarray, t_out: np.ndarray, *,
         solver = CVODE(counted.rhs, **opts)
     start = _time.perf_counter()
     solver.init_step(float(t_out[0]), y0)
-    ts, ys = [float(t_out[0])], [y0.copy()]
+    # outputs written into one preallocated array (no list + concatenation at the end)
+    Y = np.empty((t_out.size, y0.size))
+    Y[0] = y0
+    ts = [float(t_out[0])]
     steps, success, message = 0, True, "reached the final time"
     t_now, y_now = float(t_out[0]), y0
     for t_next in t_out[1:]:
@@ -187,14 +216,15 @@ def integrate(rhs: Callable, y0: np.ndarray, t_out: np.ndarray, *,
                 progress(t_now, steps)
         if not success:
             break
+        Y[len(ts)] = y_now
         ts.append(float(t_next))
-        ys.append(np.array(y_now, copy=True))
+    Y = Y[:len(ts)]
     if not success and t_now > ts[-1]:
         ts.append(t_now)
-        ys.append(np.array(y_now, copy=True))
+        Y = np.vstack([Y, np.asarray(y_now, float)[None, :]])
     wall = _time.perf_counter() - start
     return IntegrationResult(
-        t=np.asarray(ts), y=np.asarray(ys), success=success, message=message, steps=steps,
+        t=np.asarray(ts), y=Y, success=success, message=message, steps=steps,
         rhs_evals=counted.nrhs, jac_evals=counted.njac, linear_setups=counted.nsetup,
         wall_time_s=wall, linear_solver=linear_solver,
     )
