@@ -380,7 +380,7 @@ def goals(res: dict) -> list[dict]:
     if short:
         s6 = short[0]
         out.append(dict(goal="(info) 10^6 cells, t_end 0.01: seconds per step",
-                        value=s6["wall_s"] / max(s6["steps"], 1), met=True,
+                        value=s6["wall_s"] / max(s6["steps"], 1), met=None,
                         detail=f"{s6['steps']} steps, {s6['rhs_evals']} RHS in "
                                f"{s6['wall_s']:.1f} s"))
     for p in res.get("pde", []):
@@ -500,7 +500,8 @@ def main(argv=None) -> int:
     print(f"cold start (fresh process to first result, 10^3 cells): {json.dumps(cold)}")
     print()
     for g in res["goals"]:
-        print(f"[{'MET' if g['met'] else 'NOT MET'}] {g['goal']}: {_fmt(g['value'])}  {g['detail']}")
+        mark = "INFO" if g["met"] is None else "MET" if g["met"] else "NOT MET"
+        print(f"[{mark}] {g['goal']}: {_fmt(g['value'])}  {g['detail']}")
     with open(args.out, "w") as fh:
         json.dump(res, fh, indent=1, default=float)
     print(f"\nwrote {args.out} ({res['total_s']:.0f} s)")
