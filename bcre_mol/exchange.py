@@ -19,18 +19,12 @@ from typing import Callable
 
 import numpy as np
 
-from .parameters import Parameters
+from .parameters import Parameters, law_registry
 
 EXCHANGE_LAWS: dict[str, Callable] = {}
 
 
-def _register(name: str, needs: tuple[str, ...]):
-    def deco(fn):
-        fn.needs = needs
-        fn.law_name = name
-        EXCHANGE_LAWS[name] = fn
-        return fn
-    return deco
+_register = law_registry(EXCHANGE_LAWS)
 
 
 def positive_part(R):

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, fields
+from typing import Callable
 
 
 @dataclass(frozen=True)
@@ -37,3 +38,16 @@ class Parameters:
     def from_mapping(cls, m) -> "Parameters":
         names = {f.name for f in fields(cls)}
         return cls(**{k: float(v) for k, v in m.items() if k in names})
+
+
+def law_registry(registry: dict[str, Callable]):
+    """Decorator factory: ``@register("name", needs=(...))`` stores a law under its config
+    name in ``registry`` and records the local quantities it reads as ``law.needs``."""
+    def register(name: str, needs: tuple[str, ...]):
+        def deco(fn):
+            fn.needs = needs
+            fn.law_name = name
+            registry[name] = fn
+            return fn
+        return deco
+    return register

@@ -37,6 +37,7 @@ from dataclasses import dataclass
 from typing import Callable
 
 import numpy as np
+import scipy.sparse as sp
 
 from discretisation import GhostCells, JacobianAssembler, UniformGrid, face_states, stencils
 from discretisation.sparsity import Block, cell_blocks
@@ -301,9 +302,8 @@ class SemiDiscreteSystem:
         return F
 
     def _sources(self, t):
-        zero = None
-        sR = self.source_R(t) if self.source_R is not None else zero
-        sS = self.source_S(t) if self.source_S is not None else zero
+        sR = self.source_R(t) if self.source_R is not None else None
+        sS = self.source_S(t) if self.source_S is not None else None
         return sR, sS
 
     # ----------------------------------------------------------------- rhs
@@ -433,7 +433,6 @@ class SemiDiscreteSystem:
         """The analytic Jacobian as a scipy CSC matrix (tests, preconditioners)."""
         data = np.empty(self.assembler.nnz)
         self.jacobian(t, y, data)
-        import scipy.sparse as sp
         a = self.assembler
         return sp.csc_matrix((data, a.indices, a.indptr), shape=(self.size, self.size))
 
