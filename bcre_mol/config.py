@@ -97,7 +97,7 @@ _SCHEMA: dict[str, dict[str, _Field]] = {
     },
     "numerics": {
         "advection": _choice("muscl", "upwind1", "muscl"),
-        "limiter": _choice("vanleer", "minmod", "vanleer", "mc", "superbee"),
+        "limiter": _choice("vanleer", "minmod", "vanleer", "mc", "superbee", "vanalbada"),
         "slope": _choice("upwind", "upwind", "central"),
     },
     "solver": {

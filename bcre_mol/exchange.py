@@ -1,7 +1,7 @@
 """Exchange laws ``dS/dt = E`` between the rolling phase R and the static phase S.
 
-Sign convention (MODEL.md): ``E > 0`` accretion (rolling grains settle),
-``E < 0`` erosion.  Each law is a small pure function of *local* quantities
+Sign convention: ``E > 0`` accretion (rolling grains settle), ``E < 0`` erosion.  Each
+law is a small compiled function of the parameters ``p`` and of the *local* quantities
 
 ``R``      rolling mass per length (``max(R, 0)`` is used inside every law),
 ``dSdx``   signed slope of the static phase (``bcre``, ``boutreux``),
@@ -9,30 +9,34 @@ Sign convention (MODEL.md): ``E > 0`` accretion (rolling grains settle),
 ``d2S``    curvature ``d2S/dx2``,
 ``v``      rolling velocity (``thermodynamic``),
 
-and returns ``E`` or, with ``jac=True``, ``(E, {name: dE/dname})``.  Laws are looked
-up by their config name in :data:`EXCHANGE_LAWS`; ``law.needs`` lists the local
-quantities a law reads.
+always in this order, returning ``(E, (dE/dR, dE/ddSdx, dE/dabsdS, dE/dd2S, dE/dv))``.
+Laws are looked up by their config name in :data:`EXCHANGE_LAWS` (``law.needs`` lists
+the quantities a law reads); :func:`exchange_rate` is the dispatch the compiled cell
+loops use.
 """
 from __future__ import annotations
 
-from typing import Callable
-
 import numpy as np
 
-from .parameters import Parameters, law_registry
+from discretisation.jit import jit
 
-EXCHANGE_LAWS: dict[str, Callable] = {}
+from .parameters import LawFamily
+
+EXCHANGE_LAWS = LawFamily("exchange", ("R", "dSdx", "absdS", "d2S", "v"))
+
+BCRE, BOUTREUX, ALAMINO_PRADO, THERMODYNAMIC = 0, 1, 2, 3
 
 
-_register = law_registry(EXCHANGE_LAWS)
-
-
+@jit
 def positive_part(R):
     """``max(R, 0)`` and its derivative (0 for ``R <= 0``)."""
-    return np.maximum(R, 0.0), (R > 0.0).astype(float)
+    if R > 0.0:
+        return R, 1.0
+    return 0.0, 0.0
 
 
-def shielding(R, xi: float):
+@jit
+def shielding(R, xi):
     """Boutreux shielding ``c(R) = R xi' / (R + xi')`` (eq. MV2), with ``R -> max(R, 0)``.
 
     ``c ~ R`` for a thin rolling layer, ``c -> xi'`` for a thick one.
@@ -43,8 +47,9 @@ def shielding(R, xi: float):
     return Rp * xi / s, ind * (xi / s) ** 2
 
 
-@_register("bcre", needs=("R", "dSdx", "d2S"))
-def bcre(p: Parameters, *, R, dSdx, d2S, jac=False, **_):
+@EXCHANGE_LAWS.register("bcre", kind=BCRE, needs=("R", "dSdx", "d2S"))
+@jit
+def bcre(p, R, dSdx, absdS, d2S, v):
     """Original BCRE exchange in mass variables (eq. EE, i.e. B2 with h~ = h + x tan theta_r):
 
     ``dS/dt = R [gamma (dS/dx + rho_s tan theta_r) + kappa d2S/dx2]``.
@@ -54,14 +59,12 @@ def bcre(p: Parameters, *, R, dSdx, d2S, jac=False, **_):
     """
     Rp, ind = positive_part(R)
     bracket = p.gamma * (dSdx + p.rho_s * p.tan_theta_r) + p.kappa * d2S
-    E = Rp * bracket
-    if not jac:
-        return E
-    return E, {"R": ind * bracket, "dSdx": p.gamma * Rp, "d2S": p.kappa * Rp}
+    return Rp * bracket, (ind * bracket, p.gamma * Rp, 0.0, p.kappa * Rp, 0.0)
 
 
-@_register("boutreux", needs=("R", "dSdx", "d2S"))
-def boutreux(p: Parameters, *, R, dSdx, d2S, jac=False, **_):
+@EXCHANGE_LAWS.register("boutreux", kind=BOUTREUX, needs=("R", "dSdx", "d2S"))
+@jit
+def boutreux(p, R, dSdx, absdS, d2S, v):
     """Boutreux's shielded exchange (eq. MV2):
 
     ``dS/dt = c(R) [gamma (dS/dx + rho_s tan theta_r) + kappa d2S/dx2]``,
@@ -69,14 +72,12 @@ def boutreux(p: Parameters, *, R, dSdx, d2S, jac=False, **_):
     """
     c, dc = shielding(R, p.xi)
     bracket = p.gamma * (dSdx + p.rho_s * p.tan_theta_r) + p.kappa * d2S
-    E = c * bracket
-    if not jac:
-        return E
-    return E, {"R": dc * bracket, "dSdx": p.gamma * c, "d2S": p.kappa * c}
+    return c * bracket, (dc * bracket, p.gamma * c, 0.0, p.kappa * c, 0.0)
 
 
-@_register("alamino-prado", needs=("R", "absdS", "d2S"))
-def alamino_prado(p: Parameters, *, R, absdS, d2S, jac=False, **_):
+@EXCHANGE_LAWS.register("alamino-prado", kind=ALAMINO_PRADO, needs=("R", "absdS", "d2S"))
+@jit
+def alamino_prado(p, R, dSdx, absdS, d2S, v):
     """Alamino-Prado exchange (eqs. FV / FBE2), with the modulus of the slope:
 
     ``dS/dt = c(R) [gamma (rho_s tan theta_r - |dS/dx|) + kappa d2S/dx2]``.
@@ -86,14 +87,12 @@ def alamino_prado(p: Parameters, *, R, absdS, d2S, jac=False, **_):
     """
     c, dc = shielding(R, p.xi)
     bracket = p.gamma * (p.rho_s * p.tan_theta_r - absdS) + p.kappa * d2S
-    E = c * bracket
-    if not jac:
-        return E
-    return E, {"R": dc * bracket, "absdS": -p.gamma * c, "d2S": p.kappa * c}
+    return c * bracket, (dc * bracket, 0.0, -p.gamma * c, p.kappa * c, 0.0)
 
 
-@_register("thermodynamic", needs=("R", "v"))
-def thermodynamic(p: Parameters, *, R, v, jac=False, **_):
+@EXCHANGE_LAWS.register("thermodynamic", kind=THERMODYNAMIC, needs=("R", "v"))
+@jit
+def thermodynamic(p, R, dSdx, absdS, d2S, v):
     """Thermodynamic ("melting") exchange of section 5, with the *erosion* sign:
 
     ``dS/dt = -beta_e v R``,  ``beta_e = c mu g / (L xi) >= 0``.
@@ -101,10 +100,61 @@ def thermodynamic(p: Parameters, *, R, v, jac=False, **_):
     The paper prints eq. EE2 as ``dS/dt = +beta v R``, but its next result
     ``q = (beta v - dv/dx) R``, its picture (static grains receive energy, melt and
     start to roll) and its derived "equivalent" velocity all need the static phase
-    to *lose* mass where grains roll downhill: we use ``-beta_e v R`` (MODEL.md).
+    to *lose* mass where grains roll downhill: we use ``-beta_e v R``.
     """
     Rp, ind = positive_part(R)
-    E = -p.beta_e * v * Rp
-    if not jac:
-        return E
-    return E, {"R": -p.beta_e * v * ind, "v": -p.beta_e * Rp}
+    return -p.beta_e * v * Rp, (-p.beta_e * v * ind, 0.0, 0.0, 0.0, -p.beta_e * Rp)
+
+
+@jit
+def exchange_rate(kind, p, R, dSdx, absdS, d2S, v):
+    """The exchange law number ``kind`` (``EXCHANGE_LAWS[name].kind``)."""
+    if kind == BCRE:
+        return bcre(p, R, dSdx, absdS, d2S, v)
+    if kind == BOUTREUX:
+        return boutreux(p, R, dSdx, absdS, d2S, v)
+    if kind == ALAMINO_PRADO:
+        return alamino_prado(p, R, dSdx, absdS, d2S, v)
+    return thermodynamic(p, R, dSdx, absdS, d2S, v)
+
+
+@jit
+def _array_map(kind, p, R, dSdx, absdS, d2S, v, out, d):
+    for i in range(out.shape[0]):
+        E, dE = exchange_rate(kind, p, R[i], dSdx[i], absdS[i], d2S[i], v[i])
+        out[i] = E
+        for k in range(5):
+            d[k, i] = dE[k]
+
+
+EXCHANGE_LAWS.array_map = _array_map
+
+
+@jit
+def _shielding_map(R, xi, c, dc):
+    for i in range(R.shape[0]):
+        c[i], dc[i] = shielding(R[i], xi)
+
+
+def shielding_array(R, xi: float):
+    """:func:`shielding` on an array: ``(c, dc/dR)`` of the same shape as ``R``."""
+    R = np.asarray(R, dtype=float)
+    flat = np.ascontiguousarray(R).ravel()
+    c, dc = np.empty_like(flat), np.empty_like(flat)
+    _shielding_map(flat, float(xi), c, dc)
+    return c.reshape(R.shape), dc.reshape(R.shape)
+
+
+@jit
+def _positive_map(R, Rp, ind):
+    for i in range(R.shape[0]):
+        Rp[i], ind[i] = positive_part(R[i])
+
+
+def positive_part_array(R):
+    """:func:`positive_part` on an array: ``(max(R, 0), 1 where R > 0 else 0)``."""
+    R = np.asarray(R, dtype=float)
+    flat = np.ascontiguousarray(R).ravel()
+    Rp, ind = np.empty_like(flat), np.empty_like(flat)
+    _positive_map(flat, Rp, ind)
+    return Rp.reshape(R.shape), ind.reshape(R.shape)

@@ -1,41 +1,42 @@
 """Velocity laws ``v`` of the rolling phase (section 4 and the end of section 5).
 
-Each law is a pure function of local quantities (evaluated at faces for the
-flux and at cell centres for output and for the thermodynamic exchange):
+Each law is a small compiled function of the parameters ``p`` and of the local
+quantities (evaluated at faces for the flux, at cell centres for the output and for the
+thermodynamic exchange), always in this order:
 
 ``R``      rolling mass per length,
 ``dRdx``   its gradient,
 ``dhdx``   slope of the static surface ``dh/dx = (dS/dx) / rho_s`` (``slope`` law),
 ``absdS``  ``|dS/dx|`` and ``d2S`` ``d2S/dx2`` (``equivalent`` law),
 
-returning ``v`` or, with ``jac=True``, ``(v, {name: dv/dname})``.  Downhill is +x,
-so a positive ``v`` carries grains downhill.  Laws are looked up by config name
-in :data:`VELOCITY_LAWS`.
+returning ``(v, (dv/dR, dv/ddRdx, dv/ddhdx, dv/dabsdS, dv/dd2S))``.  Downhill is +x, so a
+positive ``v`` carries grains downhill.  Laws are looked up by config name in
+:data:`VELOCITY_LAWS`; :func:`velocity` is the dispatch the compiled cell loops use.
 """
 from __future__ import annotations
 
-from typing import Callable
+import math
 
-import numpy as np
+from discretisation.jit import jit
 
 from .exchange import positive_part
-from .parameters import Parameters, law_registry
+from .parameters import LawFamily
 
-VELOCITY_LAWS: dict[str, Callable] = {}
+VELOCITY_LAWS = LawFamily("velocity", ("R", "dRdx", "dhdx", "absdS", "d2S"))
+
+CONSTANT, GRADIENT, SLOPE, EQUIVALENT = 0, 1, 2, 3
 
 
-_register = law_registry(VELOCITY_LAWS)
-
-
-@_register("constant", needs=())
-def constant(p: Parameters, *, like, jac=False, **_):
+@VELOCITY_LAWS.register("constant", kind=CONSTANT, needs=())
+@jit
+def constant(p, R, dRdx, dhdx, absdS, d2S):
     """Constant velocity ``v`` (BCRE, Makse's eq. Mak)."""
-    v = np.full_like(like, p.v, dtype=float)
-    return (v, {}) if jac else v
+    return p.v, (0.0, 0.0, 0.0, 0.0, 0.0)
 
 
-@_register("gradient", needs=("R", "dRdx"))
-def gradient(p: Parameters, *, R, dRdx, jac=False, **_):
+@VELOCITY_LAWS.register("gradient", kind=GRADIENT, needs=("R", "dRdx"))
+@jit
+def gradient(p, R, dRdx, dhdx, absdS, d2S):
     """Gradient expansion, profile (1) of section 4: ``v = alpha dR/dx + beta R + delta``.
 
     In the mass-conserving equation (MC) it gives eq. IS1:
@@ -43,14 +44,12 @@ def gradient(p: Parameters, *, R, dRdx, jac=False, **_):
     a diffusion ``-alpha R`` (so ``alpha <= 0``) and, for ``beta != 0``, an advection
     speed growing with ``R`` that steepens one flank into a front.
     """
-    v = p.alpha * dRdx + p.beta * R + p.delta
-    if not jac:
-        return v
-    return v, {"R": np.full_like(v, p.beta), "dRdx": np.full_like(v, p.alpha)}
+    return p.alpha * dRdx + p.beta * R + p.delta, (p.beta, p.alpha, 0.0, 0.0, 0.0)
 
 
-@_register("slope", needs=("R", "dRdx", "dhdx"))
-def slope(p: Parameters, *, R, dRdx, dhdx, jac=False, **_):
+@VELOCITY_LAWS.register("slope", kind=SLOPE, needs=("R", "dRdx", "dhdx"))
+@jit
+def slope(p, R, dRdx, dhdx, absdS, d2S):
     """Slope-dependent velocity, profile (2) of section 4 (eq. velo):
 
     ``v = alpha dR/dx + beta R + delta`` where ``dh/dx <= 0`` (downhill),
@@ -65,21 +64,19 @@ def slope(p: Parameters, *, R, dRdx, dhdx, jac=False, **_):
     vg = p.alpha * dRdx + p.beta * R + p.delta
     eps = p.slope_switch_width
     if eps > 0.0:
-        th = np.tanh(dhdx / eps)
+        th = math.tanh(dhdx / eps)
         w = 0.5 * (1.0 - th)
+        dw = -0.5 * (1.0 - th * th) / eps
     else:
-        w = (dhdx <= 0.0).astype(float)
+        w = 1.0 if dhdx <= 0.0 else 0.0
+        dw = 0.0
     v = w * vg + (1.0 - w) * p.v_s
-    if not jac:
-        return v
-    d = {"R": w * p.beta, "dRdx": w * p.alpha}
-    if eps > 0.0:
-        d["dhdx"] = -0.5 * (1.0 - th * th) / eps * (vg - p.v_s)
-    return v, d
+    return v, (w * p.beta, w * p.alpha, dw * (vg - p.v_s), 0.0, 0.0)
 
 
-@_register("equivalent", needs=("R", "absdS", "d2S"))
-def equivalent(p: Parameters, *, R, absdS, d2S, jac=False, **_):
+@VELOCITY_LAWS.register("equivalent", kind=EQUIVALENT, needs=("R", "absdS", "d2S"))
+@jit
+def equivalent(p, R, dRdx, dhdx, absdS, d2S):
     """The velocity that makes the thermodynamic exchange equal the Alamino-Prado law
     (end of section 5, with the erosion sign of :func:`bcre_mol.exchange.thermodynamic`):
 
@@ -91,7 +88,29 @@ def equivalent(p: Parameters, *, R, absdS, d2S, jac=False, **_):
     s = Rp + p.xi
     bracket = p.gamma * (p.rho_s * p.tan_theta_r - absdS) + p.kappa * d2S
     pref = -(p.xi / p.beta_e) / s
-    v = pref * bracket
-    if not jac:
-        return v
-    return v, {"R": -pref / s * ind * bracket, "absdS": -p.gamma * pref, "d2S": p.kappa * pref}
+    return pref * bracket, (-pref / s * ind * bracket, 0.0, 0.0, -p.gamma * pref,
+                            p.kappa * pref)
+
+
+@jit
+def velocity(kind, p, R, dRdx, dhdx, absdS, d2S):
+    """The velocity law number ``kind`` (``VELOCITY_LAWS[name].kind``)."""
+    if kind == CONSTANT:
+        return constant(p, R, dRdx, dhdx, absdS, d2S)
+    if kind == GRADIENT:
+        return gradient(p, R, dRdx, dhdx, absdS, d2S)
+    if kind == SLOPE:
+        return slope(p, R, dRdx, dhdx, absdS, d2S)
+    return equivalent(p, R, dRdx, dhdx, absdS, d2S)
+
+
+@jit
+def _array_map(kind, p, R, dRdx, dhdx, absdS, d2S, out, d):
+    for i in range(out.shape[0]):
+        v, dv = velocity(kind, p, R[i], dRdx[i], dhdx[i], absdS[i], d2S[i])
+        out[i] = v
+        for k in range(5):
+            d[k, i] = dv[k]
+
+
+VELOCITY_LAWS.array_map = _array_map

@@ -1,15 +1,20 @@
 """Grids, ghost cells, reconstructions, stencils and sparsity patterns.
 
 No physics lives here: nothing in this package knows about sand, rolling grains
-or the BCRE parameters.  :mod:`bcre_mol` builds the model on top of it.
+or the BCRE parameters.  :mod:`bcre_mol` builds the model on top of it.  Stencils,
+limiters and the ghost-cell builder are compiled scalar functions (:mod:`.jit`) that
+the model's cell loops call; each also has an array form for tests and for the
+splitting reference.
 """
-from .ghost import GhostCells, KINDS as GHOST_KINDS
+from .ghost import GhostCells, KINDS as GHOST_KINDS, extend_strided
 from .grid import UniformGrid
-from .reconstruction import LIMITERS, SCHEMES, face_states
+from .reconstruction import (LIMITER_NAMES, LIMITERS, LIMITERS_SMOOTH, LIMITERS_TVD, SCHEMES,
+                             face_states_array)
 from .sparsity import Block, JacobianAssembler, cell_blocks
 from . import stencils
 
 __all__ = [
-    "UniformGrid", "GhostCells", "GHOST_KINDS", "face_states", "LIMITERS", "SCHEMES",
+    "UniformGrid", "GhostCells", "GHOST_KINDS", "extend_strided", "face_states_array",
+    "LIMITERS", "LIMITER_NAMES", "LIMITERS_TVD", "LIMITERS_SMOOTH", "SCHEMES",
     "Block", "JacobianAssembler", "cell_blocks", "stencils",
 ]

@@ -23,6 +23,8 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 
+from .jit import jit
+
 KINDS = ("periodic", "even", "constant", "linear", "odd")
 
 
@@ -105,6 +107,13 @@ class GhostCells:
             out[dst] = (w * u[src]).sum(axis=1) + const
         return out
 
+    def rules(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """The ghost rules as arrays ``(dst, src, w, const)`` for :func:`extend_strided`:
+        ghost ``dst[r]`` of the extended array is ``sum_t w[r, t] u[src[r, t]] + const[r]``."""
+        dst, src, w, const, _ = self._vec
+        return dst.copy(), src.copy(), w.copy(), const.copy()
+
+
     def matrix(self) -> tuple[sp.csr_matrix, np.ndarray]:
         """``(G, c)`` with ``extend(u) == G @ u + c``; ``G`` is ``(n + 2g, n)`` CSR."""
         g, n = self.g, self.n
@@ -121,3 +130,17 @@ class GhostCells:
         G = sp.coo_matrix((vals, (rows, cols)), shape=(self.size, n)).tocsr()
         G.sum_duplicates()
         return G, const
+
+
+@jit
+def extend_strided(y, stride, offset, n, g, dst, src, w, const, out):
+    """Compiled :meth:`GhostCells.extend` of the field ``u_i = y[offset + stride i]`` of an
+    interleaved state into ``out`` (length ``n + 2 g``), with the rules of
+    :meth:`GhostCells.rules`."""
+    for i in range(n):
+        out[g + i] = y[offset + stride * i]
+    for r in range(dst.shape[0]):
+        acc = const[r]
+        for t in range(src.shape[1]):
+            acc += w[r, t] * y[offset + stride * src[r, t]]
+        out[dst[r]] = acc

@@ -1,144 +1,218 @@
-"""Face reconstructions for upwind fluxes: ``upwind1`` and limited-linear ``muscl``.
+"""Face reconstructions for upwind fluxes: ``upwind1``, limited-linear ``muscl`` and
+``central``, each written once as a compiled scalar function with its partials.
 
-MUSCL: in cell ``j`` the limited slope ``sigma_j = phi(u_j - u_{j-1}, u_{j+1} - u_j)``;
-the state left of face ``j+1/2`` is ``u_j + sigma_j / 2`` and the state right of it
-``u_{j+1} - sigma_{j+1} / 2``.  Limiters are written as functions of the two
-one-sided differences ``(a, b)`` and return ``(sigma, dsigma/da, dsigma/db)``; all
-are TVD (Sweby region) and vanish when ``a b <= 0``.
+MUSCL: in cell ``j`` the slope ``sigma_j = phi(u_j - u_{j-1}, u_{j+1} - u_j)``; the state
+left of face ``j+1/2`` is ``u_j + sigma_j / 2`` and the state right of it
+``u_{j+1} - sigma_{j+1} / 2``.  A limiter ``phi(a, b, eps)`` of the two one-sided
+differences returns ``(sigma, dsigma/da, dsigma/db)``.
+
+TVD limiters (Sweby's region; ``sigma = 0`` when ``a b <= 0``): ``minmod``, ``vanleer``,
+``mc``, ``superbee``.  They are not differentiable at extrema, where ``a b`` changes
+sign: an implicit integrator's Newton iteration and error test then see a kink in the
+right-hand side every time an extremum crosses a cell.
+
+Smooth limiter: ``vanalbada``, van Albada's slope with a threshold ``eps``::
+
+    sigma = (a (b^2 + eps) + b (a^2 + eps)) / (a^2 + b^2 + 2 eps)
+
+a rational function with a positive denominator, so it is differentiable everywhere.
+Where ``a^2, b^2 >> eps`` it limits like a TVD limiter (``sigma -> 0`` beside a jump);
+where ``a^2, b^2 << eps`` it is the unlimited centred slope ``(a + b) / 2``.  With
+``eps = (K dx)^3`` (Venkatakrishnan's scaling) smooth extrema, whose one-sided
+differences are ``O(dx^2)``, are not clipped (second order, no kink), while jumps
+(``O(1)`` differences) are limited on every grid.
+
+``central``: both face states are the mean of the two neighbours (second order, no
+upwinding).
 """
 from __future__ import annotations
 
-from typing import Callable
-
 import numpy as np
 
+from .jit import jit
 from .stencils import face_view
 
-
-def _agree(a, b):
-    return (a * b) > 0.0
-
-
-def minmod(a, b):
-    """``minmod(a, b)``: the smaller one-sided slope, 0 at extrema."""
-    ok = _agree(a, b)
-    take_a = ok & (np.abs(a) <= np.abs(b))
-    take_b = ok & ~take_a
-    sig = np.where(take_a, a, np.where(take_b, b, 0.0))
-    return sig, take_a.astype(float), take_b.astype(float)
+LIMITERS_TVD = ("minmod", "vanleer", "mc", "superbee")
+LIMITERS_SMOOTH = ("vanalbada",)
+LIMITER_NAMES = LIMITERS_TVD + LIMITERS_SMOOTH
+SCHEMES = ("upwind1", "muscl", "central")
 
 
-def vanleer(a, b):
-    """van Leer's harmonic mean ``2 a b / (a + b)`` (smooth, 0 at extrema)."""
-    ok = _agree(a, b)
-    s = np.where(ok, a + b, 1.0)
-    sig = np.where(ok, 2.0 * a * b / s, 0.0)
-    da = np.where(ok, 2.0 * b * b / (s * s), 0.0)
-    db = np.where(ok, 2.0 * a * a / (s * s), 0.0)
-    return sig, da, db
+@jit
+def minmod(a, b, eps):
+    """``minmod(a, b)``: the smaller one-sided slope, 0 at extrema (TVD)."""
+    if a * b <= 0.0:
+        return 0.0, 0.0, 0.0
+    if abs(a) <= abs(b):
+        return a, 1.0, 0.0
+    return b, 0.0, 1.0
 
 
-def mc(a, b):
-    """Monotonised central: ``minmod(2a, 2b, (a+b)/2)``."""
-    ok = _agree(a, b)
-    sgn = np.sign(a)
-    c1, c2, c3 = 2.0 * np.abs(a), 2.0 * np.abs(b), 0.5 * np.abs(a + b)
-    m = np.minimum(np.minimum(c1, c2), c3)
-    sig = np.where(ok, sgn * m, 0.0)
-    t1 = ok & (c1 <= c2) & (c1 <= c3)
-    t2 = ok & ~t1 & (c2 <= c3)
-    t3 = ok & ~t1 & ~t2
-    da = np.where(t1, 2.0, 0.0) + np.where(t3, 0.5, 0.0)
-    db = np.where(t2, 2.0, 0.0) + np.where(t3, 0.5, 0.0)
-    return sig, da, db
+@jit
+def vanleer(a, b, eps):
+    """van Leer's harmonic mean ``2 a b / (a + b)``, 0 at extrema (TVD)."""
+    if a * b <= 0.0:
+        return 0.0, 0.0, 0.0
+    s = a + b
+    return 2.0 * a * b / s, 2.0 * b * b / (s * s), 2.0 * a * a / (s * s)
 
 
-def superbee(a, b):
-    """Roe's superbee: ``maxmod(minmod(2a, b), minmod(a, 2b))`` (most compressive)."""
-    ok = _agree(a, b)
-    sgn = np.sign(a)
-    aa, ab = np.abs(a), np.abs(b)
-    s1 = np.minimum(2.0 * aa, ab)
-    s2 = np.minimum(aa, 2.0 * ab)
-    first = s1 >= s2
-    sig = np.where(ok, sgn * np.maximum(s1, s2), 0.0)
-    # branch derivatives: s1 = 2|a| -> da 2 ; s1 = |b| -> db 1 ; s2 = |a| -> da 1 ; s2 = 2|b| -> db 2
-    da = np.where(first, np.where(2.0 * aa <= ab, 2.0, 0.0), np.where(aa <= 2.0 * ab, 1.0, 0.0))
-    db = np.where(first, np.where(2.0 * aa <= ab, 0.0, 1.0), np.where(aa <= 2.0 * ab, 0.0, 2.0))
-    return sig, np.where(ok, da, 0.0), np.where(ok, db, 0.0)
+@jit
+def mc(a, b, eps):
+    """Monotonised central ``minmod(2a, 2b, (a + b)/2)`` (TVD)."""
+    if a * b <= 0.0:
+        return 0.0, 0.0, 0.0
+    sgn = 1.0 if a > 0.0 else -1.0
+    c1, c2, c3 = 2.0 * abs(a), 2.0 * abs(b), 0.5 * abs(a + b)
+    if c1 <= c2 and c1 <= c3:
+        return sgn * c1, 2.0, 0.0
+    if c2 <= c3:
+        return sgn * c2, 0.0, 2.0
+    return sgn * c3, 0.5, 0.5
 
 
-LIMITERS: dict[str, Callable] = {
-    "minmod": minmod, "vanleer": vanleer, "mc": mc, "superbee": superbee,
-}
+@jit
+def superbee(a, b, eps):
+    """Roe's superbee ``maxmod(minmod(2a, b), minmod(a, 2b))`` (TVD, most compressive)."""
+    if a * b <= 0.0:
+        return 0.0, 0.0, 0.0
+    sgn = 1.0 if a > 0.0 else -1.0
+    aa, ab = abs(a), abs(b)
+    s1 = min(2.0 * aa, ab)
+    s2 = min(aa, 2.0 * ab)
+    if s1 >= s2:
+        if 2.0 * aa <= ab:
+            return sgn * s1, 2.0, 0.0
+        return sgn * s1, 0.0, 1.0
+    if aa <= 2.0 * ab:
+        return sgn * s2, 1.0, 0.0
+    return sgn * s2, 0.0, 2.0
 
 
-# --- value-only forms (the right-hand side needs no partials) -------------------------
-# Each returns exactly the ``sigma`` of its limiter above (same arithmetic, same order),
-# with fewer temporaries; ``face_states(jac=False)`` uses them.
-
-def _minmod_value(a, b):
-    ok = _agree(a, b)
-    return np.where(ok & (np.abs(a) <= np.abs(b)), a, np.where(ok, b, 0.0))
-
-
-def _vanleer_value(a, b):
-    p = a * b
-    ok = p > 0.0
-    num = 2.0 * a
-    num *= b
-    return np.divide(num, a + b, out=np.zeros_like(num), where=ok)
+@jit
+def vanalbada(a, b, eps):
+    """van Albada's smooth slope ``(a (b^2 + eps) + b (a^2 + eps)) / (a^2 + b^2 + 2 eps)``
+    (differentiable everywhere for ``eps > 0``; see the module doc)."""
+    d = a * a + b * b + 2.0 * eps
+    if d == 0.0:
+        return 0.0, 0.5, 0.5
+    num = a * (b * b + eps) + b * (a * a + eps)
+    dna = b * b + eps + 2.0 * a * b
+    dnb = a * a + eps + 2.0 * a * b
+    return num / d, (dna * d - 2.0 * a * num) / (d * d), (dnb * d - 2.0 * b * num) / (d * d)
 
 
-def _mc_value(a, b):
-    return mc(a, b)[0]
+@jit
+def limiter(kind, a, b, eps):
+    """The limiter number ``kind`` (its index in :data:`LIMITER_NAMES`)."""
+    if kind == 0:
+        return minmod(a, b, eps)
+    if kind == 1:
+        return vanleer(a, b, eps)
+    if kind == 2:
+        return mc(a, b, eps)
+    if kind == 3:
+        return superbee(a, b, eps)
+    return vanalbada(a, b, eps)
 
 
-def _superbee_value(a, b):
-    return superbee(a, b)[0]
+@jit
+def face_states(scheme, lim, eps, um1, u0, u1, u2):
+    """States left and right of the face between ``u0`` (cell ``f-1``) and ``u1`` (cell
+    ``f``), from ``(u_{f-2}, u_{f-1}, u_f, u_{f+1})``, and their partials::
 
+        (uL, uR, dL_0, dL_1, dL_2, dL_3, dR_0, dR_1, dR_2, dR_3)
 
-LIMITER_VALUES: dict[str, Callable] = {
-    "minmod": _minmod_value, "vanleer": _vanleer_value, "mc": _mc_value,
-    "superbee": _superbee_value,
-}
-SCHEMES = ("upwind1", "muscl")
-
-
-def face_states(ue: np.ndarray, g: int, scheme: str = "muscl", limiter: str = "vanleer",
-                jac: bool = False):
-    """States ``(u_left, u_right)`` at every face ``f = 0 .. n``.
-
-    With ``jac=True`` also the partials ``({m: du_left/du_{f-1+m}}, {m: du_right/du_{f-1+m}})``.
-    ``muscl`` needs ``g >= 2``.
+    ``scheme``, ``lim``: indices in :data:`SCHEMES` and :data:`LIMITER_NAMES`.
     """
-    if scheme == "upwind1":
-        uL, uR = face_view(ue, g, 0), face_view(ue, g, 1)
-        return (uL, uR, {0: 1.0}, {1: 1.0}) if jac else (uL, uR)
-    if scheme != "muscl":
+    if scheme == 0:                                     # upwind1
+        return u0, u1, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0
+    if scheme == 2:                                     # central
+        m = 0.5 * (u0 + u1)
+        return m, m, 0.0, 0.5, 0.5, 0.0, 0.0, 0.5, 0.5, 0.0
+    sL, aL, bL = limiter(lim, u0 - um1, u1 - u0, eps)   # muscl
+    sR, aR, bR = limiter(lim, u1 - u0, u2 - u1, eps)
+    return (u0 + 0.5 * sL, u1 - 0.5 * sR,
+            -0.5 * aL, 1.0 + 0.5 * (aL - bL), 0.5 * bL, 0.0,
+            0.0, 0.5 * aR, 1.0 - 0.5 * (aR - bR), -0.5 * bR)
+
+
+def scheme_index(scheme: str) -> int:
+    if scheme not in SCHEMES:
         raise ValueError(f"unknown reconstruction {scheme!r}; allowed {SCHEMES}")
-    if g < 2:
-        raise ValueError("muscl needs two ghost cells")
-    # slopes for cells f-2 .. f+1 relative to each face are slices of one slope array
+    return SCHEMES.index(scheme)
+
+
+def limiter_index(name: str) -> int:
+    if name not in LIMITER_NAMES:
+        raise ValueError(f"unknown limiter {name!r}; allowed {LIMITER_NAMES}")
+    return LIMITER_NAMES.index(name)
+
+
+# --- the array forms ---------------------------------------------------------------------
+
+
+@jit
+def _limiter_map(kind, a, b, eps, sig, da, db):
+    for i in range(a.shape[0]):
+        sig[i], da[i], db[i] = limiter(kind, a[i], b[i], eps)
+
+
+@jit
+def _face_states_map(scheme, lim, eps, ue, g, out):
     n = ue.shape[0] - 2 * g
-    d = np.diff(ue)                      # d[j] = ue[j+1] - ue[j]
-    a, b = d[:-1], d[1:]                 # backward/forward differences of ext cells 1 .. n+2g-2
-    # ext cell e has slope index e-1 ; face f: left cell ext g-1+f, right cell ext g+f
-    lo = g - 2
+    for f in range(n + 1):
+        e = g - 1 + f                                   # extended index of cell f - 1
+        lo = ue[e - 1] if e >= 1 else 0.0
+        hi = ue[e + 2] if e + 2 < ue.shape[0] else 0.0
+        r = face_states(scheme, lim, eps, lo, ue[e], ue[e + 1], hi)
+        for k in range(10):
+            out[k, f] = r[k]
+
+
+def _limiter_array(name: str):
+    kind = limiter_index(name)
+
+    def phi(a, b, eps=0.0):
+        a, b = np.broadcast_arrays(np.asarray(a, float), np.asarray(b, float))
+        shape = a.shape
+        a, b = np.ascontiguousarray(a).ravel(), np.ascontiguousarray(b).ravel()
+        sig, da, db = np.empty_like(a), np.empty_like(a), np.empty_like(a)
+        _limiter_map(kind, a, b, float(eps), sig, da, db)
+        return sig.reshape(shape), da.reshape(shape), db.reshape(shape)
+
+    phi.__name__ = name
+    phi.__doc__ = f"Array form of the ``{name}`` limiter: ``(sigma, dsigma/da, dsigma/db)``."
+    return phi
+
+
+LIMITERS = {name: _limiter_array(name) for name in LIMITER_NAMES}
+"""``{name: phi(a, b, eps=0) -> (sigma, dsigma/da, dsigma/db)}`` on arrays."""
+
+_OFFSETS = {0: ((0,), (1,)), 1: ((-1, 0, 1), (0, 1, 2)), 2: ((0, 1), (0, 1))}
+
+
+def face_states_array(ue: np.ndarray, g: int, scheme: str = "muscl",
+                      limiter: str = "vanleer", jac: bool = False, eps: float = 0.0):
+    """States ``(u_left, u_right)`` at every face ``f = 0 .. n`` of an extended array.
+
+    With ``jac=True`` also ``({m: du_left/du_{f-1+m}}, {m: du_right/du_{f-1+m}})``.
+    ``muscl`` needs ``g >= 2``; ``eps`` is the smooth limiters' threshold.
+    """
+    s = scheme_index(scheme)
+    if s == 1 and g < 2:
+        raise ValueError("muscl needs two ghost cells")
+    ue = np.ascontiguousarray(ue, dtype=float)
+    n = ue.shape[0] - 2 * g
+    out = np.empty((10, n + 1))
+    _face_states_map(s, limiter_index(limiter), float(eps), ue, g, out)
     if not jac:
-        # only the slopes of ext cells g-1 .. g+n are read
-        sig = LIMITER_VALUES[limiter](a[lo:lo + n + 2], b[lo:lo + n + 2])
-        sig *= 0.5
-        uL = face_view(ue, g, 0) + sig[:n + 1]
-        uR = face_view(ue, g, 1) - sig[1:]
-        return uL, uR
-    sig, sa, sb = LIMITERS[limiter](a, b)
-    sL, sR = sig[lo:lo + n + 1], sig[lo + 1:lo + n + 2]
-    uL = face_view(ue, g, 0) + 0.5 * sL
-    uR = face_view(ue, g, 1) - 0.5 * sR
-    aL, bL = sa[lo:lo + n + 1], sb[lo:lo + n + 1]
-    aR, bR = sa[lo + 1:lo + n + 2], sb[lo + 1:lo + n + 2]
-    # sigma_j depends on u_{j-1} (-a'), u_j (a' - b'), u_{j+1} (b')
-    dL = {-1: -0.5 * aL, 0: 1.0 + 0.5 * (aL - bL), 1: 0.5 * bL}
-    dR = {0: 0.5 * aR, 1: 1.0 - 0.5 * (aR - bR), 2: -0.5 * bR}
-    return uL, uR, dL, dR
+        return out[0], out[1]
+    offL, offR = _OFFSETS[s]
+    return (out[0], out[1], {m: out[2 + m + 1] for m in offL},
+            {m: out[6 + m + 1] for m in offR})
+
+
+__all__ = ["LIMITERS", "LIMITER_NAMES", "LIMITERS_TVD", "LIMITERS_SMOOTH", "SCHEMES",
+           "minmod", "vanleer", "mc", "superbee", "vanalbada", "limiter", "face_states",
+           "face_states_array", "scheme_index", "limiter_index", "face_view"]

@@ -96,6 +96,12 @@ class JacobianAssembler:
         self.lower = int(np.max(rows - cols)) if self.nnz else 0
         self.upper = int(np.max(cols - rows)) if self.nnz else 0
 
+    @property
+    def flat_values(self) -> np.ndarray:
+        """All block values in one array (block after block, as :attr:`values`): what a
+        compiled Jacobian kernel writes into."""
+        return self._values
+
     def pattern(self) -> sp.csc_matrix:
         """The sparsity pattern as a CSC matrix of ones (``size x size``)."""
         return sp.csc_matrix((np.ones(self.nnz), self.indices, self.indptr),

@@ -1,20 +1,200 @@
-"""Finite-difference stencils on extended (ghosted) arrays, with their partial derivatives.
+"""Finite-difference stencils, each written once as a compiled scalar function with its
+partial derivatives, and applied to whole (ghosted) arrays by compiled loops.
 
 Two families of locations:
 
-* cells ``i = 0 .. n-1``; a cell stencil's offset ``k`` refers to cell ``i + k``;
-* faces ``f = 0 .. n`` (face ``f`` lies between cells ``f-1`` and ``f``); a face
-  stencil's offset ``m`` refers to cell ``f - 1 + m`` (``m = 0`` left neighbour,
-  ``m = 1`` right neighbour).
+* cells ``i = 0 .. n-1``: a *cell stencil* reads ``(u_{i-1}, u_i, u_{i+1})`` and returns
+  ``(value, d/du_{i-1}, d/du_i, d/du_{i+1})``;
+* faces ``f = 0 .. n`` (face ``f`` lies between cells ``f-1`` and ``f``): a *face stencil*
+  reads ``(u_{f-2}, u_{f-1}, u_f, u_{f+1})`` and returns the value and its four partials.
 
-Every function takes the extended array ``ue`` (see :mod:`discretisation.ghost`)
-and the ghost width ``g``.  With ``jac=True`` it also returns the partial
-derivatives as a dict ``{offset: coefficient}`` (scalar or array), which is
-all the chain rule in the semi-discrete system needs.
+The scalar functions are what the compiled cell loops of :mod:`bcre_mol.kernels` call.
+The array forms (``arrays.central(ue, g, dx)`` ...) take an *extended* array ``ue`` (interior
+``ue[g:g+n]`` plus ``g`` ghost cells per side, see :mod:`discretisation.ghost`) and, with
+``jac=True``, also return the partials as ``{offset: array}``; a cell stencil's offset
+``k`` refers to cell ``i + k``, a face stencil's offset ``m`` to cell ``f - 1 + m``.
 """
 from __future__ import annotations
 
+from types import SimpleNamespace
+
 import numpy as np
+
+from .jit import jit
+
+# --- cell stencils: (u_{i-1}, u_i, u_{i+1}, dx) -> (value, d_m, d_0, d_p) -----------------
+
+
+@jit
+def forward(um, u0, up, dx):
+    """Forward difference ``(u_{i+1} - u_i) / dx`` (first order)."""
+    c = 1.0 / dx
+    return (up - u0) * c, 0.0, -c, c
+
+
+@jit
+def backward(um, u0, up, dx):
+    """Backward difference ``(u_i - u_{i-1}) / dx`` (first order)."""
+    c = 1.0 / dx
+    return (u0 - um) * c, -c, c, 0.0
+
+
+@jit
+def central(um, u0, up, dx):
+    """Central first difference ``(u_{i+1} - u_{i-1}) / (2 dx)`` (second order)."""
+    c = 0.5 / dx
+    return (up - um) * c, -c, 0.0, c
+
+
+@jit
+def second(um, u0, up, dx):
+    """Central second difference ``(u_{i+1} - 2 u_i + u_{i-1}) / dx^2`` (second order)."""
+    c = 1.0 / (dx * dx)
+    return (up - 2.0 * u0 + um) * c, c, -2.0 * c, c
+
+
+@jit
+def godunov_abs(um, u0, up, dx):
+    """Monotone (Godunov) approximation of ``|du/dx|`` for the Hamiltonian ``H(p) = |p|``:
+
+    ``max(max(p_minus, 0), -min(p_plus, 0))`` with ``p_minus``, ``p_plus`` the backward
+    and forward differences: upwind for characteristics that leave a kink, so craters and
+    ridges do not oscillate as with ``|central|``.  Partials on the active branch.
+    """
+    c = 1.0 / dx
+    pm = (u0 - um) * c
+    pp = (up - u0) * c
+    a = pm if pm > 0.0 else 0.0
+    b = -pp if pp < 0.0 else 0.0
+    if a >= b:
+        if pm > 0.0:
+            return a, -c, c, 0.0
+        return a, 0.0, 0.0, 0.0
+    return b, 0.0, c, -c
+
+
+@jit
+def central_abs(um, u0, up, dx):
+    """``|central difference|`` (second order where smooth, oscillates at kinks)."""
+    v, dm, d0, dp = central(um, u0, up, dx)
+    if v < 0.0:
+        return -v, -dm, -d0, -dp
+    if v > 0.0:
+        return v, dm, d0, dp
+    return 0.0, 0.0, 0.0, 0.0
+
+
+# --- face stencils: (u_{f-2}, u_{f-1}, u_f, u_{f+1}, dx) -> (value, 4 partials) ----------
+
+
+@jit
+def face_difference(um1, u0, u1, u2, dx):
+    """``(u_f - u_{f-1}) / dx`` at a face (second order at the face)."""
+    c = 1.0 / dx
+    return (u1 - u0) * c, 0.0, -c, c, 0.0
+
+
+@jit
+def face_mean(um1, u0, u1, u2, dx):
+    """Arithmetic mean of the two neighbours of a face."""
+    return 0.5 * (u0 + u1), 0.0, 0.5, 0.5, 0.0
+
+
+@jit
+def face_second(um1, u0, u1, u2, dx):
+    """Mean of the central second differences of the two neighbours of a face."""
+    c = 0.5 / (dx * dx)
+    return (um1 - u0 - u1 + u2) * c, c, -c, -c, c
+
+
+# --- the array forms ---------------------------------------------------------------------
+
+CELL_STENCILS = ("forward", "backward", "central", "second", "godunov_abs", "central_abs")
+FACE_STENCILS = ("face_difference", "face_mean", "face_second")
+# offsets that a stencil can depend on (the structure of its Jacobian)
+_CELL_OFFSETS = {"forward": (0, 1), "backward": (-1, 0), "central": (-1, 1),
+                 "second": (-1, 0, 1), "godunov_abs": (-1, 0, 1), "central_abs": (-1, 1)}
+_FACE_OFFSETS = {"face_difference": (0, 1), "face_mean": (0, 1),
+                 "face_second": (-1, 0, 1, 2)}
+
+
+@jit
+def cell_stencil(kind, um, u0, up, dx):
+    """The cell stencil number ``kind`` (its index in :data:`CELL_STENCILS`)."""
+    if kind == 0:
+        return forward(um, u0, up, dx)
+    if kind == 1:
+        return backward(um, u0, up, dx)
+    if kind == 2:
+        return central(um, u0, up, dx)
+    if kind == 3:
+        return second(um, u0, up, dx)
+    if kind == 4:
+        return godunov_abs(um, u0, up, dx)
+    return central_abs(um, u0, up, dx)
+
+
+@jit
+def face_stencil(kind, um1, u0, u1, u2, dx):
+    """The face stencil number ``kind`` (its index in :data:`FACE_STENCILS`)."""
+    if kind == 0:
+        return face_difference(um1, u0, u1, u2, dx)
+    if kind == 1:
+        return face_mean(um1, u0, u1, u2, dx)
+    return face_second(um1, u0, u1, u2, dx)
+
+
+@jit
+def _cell_map(kind, ue, g, dx, out, d):
+    n = ue.shape[0] - 2 * g
+    for i in range(n):
+        e = g + i
+        v, a, b, c = cell_stencil(kind, ue[e - 1], ue[e], ue[e + 1], dx)
+        out[i] = v
+        d[0, i] = a
+        d[1, i] = b
+        d[2, i] = c
+
+
+@jit
+def _face_map(kind, ue, g, dx, out, d):
+    n = ue.shape[0] - 2 * g
+    for f in range(n + 1):
+        e = g - 1 + f                                   # extended index of cell f - 1
+        lo = ue[e - 1] if e >= 1 else 0.0              # face_second alone reads u_{f-2},
+        hi = ue[e + 2] if e + 2 < ue.shape[0] else 0.0  # u_{f+1}: absent with g = 1
+        v, a, b, c, w = face_stencil(kind, lo, ue[e], ue[e + 1], hi, dx)
+        out[f] = v
+        d[0, f] = a
+        d[1, f] = b
+        d[2, f] = c
+        d[3, f] = w
+
+
+def _as_float(ue):
+    return np.ascontiguousarray(ue, dtype=float)
+
+
+def _cell(name: str, ue, g: int, dx: float, jac: bool):
+    ue = _as_float(ue)
+    n = ue.shape[0] - 2 * g
+    out, d = np.empty(n), np.empty((3, n))
+    _cell_map(CELL_STENCILS.index(name), ue, g, float(dx), out, d)
+    if not jac:
+        return out
+    return out, {k: d[k + 1] for k in _CELL_OFFSETS[name]}
+
+
+def _face(name: str, ue, g: int, dx: float, jac: bool):
+    ue = _as_float(ue)
+    if name == "face_second" and g < 2:
+        raise ValueError("face_second needs two ghost cells")
+    n = ue.shape[0] - 2 * g
+    out, d = np.empty(n + 1), np.empty((4, n + 1))
+    _face_map(FACE_STENCILS.index(name), ue, g, float(dx), out, d)
+    if not jac:
+        return out
+    return out, {m: d[m + 1] for m in _FACE_OFFSETS[name]}
 
 
 def cell_view(ue: np.ndarray, g: int, k: int = 0) -> np.ndarray:
@@ -29,87 +209,28 @@ def face_view(ue: np.ndarray, g: int, m: int = 0) -> np.ndarray:
     return ue[g - 1 + m:g + n + m]
 
 
-# --- cell-centred differences ------------------------------------------------------
+def _array_form(name: str, family):
+    def apply(ue, g, dx=1.0, jac=False):
+        return family(name, ue, g, dx, jac)
 
-def forward(ue, g, dx, jac=False):
-    """Forward difference ``(u_{i+1} - u_i) / dx`` (first order)."""
-    val = (cell_view(ue, g, 1) - cell_view(ue, g, 0)) / dx
-    return (val, {0: -1.0 / dx, 1: 1.0 / dx}) if jac else val
-
-
-def backward(ue, g, dx, jac=False):
-    """Backward difference ``(u_i - u_{i-1}) / dx`` (first order)."""
-    val = (cell_view(ue, g, 0) - cell_view(ue, g, -1)) / dx
-    return (val, {-1: -1.0 / dx, 0: 1.0 / dx}) if jac else val
-
-
-def central(ue, g, dx, jac=False):
-    """Central first difference ``(u_{i+1} - u_{i-1}) / (2 dx)`` (second order)."""
-    val = (cell_view(ue, g, 1) - cell_view(ue, g, -1)) / (2.0 * dx)
-    return (val, {-1: -0.5 / dx, 1: 0.5 / dx}) if jac else val
+    scalar = globals()[name]
+    apply.__name__ = name
+    apply.__doc__ = (f"Array form of :func:`{name}` (compiled) on an extended array "
+                     f"``ue`` with ``g`` ghosts; ``jac=True`` adds ``{{offset: partial}}``."
+                     f"\n\n{scalar.__doc__ or ''}")
+    apply.scalar = scalar
+    return apply
 
 
-def second(ue, g, dx, jac=False):
-    """Central second difference ``(u_{i+1} - 2 u_i + u_{i-1}) / dx^2`` (second order)."""
-    c = 1.0 / (dx * dx)
-    val = (cell_view(ue, g, 1) - 2.0 * cell_view(ue, g, 0) + cell_view(ue, g, -1)) * c
-    return (val, {-1: c, 0: -2.0 * c, 1: c}) if jac else val
+def _export():
+    table = {}
+    for name in CELL_STENCILS:
+        table[name] = _array_form(name, _cell)
+    for name in FACE_STENCILS:
+        table[name] = _array_form(name, _face)
+    return table
 
 
-def godunov_abs(ue, g, dx, jac=False):
-    """Monotone (Godunov) approximation of ``|du/dx|`` for a Hamiltonian ``H(p) = |p|``.
-
-    ``max(max(p_minus, 0), -min(p_plus, 0))`` with ``p_minus``/``p_plus`` the
-    backward/forward differences: upwind for characteristics that leave a kink,
-    so craters and ridges do not oscillate as with ``|central|``.
-    """
-    n = ue.shape[0] - 2 * g
-    d = np.subtract(ue[g:g + n + 1], ue[g - 1:g + n])
-    d /= dx
-    pm, pp = d[:-1], d[1:]              # backward, forward differences (same arithmetic)
-    if not jac:
-        val = np.negative(pp)
-        np.maximum(val, pm, out=val)
-        return np.maximum(val, 0.0, out=val)
-    a = np.maximum(pm, 0.0)
-    b = -np.minimum(pp, 0.0)
-    val = np.maximum(a, b)
-    if not jac:
-        return val
-    use_pm = (a >= b) & (pm > 0.0)
-    use_pp = (b > a)
-    c = 1.0 / dx
-    wm = np.where(use_pm, c, 0.0)
-    wp = np.where(use_pp, c, 0.0)
-    # d/du of pm = (u0 - u_-1)/dx ; of -pp = (u0 - u1)/dx
-    return val, {-1: -wm, 0: wm + wp, 1: -wp}
-
-
-def central_abs(ue, g, dx, jac=False):
-    """``|central difference|`` (second order where smooth, oscillates at kinks)."""
-    val, d = central(ue, g, dx, jac=True)
-    s = np.sign(val)
-    out = np.abs(val)
-    return (out, {k: s * c for k, c in d.items()}) if jac else out
-
-
-# --- face quantities ---------------------------------------------------------------
-
-def face_difference(ue, g, dx, jac=False):
-    """``(u_{f} - u_{f-1}) / dx`` at every face (second order at the face)."""
-    val = (face_view(ue, g, 1) - face_view(ue, g, 0)) / dx
-    return (val, {0: -1.0 / dx, 1: 1.0 / dx}) if jac else val
-
-
-def face_mean(ue, g, jac=False):
-    """Arithmetic mean of the two neighbours of each face."""
-    val = 0.5 * (face_view(ue, g, 0) + face_view(ue, g, 1))
-    return (val, {0: 0.5, 1: 0.5}) if jac else val
-
-
-def face_second(ue, g, dx, jac=False):
-    """Mean of the central second differences of the two neighbours of each face."""
-    c = 0.5 / (dx * dx)
-    val = (face_view(ue, g, -1) - face_view(ue, g, 0) - face_view(ue, g, 1)
-           + face_view(ue, g, 2)) * c
-    return (val, {-1: c, 0: -c, 1: -c, 2: c}) if jac else val
+arrays = SimpleNamespace(**_export())
+"""The array forms: ``stencils.arrays.central(ue, g, dx, jac=False)`` and so on for every
+stencil above (the scalar function is ``stencils.arrays.central.scalar``)."""

@@ -3,8 +3,9 @@ import numpy as np
 import pytest
 import scipy.sparse as sp
 
-from discretisation import GhostCells, JacobianAssembler, UniformGrid, face_states, stencils
-from discretisation.reconstruction import LIMITERS
+from discretisation import GhostCells, JacobianAssembler, UniformGrid, stencils
+from discretisation.reconstruction import LIMITERS, LIMITERS_TVD
+from discretisation.reconstruction import face_states_array as face_states
 from discretisation.sparsity import cell_blocks
 
 
@@ -59,14 +60,14 @@ def test_stencils_exact_on_quadratics():
     dx = 1.0 / n
     x, ue = _ext(lambda x: 3 * x**2 - x + 2)
     xc = x[g:-g]
-    np.testing.assert_allclose(stencils.central(ue, g, dx), 6 * xc - 1, atol=1e-12)
-    np.testing.assert_allclose(stencils.second(ue, g, dx), 6.0, atol=1e-9)
+    np.testing.assert_allclose(stencils.arrays.central(ue, g, dx), 6 * xc - 1, atol=1e-12)
+    np.testing.assert_allclose(stencils.arrays.second(ue, g, dx), 6.0, atol=1e-9)
     xf = np.arange(n + 1) / n
-    np.testing.assert_allclose(stencils.face_difference(ue, g, dx), 6 * xf - 1, atol=1e-12)
-    np.testing.assert_allclose(stencils.face_second(ue, g, dx), 6.0, atol=1e-9)
+    np.testing.assert_allclose(stencils.arrays.face_difference(ue, g, dx), 6 * xf - 1, atol=1e-12)
+    np.testing.assert_allclose(stencils.arrays.face_second(ue, g, dx), 6.0, atol=1e-9)
     _, lin = _ext(lambda x: 2 - 5 * x)
-    np.testing.assert_allclose(stencils.forward(lin, g, dx), -5, atol=1e-12)
-    np.testing.assert_allclose(stencils.backward(lin, g, dx), -5, atol=1e-12)
+    np.testing.assert_allclose(stencils.arrays.forward(lin, g, dx), -5, atol=1e-12)
+    np.testing.assert_allclose(stencils.arrays.backward(lin, g, dx), -5, atol=1e-12)
 
 
 def test_godunov_abs_is_upwind_and_monotone_at_a_crater():
@@ -75,16 +76,16 @@ def test_godunov_abs_is_upwind_and_monotone_at_a_crater():
     g, dx = 2, 1.0
     crater = np.array([4, 3, 2, 1, 0, 1, 2, 3, 4], float)   # cells 2..6 interior (n = 5)
     ridge = -crater
-    gc = stencils.godunov_abs(crater, g, dx)
-    gr = stencils.godunov_abs(ridge, g, dx)
-    assert gc[2] == 0.0 and stencils.central_abs(crater, g, dx)[2] == 0.0
-    assert gr[2] == 1.0 and stencils.central_abs(ridge, g, dx)[2] == 0.0
+    gc = stencils.arrays.godunov_abs(crater, g, dx)
+    gr = stencils.arrays.godunov_abs(ridge, g, dx)
+    assert gc[2] == 0.0 and stencils.arrays.central_abs(crater, g, dx)[2] == 0.0
+    assert gr[2] == 1.0 and stencils.arrays.central_abs(ridge, g, dx)[2] == 0.0
     np.testing.assert_allclose(gc[[0, 1, 3, 4]], 1.0)
 
 
-@pytest.mark.parametrize("fn", [stencils.forward, stencils.backward, stencils.central,
-                                stencils.second, stencils.godunov_abs, stencils.central_abs,
-                                stencils.face_difference, stencils.face_second])
+@pytest.mark.parametrize("fn", [stencils.arrays.forward, stencils.arrays.backward, stencils.arrays.central,
+                                stencils.arrays.second, stencils.arrays.godunov_abs, stencils.arrays.central_abs,
+                                stencils.arrays.face_difference, stencils.arrays.face_second])
 def test_stencil_partials_match_finite_differences(fn):
     g, dx = 2, 0.1
     rng = np.random.default_rng(3)
@@ -103,7 +104,7 @@ def test_stencil_partials_match_finite_differences(fn):
         np.testing.assert_allclose(np.broadcast_to(c, val.shape), num, atol=1e-6)
 
 
-@pytest.mark.parametrize("name", sorted(LIMITERS))
+@pytest.mark.parametrize("name", sorted(LIMITERS_TVD))
 def test_limiters_tvd_and_symmetric(name):
     phi = LIMITERS[name]
     a = np.array([1.0, 1.0, 1.0, -2.0, 0.5, 3.0, 1.0])

@@ -69,7 +69,7 @@ def test_jacobian_boundaries_and_rolling(left, right, rolling):
                    static="fixed"))
 
 
-@pytest.mark.parametrize("limiter", ["minmod", "vanleer", "mc", "superbee"])
+@pytest.mark.parametrize("limiter", ["minmod", "vanleer", "mc", "superbee", "vanalbada"])
 @pytest.mark.parametrize("slope", ["upwind", "central"])
 def test_jacobian_limiters_and_slope(limiter, slope):
     _check(_config("thermodynamic", "equivalent", "muscl", slope=slope, limiter=limiter))

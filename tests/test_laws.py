@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from bcre_mol.exchange import EXCHANGE_LAWS, shielding
+from bcre_mol.exchange import EXCHANGE_LAWS, shielding_array as shielding
 from bcre_mol.parameters import Parameters
 from bcre_mol.rolling import rolling_law
 from bcre_mol.velocity import VELOCITY_LAWS
@@ -121,8 +121,7 @@ def test_velocity_partials(name):
 
 
 def test_smoothed_slope_switch():
-    from dataclasses import replace
-    p = replace(P, slope_switch_width=0.1)
+    p = P._replace(slope_switch_width=0.1)
     law = VELOCITY_LAWS["slope"]
     vg = -0.3 * 0.4 + 0.5 * 0.2 + 1.0
     at = lambda s: float(law(p, R=A([0.2]), dRdx=A([0.4]), dhdx=A([s]))[0])

@@ -173,7 +173,7 @@ from scipy.linalg import solve_banded
 
 from bcre_mol.config import load_config
 from bcre_mol.errors import ConfigError
-from bcre_mol.exchange import positive_part, shielding
+from bcre_mol.exchange import positive_part_array as positive_part, shielding_array as shielding
 from bcre_mol.integrator import IntegrationResult
 from bcre_mol.parameters import Parameters
 from bcre_mol.problem import Problem, build_problem, ghost_cells
@@ -288,7 +288,7 @@ def crank_nicolson(u, ghost: GhostCells, dx: float, tau: float, *, first=None, d
     L = np.zeros(n)
     lo, di, up = np.zeros(n), np.zeros(n), np.zeros(n)
     if first is not None:
-        d1 = stencils.central(ue, g, dx)
+        d1 = stencils.arrays.central(ue, g, dx)
         L += first * d1
         c = np.broadcast_to(np.asarray(first, float) * (0.5 / dx), (n,))
         lo -= c
@@ -296,7 +296,7 @@ def crank_nicolson(u, ghost: GhostCells, dx: float, tau: float, *, first=None, d
         if dfirst is not None:
             di += dfirst * d1
     if second is not None:
-        d2 = stencils.second(ue, g, dx)
+        d2 = stencils.arrays.second(ue, g, dx)
         L += second * d2
         c = np.broadcast_to(np.asarray(second, float) / (dx * dx), (n,))
         lo += c
@@ -324,7 +324,7 @@ def ftcs(u, ghost: GhostCells, dx: float, tau: float, k: float, stages: int = 1)
     ``stages = 2`` takes two FTCS stages (explicit midpoint rule, second order in time).
     """
     def L(w):
-        return k * stencils.central(ghost.extend(w), ghost.g, dx) ** 2
+        return k * stencils.arrays.central(ghost.extend(w), ghost.g, dx) ** 2
 
     if stages == 1:
         return u + tau * L(u)
@@ -340,7 +340,7 @@ def lax_wendroff(u, ghost: GhostCells, dx: float, tau: float, b_ext):
     """
     ue, g = ghost.extend(u), ghost.g
     bf = 0.5 * (b_ext[:-1] + b_ext[1:])                       # faces 0 .. n
-    half = stencils.face_mean(ue, g) + 0.5 * tau * bf * stencils.face_difference(ue, g, dx)
+    half = stencils.arrays.face_mean(ue, g) + 0.5 * tau * bf * stencils.arrays.face_difference(ue, g, dx)
     return u + tau * b_ext[1:-1] * (half[1:] - half[:-1]) / dx
 
 
@@ -405,20 +405,20 @@ class SplitScheme:
         Se = self.ghost_S.extend(S)
         out = {}
         if self.exchange in ("bcre", "boutreux"):
-            out["B"] = (p.gamma * (stencils.central(Se, G, dx) + p.rho_s * p.tan_theta_r)
-                        + p.kappa * stencils.second(Se, G, dx))
+            out["B"] = (p.gamma * (stencils.arrays.central(Se, G, dx) + p.rho_s * p.tan_theta_r)
+                        + p.kappa * stencils.arrays.second(Se, G, dx))
         elif self.exchange == "alamino-prado":
             out["B"] = self._bracket_ap(Se, G)
         if self.velocity == "equivalent":
             w = -(p.xi / p.beta_e) * self._bracket_ap(Se, 1)          # cells -1 .. n
             out["w"] = w[1:-1]
-            out["w_x"] = stencils.central(w, 1, dx)
+            out["w_x"] = stencils.arrays.central(w, 1, dx)
         return out
 
     def _bracket_ap(self, Se, g):
         p, dx = self.p, self.dx
-        return (p.gamma * (p.rho_s * p.tan_theta_r - stencils.central_abs(Se, g, dx))
-                + p.kappa * stencils.second(Se, g, dx))
+        return (p.gamma * (p.rho_s * p.tan_theta_r - stencils.arrays.central_abs(Se, g, dx))
+                + p.kappa * stencils.arrays.second(Se, g, dx))
 
     def _shield(self, R):
         """``C(R)`` of the exchange law and ``dC/dR``."""
@@ -433,13 +433,13 @@ class SplitScheme:
         Re, Se = self.ghost_R.extend(R), self.ghost_S.extend(S)
         q = {"like": np.empty(self.n + 1)}
         if "R" in law.needs:
-            q["R"] = stencils.face_mean(Re, G)
+            q["R"] = stencils.arrays.face_mean(Re, G)
         if "dRdx" in law.needs:
-            q["dRdx"] = stencils.face_difference(Re, G, self.dx)
+            q["dRdx"] = stencils.arrays.face_difference(Re, G, self.dx)
         if "absdS" in law.needs:
-            q["absdS"] = np.abs(stencils.face_difference(Se, G, self.dx))
+            q["absdS"] = np.abs(stencils.arrays.face_difference(Se, G, self.dx))
         if "d2S" in law.needs:
-            q["d2S"] = stencils.face_second(Se, G, self.dx)
+            q["d2S"] = stencils.arrays.face_second(Se, G, self.dx)
         return law(self.p, **q)
 
     def rolling_ghosts(self, R, S) -> GhostCells:
@@ -537,7 +537,7 @@ class SplitScheme:
         p = self.p
         Ce = ctx["C_ext"]
         if self.exchange == "alamino-prado":
-            slope = stencils.central(self.ghost_S.extend(S), 1, self.dx)   # cells -1 .. n
+            slope = stencils.arrays.central(self.ghost_S.extend(S), 1, self.dx)   # cells -1 .. n
             b_ext = -p.gamma * Ce * np.sign(slope)
         else:
             b_ext = p.gamma * Ce
@@ -569,7 +569,7 @@ class SplitScheme:
             if self.velocity == "constant":
                 v = p.v
             else:
-                v = p.alpha * stencils.central(Re, G, self.dx) + p.beta * R + p.delta
+                v = p.alpha * stencils.arrays.central(Re, G, self.dx) + p.beta * R + p.delta
             ctx["e0"] = -p.beta_e * v * Rp
             return ctx
         C_ext, _ = self._shield(stencils.cell_view(self.ghost_R.extend(R), 1, 0))  # -1 .. n
