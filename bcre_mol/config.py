@@ -106,6 +106,8 @@ _SCHEMA: dict[str, dict[str, _Field]] = {
         "linear_solver": _choice("auto", "auto", "band", "sparse", "gmres"),
         "jacobian": _choice("analytic", "analytic", "fd"),
         "max_steps": _Field("int", 1_000_000, lower=1),
+        "method": _choice("bdf", "bdf", "adams"),
+        "max_order": _Field("int", None, lower=1),
     },
 }
 _TITLE_DEFAULT = "avalanche on a heap"
@@ -373,6 +375,11 @@ def _check_consistency(data: dict, raw: Mapping) -> None:
         raise ConfigError(f"boundary.inflow_flux = {boundary['inflow_flux']!r}: only used "
                           f"with boundary.left = 'inflow' (boundary.left is "
                           f"'{boundary['left']}')")
+    solver = data["solver"]
+    top = 5 if solver["method"] == "bdf" else 12
+    if "max_order" in solver and solver["max_order"] > top:
+        raise ConfigError(f"solver.max_order = {solver['max_order']}: must be an integer in "
+                          f"[1, {top}] for solver.method = '{solver['method']}'")
     outputs = time["outputs"]
     if isinstance(outputs, list) and outputs[-1] > time["t_end"]:
         raise ConfigError(f"time.outputs: output time {outputs[-1]!r} is after "

@@ -29,6 +29,8 @@ import numpy as np
 import scipy.sparse as sp
 
 LINEAR_SOLVERS = ("band", "sparse", "gmres")
+#: CVODE's linear multistep methods: config name -> scikit-sundae's name
+METHODS = {"bdf": "BDF", "adams": "Adams"}
 
 
 @dataclass
@@ -151,8 +153,8 @@ def integrate(rhs: Callable, y0: np.ndarray, t_out: np.ndarray, *,
               bandwidth: tuple[int, int] | None = None, linear_solver: str = "sparse",
               rtol: float = 1e-6, atol: float | np.ndarray = 1e-9,
               nonnegative: np.ndarray | None = None, max_steps: int = 1_000_000,
-              progress: Callable[[float, int], None] | None = None,
-              **cvode_options) -> IntegrationResult:
+              progress: Callable[[float, int], None] | None = None, method: str = "bdf",
+              max_order: int | None = None, **cvode_options) -> IntegrationResult:
     """Integrate ``dy/dt = rhs(t, y)`` from ``t_out[0]`` through every ``t_out``.
 
     ``rhs(t, y, ydot)`` and ``jac(t, y, JJ)`` write in place.  ``nonnegative``
@@ -165,7 +167,12 @@ def integrate(rhs: Callable, y0: np.ndarray, t_out: np.ndarray, *,
     t_out = np.asarray(t_out, float)
     y0 = np.asarray(y0, float)
     counted = _Counted(rhs, jac)
-    opts = dict(method="BDF", rtol=rtol, atol=atol, max_num_steps=max(int(max_steps), 1))
+    if method not in METHODS:
+        raise ValueError(f"unknown method {method!r}; allowed {METHODS}")
+    opts = dict(method=METHODS[method], rtol=rtol, atol=atol,
+                max_num_steps=max(int(max_steps), 1))
+    if max_order is not None:
+        opts["max_order"] = int(max_order)
     if nonnegative is not None and len(nonnegative):
         opts.update(constraint_options(y0.size, nonnegative))
     if linear_solver == "band":

@@ -23,9 +23,12 @@ microsecond of dispatch whatever the number of settings.
 """
 from __future__ import annotations
 
+import functools
+from typing import NamedTuple
+
 from discretisation.ghost import extend_strided
 from discretisation.jit import jit
-from discretisation.reconstruction import face_states
+from discretisation.reconstruction import cell_slope, face_states
 from discretisation.stencils import (central, central_abs, face_difference, face_mean,
                                      face_second, forward, godunov_abs, second)
 
@@ -36,14 +39,12 @@ from .velocity import velocity
 G = 2                      # ghost cells per side (MUSCL and face_second read two)
 
 # --- layout of the int work array ``iw`` -------------------------------------------------
-I_N, I_EX, I_VEL, I_SCHEME, I_LIM, I_SLOPE, I_LEFT, I_RIGHT = 0, 1, 2, 3, 4, 5, 6, 7
-I_SRC_R, I_SRC_S, I_NRULE, I_RWIDTH, I_THERMO = 8, 9, 10, 11, 12
-I_O_RULES_R, I_O_RULES_S = 13, 14           # offsets (in iw) of the ghost rules
-I_O_WR, I_O_WS = 15, 16                     # offsets (in fw) of the rule weights
-I_O_RE, I_O_SE, I_O_SR, I_O_SS = 17, 18, 19, 20   # offsets (in fw) of scratch and sources
-I_O_SLOT, I_NUSED = 21, 22                  # Jacobian: block slots (in iw), blocks used
-I_O_QSLOT = 23
-I_HEADER = 24
+I_N, I_NRULE, I_RWIDTH = 0, 1, 2            # cells, ghost rules per field, terms per rule
+I_O_RULES_R, I_O_RULES_S = 3, 4             # offsets (in iw) of the ghost rules
+I_O_WR, I_O_WS = 5, 6                       # offsets (in fw) of the rule weights
+I_O_RE, I_O_SE, I_O_SR, I_O_SS = 7, 8, 9, 10      # offsets (in fw) of scratch and sources
+I_O_SLOT, I_NUSED, I_O_QSLOT = 11, 12, 13   # Jacobian: block slots, blocks used, Q_out slots
+I_HEADER = 14
 # --- layout of the float work array ``fw`` -----------------------------------------------
 NP = len(Parameters._fields)
 F_DX, F_EPS, F_PHI, F_D, F_INFLOW = NP, NP + 1, NP + 2, NP + 3, NP + 4
@@ -60,14 +61,14 @@ CELL_BLOCKS = tuple([(0, b, k) for b in (0, 1) for k in range(-2, 3)]
                     + [(1, b, k) for b in (0, 1) for k in range(-1, 2)])
 
 
-@jit
+@jit(inline="always")
 def params(fw):
     """The :class:`Parameters` stored at the start of ``fw``."""
     return Parameters(fw[0], fw[1], fw[2], fw[3], fw[4], fw[5], fw[6], fw[7], fw[8],
                       fw[9], fw[10], fw[11], fw[12], fw[13])
 
 
-@jit
+@jit(inline="always")
 def _extend_fields(y, fw, iw):
     n, nr, width = iw[I_N], iw[I_NRULE], iw[I_RWIDTH]
     m = n + 2 * G
@@ -84,24 +85,24 @@ def _extend_fields(y, fw, iw):
     return Re, Se
 
 
-@jit
-def face_flux(f, Re, Se, p, fw, iw):
+@jit(inline="always")
+def face_flux(f, Re, Se, p, slope_l, slope_r, v_kind, scheme, left, right, n, dx, D,
+              inflow):
     """Flux ``F_f`` at face ``f`` and its partials with respect to the rolling and static
-    values of cells ``f-2 .. f+1`` (extended arrays ``Re``, ``Se``)::
+    values of cells ``f-2 .. f+1`` (extended arrays ``Re``, ``Se``; ``slope_l``,
+    ``slope_r`` the :func:`~discretisation.reconstruction.cell_slope` of cells ``f-1``
+    and ``f``)::
 
         (F, (dF/dR_{f-2}, ..., dF/dR_{f+1}), (dF/dS_{f-2}, ..., dF/dS_{f+1}))
     """
-    n = iw[I_N]
     z4 = (0.0, 0.0, 0.0, 0.0)
     if f == 0:
-        left = iw[I_LEFT]
         if left == LEFT_WALL:
             return 0.0, z4, z4
         if left == LEFT_INFLOW:
-            return fw[F_INFLOW], z4, z4
-    if f == n and iw[I_RIGHT] == RIGHT_WALL:
+            return inflow, z4, z4
+    if f == n and right == RIGHT_WALL:
         return 0.0, z4, z4
-    dx = fw[F_DX]
     e = f + G - 1                               # extended index of cell f - 1
     r0, r1, r2, r3 = Re[e - 1], Re[e], Re[e + 1], Re[e + 2]
     s0, s1, s2, s3 = Se[e - 1], Se[e], Se[e + 1], Se[e + 2]
@@ -110,13 +111,12 @@ def face_flux(f, Re, Se, p, fw, iw):
     dS, _, gS1, gS2, _ = face_difference(s0, s1, s2, s3, dx)
     d2S, c0, c1, c2, c3 = face_second(s0, s1, s2, s3, dx)
     sgn = 1.0 if dS > 0.0 else (-1.0 if dS < 0.0 else 0.0)
-    v, dv = velocity(iw[I_VEL], p, Rf, dRdx, dS / p.rho_s, abs(dS), d2S)
-    st = face_states(iw[I_SCHEME], iw[I_LIM], fw[F_EPS], r0, r1, r2, r3)
+    v, dv = velocity(v_kind, p, Rf, dRdx, dS / p.rho_s, abs(dS), d2S)
+    uL, uR, dL, dR = face_states(scheme, r1, r2, slope_l, slope_r)
     if v >= 0.0:
-        Rs, q0, q1, q2, q3 = st[0], st[2], st[3], st[4], st[5]
+        Rs, q0, q1, q2, q3 = uL, dL[0], dL[1], dL[2], dL[3]
     else:
-        Rs, q0, q1, q2, q3 = st[1], st[6], st[7], st[8], st[9]
-    D = fw[F_D]
+        Rs, q0, q1, q2, q3 = uR, dR[0], dR[1], dR[2], dR[3]
     F = v * Rs - D * dRdx
     # chain rule: v depends on R (face mean), dR/dx, dh/dx = dS/rho_s, |dS|, d2S
     vR1 = dv[0] * mR1 + dv[1] * gR1
@@ -128,18 +128,17 @@ def face_flux(f, Re, Se, p, fw, iw):
     return F, dR, dSp
 
 
-@jit
-def cell_exchange(i, Re, Se, p, fw, iw, with_velocity):
+@jit(inline="always")
+def cell_exchange(i, Re, Se, p, e_kind, v_kind, slope, dx, with_velocity):
     """Exchange ``E_i`` at cell ``i``, its partials with respect to cells ``i-1 .. i+1``
     and, if asked or needed by the law, the cell velocity::
 
         (E, (dE/dR_{i-1}, dE/dR_i, dE/dR_{i+1}), (dE/dS_{i-1}, dE/dS_i, dE/dS_{i+1}), v)
     """
-    dx = fw[F_DX]
     e = i + G
     rm, r0, rp = Re[e - 1], Re[e], Re[e + 1]
     sm, s0, sp = Se[e - 1], Se[e], Se[e + 1]
-    if iw[I_SLOPE] == SLOPE_UPWIND:
+    if slope == SLOPE_UPWIND:
         dS, a0, a1, a2 = forward(sm, s0, sp, dx)
         aS, b0, b1, b2 = godunov_abs(sm, s0, sp, dx)
     else:
@@ -149,14 +148,14 @@ def cell_exchange(i, Re, Se, p, fw, iw, with_velocity):
     v = 0.0
     vr = (0.0, 0.0, 0.0)
     vs = (0.0, 0.0, 0.0)
-    if with_velocity or iw[I_THERMO] == 1:
+    if with_velocity:
         dR, g0, g1, g2 = central(rm, r0, rp, dx)
-        v, dv = velocity(iw[I_VEL], p, r0, dR, dS / p.rho_s, aS, d2S)
+        v, dv = velocity(v_kind, p, r0, dR, dS / p.rho_s, aS, d2S)
         h = dv[2] / p.rho_s
         vr = (dv[1] * g0, dv[0] + dv[1] * g1, dv[1] * g2)
         vs = (h * a0 + dv[3] * b0 + dv[4] * c0, h * a1 + dv[3] * b1 + dv[4] * c1,
               h * a2 + dv[3] * b2 + dv[4] * c2)
-    E, dE = exchange_rate(iw[I_EX], p, r0, dS, aS, d2S, v)
+    E, dE = exchange_rate(e_kind, p, r0, dS, aS, d2S, v)
     er = (dE[4] * vr[0], dE[0] + dE[4] * vr[1], dE[4] * vr[2])
     es = (dE[1] * a0 + dE[2] * b0 + dE[3] * c0 + dE[4] * vs[0],
           dE[1] * a1 + dE[2] * b1 + dE[3] * c1 + dE[4] * vs[1],
@@ -164,98 +163,139 @@ def cell_exchange(i, Re, Se, p, fw, iw, with_velocity):
     return E, er, es, v
 
 
-@jit
-def rhs(t, y, ydot, fw, iw):
-    """``ydot = f(t, y)`` (module doc); ``y = [R_0, S_0, ..., R_{n-1}, S_{n-1}, Q_in, Q_out,
-    Q_src]``, the last three the cumulative masses in, out and from sources."""
-    n = iw[I_N]
-    p = params(fw)
-    dx = fw[F_DX]
-    phi = fw[F_PHI]
-    Re, Se = _extend_fields(y, fw, iw)
-    has_r, has_s = iw[I_SRC_R] == 1, iw[I_SRC_S] == 1
-    sR = fw[iw[I_O_SR]:iw[I_O_SR] + n]
-    sS = fw[iw[I_O_SS]:iw[I_O_SS] + n]
-    F_left = face_flux(0, Re, Se, p, fw, iw)[0]
-    F_prev = F_left
-    total = 0.0
-    inv_dx = 1.0 / dx
-    for i in range(n):
-        F_next = face_flux(i + 1, Re, Se, p, fw, iw)[0]
-        E = cell_exchange(i, Re, Se, p, fw, iw, False)[0]
-        dR = (F_prev - F_next) * inv_dx - phi * E
-        dS = E
-        if has_r:
-            dR += sR[i]
-            total += sR[i]
-        if has_s:
-            dS += sS[i]
-            total += sS[i]
-        ydot[2 * i] = dR
-        ydot[2 * i + 1] = dS
-        F_prev = F_next
-    ydot[2 * n] = F_left if iw[I_LEFT] == LEFT_INFLOW else 0.0
-    ydot[2 * n + 1] = F_prev if iw[I_RIGHT] == RIGHT_OUTFLOW else 0.0
-    ydot[2 * n + 2] = total * dx
+class Variant(NamedTuple):
+    """The discrete choices of a run, which select the code of its kernels: law numbers,
+    reconstruction, limiter, slope stencil, boundary kinds, sources."""
+
+    exchange: int
+    velocity: int
+    scheme: int
+    limiter: int
+    slope: int
+    left: int
+    right: int
+    thermodynamic: bool     # the exchange reads the cell velocity
+    source_R: bool
+    source_S: bool
 
 
-@jit
-def jacobian_blocks(t, y, values, fw, iw):
-    """The Jacobian's cell blocks ``d(dR_i/dt, dS_i/dt) / d(R_{i+k}, S_{i+k})`` (numbered as
-    :data:`CELL_BLOCKS`) and ``dQ_out/dt`` by ``(R, S)`` at cells ``n-2 .. n+1``, written
-    into ``values``: block number ``j`` at ``values[slot[j] n : (slot[j] + 1) n]`` when
-    ``slot[j] >= 0``, then the ``Q_out`` partials at ``qslot``.  Ghost columns are folded
-    onto interior cells by :class:`discretisation.JacobianAssembler`."""
-    n = iw[I_N]
-    p = params(fw)
-    inv_dx = 1.0 / fw[F_DX]
-    phi = fw[F_PHI]
-    Re, Se = _extend_fields(y, fw, iw)
-    slot = iw[iw[I_O_SLOT]:iw[I_O_SLOT] + 16]
-    qslot = iw[iw[I_O_QSLOT]:iw[I_O_QSLOT] + 8]
-    _, aR, aS = face_flux(0, Re, Se, p, fw, iw)       # face i:   cells i-2 .. i+1
-    for i in range(n):
-        _, bR, bS = face_flux(i + 1, Re, Se, p, fw, iw)   # face i+1: cells i-1 .. i+2
-        _, er, es, _ = cell_exchange(i, Re, Se, p, fw, iw, False)
+@functools.lru_cache(maxsize=None)
+def kernels(variant: Variant):
+    """``(rhs, jacobian_blocks, diagnostics)`` compiled for one :class:`Variant`.
+
+    The choices are constants of the closures, so numba compiles (and caches on disk,
+    keyed by them) only the laws and stencils a run uses, with no branch on the law
+    inside the cell loop.  Each kernel takes ``(..., fw, iw)``, the work arrays of
+    :class:`bcre_mol.system.SemiDiscreteSystem`.
+    """
+    EX, VEL, SCH, LIM, SLOPE, LEFT, RIGHT, THERMO, HAS_SR, HAS_SS = variant
+
+    @jit(inline="never")
+    def rhs(t, y, ydot, fw, iw):
+        """``ydot = f(t, y)`` (module doc); ``y = [R_0, S_0, ..., Q_in, Q_out, Q_src]``,
+        the last three the cumulative masses in, out and from sources."""
+        n = iw[I_N]
+        p = params(fw)
+        dx, eps, phi, D, inflow = fw[F_DX], fw[F_EPS], fw[F_PHI], fw[F_D], fw[F_INFLOW]
+        Re, Se = _extend_fields(y, fw, iw)
+        sR = fw[iw[I_O_SR]:iw[I_O_SR] + n]
+        sS = fw[iw[I_O_SS]:iw[I_O_SS] + n]
+        inv_dx = 1.0 / dx
+        total = 0.0
+        F_left = F_prev = 0.0
+        slope_l = cell_slope(SCH, LIM, eps, Re[G - 2], Re[G - 1], Re[G])      # cell -1
+        for f in range(n + 1):                  # face f, then cell f - 1
+            e = G + f
+            slope_r = cell_slope(SCH, LIM, eps, Re[e - 1], Re[e], Re[e + 1])  # cell f
+            F = face_flux(f, Re, Se, p, slope_l, slope_r, VEL, SCH, LEFT, RIGHT, n, dx, D,
+                          inflow)[0]
+            slope_l = slope_r
+            if f == 0:
+                F_left = F
+            else:
+                i = f - 1
+                E = cell_exchange(i, Re, Se, p, EX, VEL, SLOPE, dx, THERMO)[0]
+                dR = (F_prev - F) * inv_dx - phi * E
+                dS = E
+                if HAS_SR:
+                    dR += sR[i]
+                    total += sR[i]
+                if HAS_SS:
+                    dS += sS[i]
+                    total += sS[i]
+                ydot[2 * i] = dR
+                ydot[2 * i + 1] = dS
+            F_prev = F
+        ydot[2 * n] = F_left if LEFT == LEFT_INFLOW else 0.0
+        ydot[2 * n + 1] = F_prev if RIGHT == RIGHT_OUTFLOW else 0.0
+        ydot[2 * n + 2] = total * dx
+
+    @jit(inline="never")
+    def jacobian_blocks(t, y, values, fw, iw):
+        """The Jacobian's cell blocks ``d(dR_i/dt, dS_i/dt) / d(R_{i+k}, S_{i+k})``
+        (numbered as :data:`CELL_BLOCKS`) and ``dQ_out/dt`` by ``(R, S)`` at cells
+        ``n-2 .. n+1``, written into ``values``: block ``j`` at ``values[slot[j] n :
+        (slot[j] + 1) n]`` when ``slot[j] >= 0``, then the ``Q_out`` partials at ``qslot``.
+        Ghost columns are folded onto interior cells by
+        :class:`discretisation.JacobianAssembler`."""
+        n = iw[I_N]
+        p = params(fw)
+        dx, eps, phi, D, inflow = fw[F_DX], fw[F_EPS], fw[F_PHI], fw[F_D], fw[F_INFLOW]
+        inv_dx = 1.0 / dx
+        Re, Se = _extend_fields(y, fw, iw)
+        slot = iw[iw[I_O_SLOT]:iw[I_O_SLOT] + 16]
+        qslot = iw[iw[I_O_QSLOT]:iw[I_O_QSLOT] + 8]
+        z4 = (0.0, 0.0, 0.0, 0.0)
+        aR, aS = z4, z4                         # face i: partials by cells i-2 .. i+1
+        slope_l = cell_slope(SCH, LIM, eps, Re[G - 2], Re[G - 1], Re[G])      # cell -1
+        for f in range(n + 1):                  # face f, then the rows of cell f - 1
+            e = G + f
+            slope_r = cell_slope(SCH, LIM, eps, Re[e - 1], Re[e], Re[e + 1])  # cell f
+            _, bR, bS = face_flux(f, Re, Se, p, slope_l, slope_r, VEL, SCH, LEFT, RIGHT, n,
+                                  dx, D, inflow)
+            slope_l = slope_r
+            if f > 0:
+                i = f - 1                       # face i+1 = f: partials by cells i-1 .. i+2
+                _, er, es, _ = cell_exchange(i, Re, Se, p, EX, VEL, SLOPE, dx, THERMO)
+                for b in range(2):
+                    fa = aR if b == 0 else aS
+                    fb = bR if b == 0 else bS
+                    ee = er if b == 0 else es
+                    for k in range(-2, 3):
+                        val = 0.0
+                        if k <= 1:
+                            val += fa[k + 2] * inv_dx
+                        if k >= -1:
+                            val -= fb[k + 1] * inv_dx
+                            if k <= 1:
+                                val -= phi * ee[k + 1]
+                        j = slot[b * 5 + k + 2]
+                        if j >= 0:
+                            values[j * n + i] = val
+                    for k in range(-1, 2):
+                        j = slot[10 + b * 3 + k + 1]
+                        if j >= 0:
+                            values[j * n + i] = ee[k + 1]
+            aR, aS = bR, bS
+        base = iw[I_NUSED] * n
         for b in range(2):
-            fa = aR if b == 0 else aS
-            fb = bR if b == 0 else bS
-            ee = er if b == 0 else es
-            for k in range(-2, 3):
-                val = 0.0
-                if k <= 1:
-                    val += fa[k + 2] * inv_dx
-                if k >= -1:
-                    val -= fb[k + 1] * inv_dx
-                    if k <= 1:
-                        val -= phi * ee[k + 1]
-                s = slot[b * 5 + k + 2]
-                if s >= 0:
-                    values[s * n + i] = val
-            for k in range(-1, 2):
-                s = slot[10 + b * 3 + k + 1]
-                if s >= 0:
-                    values[s * n + i] = ee[k + 1]
-        aR, aS = bR, bS
-    base = iw[I_NUSED] * n
-    out = iw[I_RIGHT] == RIGHT_OUTFLOW
-    for b in range(2):
-        fa = aR if b == 0 else aS                      # face n
-        for m in range(4):
-            s = qslot[b * 4 + m]
-            if s >= 0:
-                values[base + s] = fa[m] if out else 0.0
+            fa = aR if b == 0 else aS                  # face n
+            for m in range(4):
+                j = qslot[b * 4 + m]
+                if j >= 0:
+                    values[base + j] = fa[m] if RIGHT == RIGHT_OUTFLOW else 0.0
+
+    @jit(inline="never")
+    def diagnostics(y, v, E, fw, iw):
+        """Velocity at cell centres and exchange ``E = dS/dt`` (without sources)."""
+        n = iw[I_N]
+        p = params(fw)
+        Re, Se = _extend_fields(y, fw, iw)
+        dx = fw[F_DX]
+        for i in range(n):
+            E[i], _, _, v[i] = cell_exchange(i, Re, Se, p, EX, VEL, SLOPE, dx, True)
+
+    return rhs, jacobian_blocks, diagnostics
 
 
-@jit
-def diagnostics(y, v, E, fw, iw):
-    """Velocity at cell centres and exchange ``E = dS/dt`` (without sources)."""
-    n = iw[I_N]
-    p = params(fw)
-    Re, Se = _extend_fields(y, fw, iw)
-    for i in range(n):
-        E[i], _, _, v[i] = cell_exchange(i, Re, Se, p, fw, iw, True)
-
-
-__all__ = ["rhs", "jacobian_blocks", "diagnostics", "face_flux", "cell_exchange", "params",
-           "CELL_BLOCKS", "G"]
+__all__ = ["kernels", "Variant", "face_flux", "cell_exchange", "params", "CELL_BLOCKS", "G"]

@@ -42,6 +42,15 @@ def choose_linear_solver(problem: Problem, requested: str) -> str:
     return requested
 
 
+def choose_max_order(problem: Problem) -> int | None:
+    """``solver.max_order``, or the automatic choice when it is absent (``None``: CVODE's
+    own maximum)."""
+    s = problem.config["solver"]
+    if "max_order" in s:
+        return int(s["max_order"])
+    return None
+
+
 def solve(problem: Problem, progress: Callable[[float, int], None] | None = None,
           ) -> IntegrationResult:
     """Integrate a built problem with the solver settings of its config."""
@@ -54,13 +63,13 @@ def solve(problem: Problem, progress: Callable[[float, int], None] | None = None
     if linsolver == "band":   # the band only: no full-size pattern (memory at 10^6 cells)
         bandwidth = system.bandwidths()
     return integrate(
-        system.rhs, problem.y0, problem.t_out,
+        system.rhs_function(), problem.y0, problem.t_out,
         jac=system.jacobian if (analytic and linsolver != "band") else None,
         pattern=asm.pattern() if asm is not None else None,
         bandwidth=bandwidth, linear_solver=linsolver,
         rtol=float(s["rtol"]), atol=float(s["atol"]),
         nonnegative=np.arange(0, 2 * system.n, 2), max_steps=int(s["max_steps"]),
-        progress=progress,
+        progress=progress, method=s["method"], max_order=choose_max_order(problem),
     )
 
 

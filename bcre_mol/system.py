@@ -115,6 +115,13 @@ class SemiDiscreteSystem:
         self._assembler: JacobianAssembler | None = None
         self._structure = self._reach()
         self._fw, self._iw = self._pack()
+        self.variant = K.Variant(
+            exchange=self.exchange_law.kind, velocity=self.velocity_law.kind,
+            scheme=scheme_index(advection), limiter=limiter_index(limiter),
+            slope=_SLOPE[slope], left=_LEFT[boundaries.left], right=_RIGHT[boundaries.right],
+            thermodynamic="v" in self.exchange_law.needs,
+            source_R=source_R is not None, source_S=source_S is not None)
+        self._rhs_k, self._jac_k, self._diag_k = K.kernels(self.variant)
         self._dynamic = [(name, fn) for name, fn in (("R", source_R), ("S", source_S))
                          if fn is not None and not getattr(fn, "constant", False)]
         for name, fn in (("R", source_R), ("S", source_S)):
@@ -133,17 +140,7 @@ class SemiDiscreteSystem:
         iw: list[int] = [0] * K.I_HEADER
         fw: list[float] = list(p) + [0.0] * (K.F_HEADER - K.NP)
         iw[K.I_N] = n
-        iw[K.I_EX] = self.exchange_law.kind
-        iw[K.I_VEL] = self.velocity_law.kind
-        iw[K.I_SCHEME] = scheme_index(self.advection)
-        iw[K.I_LIM] = limiter_index(self.limiter)
-        iw[K.I_SLOPE] = _SLOPE[self.slope]
-        iw[K.I_LEFT] = _LEFT[self.bc.left]
-        iw[K.I_RIGHT] = _RIGHT[self.bc.right]
-        iw[K.I_SRC_R] = int(self.source_R is not None)
-        iw[K.I_SRC_S] = int(self.source_S is not None)
         iw[K.I_NRULE], iw[K.I_RWIDTH] = nr, width
-        iw[K.I_THERMO] = int("v" in self.exchange_law.needs)
         fw[K.F_DX], fw[K.F_EPS] = self.dx, self.eps
         fw[K.F_PHI], fw[K.F_D] = self.rolling.exchange_factor, self.rolling.diffusion
         fw[K.F_INFLOW] = self.bc.inflow_flux
@@ -218,7 +215,7 @@ class SemiDiscreteSystem:
         y = self.pack(np.zeros(self.n), np.zeros(self.n))
         self.diagnostics(y)
         y.flags.writeable = False                      # as CVODE passes it
-        K.rhs(0.0, y, np.empty(self.size), self._fw, self._iw)
+        self._rhs_k(0.0, y, np.empty(self.size), self._fw, self._iw)
         mark_compiled()
 
     # ------------------------------------------------------------------ fields
@@ -238,13 +235,13 @@ class SemiDiscreteSystem:
         """Write ``f(t, y)`` into ``ydot`` (in place; one compiled pass, no allocation)."""
         for name, fn in self._dynamic:
             self._source_view(name)[:] = fn(t)
-        K.rhs(float(t), y, ydot, self._fw, self._iw)
+        self._rhs_k(float(t), y, ydot, self._fw, self._iw)
 
     def rhs_function(self) -> Callable[[float, np.ndarray, np.ndarray], None]:
         """:meth:`rhs` as a bare function (the cheapest callback for CVODE)."""
         if self._dynamic:
             return self.rhs
-        kernel, fw, iw = K.rhs, self._fw, self._iw
+        kernel, fw, iw = self._rhs_k, self._fw, self._iw
 
         def rhs(t, y, ydot):
             kernel(t, y, ydot, fw, iw)
@@ -297,7 +294,7 @@ class SemiDiscreteSystem:
     def jacobian(self, t: float, y: np.ndarray, JJ: np.ndarray) -> None:
         """Write the analytic Jacobian ``df/dy`` into ``JJ`` (CSC data of :meth:`pattern`)."""
         asm = self.assembler
-        K.jacobian_blocks(float(t), y, asm.flat_values, self._fw, self._iw)
+        self._jac_k(float(t), y, asm.flat_values, self._fw, self._iw)
         asm.assemble(out=JJ)
 
     def jacobian_matrix(self, t: float, y: np.ndarray):
@@ -314,5 +311,5 @@ class SemiDiscreteSystem:
     def diagnostics(self, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Velocity at cell centres and exchange ``E = dS/dt`` (without sources)."""
         v, E = np.empty(self.n), np.empty(self.n)
-        K.diagnostics(np.ascontiguousarray(y, dtype=float), v, E, self._fw, self._iw)
+        self._diag_k(np.ascontiguousarray(y, dtype=float), v, E, self._fw, self._iw)
         return v, E

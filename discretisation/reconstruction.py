@@ -92,14 +92,18 @@ def superbee(a, b, eps):
 @jit
 def vanalbada(a, b, eps):
     """van Albada's smooth slope ``(a (b^2 + eps) + b (a^2 + eps)) / (a^2 + b^2 + 2 eps)``
-    (differentiable everywhere for ``eps > 0``; see the module doc)."""
+    (differentiable everywhere for ``eps > 0``; see the module doc).  Differences below
+    ``1e-100`` take the ``eps``-dominated limit ``(a + b) / 2`` directly: squaring them would
+    produce subnormal numbers, which cost a hundred cycles each."""
+    if abs(a) < 1e-100 and abs(b) < 1e-100 and eps > 1e-180:
+        return 0.5 * (a + b), 0.5, 0.5
     d = a * a + b * b + 2.0 * eps
     if d == 0.0:
         return 0.0, 0.5, 0.5
-    num = a * (b * b + eps) + b * (a * a + eps)
-    dna = b * b + eps + 2.0 * a * b
-    dnb = a * a + eps + 2.0 * a * b
-    return num / d, (dna * d - 2.0 * a * num) / (d * d), (dnb * d - 2.0 * b * num) / (d * d)
+    inv = 1.0 / d
+    sigma = (a * (b * b + eps) + b * (a * a + eps)) * inv
+    return (sigma, (b * b + eps + 2.0 * a * (b - sigma)) * inv,
+            (a * a + eps + 2.0 * b * (a - sigma)) * inv)
 
 
 @jit
@@ -116,25 +120,38 @@ def limiter(kind, a, b, eps):
     return vanalbada(a, b, eps)
 
 
+UPWIND1, MUSCL, CENTRAL = 0, 1, 2
+
+
 @jit
-def face_states(scheme, lim, eps, um1, u0, u1, u2):
+def cell_slope(scheme, lim, eps, um, u0, up):
+    """Slope ``sigma_i = phi(u_i - u_{i-1}, u_{i+1} - u_i)`` of a cell and its partials
+    ``(sigma, dsigma/du_{i-1}, dsigma/du_i, dsigma/du_{i+1})``; zero unless ``muscl``.
+    ``scheme``, ``lim``: indices in :data:`SCHEMES` and :data:`LIMITER_NAMES`."""
+    if scheme != MUSCL:
+        return 0.0, 0.0, 0.0, 0.0
+    s, da, db = limiter(lim, u0 - um, up - u0, eps)
+    return s, -da, da - db, db
+
+
+@jit
+def face_states(scheme, u0, u1, left, right):
     """States left and right of the face between ``u0`` (cell ``f-1``) and ``u1`` (cell
-    ``f``), from ``(u_{f-2}, u_{f-1}, u_f, u_{f+1})``, and their partials::
+    ``f``) from the two cells' :func:`cell_slope` tuples ``left`` and ``right``, with their
+    partials with respect to cells ``f-2 .. f+1``::
 
-        (uL, uR, dL_0, dL_1, dL_2, dL_3, dR_0, dR_1, dR_2, dR_3)
+        (uL, uR, (dL_0, dL_1, dL_2, dL_3), (dR_0, dR_1, dR_2, dR_3))
 
-    ``scheme``, ``lim``: indices in :data:`SCHEMES` and :data:`LIMITER_NAMES`.
+    ``upwind1`` (zero slopes): the cell values; ``muscl``: ``u0 + sigma_{f-1} / 2`` and
+    ``u1 - sigma_f / 2``; ``central``: both the mean of ``u0`` and ``u1``.
     """
-    if scheme == 0:                                     # upwind1
-        return u0, u1, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0
-    if scheme == 2:                                     # central
+    if scheme == CENTRAL:
         m = 0.5 * (u0 + u1)
-        return m, m, 0.0, 0.5, 0.5, 0.0, 0.0, 0.5, 0.5, 0.0
-    sL, aL, bL = limiter(lim, u0 - um1, u1 - u0, eps)   # muscl
-    sR, aR, bR = limiter(lim, u1 - u0, u2 - u1, eps)
-    return (u0 + 0.5 * sL, u1 - 0.5 * sR,
-            -0.5 * aL, 1.0 + 0.5 * (aL - bL), 0.5 * bL, 0.0,
-            0.0, 0.5 * aR, 1.0 - 0.5 * (aR - bR), -0.5 * bR)
+        return m, m, (0.0, 0.5, 0.5, 0.0), (0.0, 0.5, 0.5, 0.0)
+    sL, lm, l0, lp = left
+    sR, rm, r0, rp = right
+    return (u0 + 0.5 * sL, u1 - 0.5 * sR, (0.5 * lm, 1.0 + 0.5 * l0, 0.5 * lp, 0.0),
+            (0.0, -0.5 * rm, 1.0 - 0.5 * r0, -0.5 * rp))
 
 
 def scheme_index(scheme: str) -> int:
@@ -161,13 +178,18 @@ def _limiter_map(kind, a, b, eps, sig, da, db):
 @jit
 def _face_states_map(scheme, lim, eps, ue, g, out):
     n = ue.shape[0] - 2 * g
+    left = cell_slope(scheme, lim, eps, ue[g - 2] if g >= 2 else 0.0, ue[g - 1], ue[g])
     for f in range(n + 1):
-        e = g - 1 + f                                   # extended index of cell f - 1
-        lo = ue[e - 1] if e >= 1 else 0.0
-        hi = ue[e + 2] if e + 2 < ue.shape[0] else 0.0
-        r = face_states(scheme, lim, eps, lo, ue[e], ue[e + 1], hi)
-        for k in range(10):
-            out[k, f] = r[k]
+        e = g + f                                       # extended index of cell f
+        right = cell_slope(scheme, lim, eps, ue[e - 1], ue[e],
+                           ue[e + 1] if e + 1 < ue.shape[0] else 0.0)
+        uL, uR, dL, dR = face_states(scheme, ue[e - 1], ue[e], left, right)
+        out[0, f] = uL
+        out[1, f] = uR
+        for k in range(4):
+            out[2 + k, f] = dL[k]
+            out[6 + k, f] = dR[k]
+        left = right
 
 
 def _limiter_array(name: str):
@@ -214,5 +236,6 @@ def face_states_array(ue: np.ndarray, g: int, scheme: str = "muscl",
 
 
 __all__ = ["LIMITERS", "LIMITER_NAMES", "LIMITERS_TVD", "LIMITERS_SMOOTH", "SCHEMES",
-           "minmod", "vanleer", "mc", "superbee", "vanalbada", "limiter", "face_states",
+           "minmod", "vanleer", "mc", "superbee", "vanalbada", "limiter", "cell_slope",
+           "face_states",
            "face_states_array", "scheme_index", "limiter_index", "face_view"]
