@@ -44,7 +44,8 @@ I_O_RULES_R, I_O_RULES_S = 3, 4             # offsets (in iw) of the ghost rules
 I_O_WR, I_O_WS = 5, 6                       # offsets (in fw) of the rule weights
 I_O_RE, I_O_SE, I_O_SR, I_O_SS = 7, 8, 9, 10      # offsets (in fw) of scratch and sources
 I_O_SLOT, I_NUSED, I_O_QSLOT = 11, 12, 13   # Jacobian: block slots, blocks used, Q_out slots
-I_HEADER = 14
+I_VARIANT = 14                              # the Variant's fields, for the generic kernels
+I_HEADER = I_VARIANT + 10
 # --- layout of the float work array ``fw`` -----------------------------------------------
 NP = len(Parameters._fields)
 F_DX, F_EPS, F_PHI, F_D, F_INFLOW = NP, NP + 1, NP + 2, NP + 3, NP + 4
@@ -180,13 +181,13 @@ class Variant(NamedTuple):
 
 
 @functools.lru_cache(maxsize=None)
-def kernels(variant: Variant):
-    """``(rhs, jacobian_blocks, diagnostics)`` compiled for one :class:`Variant`.
+def rhs_kernel(variant: Variant):
+    """The right-hand side compiled for one :class:`Variant`.
 
-    The choices are constants of the closures, so numba compiles (and caches on disk,
+    The choices are constants of the closure, so numba compiles (and caches on disk,
     keyed by them) only the laws and stencils a run uses, with no branch on the law
-    inside the cell loop.  Each kernel takes ``(..., fw, iw)``, the work arrays of
-    :class:`bcre_mol.system.SemiDiscreteSystem`.
+    inside the cell loop: the hot loop of every step.  It takes ``(t, y, ydot, fw,
+    iw)``, with the work arrays of :class:`bcre_mol.system.SemiDiscreteSystem`.
     """
     EX, VEL, SCH, LIM, SLOPE, LEFT, RIGHT, THERMO, HAS_SR, HAS_SS = variant
 
@@ -230,72 +231,82 @@ def kernels(variant: Variant):
         ydot[2 * n + 1] = F_prev if RIGHT == RIGHT_OUTFLOW else 0.0
         ydot[2 * n + 2] = total * dx
 
-    @jit(inline="never")
-    def jacobian_blocks(t, y, values, fw, iw):
-        """The Jacobian's cell blocks ``d(dR_i/dt, dS_i/dt) / d(R_{i+k}, S_{i+k})``
-        (numbered as :data:`CELL_BLOCKS`) and ``dQ_out/dt`` by ``(R, S)`` at cells
-        ``n-2 .. n+1``, written into ``values``: block ``j`` at ``values[slot[j] n :
-        (slot[j] + 1) n]`` when ``slot[j] >= 0``, then the ``Q_out`` partials at ``qslot``.
-        Ghost columns are folded onto interior cells by
-        :class:`discretisation.JacobianAssembler`."""
-        n = iw[I_N]
-        p = params(fw)
-        dx, eps, phi, D, inflow = fw[F_DX], fw[F_EPS], fw[F_PHI], fw[F_D], fw[F_INFLOW]
-        inv_dx = 1.0 / dx
-        Re, Se = _extend_fields(y, fw, iw)
-        slot = iw[iw[I_O_SLOT]:iw[I_O_SLOT] + 16]
-        qslot = iw[iw[I_O_QSLOT]:iw[I_O_QSLOT] + 8]
-        z4 = (0.0, 0.0, 0.0, 0.0)
-        aR, aS = z4, z4                         # face i: partials by cells i-2 .. i+1
-        slope_l = cell_slope(SCH, LIM, eps, Re[G - 2], Re[G - 1], Re[G])      # cell -1
-        for f in range(n + 1):                  # face f, then the rows of cell f - 1
-            e = G + f
-            slope_r = cell_slope(SCH, LIM, eps, Re[e - 1], Re[e], Re[e + 1])  # cell f
-            _, bR, bS = face_flux(f, Re, Se, p, slope_l, slope_r, VEL, SCH, LEFT, RIGHT, n,
-                                  dx, D, inflow)
-            slope_l = slope_r
-            if f > 0:
-                i = f - 1                       # face i+1 = f: partials by cells i-1 .. i+2
-                _, er, es, _ = cell_exchange(i, Re, Se, p, EX, VEL, SLOPE, dx, THERMO)
-                for b in range(2):
-                    fa = aR if b == 0 else aS
-                    fb = bR if b == 0 else bS
-                    ee = er if b == 0 else es
-                    for k in range(-2, 3):
-                        val = 0.0
+    return rhs
+
+
+@jit(inline="never")
+def jacobian_blocks(t, y, values, fw, iw):
+    """The Jacobian's cell blocks ``d(dR_i/dt, dS_i/dt) / d(R_{i+k}, S_{i+k})`` (numbered
+    as :data:`CELL_BLOCKS`) and ``dQ_out/dt`` by ``(R, S)`` at cells
+    ``n-2 .. n+1``, written into ``values``: block ``j`` at ``values[slot[j] n :
+    (slot[j] + 1) n]`` when ``slot[j] >= 0``, then the ``Q_out`` partials at ``qslot``.
+    Ghost columns are folded onto interior cells by
+    :class:`discretisation.JacobianAssembler`.
+
+    Generic over the variant (its fields are read from ``iw``): compiled once for all
+    variants, since it runs once per Newton setup, not once per step."""
+    n = iw[I_N]
+    o = I_VARIANT
+    EX, VEL, SCH, LIM = iw[o], iw[o + 1], iw[o + 2], iw[o + 3]
+    SLOPE, LEFT, RIGHT, THERMO = iw[o + 4], iw[o + 5], iw[o + 6], iw[o + 7] == 1
+    p = params(fw)
+    dx, eps, phi, D, inflow = fw[F_DX], fw[F_EPS], fw[F_PHI], fw[F_D], fw[F_INFLOW]
+    inv_dx = 1.0 / dx
+    Re, Se = _extend_fields(y, fw, iw)
+    slot = iw[iw[I_O_SLOT]:iw[I_O_SLOT] + 16]
+    qslot = iw[iw[I_O_QSLOT]:iw[I_O_QSLOT] + 8]
+    z4 = (0.0, 0.0, 0.0, 0.0)
+    aR, aS = z4, z4                         # face i: partials by cells i-2 .. i+1
+    slope_l = cell_slope(SCH, LIM, eps, Re[G - 2], Re[G - 1], Re[G])      # cell -1
+    for f in range(n + 1):                  # face f, then the rows of cell f - 1
+        e = G + f
+        slope_r = cell_slope(SCH, LIM, eps, Re[e - 1], Re[e], Re[e + 1])  # cell f
+        _, bR, bS = face_flux(f, Re, Se, p, slope_l, slope_r, VEL, SCH, LEFT, RIGHT, n,
+                              dx, D, inflow)
+        slope_l = slope_r
+        if f > 0:
+            i = f - 1                       # face i+1 = f: partials by cells i-1 .. i+2
+            _, er, es, _ = cell_exchange(i, Re, Se, p, EX, VEL, SLOPE, dx, THERMO)
+            for b in range(2):
+                fa = aR if b == 0 else aS
+                fb = bR if b == 0 else bS
+                ee = er if b == 0 else es
+                for k in range(-2, 3):
+                    val = 0.0
+                    if k <= 1:
+                        val += fa[k + 2] * inv_dx
+                    if k >= -1:
+                        val -= fb[k + 1] * inv_dx
                         if k <= 1:
-                            val += fa[k + 2] * inv_dx
-                        if k >= -1:
-                            val -= fb[k + 1] * inv_dx
-                            if k <= 1:
-                                val -= phi * ee[k + 1]
-                        j = slot[b * 5 + k + 2]
-                        if j >= 0:
-                            values[j * n + i] = val
-                    for k in range(-1, 2):
-                        j = slot[10 + b * 3 + k + 1]
-                        if j >= 0:
-                            values[j * n + i] = ee[k + 1]
-            aR, aS = bR, bS
-        base = iw[I_NUSED] * n
-        for b in range(2):
-            fa = aR if b == 0 else aS                  # face n
-            for m in range(4):
-                j = qslot[b * 4 + m]
-                if j >= 0:
-                    values[base + j] = fa[m] if RIGHT == RIGHT_OUTFLOW else 0.0
+                            val -= phi * ee[k + 1]
+                    j = slot[b * 5 + k + 2]
+                    if j >= 0:
+                        values[j * n + i] = val
+                for k in range(-1, 2):
+                    j = slot[10 + b * 3 + k + 1]
+                    if j >= 0:
+                        values[j * n + i] = ee[k + 1]
+        aR, aS = bR, bS
+    base = iw[I_NUSED] * n
+    for b in range(2):
+        fa = aR if b == 0 else aS                  # face n
+        for m in range(4):
+            j = qslot[b * 4 + m]
+            if j >= 0:
+                values[base + j] = fa[m] if RIGHT == RIGHT_OUTFLOW else 0.0
 
-    @jit(inline="never")
-    def diagnostics(y, v, E, fw, iw):
-        """Velocity at cell centres and exchange ``E = dS/dt`` (without sources)."""
-        n = iw[I_N]
-        p = params(fw)
-        Re, Se = _extend_fields(y, fw, iw)
-        dx = fw[F_DX]
-        for i in range(n):
-            E[i], _, _, v[i] = cell_exchange(i, Re, Se, p, EX, VEL, SLOPE, dx, True)
-
-    return rhs, jacobian_blocks, diagnostics
+@jit(inline="never")
+def diagnostics(y, v, E, fw, iw):
+    """Velocity at cell centres and exchange ``E = dS/dt`` (without sources); generic over
+    the variant like :func:`jacobian_blocks` (it runs once per output time)."""
+    n = iw[I_N]
+    EX, VEL, SLOPE = iw[I_VARIANT], iw[I_VARIANT + 1], iw[I_VARIANT + 4]
+    p = params(fw)
+    Re, Se = _extend_fields(y, fw, iw)
+    dx = fw[F_DX]
+    for i in range(n):
+        E[i], _, _, v[i] = cell_exchange(i, Re, Se, p, EX, VEL, SLOPE, dx, True)
 
 
-__all__ = ["kernels", "Variant", "face_flux", "cell_exchange", "params", "CELL_BLOCKS", "G"]
+
+__all__ = ["rhs_kernel", "jacobian_blocks", "diagnostics", "Variant", "face_flux", "cell_exchange", "params", "CELL_BLOCKS", "G"]

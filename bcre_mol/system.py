@@ -121,7 +121,8 @@ class SemiDiscreteSystem:
             slope=_SLOPE[slope], left=_LEFT[boundaries.left], right=_RIGHT[boundaries.right],
             thermodynamic="v" in self.exchange_law.needs,
             source_R=source_R is not None, source_S=source_S is not None)
-        self._rhs_k, self._jac_k, self._diag_k = K.kernels(self.variant)
+        self._iw[K.I_VARIANT:K.I_VARIANT + len(self.variant)] = [int(x) for x in self.variant]
+        self._rhs_k = K.rhs_kernel(self.variant)
         self._dynamic = [(name, fn) for name, fn in (("R", source_R), ("S", source_S))
                          if fn is not None and not getattr(fn, "constant", False)]
         for name, fn in (("R", source_R), ("S", source_S)):
@@ -294,7 +295,7 @@ class SemiDiscreteSystem:
     def jacobian(self, t: float, y: np.ndarray, JJ: np.ndarray) -> None:
         """Write the analytic Jacobian ``df/dy`` into ``JJ`` (CSC data of :meth:`pattern`)."""
         asm = self.assembler
-        self._jac_k(float(t), y, asm.flat_values, self._fw, self._iw)
+        K.jacobian_blocks(float(t), y, asm.flat_values, self._fw, self._iw)
         asm.assemble(out=JJ)
 
     def jacobian_matrix(self, t: float, y: np.ndarray):
@@ -311,5 +312,5 @@ class SemiDiscreteSystem:
     def diagnostics(self, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Velocity at cell centres and exchange ``E = dS/dt`` (without sources)."""
         v, E = np.empty(self.n), np.empty(self.n)
-        self._diag_k(np.ascontiguousarray(y, dtype=float), v, E, self._fw, self._iw)
+        K.diagnostics(np.ascontiguousarray(y, dtype=float), v, E, self._fw, self._iw)
         return v, E
