@@ -7,6 +7,7 @@ scikit-sundae.  Start with :func:`simulate`.
 """
 from .config import Config, load_config
 from .errors import ConfigError
+from .output import open_dataset
 from .simulation import IntegrationError, simulate
 
 try:  # pragma: no cover - metadata is there once installed
@@ -16,4 +17,4 @@ except Exception:  # pragma: no cover
     __version__ = "0.0.0+unknown"
 
 __all__ = ["simulate", "load_config", "Config", "ConfigError", "IntegrationError",
-           "__version__"]
+           "open_dataset", "__version__"]

@@ -1,7 +1,14 @@
 """The ``bcre-mol`` command line.
 
-``bcre-mol run [CONFIG] [-o OUT.nc] [--set KEY=VALUE ...] [--plot OUT.png] [--quiet]``
+``bcre-mol run [CONFIG] [-o OUT.nc] [--set KEY=VALUE ...] [--plot OUT.png]
+[--animate OUT.gif] [--quiet]``
 ``bcre-mol examples`` | ``bcre-mol example NAME`` | ``bcre-mol plot OUT.nc [-o OUT.png]``
+``bcre-mol animate OUT.nc [-o OUT.gif|OUT.mp4|OUT.html] [--fps FPS] [--frames N]``
+
+Without ``-o``, ``run`` writes ``<name>.nc`` in the current folder: the example's name for a
+bundled example (``avalanche.nc`` for the default run), else the config file's name without
+its suffix, each reduced to letters, digits, ``.``, ``_`` and ``-`` (other runs of characters
+become one ``-``), so the name has no spaces.
 
 Other packages add sub-commands through the ``bcre_mol.commands`` entry-point
 group (``validation`` adds ``validate``), so this module never imports them.
@@ -14,6 +21,8 @@ from __future__ import annotations
 
 import argparse
 import os
+import re
+import shlex
 import sys
 from importlib.metadata import entry_points
 from pathlib import Path
@@ -31,10 +40,17 @@ class _Parser(argparse.ArgumentParser):
         raise SystemExit(2)
 
 
-def _default_output(title: str) -> Path:
-    """``<title>.nc`` in the current folder (path separators replaced)."""
-    name = "".join("_" if c in "/\\\0" else c for c in title).strip() or "bcre-mol"
-    return Path(f"{name}.nc")
+def slug(text: str) -> str:
+    """``text`` as a file name without spaces: every run of characters other than ASCII
+    letters, digits, ``.``, ``_`` and ``-`` becomes one ``-``; ``bcre-mol`` if nothing is
+    left. ``slug("avalanche on a heap")`` is ``"avalanche-on-a-heap"``."""
+    name = re.sub(r"[^A-Za-z0-9._-]+", "-", text).strip("-.")
+    return name or PROG
+
+
+def _default_output(source) -> Path:
+    """``<name>.nc`` in the current folder for the config ``source`` (see module doc)."""
+    return Path(f"{slug(Path(source).stem)}.nc")
 
 
 def _resolve_config(arg: str | None):
@@ -45,6 +61,11 @@ def _resolve_config(arg: str | None):
     if not os.path.exists(arg) and arg in examples.list_examples():
         return examples.example_path(arg)
     return Path(arg)
+
+
+def _command_line(args) -> str:
+    """The command as typed (for the ``history`` attribute of the output)."""
+    return shlex.join([PROG, *getattr(args, "argv", [])])
 
 
 class _Progress:
@@ -77,12 +98,16 @@ def cmd_run(args) -> int:
     from .problem import build_problem
     from .simulation import solve, to_dataset
 
-    cfg = load_config(_resolve_config(args.config))
+    source = _resolve_config(args.config)
+    cfg = load_config(source)
     if args.set:
         cfg = cfg.with_overrides(dict(parse_set_option(item) for item in args.set))
-    out = Path(args.output) if args.output else _default_output(cfg["title"])
+    out = Path(args.output) if args.output else _default_output(source)
     if out.is_dir():
         raise ConfigError(f"-o {out}: is a folder; give a file name such as {out / 'run.nc'}")
+    if args.animate:
+        from .plotting import check_animation_path
+        check_animation_path(args.animate, "--animate")
     problem = build_problem(cfg)                       # every input error surfaces here
     quiet = args.quiet or not sys.stderr.isatty()
     bar = _Progress(float(problem.t_out[0]), float(problem.t_out[-1]), not quiet)
@@ -90,11 +115,14 @@ def cmd_run(args) -> int:
         result = solve(problem, bar)
     finally:
         bar.close()
-    ds = to_dataset(problem, result)
+    ds = to_dataset(problem, result, history=_command_line(args))
     write_netcdf(ds, out)
     if args.plot:
         from .plotting import plot_dataset
         plot_dataset(ds, args.plot)
+    if args.animate:
+        from .plotting import animate_dataset
+        animate_dataset(ds, args.animate)
     a = ds.attrs
     if not result.success:
         print(f"{PROG}: integration failed: {result.message}; partial result "
@@ -123,21 +151,43 @@ def cmd_example(args) -> int:
     return 0
 
 
-def cmd_plot(args) -> int:
+def _read_result(path: str, command: str):
+    """The bcre-mol result in ``path`` (:func:`bcre_mol.open_dataset`), or a one-line
+    :class:`ConfigError` naming ``command``."""
     from .output import open_dataset
-    from .plotting import plot_dataset
-    src = Path(args.file)
+    src = Path(path)
     if not src.is_file():
-        raise ConfigError(f"plot: file '{src}' not found")
+        raise ConfigError(f"{command}: file '{src}' not found")
     try:
         ds = open_dataset(src)
     except Exception as exc:  # a netCDF library error: a bad argument, not a crash
-        raise ConfigError(f"plot: cannot read '{src}' as netCDF: {exc}") from None
-    for name in ("R", "S", "h", "r", "mass_error"):
+        raise ConfigError(f"{command}: cannot read '{src}' as netCDF: {exc}") from None
+    for name in ("R", "S", "h", "rolling_height", "mass_error"):
         if name not in ds:
-            raise ConfigError(f"plot: '{src}' is not a bcre-mol result (no variable {name})")
+            raise ConfigError(f"{command}: '{src}' is not a bcre-mol result "
+                              f"(no variable {name})")
+    return src, ds
+
+
+def cmd_plot(args) -> int:
+    from .plotting import plot_dataset
+    src, ds = _read_result(args.file, "plot")
     out = Path(args.output) if args.output else src.with_suffix(".png")
     plot_dataset(ds, out)
+    print(f"wrote {out}")
+    return 0
+
+
+def cmd_animate(args) -> int:
+    from .plotting import animate_dataset, check_animation_path
+    out = Path(args.output) if args.output else Path(args.file).with_suffix(".gif")
+    check_animation_path(out, "-o")                  # before reading or drawing anything
+    if not (args.fps > 0 and args.fps <= 1000):
+        raise ConfigError(f"--fps {args.fps:g}: must be a number in (0, 1000]")
+    if args.frames is not None and args.frames < 1:
+        raise ConfigError(f"--frames {args.frames}: must be an integer >= 1")
+    _, ds = _read_result(args.file, "animate")
+    animate_dataset(ds, out, frames=args.frames, fps=args.fps)
     print(f"wrote {out}")
     return 0
 
@@ -148,10 +198,13 @@ def build_parser() -> argparse.ArgumentParser:
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
     r = sub.add_parser("run", help="run a config (default: the built-in 'avalanche' example)")
     r.add_argument("config", nargs="?", help="TOML config file or bundled example name")
-    r.add_argument("-o", "--output", help="output netCDF file (default: <title>.nc)")
+    r.add_argument("-o", "--output", help="output netCDF file (default: <name>.nc, the "
+                   "example's name or the config file's name, without spaces)")
     r.add_argument("--set", action="append", metavar="KEY=VALUE", default=[],
                    help="override one key, e.g. --set parameters.gamma=2 (value as TOML)")
     r.add_argument("--plot", metavar="OUT.png", help="also plot the result")
+    r.add_argument("--animate", metavar="OUT.gif", help="also animate the result "
+                   "(.gif, .mp4 with ffmpeg, or .html)")
     r.add_argument("--quiet", action="store_true", help="no progress bar, no summary")
     r.set_defaults(func=cmd_run)
     e = sub.add_parser("examples", help="list the bundled examples")
@@ -163,6 +216,14 @@ def build_parser() -> argparse.ArgumentParser:
     pl.add_argument("file", metavar="OUT.nc")
     pl.add_argument("-o", "--output", help="PNG file (default: OUT.png)")
     pl.set_defaults(func=cmd_plot)
+    an = sub.add_parser("animate", help="animate a result file: the profile at every "
+                        "output time (.gif, .mp4 with ffmpeg, .html)")
+    an.add_argument("file", metavar="OUT.nc")
+    an.add_argument("-o", "--output", help="OUT.gif, OUT.mp4 or OUT.html (default: OUT.gif)")
+    an.add_argument("--fps", type=float, default=10.0, help="frames per second (default 10)")
+    an.add_argument("--frames", type=int, metavar="N", help="at most N frames, evenly "
+                    "spread over the output times (default: every output time, at most 300)")
+    an.set_defaults(func=cmd_animate)
     for ep in entry_points(group="bcre_mol.commands"):
         try:
             register = ep.load()
@@ -182,7 +243,9 @@ def _unavailable(sub, name: str, exc: Exception) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
     args = build_parser().parse_args(argv)
+    args.argv = argv
     try:
         return int(args.func(args) or 0)
     except ConfigError as exc:

@@ -1,18 +1,25 @@
 """The output Dataset, its atomic netCDF4 writer and the restart reader.
 
-Layout (docs: INTERFACE.md, "Output"): coordinates ``t`` and ``x`` (cell centres), cell edges
-``x_edges`` on dimension ``x_face``; fields ``R, S, h, r, v, exchange`` on ``(t, x)``; the mass
-balance ``mass, inflow, outflow, source, mass_error`` on ``t`` (MODEL.md, "Mass balance"):
+Layout (``docs/model.md``, "Output"): coordinates ``t`` and ``x`` (cell centres), cell edges
+``x_edges`` on dimension ``x_face``; fields ``R, S, h, rolling_height, v, exchange`` on
+``(t, x)``; the mass balance ``mass, inflow, outflow, source, mass_error`` on ``t``:
 
     mass(t)       = sum_i (R_i + S_i) dx
     mass_error(t) = mass(t) - mass(0) - inflow(t) + outflow(t) - source(t)
 
-The model is dimensionless, so every variable has ``units = "1"``.
+The files follow the CF conventions 1.10. CF names are case-insensitive, so the rolling height
+(the paper's ``r``) is stored as ``rolling_height``, not ``r`` next to ``R``; files written
+with the old name are read by :func:`open_dataset` under the new one. The model is
+dimensionless, so every variable has ``units = "1"`` and none has a ``standard_name`` (the
+CF standard names that would fit, ``time`` or ``projection_x_coordinate``, require units of
+time or length). ``history`` records the command or call that made the file, after a UTC
+time stamp.
 """
 
 from __future__ import annotations
 
 import contextlib
+import datetime
 import importlib.metadata
 import os
 import pathlib
@@ -25,7 +32,8 @@ import xarray as xr
 
 from .errors import ConfigError
 
-__all__ = ["atomic_path", "build_dataset", "last_state", "open_dataset", "write_netcdf"]
+__all__ = ["atomic_path", "build_dataset", "history_line", "last_state", "open_dataset",
+           "with_current_names", "write_netcdf"]
 
 CONVENTIONS = "CF-1.10"
 
@@ -33,7 +41,7 @@ _FIELD_NAMES = {
     "R": "rolling phase mass per unit length",
     "S": "static phase mass per unit length",
     "h": "static phase height",
-    "r": "rolling phase thickness",
+    "rolling_height": "rolling phase height r",
     "v": "rolling velocity at cell centres",
     "exchange": "dS/dt, exchange rate (positive: accretion)",
 }
@@ -84,10 +92,10 @@ def build_dataset(
 
     ``x`` (n,) cell centres, ``x_edges`` (n+1,), ``t`` (m,); ``R, S, v, exchange`` (m, n);
     ``inflow, outflow, source`` (m,) cumulative masses through the left face, the right face and
-    from sources. ``h = S / rho_s``, ``r = R / rho_r``, ``mass`` and ``mass_error`` are derived
-    here. ``attrs`` (title, config, status, solver counters, ...) are copied, converted to netCDF
-    types (bool -> int, None -> ""), and completed with ``Conventions`` and the versions of
-    ``bcre_mol``, ``sksundae`` and ``numpy``.
+    from sources. ``h = S / rho_s``, ``rolling_height = r = R / rho_r``, ``mass`` and
+    ``mass_error`` are derived here. ``attrs`` (title, config, status, solver counters,
+    ``history``, ...) are copied, converted to netCDF types (bool -> int, None -> ""), and
+    completed with ``Conventions`` and the versions of ``bcre_mol``, ``sksundae`` and ``numpy``.
     """
     x = np.asarray(x, dtype=float)
     x_edges = np.asarray(x_edges, dtype=float)
@@ -121,7 +129,8 @@ def build_dataset(
         "R": (tx, R, _attrs(_FIELD_NAMES["R"])),
         "S": (tx, S, _attrs(_FIELD_NAMES["S"])),
         "h": (tx, S / rho_s, _attrs(_FIELD_NAMES["h"], description=f"h = S / rho_s, rho_s = {rho_s!r}")),
-        "r": (tx, R / rho_r, _attrs(_FIELD_NAMES["r"], description=f"r = R / rho_r, rho_r = {rho_r!r}")),
+        "rolling_height": (tx, R / rho_r, _attrs(_FIELD_NAMES["rolling_height"],
+                                                 description=f"r = R / rho_r, rho_r = {rho_r!r}")),
         "v": (tx, fields["v"], _attrs(_FIELD_NAMES["v"])),
         "exchange": (tx, fields["exchange"], _attrs(_FIELD_NAMES["exchange"])),
         "mass": ("t", mass, _attrs(
@@ -191,6 +200,17 @@ def atomic_path(path: str | os.PathLike, suffix: str) -> Iterator[pathlib.Path]:
         raise
 
 
+def history_line(action: str, when: datetime.datetime | None = None) -> str:
+    """One line of the CF ``history`` attribute: a UTC time stamp, then what made the file.
+
+    ``history_line("bcre-mol run avalanche")`` gives ``"2024-05-01T12:00:00Z bcre-mol run
+    avalanche"``.
+    """
+    when = when if when is not None else datetime.datetime.now(datetime.timezone.utc)
+    stamp = when.astimezone(datetime.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ")
+    return f"{stamp} {' '.join(str(action).split())}"
+
+
 def write_netcdf(ds: xr.Dataset, path: str | os.PathLike) -> pathlib.Path:
     """Write ``ds`` as netCDF4 to ``path`` atomically (temporary file + ``os.replace``)."""
     target = pathlib.Path(path)
@@ -200,9 +220,23 @@ def write_netcdf(ds: xr.Dataset, path: str | os.PathLike) -> pathlib.Path:
     return target
 
 
+#: old variable name -> current one (files written by earlier versions)
+RENAMED = {"r": "rolling_height"}
+
+
+def with_current_names(ds: xr.Dataset) -> xr.Dataset:
+    """``ds`` with the variables of earlier versions renamed (``r`` -> ``rolling_height``);
+    ``ds`` itself when there is nothing to rename."""
+    rename = {old: new for old, new in RENAMED.items()
+              if old in ds.variables and new not in ds.variables}
+    return ds.rename(rename) if rename else ds
+
+
 def open_dataset(path: str | os.PathLike) -> xr.Dataset:
-    """Read a netCDF file fully into memory and close it (so it can be overwritten later)."""
-    return xr.load_dataset(path, engine="netcdf4")
+    """Read a bcre-mol result (netCDF) fully into memory and close the file (so it can be
+    overwritten later). A file written with the old name ``r`` of the rolling height gets
+    it as ``rolling_height``."""
+    return with_current_names(xr.load_dataset(path, engine="netcdf4"))
 
 
 def _grid(x: np.ndarray) -> str:

@@ -1,9 +1,11 @@
-"""Figures of an output Dataset (the ``bcre-mol plot`` command) and side-by-side comparisons.
+"""Figures of an output Dataset (``bcre-mol plot``), side-by-side comparisons and
+animations (``bcre-mol animate``).
 
 Profiles are drawn as in the paper's figures: the static phase ``h`` filled grey, the free
-surface ``h + r`` as a line on top. Figures are built on matplotlib's Agg canvas directly
-(no pyplot), so nothing global (backend, open figures) is touched; files are written
-atomically like the netCDF output.
+surface ``h + r`` (``r`` the rolling height) as a line on top. An animation draws that
+profile once per output time, the time in the title, as the paper's program showed it while
+it ran. Figures are built on matplotlib's Agg canvas directly (no pyplot), so nothing global
+(backend, open figures) is touched; files are written atomically like the netCDF output.
 """
 
 from __future__ import annotations
@@ -16,12 +18,20 @@ from collections.abc import Mapping
 import numpy as np
 import xarray as xr
 
-from .output import atomic_path
+from .errors import ConfigError
+from .output import atomic_path, with_current_names
 
-__all__ = ["plot_comparison", "plot_dataset"]
+__all__ = ["ANIMATION_FORMATS", "animate_dataset", "animation", "check_animation_path",
+           "plot_comparison", "plot_dataset"]
 
 DPI = 120
 _STATIC_GREY = "0.55"
+
+#: animation file suffix -> what writes it
+ANIMATION_FORMATS = {".gif": "Pillow", ".mp4": "ffmpeg", ".html": "JavaScript player"}
+ANIMATION_DPI = 100
+ANIMATION_SIZE = (8.0, 4.5)       # inches: 800 x 450 pixels at ANIMATION_DPI
+MAX_FRAMES = 300                  # default cap on the number of frames
 
 
 def _figure(width: float, height: float):
@@ -88,6 +98,7 @@ def plot_dataset(ds: xr.Dataset, path: str | os.PathLike, *, times: int = 4) -> 
     """Profiles of ``h`` and ``h + r`` at ``times`` output times, a space-time map of ``R`` and
     the mass balance error ``mass_error(t)`` (with ``mass(t)`` when it changes); PNG at 120 dpi.
     """
+    ds = with_current_names(ds)
     x = np.asarray(ds["x"].values, dtype=float)
     t = np.asarray(ds["t"].values, dtype=float)
     if t.size == 0:
@@ -102,7 +113,7 @@ def plot_dataset(ds: xr.Dataset, path: str | os.PathLike, *, times: int = 4) -> 
 
     # (1) profiles, the paper's style
     picks = _time_indices(t.size, times)
-    surfaces = [(ds["h"].values[i], ds["r"].values[i]) for i in picks]
+    surfaces = [(ds["h"].values[i], ds["rolling_height"].values[i]) for i in picks]
     lo, hi = _vertical_range(surfaces)
     colours = colormaps["viridis"](np.linspace(0.0, 0.9, len(picks)))
     alpha = max(0.12, 0.5 / len(picks))
@@ -159,8 +170,9 @@ def plot_comparison(
         raise ValueError("plot_comparison: no datasets given")
     if time is None:
         time = min(float(ds["t"].values[-1]) for ds in datasets.values())
-    shown = {label: ds.sel(t=time, method="nearest") for label, ds in datasets.items()}
-    surfaces = [(snap["h"].values, snap["r"].values) for snap in shown.values()]
+    shown = {label: with_current_names(ds).sel(t=time, method="nearest")
+             for label, ds in datasets.items()}
+    surfaces = [(snap["h"].values, snap["rolling_height"].values) for snap in shown.values()]
     lo, hi = _vertical_range(surfaces)
 
     ncols = min(len(shown), 3)
@@ -182,3 +194,91 @@ def plot_comparison(
     if title:
         fig.suptitle(title)
     return _save(fig, path)
+
+
+# --------------------------------------------------------------------------------------
+# animation
+# --------------------------------------------------------------------------------------
+def check_animation_path(path: str | os.PathLike, option: str = "-o") -> pathlib.Path:
+    """The animation file ``path``, checked before anything is drawn: its suffix must be one
+    of :data:`ANIMATION_FORMATS`, and ``.mp4`` needs ``ffmpeg`` on ``PATH``. Otherwise a
+    one-line :class:`ConfigError` that names ``option``."""
+    target = pathlib.Path(path)
+    suffix = target.suffix.lower()
+    if suffix not in ANIMATION_FORMATS:
+        raise ConfigError(f"{option} {target}: an animation is written as "
+                          f"{', '.join(ANIMATION_FORMATS)} (from the file name's suffix), "
+                          f"not '{target.suffix or '(no suffix)'}'")
+    if suffix == ".mp4":
+        from matplotlib.animation import FFMpegWriter
+
+        if not FFMpegWriter.isAvailable():
+            raise ConfigError(f"{option} {target}: MP4 needs ffmpeg on PATH, and it is not "
+                              f"there; install ffmpeg or write .gif or .html")
+    return target
+
+
+def animation(ds: xr.Dataset, *, frames: int | None = None, fps: float = 10.0):
+    """A matplotlib ``FuncAnimation`` of the profile ``h`` (grey) and ``h + r`` at the output
+    times of ``ds``, one frame per time (at most ``frames``, evenly spread; default all,
+    capped at :data:`MAX_FRAMES`). In a notebook:
+    ``IPython.display.HTML(animation(ds).to_jshtml())``.
+    """
+    from matplotlib.animation import FuncAnimation
+
+    ds = with_current_names(ds)
+    t = np.asarray(ds["t"].values, dtype=float)
+    if t.size == 0:
+        raise ValueError("animation: the dataset holds no output times")
+    if frames is not None and frames < 1:
+        raise ValueError(f"animation: frames = {frames}: must be >= 1")
+    picks = _time_indices(t.size, frames if frames is not None else MAX_FRAMES)
+    x = np.asarray(ds["x"].values, dtype=float)
+    h, r = ds["h"].values, ds["rolling_height"].values
+    lo, hi = _vertical_range([(h[picks], r[picks])])
+    title = _title(ds)
+
+    fig = _figure(*ANIMATION_SIZE)
+    ax = fig.add_subplot()
+
+    def draw(i: int):
+        ax.cla()
+        _profile(ax, x, h[i], r[i], base=lo, colour="k", label="h + r", alpha=0.6)
+        ax.set_xlim(x[0], x[-1])
+        ax.set_ylim(lo, hi)
+        ax.set_xlabel("x")
+        ax.set_ylabel("h (grey), h + r")
+        ax.set_title(f"{title}   t = {t[i]:.4g}" if title else f"t = {t[i]:.4g}")
+        return []
+
+    return FuncAnimation(fig, draw, frames=[int(i) for i in picks], init_func=lambda: [],
+                         interval=1000.0 / fps, repeat=True, cache_frame_data=False)
+
+
+def animate_dataset(ds: xr.Dataset, path: str | os.PathLike, *, frames: int | None = None,
+                    fps: float = 10.0) -> pathlib.Path:
+    """Write the :func:`animation` of ``ds`` to ``path``: ``.gif`` (matplotlib's
+    ``PillowWriter``), ``.mp4`` (``ffmpeg``) or ``.html`` (``to_jshtml``, a JavaScript player
+    for a browser or a notebook); ``ANIMATION_SIZE`` at ``ANIMATION_DPI`` (800 x 450 pixels).
+    The path is checked first (:func:`check_animation_path`); the file is written atomically.
+    """
+    import matplotlib
+    from matplotlib.animation import FFMpegWriter, PillowWriter
+
+    target = check_animation_path(path)
+    suffix = target.suffix.lower()
+    anim = animation(ds, frames=frames, fps=fps)
+    fig = anim._fig
+    try:
+        # the temporary file keeps the suffix: Pillow and ffmpeg choose the format by it
+        with atomic_path(target, f".tmp{suffix}") as tmp:
+            if suffix == ".html":
+                with matplotlib.rc_context({"animation.embed_limit": 1024.0}):  # MB
+                    tmp.write_text(anim.to_jshtml(fps=fps), encoding="utf-8")
+            else:
+                writer = (PillowWriter(fps=fps) if suffix == ".gif"
+                          else FFMpegWriter(fps=fps))
+                anim.save(tmp, writer=writer, dpi=ANIMATION_DPI)
+    finally:
+        fig.clear()
+    return target

@@ -9,7 +9,7 @@ import xarray as xr
 from .config import Config, load_config
 from .errors import ConfigError
 from .integrator import IntegrationResult, integrate
-from .output import build_dataset
+from .output import build_dataset, history_line
 from .problem import Problem, build_problem
 
 
@@ -65,9 +65,11 @@ def solve(problem: Problem, progress: Callable[[float, int], None] | None = None
 
 
 def to_dataset(problem: Problem, result: IntegrationResult, *, method: str = "mol-cvode-bdf",
-               extra_attrs: dict | None = None) -> xr.Dataset:
-    """The output Dataset of INTERFACE.md for one integration (``result.y`` rows are
-    interleaved states with the three mass-balance states at the end)."""
+               extra_attrs: dict | None = None, history: str | None = None) -> xr.Dataset:
+    """The output Dataset (layout in ``docs/model.md``, "Output") for one integration
+    (``result.y`` rows are interleaved states with the three mass-balance states at the
+    end). ``history`` is the command or call that made it (default: the Python call
+    ``bcre_mol.simulate(<config 'title'>)``); a time stamp is put in front."""
     system, grid, p = problem.system, problem.grid, problem.params
     n = system.n
     Y = result.y
@@ -75,7 +77,9 @@ def to_dataset(problem: Problem, result: IntegrationResult, *, method: str = "mo
     diag = [system.diagnostics(y) for y in Y]
     cfg = problem.config
     attrs = {
-        "title": cfg["title"], "config": cfg.to_toml(),
+        "title": cfg["title"],
+        "history": history_line(history or f"bcre_mol.simulate(<config {cfg['title']!r}>)"),
+        "config": cfg.to_toml(),
         "status": "ok" if result.success else "failed", "message": result.message,
         "method": method, "linear_solver": result.linear_solver,
         "steps": result.steps, "rhs_evals": result.rhs_evals, "jac_evals": result.jac_evals,
@@ -92,7 +96,7 @@ def to_dataset(problem: Problem, result: IntegrationResult, *, method: str = "mo
 
 def simulate(config: str | dict | Config | None = None, *,
              progress: Callable[[float, int], None] | None = None) -> xr.Dataset:
-    """Run one simulation and return its Dataset (layout of INTERFACE.md).
+    """Run one simulation and return its Dataset (layout in ``docs/model.md``, "Output").
 
     ``config`` is a path, a TOML string, a dict or a :class:`Config` (``None``: the
     default example).  Raises :class:`ConfigError` for bad input and

@@ -17,16 +17,43 @@ def _files(folder: Path):
     return sorted(p.name for p in folder.iterdir())
 
 
-def test_default_run_writes_titled_file(tmp_path, monkeypatch, capsys):
-    """`bcre-mol run` with no config: the built-in avalanche, written to <title>.nc."""
+def test_default_run_writes_named_file(tmp_path, monkeypatch, capsys):
+    """`bcre-mol run` with no config: the built-in avalanche, written to avalanche.nc."""
     monkeypatch.chdir(tmp_path)
     assert main(["run", "--quiet"]) == 0
-    (out,) = tmp_path.glob("*.nc")
-    ds = open_dataset(out)
-    assert out.name == f"{ds.attrs['title']}.nc"
+    assert _files(tmp_path) == ["avalanche.nc"]
+    ds = open_dataset(tmp_path / "avalanche.nc")
+    assert ds.attrs["title"] == "avalanche on a heap"
     assert ds.sizes["x"] == 400 and ds.attrs["status"] == "ok"
     assert float(ds.t[-1]) == pytest.approx(5.0)
     assert float(abs(ds.mass_error).max()) < 1e-8 * float(ds.mass[0])
+
+
+def test_default_names_of_examples_and_files(tmp_path, monkeypatch):
+    """An example is written to <example name>.nc, a config file to <its stem>.nc, both
+    without spaces; the title does not enter the name."""
+    monkeypatch.chdir(tmp_path)
+    assert main(["run", "fig4-front", "--quiet", *FAST]) == 0
+    assert _files(tmp_path) == ["fig4-front.nc"]
+    (tmp_path / "fig4-front.nc").unlink()
+    cfg = tmp_path / "my first run (v2).toml"
+    cfg.write_text('title = "a title with spaces"\n')
+    assert main(["run", str(cfg), "--quiet", *FAST]) == 0
+    assert _files(tmp_path) == sorted(["my-first-run-v2.nc", cfg.name])
+
+
+@pytest.mark.parametrize("text,name", [
+    ("avalanche on a heap", "avalanche-on-a-heap"),
+    ("fig3-diffusion", "fig3-diffusion"),
+    ("run_1.5", "run_1.5"),
+    ("  a/b\\c: d  ", "a-b-c-d"),
+    ("été 2024", "t-2024"),
+    ("...", "bcre-mol"),
+    ("", "bcre-mol"),
+])
+def test_slug(text, name):
+    from bcre_mol.cli import slug
+    assert slug(text) == name
 
 
 def test_console_script_runs(tmp_path):

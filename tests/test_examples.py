@@ -131,8 +131,8 @@ def test_example_runs(name):
     ds = simulate(short)
     assert ds.attrs["status"] != "failed"
     assert ds.sizes["x"] == cfg.get("grid.cells")
-    for var in ("R", "S", "h", "r", "v", "exchange", "mass", "inflow", "outflow", "source",
-                "mass_error"):
+    for var in ("R", "S", "h", "rolling_height", "v", "exchange", "mass", "inflow", "outflow",
+                "source", "mass_error"):
         assert np.all(np.isfinite(ds[var].values)), var
     assert np.all(ds["R"].values >= -1e-8)
     assert cfg.get("model.rolling") == "conservative"

@@ -40,11 +40,11 @@ def synthetic(*, leak: float = 0.0, n: int = N, x_max: float = 10.0, **attrs) ->
 
 def test_layout():
     ds = synthetic()
-    assert set(ds.data_vars) == {"R", "S", "h", "r", "v", "exchange",
+    assert set(ds.data_vars) == {"R", "S", "h", "rolling_height", "v", "exchange",
                                  "mass", "inflow", "outflow", "source", "mass_error"}
     assert set(ds.coords) == {"t", "x", "x_edges"}
     assert dict(ds.sizes) == {"t": M, "x": N, "x_face": N + 1}
-    for name in ("R", "S", "h", "r", "v", "exchange"):
+    for name in ("R", "S", "h", "rolling_height", "v", "exchange"):
         assert ds[name].dims == ("t", "x")
     for name in ("mass", "inflow", "outflow", "source", "mass_error"):
         assert ds[name].dims == ("t",)
@@ -58,7 +58,7 @@ def test_layout():
 def test_derived_fields():
     ds = synthetic()
     np.testing.assert_allclose(ds["h"], ds["S"] / RHO_S, rtol=0, atol=0)
-    np.testing.assert_allclose(ds["r"], ds["R"] / RHO_R, rtol=0, atol=0)
+    np.testing.assert_allclose(ds["rolling_height"], ds["R"] / RHO_R, rtol=0, atol=0)
     dx = float(ds["x_edges"][1] - ds["x_edges"][0])
     np.testing.assert_allclose(ds["mass"], (ds["R"] + ds["S"]).sum("x") * dx, rtol=1e-14)
 

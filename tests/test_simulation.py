@@ -23,7 +23,7 @@ def ds():
 def test_layout(ds):
     assert set(ds.coords) >= {"t", "x", "x_edges"}
     assert ds.sizes["t"] == 6 and ds.sizes["x"] == 60 and ds.sizes["x_face"] == 61
-    for name in ("R", "S", "h", "r", "v", "exchange"):
+    for name in ("R", "S", "h", "rolling_height", "v", "exchange"):
         assert ds[name].dims == ("t", "x")
     for name in ("mass", "inflow", "outflow", "source", "mass_error"):
         assert ds[name].dims == ("t",)

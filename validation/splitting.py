@@ -694,7 +694,9 @@ def simulate(config, dt: float, splitting: str = "lie") -> xr.Dataset:
     problem = replace(problem, config=cfg)
     scheme = SplitScheme(problem, splitting)
     result, h_used = scheme.run(dt)
-    ds = to_dataset(problem, result, method="splitting", extra_attrs={
+    call = (f"validation.splitting.simulate(<config {cfg['title']!r}>, dt={dt!r}, "
+            f"splitting={splitting!r})")
+    ds = to_dataset(problem, result, method="splitting", history=call, extra_attrs={
         "splitting": splitting, "dt": dt, "dt_used": h_used,
         "operators": " ".join(scheme.operator_names),
         "variables": "R, S (mass per length)",
