@@ -1,7 +1,9 @@
 """The run configuration: schema with defaults, strict validation, TOML in and out.
 
 A config is a TOML file (read with :mod:`tomllib`) whose sections and keys are those of
-``INTERFACE.md``; every key has a default, so an empty file is a valid run. Validation is
+the schema below, listed with their types, defaults and allowed values in
+``docs/config.md`` (generated from the schema by :func:`reference_markdown`); every key has
+a default, so an empty file is a valid run. Validation is
 strict: unknown sections or keys, wrong types, out-of-range or non-finite numbers and
 bad expressions raise :class:`ConfigError` with one line naming the dotted key and what
 is allowed. The result, :class:`Config`, holds the fully resolved config (every default
@@ -23,12 +25,14 @@ from typing import Any, Mapping
 from bcre_mol.errors import ConfigError
 from bcre_mol.expressions import compile_expression
 
-__all__ = ["Config", "ConfigError", "DEFAULTS", "load_config", "parse_set_option"]
+__all__ = ["Config", "ConfigError", "DEFAULTS", "load_config", "parse_set_option",
+           "reference_markdown"]
 
 
 @dataclass(frozen=True)
 class _Field:
-    """One config key: its kind, default (``None``: optional, no default) and limits."""
+    """One config key: its kind, default (``None``: optional, no default), limits and a
+    one-line meaning (``doc``, shown in ``docs/config.md``)."""
 
     kind: str  # "float" | "int" | "choice" | "outputs"
     default: Any = None
@@ -38,14 +42,15 @@ class _Field:
     upper: float | None = None
     upper_open: bool = False  # upper bound excluded
     why: str = ""  # appended to the range message
+    doc: str = ""  # what the key means, one line
 
 
 def _float(default, **limits) -> _Field:
     return _Field("float", default, **limits)
 
 
-def _choice(default: str, *choices: str) -> _Field:
-    return _Field("choice", default, choices=choices)
+def _choice(default: str, *choices: str, doc: str = "") -> _Field:
+    return _Field("choice", default, choices=choices, doc=doc)
 
 
 _NONNEGATIVE = {"lower": 0.0}
@@ -53,59 +58,101 @@ _POSITIVE = {"lower": 0.0, "lower_open": True}
 
 _SCHEMA: dict[str, dict[str, _Field]] = {
     "grid": {
-        "x_min": _float(0.0),
-        "x_max": _float(10.0),
-        "cells": _Field("int", 400, lower=3),
+        "x_min": _float(0.0, doc="left end of the domain (the top of the pile)"),
+        "x_max": _float(10.0, doc="right end of the domain; the pile slopes down towards +x"),
+        "cells": _Field("int", 400, lower=3, doc="number of finite-volume cells"),
     },
     "model": {
-        "rolling": _choice("conservative", "conservative", "bcre"),
+        "rolling": _choice("conservative", "conservative", "bcre",
+                           doc="rolling equation: mass-conserving (eq. MC) or the original "
+                               "BCRE one (eq. B1)"),
         "exchange": _choice("alamino-prado", "bcre", "boutreux", "alamino-prado",
-                            "thermodynamic"),
-        "velocity": _choice("constant", "constant", "gradient", "slope", "equivalent"),
+                            "thermodynamic",
+                            doc="exchange law dS/dt (eqs. EE, MV2, FV, EE2)"),
+        "velocity": _choice("constant", "constant", "gradient", "slope", "equivalent",
+                            doc="velocity law of the rolling phase (constant, eq. IS1, "
+                                "eq. velo, the equivalent velocity of section 5)"),
     },
     "parameters": {
-        "gamma": _float(1.0, **_NONNEGATIVE),
-        "kappa": _float(0.0, **_NONNEGATIVE),
-        "xi": _float(0.1, **_POSITIVE),
-        "rho_s": _float(1.0, **_POSITIVE),
-        "rho_r": _float(1.0, **_POSITIVE),
-        "tan_theta_r": _float(0.5, **_NONNEGATIVE),
-        "repose_angle_deg": _float(None, lower=0.0, upper=90.0, upper_open=True),
-        "diffusion": _float(0.0, **_NONNEGATIVE),
-        "v": _float(1.0),
+        "gamma": _float(1.0, **_NONNEGATIVE, doc="exchange rate gamma"),
+        "kappa": _float(0.0, **_NONNEGATIVE, doc="curvature coefficient kappa of the "
+                                                  "exchange"),
+        "xi": _float(0.1, **_POSITIVE, doc="shielding thickness xi' of c(R) = R xi' / "
+                                            "(R + xi') (boutreux, alamino-prado, "
+                                            "equivalent)"),
+        "rho_s": _float(1.0, **_POSITIVE, doc="static density: h = S / rho_s (eq. Sfim)"),
+        "rho_r": _float(1.0, **_POSITIVE, doc="rolling density: r = R / rho_r (eq. Rfim)"),
+        "tan_theta_r": _float(0.5, **_NONNEGATIVE, doc="tangent of the angle of repose"),
+        "repose_angle_deg": _float(None, lower=0.0, upper=90.0, upper_open=True,
+                                   doc="angle of repose in degrees, instead of "
+                                       "tan_theta_r (give one of the two)"),
+        "diffusion": _float(0.0, **_NONNEGATIVE, doc="diffusion D of the rolling phase "
+                                                      "(model.rolling = 'bcre' only)"),
+        "v": _float(1.0, doc="velocity of the constant law (positive: downhill)"),
         "alpha": _float(0.0, upper=0.0, why=(
             " (with v = alpha dR/dx the rolling equation gets -alpha R d2R/dx2: "
-            "backward diffusion, ill-posed, for alpha > 0)")),
-        "beta": _float(0.0),
-        "delta": _float(1.0),
-        "v_s": _float(0.1),
-        "slope_switch_width": _float(0.0, **_NONNEGATIVE),
-        "beta_e": _float(1.0, **_NONNEGATIVE),
+            "backward diffusion, ill-posed, for alpha > 0)"),
+            doc="gradient and slope laws: v = alpha dR/dx + beta R + delta; alpha > 0 "
+                "would be backward diffusion"),
+        "beta": _float(0.0, doc="gradient and slope laws: coefficient of R in v"),
+        "delta": _float(1.0, doc="gradient and slope laws: constant part of v"),
+        "v_s": _float(0.1, doc="slope law: velocity where dh/dx > 0 (up a barrier)"),
+        "slope_switch_width": _float(0.0, **_NONNEGATIVE,
+                                     doc="slope law: width in dh/dx of a smoothed switch "
+                                         "between the two branches (0: the sharp switch)"),
+        "beta_e": _float(1.0, **_NONNEGATIVE, doc="thermodynamic exchange coefficient: "
+                                                   "dS/dt = -beta_e v R (> 0 with the "
+                                                   "equivalent velocity)"),
     },
     "boundary": {
-        "left": _choice("wall", "wall", "inflow", "periodic"),
-        "right": _choice("outflow", "outflow", "wall", "periodic"),
-        "inflow_flux": _float(0.0, **_NONNEGATIVE),
-        "static_left": _choice("free", "free", "fixed"),
-        "static_right": _choice("free", "free", "fixed"),
-        "static_left_value": _float(0.0),
-        "static_right_value": _float(0.0),
+        "left": _choice("wall", "wall", "inflow", "periodic",
+                        doc="rolling phase at x_min: no flux, a prescribed inflow, or "
+                            "periodic"),
+        "right": _choice("outflow", "outflow", "wall", "periodic",
+                         doc="rolling phase at x_max: grains leave freely, no flux, or "
+                             "periodic"),
+        "inflow_flux": _float(0.0, **_NONNEGATIVE,
+                              doc="mass flux entering at x_min (boundary.left = 'inflow')"),
+        "static_left": _choice("free", "free", "fixed",
+                               doc="static phase at x_min: zero curvature, or the face "
+                                   "value held at static_left_value"),
+        "static_right": _choice("free", "free", "fixed",
+                                doc="static phase at x_max: zero curvature, or the face "
+                                    "value held at static_right_value"),
+        "static_left_value": _float(0.0, doc="S at the left face when static_left = "
+                                             "'fixed'"),
+        "static_right_value": _float(0.0, doc="S at the right face when static_right = "
+                                              "'fixed' (0: the edge of a table)"),
     },
     "time": {
-        "t_end": _float(5.0, **_POSITIVE),
-        "outputs": _Field("outputs", 51),
+        "t_end": _float(5.0, **_POSITIVE, doc="end time (absolute: with initial.from the "
+                                              "run starts at the file's last time)"),
+        "outputs": _Field("outputs", 51, doc="number of evenly spaced output times from "
+                                             "the start to t_end, or a list of times"),
     },
     "numerics": {
-        "advection": _choice("muscl", "upwind1", "muscl"),
-        "limiter": _choice("vanleer", "minmod", "vanleer", "mc", "superbee"),
-        "slope": _choice("upwind", "upwind", "central"),
+        "advection": _choice("muscl", "upwind1", "muscl",
+                             doc="face states of the rolling flux: first-order upwind or "
+                                 "limited linear reconstruction (second order)"),
+        "limiter": _choice("vanleer", "minmod", "vanleer", "mc", "superbee",
+                           doc="slope limiter of muscl"),
+        "slope": _choice("upwind", "upwind", "central",
+                         doc="dS/dx inside the exchange: upwind (Godunov form of |dS/dx|) "
+                             "or central"),
     },
     "solver": {
-        "rtol": _float(1e-6, lower=0.0, lower_open=True, upper=1.0, upper_open=True),
-        "atol": _float(1e-9, **_POSITIVE),
-        "linear_solver": _choice("auto", "auto", "band", "sparse", "gmres"),
-        "jacobian": _choice("analytic", "analytic", "fd"),
-        "max_steps": _Field("int", 1_000_000, lower=1),
+        "rtol": _float(1e-6, lower=0.0, lower_open=True, upper=1.0, upper_open=True,
+                       doc="relative tolerance of CVODE"),
+        "atol": _float(1e-9, **_POSITIVE, doc="absolute tolerance of CVODE"),
+        "linear_solver": _choice("auto", "auto", "band", "sparse", "gmres",
+                                 doc="linear solver of the Newton iteration (auto: band, "
+                                     "or gmres for periodic grids)"),
+        "jacobian": _choice("analytic", "analytic", "fd",
+                            doc="analytic: the exact Jacobian for sparse and as gmres' "
+                                "preconditioner; fd: difference quotients (gmres without "
+                                "preconditioner); band always uses difference quotients"),
+        "max_steps": _Field("int", 1_000_000, lower=1, doc="most CVODE steps before the "
+                                                           "run is stopped as failed"),
     },
 }
 _TITLE_DEFAULT = "avalanche on a heap"
@@ -119,6 +166,25 @@ _SOURCE_KEYS = ("R", "S")
 # the order of the top level, as written by to_toml
 _SECTIONS = ("title", "grid", "model", "parameters", "boundary", "initial", "source",
              "time", "numerics", "solver")
+
+# the keys outside _SCHEMA, for the reference: dotted key -> (type, allowed, meaning)
+_OTHER_KEYS: dict[str, tuple[str, str, str]] = {
+    "title": ("string", "non-empty", "name of the run, stored in the output"),
+    "initial.S": ("string", "expression of x", "initial static phase, mass per length "
+                  "(or give initial.h)"),
+    "initial.h": ("string", "expression of x", "initial static height, S = rho_s h"),
+    "initial.R": ("string", "expression of x, >= 0", "initial rolling phase, mass per "
+                  "length (or give initial.r)"),
+    "initial.r": ("string", "expression of x, >= 0", "initial rolling height, "
+                  "R = rho_r r"),
+    "initial.from": ("string", "a bcre-mol output file on the same grid",
+                     "restart: R, S and the start time from the file's last time, instead "
+                     "of the expressions; relative to the config file's folder"),
+    "source.R": ("string", "expression of x and t", "mass source of the rolling phase "
+                 "(per length and time)"),
+    "source.S": ("string", "expression of x and t", "mass source of the static phase "
+                 "(per length and time)"),
+}
 
 
 def _defaults() -> dict:
@@ -136,6 +202,108 @@ def _defaults() -> dict:
 
 DEFAULTS: dict = _defaults()
 """The default config, fully resolved (a copy: changing it changes nothing)."""
+
+
+# --------------------------------------------------------------------------------------
+# the reference of every key (docs/config.md)
+# --------------------------------------------------------------------------------------
+_KIND_NAMES = {"float": "number", "int": "integer", "choice": "string",
+               "outputs": "integer or list"}
+
+
+def _allowed_text(field: _Field) -> str:
+    """What values a field admits, for the reference."""
+    if field.kind == "choice":
+        return ", ".join(f"`{choice}`" for choice in field.choices)
+    if field.kind == "outputs":
+        return "integer >= 2, or strictly increasing times <= t_end"
+    if field.lower is None and field.upper is None:
+        return f"any finite {_KIND_NAMES.get(field.kind, field.kind)}"
+    if field.lower is not None and field.upper is not None:
+        return (f"{'(' if field.lower_open else '['}{field.lower:g}, "
+                f"{field.upper:g}{')' if field.upper_open else ']'}")
+    return _range_text(field)
+
+
+def _default_text(field: _Field) -> str:
+    if field.default is None:
+        return "none (optional)"
+    return f"`{_toml_value(field.default)}`"
+
+
+def _cell(text: str) -> str:
+    """Text for one markdown table cell."""
+    return " ".join(str(text).split()).replace("|", "\\|")
+
+
+def reference_markdown(schema: Mapping[str, Mapping[str, _Field]] | None = None) -> str:
+    """The config reference, ``docs/config.md``: every key of every section with its type,
+    default, allowed values and meaning, from the schema of this module (``schema``, for
+    tests: the same layout as ``_SCHEMA``) and the special keys of ``[initial]``,
+    ``[source]`` and ``title``. Regenerate the file with
+    ``python -m bcre_mol.configdoc -o docs/config.md``."""
+    from bcre_mol.expressions import ALLOWED_CONSTANTS, ALLOWED_FUNCTIONS
+
+    schema = _SCHEMA if schema is None else schema
+    header = "| key | type | default | allowed | meaning |\n|---|---|---|---|---|"
+
+    def row(key, kind, default, allowed, meaning):
+        return "| " + " | ".join(_cell(c) for c in (f"`{key}`", kind, default, allowed,
+                                                     meaning)) + " |"
+
+    def other(prefix: str, defaults: Mapping[str, str]):
+        rows = []
+        for dotted, (kind, allowed, meaning) in _OTHER_KEYS.items():
+            if dotted == prefix or dotted.startswith(prefix + "."):
+                name = dotted.split(".")[-1]
+                default = (f"`{_toml_value(defaults[name])}`" if name in defaults
+                           else "none (optional)")
+                rows.append(row(dotted, kind, default, allowed, meaning))
+        return rows
+
+    lines = [
+        "# Config reference",
+        "",
+        "<!-- generated from the schema in bcre_mol/config.py by",
+        "     `python -m bcre_mol.configdoc -o docs/config.md`: edit the schema, not this file -->",
+        "",
+        "A run is described by a TOML file. Every key has a default, so an empty file is a "
+        "valid run (the `avalanche` example); unknown sections and keys are errors. A bad "
+        "value is refused with one line naming the dotted key and what is allowed. On the "
+        "command line `--set section.key=VALUE` overrides one key (the value read as TOML). "
+        "The equations behind the keys are in [the model](model.md).",
+        "",
+        "Expressions (`[initial]`, `[source]`) are text parsed against a whitelist, never "
+        "evaluated as code: numbers, the variables `x` (and `t` in sources), the constants "
+        f"{', '.join(f'`{c}`' for c in ALLOWED_CONSTANTS)}, arithmetic `+ - * / ** %`, "
+        "comparisons `< <= > >= == !=` (for `where`) and the functions "
+        f"{', '.join(f'`{f}`' for f in ALLOWED_FUNCTIONS)}.",
+        "",
+        "## title",
+        "",
+        header,
+        *other("title", {"title": _TITLE_DEFAULT}),
+    ]
+    for section in _SECTIONS[1:]:
+        lines += ["", f"## [{section}]", ""]
+        if section == "initial":
+            lines += ["One of `S` / `h` and one of `R` / `r`, or `from` alone.", ""]
+            lines += [header, *other("initial", _INITIAL_DEFAULTS)]
+            continue
+        if section == "source":
+            lines += ["Optional; absent keys mean no source.", ""]
+            lines += [header, *other("source", {})]
+            continue
+        lines.append(header)
+        for key, field in schema.get(section, {}).items():
+            lines.append(row(f"{section}.{key}", _KIND_NAMES.get(field.kind, field.kind),
+                             _default_text(field), _allowed_text(field), field.doc))
+    for section in schema:
+        if section not in _SECTIONS:
+            raise ValueError(f"reference_markdown: section [{section}] is not in _SECTIONS")
+    lines += ["", "## Rules between keys", ""]
+    lines += [f"- {rule}" for rule in _RULES]
+    return "\n".join(lines) + "\n"
 
 
 # --------------------------------------------------------------------------------------
@@ -345,6 +513,21 @@ def _validate_source(table: Mapping) -> dict:
     _check_known("source", table, _SOURCE_KEYS)
     return {key: _validate_expression(f"source.{key}", table[key], ("x", "t"))
             for key in _SOURCE_KEYS if key in table}
+
+
+#: the rules of :func:`_check_consistency`, for the reference
+_RULES = (
+    "`parameters.tan_theta_r` and `parameters.repose_angle_deg`: one of the two, not both.",
+    "`grid.x_max` > `grid.x_min`.",
+    "`parameters.diffusion` != 0 only with `model.rolling = \"bcre\"`.",
+    "`parameters.beta_e` > 0 with `model.velocity = \"equivalent\"`.",
+    "`boundary.left = \"periodic\"` if and only if `boundary.right = \"periodic\"` "
+    "(then both phases are periodic and `static_*` are not used).",
+    "`boundary.inflow_flux` != 0 only with `boundary.left = \"inflow\"`.",
+    "`time.outputs` as a list: its last time <= `time.t_end`; the start time and `t_end` "
+    "are added when missing.",
+    "`time.t_end` after the start time (0, or the last time of `initial.from`).",
+)
 
 
 def _check_consistency(data: dict, raw: Mapping) -> None:

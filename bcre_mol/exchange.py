@@ -1,6 +1,6 @@
 """Exchange laws ``dS/dt = E`` between the rolling phase R and the static phase S.
 
-Sign convention (MODEL.md): ``E > 0`` accretion (rolling grains settle),
+Sign convention (``docs/model.md``): ``E > 0`` accretion (rolling grains settle),
 ``E < 0`` erosion.  Each law is a small pure function of *local* quantities
 
 ``R``      rolling mass per length (``max(R, 0)`` is used inside every law),
@@ -101,7 +101,8 @@ def thermodynamic(p: Parameters, *, R, v, jac=False, **_):
     The paper prints eq. EE2 as ``dS/dt = +beta v R``, but its next result
     ``q = (beta v - dv/dx) R``, its picture (static grains receive energy, melt and
     start to roll) and its derived "equivalent" velocity all need the static phase
-    to *lose* mass where grains roll downhill: we use ``-beta_e v R`` (MODEL.md).
+    to *lose* mass where grains roll downhill: we use ``-beta_e v R`` (``docs/model.md``,
+    "Where the paper is wrong").
     """
     Rp, ind = positive_part(R)
     E = -p.beta_e * v * Rp

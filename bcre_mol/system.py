@@ -1,6 +1,6 @@
 """The semi-discrete BCRE system ``dy/dt = f(t, y)`` and its analytic Jacobian.
 
-State, ordered cell by cell so that the Jacobian is banded (MODEL.md)::
+State, ordered cell by cell so that the Jacobian is banded (``docs/model.md``)::
 
     y = [R_0, S_0, R_1, S_1, ..., R_{n-1}, S_{n-1}, Q_in, Q_out, Q_src]
 

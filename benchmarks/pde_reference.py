@@ -1,4 +1,4 @@
-"""The default BCRE system written in py-pde, for the speed comparison of issue 5.
+"""The default BCRE system written in py-pde, for the speed comparison of the benchmarks.
 
 This is what a Python user would write with the generic PDE package: a
 :class:`pde.PDEBase` subclass for the two fields ``R`` (rolling) and ``S`` (static),

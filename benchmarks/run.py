@@ -1,5 +1,5 @@
 #!/usr/bin/env python
-"""bcre-mol benchmarks (issue 5): wall time, steps, RHS/Jacobian evaluations, linear-solver
+"""bcre-mol benchmarks: wall time, steps, RHS/Jacobian evaluations, linear-solver
 setups, peak memory and cell-steps per second for the default example at 10^3 .. 10^6
 cells, the ``fig4-front`` and ``open-table`` examples, and the comparison ratios against
 ``scipy.integrate.solve_ivp(BDF)``, the splitting reference and py-pde.

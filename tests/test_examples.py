@@ -1,6 +1,6 @@
 """The bundled examples: they load, run, conserve mass, and show what the paper's figures show.
 
-The figure properties (issue 4, item 5) are measured on coarser grids than the examples'
+The figure properties are measured on coarser grids than the examples'
 defaults to keep this file fast; the same properties, with the same margins, hold at the
 default grids (see the measured values in each example's comments).
 """
@@ -140,7 +140,7 @@ def test_example_runs(name):
 
 
 # --------------------------------------------------------------------------------------
-# the paper's figures (issue 4, item 5)
+# the paper's figures
 # --------------------------------------------------------------------------------------
 @pytest.fixture(scope="module")
 def fig3():

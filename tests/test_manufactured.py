@@ -51,7 +51,8 @@ def test_check_expression_catches_a_wrong_print():
 
 # ---------------------------------------------------------------- the model
 def test_thermodynamic_with_equivalent_velocity_is_alamino_prado():
-    """MODEL.md: the equivalent velocity makes -beta_e v R equal the Alamino-Prado law."""
+    """The equivalent velocity makes -beta_e v R equal the Alamino-Prado law (the way the
+    paper derives it, end of section 5)."""
     R, S = mf._solution("open")
     _, E_thermo, _ = mf.model_terms(R, S, "thermodynamic", "equivalent", "conservative")
     _, E_ap, _ = mf.model_terms(R, S, "alamino-prado", "constant", "conservative")

@@ -1,4 +1,4 @@
-"""Mass balance (MODEL.md): exact for the conservative rolling equation, visibly
+"""Mass balance (docs/model.md): exact for the conservative rolling equation, visibly
 violated by the original BCRE one when rho_s != 1."""
 import numpy as np
 import pytest

@@ -1,7 +1,8 @@
 """Scale is part of correctness: memory linear in the number of cells.
 
 scikit-sundae allocates an N x N array whenever ``band``/``dense`` is combined with
-a ``jacfn`` or a ``sparsity`` argument (MODEL.md); at 10^5 cells that is 320 GB.
+a ``jacfn`` or a ``sparsity`` argument (``bcre_mol.integrator``); at 10^5 cells that is
+320 GB.
 numpy reports its allocations to tracemalloc, so the peak traced memory of a whole
 run catches such an allocation (and any other quadratic one).
 """

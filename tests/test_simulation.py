@@ -1,4 +1,5 @@
-"""simulate(): the Dataset layout of INTERFACE.md, rerun from attrs["config"], restart."""
+"""simulate(): the Dataset layout (docs/model.md, "Output"), rerun from attrs["config"],
+restart."""
 import numpy as np
 import pytest
 

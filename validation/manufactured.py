@@ -1,7 +1,7 @@
 """Manufactured solutions for every exchange law x velocity law x rolling equation.
 
 The method: pick smooth exact fields ``R(x, t) > 0`` and ``S(x, t)``, write the model of
-``MODEL.md`` for them with sympy, and take the residuals as sources::
+``docs/model.md`` for them with sympy, and take the residuals as sources::
 
     s_R = dR/dt - rhs_R(R, S)        rhs_R = -d(vR)/dx - E                 (conservative)
                                      rhs_R = -d(vR)/dx + D d2R/dx2 - E/rho_s  (bcre, eq. B1)
@@ -10,7 +10,7 @@ The method: pick smooth exact fields ``R(x, t) > 0`` and ``S(x, t)``, write the 
 The sources are printed into the config's expression language (:func:`to_expression`)
 and reach the solver through the public ``[source]`` table, the initial state through
 ``[initial]``: the study runs exactly what a user runs.  The formulas here are written
-from ``MODEL.md`` and do not import :mod:`bcre_mol`'s laws, so they check them.
+from ``docs/model.md`` and do not import :mod:`bcre_mol`'s laws, so they check them.
 
 Exact solutions (domain ``[0, 1]``, ``t`` in ``[0, t_end]``):
 
@@ -260,7 +260,7 @@ def check_expression(expr, text: str, variables=("x", "t"), *, samples=None,
 # ------------------------------------------------------------------------- the model
 def model_terms(R, S, exchange: str, velocity: str, rolling: str, p=None, D=None,
                 resolve=None):
-    """``(v, E, rhs_R)`` of ``MODEL.md`` for the fields ``R, S`` (sympy, in ``x, t``).
+    """``(v, E, rhs_R)`` of ``docs/model.md`` for the fields ``R, S`` (sympy, in ``x, t``).
 
     ``rhs_R`` is ``dR/dt`` without sources.  ``R > 0`` is assumed (``max(R, 0) = R``).
     ``resolve`` (optional) maps ``v`` and ``E`` before ``rhs_R`` differentiates them,

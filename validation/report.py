@@ -29,7 +29,7 @@ import numpy as np
 __all__ = ["SECTIONS", "Row", "Report", "build_report", "PASS_MARGIN"]
 
 SECTIONS = ("manufactured", "tolerance", "mass", "cross-check", "figures")
-#: the observed L1 order must reach ``formal - PASS_MARGIN`` (issue 4)
+#: the observed L1 order must reach ``formal - PASS_MARGIN``
 PASS_MARGIN = 0.2
 DPI = 90
 PAPER_FIGURES = ("fig3-diffusion", "fig4-front", "fig5-barrier")
@@ -114,7 +114,8 @@ def _manufactured(out: pathlib.Path, quick: bool, log: Callable) -> tuple[str, l
         "## 1. Manufactured solutions\n",
         "Exact smooth fields `R(x, t) > 0`, `S(x, t)` on `[0, 1]`; the sources "
         "`s_R = dR/dt - rhs_R`, `s_S = dS/dt - E` are derived with sympy from the equations "
-        "of MODEL.md, printed into the config's expression language and passed through "
+        "of the model (`docs/model.md`), printed into the config's expression language and "
+        "passed through "
         "`[source]` (initial state through `[initial]`), so each run is an ordinary "
         "`bcre_mol.simulate(config)`. Solutions (details in `validation/manufactured.py`):\n",
         "* open boundaries: `R = 1 + (3/10 + sin(2t)/10)(1 - cos(pi x))`, "

@@ -31,7 +31,7 @@ and, with ``R`` frozen, the static equation ``dS/dt = E + s_S`` into::
 
 ``e0`` is what the appendix leaves unsplit (the constant exchange part
 ``C gamma rho_s tan_theta_r``, or the whole exchange when it does not involve ``S``);
-it goes with ``L3`` (MODEL.md).  Below ``C(R) = R+`` for ``bcre``, ``c(R) = R+ xi /
+it goes with ``L3``.  Below ``C(R) = R+`` for ``bcre``, ``c(R) = R+ xi /
 (R+ + xi)`` for the shielded laws (``R+ = max(R, 0)``), and, with ``S`` frozen,
 ``B(x) = gamma (dS/dx + rho_s tan_theta_r) + kappa d2S/dx2`` (``bcre``, ``boutreux``)
 or ``B(x) = gamma (rho_s tan_theta_r - |dS/dx|) + kappa d2S/dx2`` (``alamino-prado``).
@@ -367,7 +367,7 @@ class SplitScheme:
         self.rolling, self.velocity = m["rolling"], m["velocity"]
         exchange = m["exchange"]
         _check_expressible(self.velocity)
-        # thermodynamic + equivalent is the alamino-prado law term for term (MODEL.md)
+        # thermodynamic + equivalent is the alamino-prado law term for term (docs/model.md)
         if exchange == "thermodynamic" and self.velocity == "equivalent":
             exchange = "alamino-prado"
         self.exchange = exchange

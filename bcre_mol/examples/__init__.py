@@ -3,7 +3,7 @@
 Each example is one TOML file in this package, a complete and commented config that runs
 as it is:
 
-``avalanche``       the default run: equal in effect to an empty config (INTERFACE.md).
+``avalanche``       the default run: equal in effect to an empty config.
 ``open-table``      pouring onto an empty table whose edge holds ``S = 0``: a heap grows to
                     the repose slope.
 ``fig3-diffusion``  the paper's figure 3: ``v = alpha dR/dx + delta`` (eq. IS1) spreads and
