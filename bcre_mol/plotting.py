@@ -224,6 +224,11 @@ def animation(ds: xr.Dataset, *, frames: int | None = None, fps: float = 10.0):
     capped at :data:`MAX_FRAMES`). In a notebook:
     ``IPython.display.HTML(animation(ds).to_jshtml())``.
     """
+    return _animation(ds, frames, fps)[1]
+
+
+def _animation(ds: xr.Dataset, frames: int | None, fps: float):
+    """``(figure, FuncAnimation)`` of :func:`animation`."""
     from matplotlib.animation import FuncAnimation
 
     ds = with_current_names(ds)
@@ -251,8 +256,9 @@ def animation(ds: xr.Dataset, *, frames: int | None = None, fps: float = 10.0):
         ax.set_title(f"{title}   t = {t[i]:.4g}" if title else f"t = {t[i]:.4g}")
         return []
 
-    return FuncAnimation(fig, draw, frames=[int(i) for i in picks], init_func=lambda: [],
-                         interval=1000.0 / fps, repeat=True, cache_frame_data=False)
+    return fig, FuncAnimation(fig, draw, frames=[int(i) for i in picks],
+                              init_func=lambda: [], interval=1000.0 / fps, repeat=True,
+                              cache_frame_data=False)
 
 
 def animate_dataset(ds: xr.Dataset, path: str | os.PathLike, *, frames: int | None = None,
@@ -267,8 +273,7 @@ def animate_dataset(ds: xr.Dataset, path: str | os.PathLike, *, frames: int | No
 
     target = check_animation_path(path)
     suffix = target.suffix.lower()
-    anim = animation(ds, frames=frames, fps=fps)
-    fig = anim._fig
+    fig, anim = _animation(ds, frames, fps)
     try:
         # the temporary file keeps the suffix: Pillow and ffmpeg choose the format by it
         with atomic_path(target, f".tmp{suffix}") as tmp:

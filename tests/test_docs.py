@@ -82,16 +82,18 @@ def test_renderer_takes_new_kinds_of_fields():
                                      "a switch \\| with a bar"]
 
 
-def test_configdoc_command_writes_and_checks(tmp_path):
+def test_configdoc_command_writes_and_checks(tmp_path, capsys):
+    from bcre_mol import configdoc
+
     out = tmp_path / "config.md"
-    run = [sys.executable, "-m", "bcre_mol.configdoc"]
-    assert subprocess.run(run + ["-o", str(out)], timeout=60).returncode == 0
+    # the command as documented (a subprocess), then its --check in this process
+    assert subprocess.run([sys.executable, "-m", "bcre_mol.configdoc", "-o", str(out)],
+                          timeout=60).returncode == 0
     assert out.read_text(encoding="utf-8") == reference_markdown()
-    assert subprocess.run(run + ["--check", str(out)], timeout=60).returncode == 0
+    assert configdoc.main(["--check", str(out)]) == 0
     out.write_text(out.read_text(encoding="utf-8").replace("`400`", "`401`"))
-    stale = subprocess.run(run + ["--check", str(out)], capture_output=True, text=True,
-                           timeout=60)
-    assert stale.returncode == 1 and "stale" in stale.stderr
+    assert configdoc.main(["--check", str(out)]) == 1
+    assert "stale" in capsys.readouterr().err
 
 
 # --------------------------------------------------------------------------------------
