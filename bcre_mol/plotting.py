@@ -201,7 +201,8 @@ def plot_comparison(
 # --------------------------------------------------------------------------------------
 def check_animation_path(path: str | os.PathLike, option: str = "-o") -> pathlib.Path:
     """The animation file ``path``, checked before anything is drawn: its suffix must be one
-    of :data:`ANIMATION_FORMATS`, and ``.mp4`` needs ``ffmpeg`` on ``PATH``. Otherwise a
+    of :data:`ANIMATION_FORMATS`, ``.mp4`` needs ``ffmpeg`` on ``PATH``, and the file must be
+    creatable (not a folder; its nearest existing parent a writable folder). Otherwise a
     one-line :class:`ConfigError` that names ``option``."""
     target = pathlib.Path(path)
     suffix = target.suffix.lower()
@@ -215,6 +216,14 @@ def check_animation_path(path: str | os.PathLike, option: str = "-o") -> pathlib
         if not FFMpegWriter.isAvailable():
             raise ConfigError(f"{option} {target}: MP4 needs ffmpeg on PATH, and it is not "
                               f"there; install ffmpeg or write .gif or .html")
+    if target.is_dir():
+        raise ConfigError(f"{option} {target}: is a folder; give a file name such as "
+                          f"{target / ('animation' + suffix)}")
+    folder = next(p for p in (target.absolute().parent, *target.absolute().parents)
+                  if p.exists())
+    if not folder.is_dir() or not os.access(folder, os.W_OK | os.X_OK):
+        raise ConfigError(f"{option} {target}: cannot create a file in '{folder}' "
+                          f"(not a writable folder)")
     return target
 
 

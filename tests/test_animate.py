@@ -94,6 +94,16 @@ def test_run_animate_bad_suffix_refused_before_the_run(tmp_path, monkeypatch, ca
     assert _files(tmp_path) == []                        # not even the netCDF file
 
 
+def test_animate_unwritable_place_exit_2(result, tmp_path, capsys):
+    (tmp_path / "a-file").write_text("not a folder")
+    (tmp_path / "folder.gif").mkdir()
+    for target in (tmp_path / "a-file" / "sub" / "a.gif", tmp_path / "folder.gif"):
+        assert main(["animate", str(result), "-o", str(target)]) == 2
+        assert str(target) in _one_error_line(capsys)
+    assert _files(tmp_path) == ["a-file", "folder.gif"]
+    assert list((tmp_path / "folder.gif").iterdir()) == []
+
+
 def test_animate_bad_suffix_exit_2(result, tmp_path, capsys):
     assert main(["animate", str(result), "-o", str(tmp_path / "a.jpeg")]) == 2
     assert "a.jpeg" in _one_error_line(capsys)
