@@ -3,7 +3,10 @@
 A rolling layer ``R`` flows over a static pile ``S`` (Bouchaud, Cates, Ravi &
 Edwards 1994; Alamino & Prado).  The equations are discretised by finite volumes
 (:mod:`discretisation`) and integrated by SUNDIALS CVODE (BDF) through
-scikit-sundae.  Start with :func:`simulate`.
+scikit-sundae.  Start with :func:`simulate`; read results with :func:`open_dataset`.
+
+The model, its discretisation and the output are described in the repository's
+``docs/model.md``, every config key in ``docs/config.md``.
 """
 from .config import Config, load_config
 from .errors import ConfigError
