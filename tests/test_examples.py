@@ -1,6 +1,6 @@
 """The bundled examples: they load, run, conserve mass, and show what the paper's figures show.
 
-The figure properties (issue 4, item 5) are measured on coarser grids than the examples'
+The figure properties are measured on coarser grids than the examples'
 defaults to keep this file fast; the same properties, with the same margins, hold at the
 default grids (see the measured values in each example's comments).
 """
@@ -131,8 +131,8 @@ def test_example_runs(name):
     ds = simulate(short)
     assert ds.attrs["status"] != "failed"
     assert ds.sizes["x"] == cfg.get("grid.cells")
-    for var in ("R", "S", "h", "r", "v", "exchange", "mass", "inflow", "outflow", "source",
-                "mass_error"):
+    for var in ("R", "S", "h", "rolling_height", "v", "exchange", "mass", "inflow", "outflow",
+                "source", "mass_error"):
         assert np.all(np.isfinite(ds[var].values)), var
     assert np.all(ds["R"].values >= -1e-8)
     assert cfg.get("model.rolling") == "conservative"
@@ -140,7 +140,7 @@ def test_example_runs(name):
 
 
 # --------------------------------------------------------------------------------------
-# the paper's figures (issue 4, item 5)
+# the paper's figures
 # --------------------------------------------------------------------------------------
 @pytest.fixture(scope="module")
 def fig3():
