@@ -1,7 +1,8 @@
 """Exchange laws ``dS/dt = E`` between the rolling phase R and the static phase S.
 
-Sign convention: ``E > 0`` accretion (rolling grains settle), ``E < 0`` erosion.  Each
-law is a small compiled function of the parameters ``p`` and of the *local* quantities
+Sign convention (``docs/model.md``): ``E > 0`` accretion (rolling grains settle),
+``E < 0`` erosion.  Each law is a small compiled function of the parameters ``p``
+and of the *local* quantities
 
 ``R``      rolling mass per length (``max(R, 0)`` is used inside every law),
 ``dSdx``   signed slope of the static phase (``bcre``, ``boutreux``),
@@ -100,7 +101,8 @@ def thermodynamic(p, R, dSdx, absdS, d2S, v):
     The paper prints eq. EE2 as ``dS/dt = +beta v R``, but its next result
     ``q = (beta v - dv/dx) R``, its picture (static grains receive energy, melt and
     start to roll) and its derived "equivalent" velocity all need the static phase
-    to *lose* mass where grains roll downhill: we use ``-beta_e v R``.
+    to *lose* mass where grains roll downhill: we use ``-beta_e v R`` (``docs/model.md``,
+    "Where the paper is wrong").
     """
     Rp, ind = positive_part(R)
     return -p.beta_e * v * Rp, (-p.beta_e * v * ind, 0.0, 0.0, 0.0, -p.beta_e * Rp)

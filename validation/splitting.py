@@ -31,7 +31,7 @@ and, with ``R`` frozen, the static equation ``dS/dt = E + s_S`` into::
 
 ``e0`` is what the appendix leaves unsplit (the constant exchange part
 ``C gamma rho_s tan_theta_r``, or the whole exchange when it does not involve ``S``);
-it goes with ``L3`` (MODEL.md).  Below ``C(R) = R+`` for ``bcre``, ``c(R) = R+ xi /
+it goes with ``L3``.  Below ``C(R) = R+`` for ``bcre``, ``c(R) = R+ xi /
 (R+ + xi)`` for the shielded laws (``R+ = max(R, 0)``), and, with ``S`` frozen,
 ``B(x) = gamma (dS/dx + rho_s tan_theta_r) + kappa d2S/dx2`` (``bcre``, ``boutreux``)
 or ``B(x) = gamma (rho_s tan_theta_r - |dS/dx|) + kappa d2S/dx2`` (``alamino-prado``).
@@ -367,7 +367,7 @@ class SplitScheme:
         self.rolling, self.velocity = m["rolling"], m["velocity"]
         exchange = m["exchange"]
         _check_expressible(self.velocity)
-        # thermodynamic + equivalent is the alamino-prado law term for term (MODEL.md)
+        # thermodynamic + equivalent is the alamino-prado law term for term (docs/model.md)
         if exchange == "thermodynamic" and self.velocity == "equivalent":
             exchange = "alamino-prado"
         self.exchange = exchange
@@ -694,7 +694,9 @@ def simulate(config, dt: float, splitting: str = "lie") -> xr.Dataset:
     problem = replace(problem, config=cfg)
     scheme = SplitScheme(problem, splitting)
     result, h_used = scheme.run(dt)
-    ds = to_dataset(problem, result, method="splitting", extra_attrs={
+    call = (f"validation.splitting.simulate(<config {cfg['title']!r}>, dt={dt!r}, "
+            f"splitting={splitting!r})")
+    ds = to_dataset(problem, result, method="splitting", history=call, extra_attrs={
         "splitting": splitting, "dt": dt, "dt_used": h_used,
         "operators": " ".join(scheme.operator_names),
         "variables": "R, S (mass per length)",
