@@ -17,6 +17,12 @@ Linear solvers
 The driver steps with CVODE's one-step mode and a stop time at every output time,
 so it counts steps, reports progress after each one and, when a step fails,
 still returns every output reached plus the last state computed.
+
+After every call of the step function a ``monitor(t, steps, snapshot)``, if given,
+may stop the run (it returns True: ``status = "interrupted"``) or save what has been
+computed so far: ``snapshot()`` builds, only when called, the
+:class:`IntegrationResult` of every output reached plus the current state.  What
+stops a run and what is saved when is the caller's business (signals, checkpoints).
 """
 from __future__ import annotations
 
@@ -31,8 +37,17 @@ import scipy.sparse as sp
 LINEAR_SOLVERS = ("band", "sparse", "gmres")
 
 
+STATUSES = ("ok", "failed", "interrupted")
+
+
 @dataclass
 class IntegrationResult:
+    """Every output time reached (``t``, rows of ``y``), plus the last state computed
+    when the run stopped between two output times.  ``status``: ``"ok"`` (reached the
+    last output time), ``"failed"`` (CVODE, ``max_steps`` or an exception of a
+    callback stopped it) or ``"interrupted"`` (the monitor stopped it); ``success``
+    is ``status == "ok"``."""
+
     t: np.ndarray
     y: np.ndarray                 # (len(t), size)
     success: bool
@@ -44,6 +59,13 @@ class IntegrationResult:
     wall_time_s: float = 0.0
     linear_solver: str = ""
     stats: dict = field(default_factory=dict)
+    status: str = ""              # derived from ``success`` when not given
+
+    def __post_init__(self):
+        if not self.status:
+            self.status = "ok" if self.success else "failed"
+        if self.status not in STATUSES:
+            raise ValueError(f"status {self.status!r}: must be one of {STATUSES}")
 
 
 class _Unconstrained(float):
@@ -152,13 +174,22 @@ def integrate(rhs: Callable, y0: np.ndarray, t_out: np.ndarray, *,
               rtol: float = 1e-6, atol: float | np.ndarray = 1e-9,
               nonnegative: np.ndarray | None = None, max_steps: int = 1_000_000,
               progress: Callable[[float, int], None] | None = None,
+              monitor: Callable[[float, int, Callable[[], IntegrationResult]], bool]
+              | None = None,
               **cvode_options) -> IntegrationResult:
     """Integrate ``dy/dt = rhs(t, y)`` from ``t_out[0]`` through every ``t_out``.
 
     ``rhs(t, y, ydot)`` and ``jac(t, y, JJ)`` write in place.  ``nonnegative``
     lists indices kept ``>= 0`` by CVODE's inequality constraints.  ``progress(t,
-    steps)`` is called after every internal step.  Extra keyword arguments go to
-    ``sksundae.cvode.CVODE`` (e.g. ``max_order``, ``max_step``, ``first_step``).
+    steps)`` is called after every internal step.  ``monitor(t, steps, snapshot)``
+    is called after every call of the step function; ``snapshot()`` returns the
+    result so far (every output reached plus the current state, built on demand,
+    without copying the outputs: use or copy it before the monitor returns); a True
+    return stops the run with ``status = "interrupted"``.  An exception of a
+    callback (``rhs``, ``jac``, ``progress``, ``monitor``) ends the run with
+    ``status = "failed"`` and its message; ``BaseException``s that are not
+    ``Exception``s (``KeyboardInterrupt``, ``SystemExit``) propagate.  Extra keyword
+    arguments go to ``sksundae.cvode.CVODE`` (e.g. ``max_order``, ``max_step``).
     """
     from sksundae.cvode import CVODE, CVODEPrecond
 
@@ -197,34 +228,59 @@ def integrate(rhs: Callable, y0: np.ndarray, t_out: np.ndarray, *,
     Y = np.empty((t_out.size, y0.size))
     Y[0] = y0
     ts = [float(t_out[0])]
-    steps, success, message = 0, True, "reached the final time"
+    steps, status, message = 0, "ok", "reached the final time"
     t_now, y_now = float(t_out[0]), y0
-    for t_next in t_out[1:]:
-        while t_now < t_next:
-            if steps >= max_steps:
-                success = False
-                message = (f"reached solver.max_steps = {max_steps} at t = {t_now:.6g} "
-                           f"before t_end = {t_out[-1]:.6g}")
+
+    def result(status: str, message: str) -> IntegrationResult:
+        """Every output reached plus, if later, the current state.  No copy: the
+        current state goes into the row of the next output time (overwritten when the
+        run goes on), so ``y`` is a read-only view of the output array."""
+        k = len(ts)
+        if status != "ok" and t_now > ts[-1]:
+            Y[k] = y_now
+            t, y = np.append(np.asarray(ts), t_now), Y[:k + 1]
+        else:
+            t, y = np.asarray(ts), Y[:k]
+        y = y.view()
+        y.flags.writeable = False
+        return IntegrationResult(
+            t=t, y=y, success=status == "ok", status=status, message=message,
+            steps=steps, rhs_evals=counted.nrhs, jac_evals=counted.njac,
+            linear_setups=counted.nsetup, wall_time_s=_time.perf_counter() - start,
+            linear_solver=linear_solver)
+
+    def stopped() -> str:
+        return f"stopped at t = {t_now:.6g} after {steps} steps, before t_end = {t_out[-1]:.6g}"
+
+    def snapshot() -> IntegrationResult:
+        # valid until the monitor returns: its last row is the live current state
+        return result("interrupted", stopped())
+
+    try:
+        for t_next in t_out[1:]:
+            while t_now < t_next:
+                if steps >= max_steps:
+                    status = "failed"
+                    message = (f"reached solver.max_steps = {max_steps} at t = {t_now:.6g} "
+                               f"before t_end = {t_out[-1]:.6g}")
+                    break
+                res = solver.step(float(t_next), method="onestep", tstop=float(t_next))
+                if not res.success:
+                    status, message = "failed", f"CVODE failed at t = {t_now:.6g}: {res.message}"
+                    break
+                steps += 1
+                t_now, y_now = float(res.t), res.y
+                if progress is not None:
+                    progress(t_now, steps)
+                if monitor is not None and monitor(t_now, steps, snapshot):
+                    status, message = "interrupted", stopped()
+                    break
+            if status != "ok":
                 break
-            res = solver.step(float(t_next), method="onestep", tstop=float(t_next))
-            if not res.success:
-                success, message = False, f"CVODE failed at t = {t_now:.6g}: {res.message}"
-                break
-            steps += 1
-            t_now, y_now = float(res.t), res.y
-            if progress is not None:
-                progress(t_now, steps)
-        if not success:
-            break
-        Y[len(ts)] = y_now
-        ts.append(float(t_next))
-    Y = Y[:len(ts)]
-    if not success and t_now > ts[-1]:
-        ts.append(t_now)
-        Y = np.vstack([Y, np.asarray(y_now, float)[None, :]])
-    wall = _time.perf_counter() - start
-    return IntegrationResult(
-        t=np.asarray(ts), y=Y, success=success, message=message, steps=steps,
-        rhs_evals=counted.nrhs, jac_evals=counted.njac, linear_setups=counted.nsetup,
-        wall_time_s=wall, linear_solver=linear_solver,
-    )
+            Y[len(ts)] = y_now
+            ts.append(float(t_next))
+    except Exception as exc:       # a callback raised: keep what was computed
+        text = " ".join(str(exc).split()) or type(exc).__name__
+        status = "failed"
+        message = f"stopped at t = {t_now:.6g} by {type(exc).__name__}: {text}"
+    return result(status, message)

@@ -50,3 +50,71 @@ def test_progress_is_called_every_step():
                     progress=lambda t, n: calls.append((t, n)))
     assert len(calls) == res.steps and calls[-1][0] == pytest.approx(1.0)
     assert [n for _, n in calls] == list(range(1, res.steps + 1))
+
+
+def _decay(t, y, yp):
+    yp[:] = -y
+
+
+def test_monitor_stops_with_every_output_reached_plus_the_current_state():
+    """A monitor returning True stops the run: status 'interrupted', the outputs
+    reached and the state at the stop time (y = exp(-t) exactly up to the tolerance)."""
+    seen = []
+
+    def monitor(t, steps, snapshot):
+        seen.append((t, steps))
+        return t > 1.3
+
+    res = integrate(_decay, np.ones(2), np.linspace(0, 4, 9), linear_solver="band",
+                    bandwidth=(0, 0), rtol=1e-10, atol=1e-12, monitor=monitor)
+    assert res.status == "interrupted" and not res.success
+    assert [n for _, n in seen] == list(range(1, res.steps + 1))    # after every step
+    t_stop = seen[-1][0]
+    assert 1.3 < t_stop < 4.0 and res.t[-1] == t_stop
+    np.testing.assert_allclose(res.t[:-1], np.arange(0, t_stop, 0.5))    # outputs reached
+    np.testing.assert_allclose(res.y[:, 0], np.exp(-res.t), rtol=1e-7)  # rtol 1e-10: 1e-7 safe
+    assert "t_end = 4" in res.message
+
+
+def test_snapshot_is_lazy_and_holds_the_result_so_far():
+    snaps = []
+
+    def monitor(t, steps, snapshot):
+        if steps in (3, 10):
+            snap = snapshot()
+            snaps.append((t, snap.status, snap.t.copy(), np.array(snap.y)))
+        return False
+
+    res = integrate(_decay, np.ones(1), np.linspace(0, 2, 5), linear_solver="band",
+                    bandwidth=(0, 0), rtol=1e-8, atol=1e-10, monitor=monitor)
+    assert res.status == "ok" and res.success and len(snaps) == 2
+    for t, status, ts, y in snaps:
+        assert status == "interrupted" and ts[-1] == t       # the current state is last
+        assert ts.size == y.shape[0] and np.all(np.diff(ts) > 0)
+        np.testing.assert_allclose(y[:, 0], np.exp(-ts), rtol=1e-5)   # rtol 1e-8
+    np.testing.assert_allclose(res.t, np.linspace(0, 2, 5))          # final result intact
+    np.testing.assert_allclose(res.y[:, 0], np.exp(-res.t), rtol=1e-5)
+
+
+def test_an_exception_in_the_rhs_fails_the_run_and_keeps_what_was_computed():
+    def rhs(t, y, yp):
+        if t > 1.1:
+            raise ZeroDivisionError("boom")
+        yp[:] = -y
+
+    res = integrate(rhs, np.ones(1), np.linspace(0, 3, 7), linear_solver="band",
+                    bandwidth=(0, 0))
+    assert res.status == "failed" and not res.success
+    assert "ZeroDivisionError: boom" in res.message and "\n" not in res.message
+    assert res.t[-1] <= 1.1 + 1e-12 and 1.0 in res.t
+    assert res.t.size == res.y.shape[0]
+
+
+def test_keyboard_interrupt_in_a_callback_propagates():
+    def rhs(t, y, yp):
+        if t > 0.5:
+            raise KeyboardInterrupt
+        yp[:] = -y
+
+    with pytest.raises(KeyboardInterrupt):
+        integrate(rhs, np.ones(1), [0.0, 1.0], linear_solver="band", bandwidth=(0, 0))
