@@ -7,18 +7,25 @@ Other packages add sub-commands through the ``bcre_mol.commands`` entry-point
 group (``validation`` adds ``validate``), so this module never imports them.
 
 Exit status: 0 success; 2 bad config or arguments (one line on stderr naming the
-key, nothing written); 1 the integrator failed (the partial result is written,
-with ``status = "failed"``).
+key, nothing written), including a run too big for the available memory and an
+output or plot path that cannot be written; 1 the integrator failed (the partial
+result is written, with ``status = "failed"``) or anything else went wrong after the
+start (one line, what was computed is kept); 130 / 143 interrupted by SIGINT /
+SIGTERM (the result so far is written, ``status = "interrupted"``; a second signal
+stops at once, leaving the last checkpoint).  ``bcre-mol run`` rewrites its output
+with the result so far every ``--checkpoint-every`` seconds (default 60, ``0``: never).
 """
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import sys
 from importlib.metadata import entry_points
 from pathlib import Path
 
 from .errors import ConfigError
+from .runcontrol import DEFAULT_CHECKPOINT_EVERY
 
 PROG = "bcre-mol"
 
@@ -73,32 +80,82 @@ class _Progress:
 
 def cmd_run(args) -> int:
     from .config import load_config, parse_set_option
-    from .output import write_netcdf
     from .problem import build_problem
-    from .simulation import solve, to_dataset
+    from .resources import check_memory, check_writable
+    from .runcontrol import Aborted, RunControl, exit_status, signal_name, write_result
+    from .simulation import solve
 
     cfg = load_config(_resolve_config(args.config))
     if args.set:
         cfg = cfg.with_overrides(dict(parse_set_option(item) for item in args.set))
     out = Path(args.output) if args.output else _default_output(cfg["title"])
-    if out.is_dir():
-        raise ConfigError(f"-o {out}: is a folder; give a file name such as {out / 'run.nc'}")
-    problem = build_problem(cfg)                       # every input error surfaces here
+    every = args.checkpoint_every
+    if not (math.isfinite(every) and every >= 0):
+        raise ConfigError(f"--checkpoint-every {every:g}: must be a number of seconds >= 0 "
+                          f"(0: no checkpoints)")
+    check_writable(out, "-o")                         # before any work: refused, not lost
+    if args.plot:
+        check_writable(args.plot, "--plot")
+    check_memory(cfg)                                 # grid.cells / time.outputs too big
+    problem = build_problem(cfg)                      # every input error surfaces here
     quiet = args.quiet or not sys.stderr.isatty()
     bar = _Progress(float(problem.t_out[0]), float(problem.t_out[-1]), not quiet)
+
+    def checkpoint(res):
+        write_result(problem, res, out, extra_attrs={"message": (
+            f"checkpoint at t = {float(res.t[-1]):.6g} after {res.steps} steps; the run "
+            f"was still going (continue it with initial.from)")})
+
+    def checkpoint_failed(exc):
+        print(f"{PROG}: warning: checkpoint to {out} failed ({type(exc).__name__}: "
+              f"{' '.join(str(exc).split())}); the run goes on", file=sys.stderr)
+
+    control = RunControl(checkpoint, every=every, on_error=checkpoint_failed)
     try:
-        result = solve(problem, bar)
-    finally:
-        bar.close()
-    ds = to_dataset(problem, result)
-    write_netcdf(ds, out)
+        with control:
+            try:
+                result = solve(problem, bar, control.monitor)
+            finally:
+                bar.close()
+            if control.signal is not None:
+                print(f"{PROG}: {signal_name(control.signal)}: writing the result so far "
+                      f"to {out} (send it again to abort)", file=sys.stderr, flush=True)
+            try:
+                ds, note = write_result(problem, result, out)
+            except Exception as exc:
+                kept = (f"the last checkpoint (t = {control.checkpoint_t:.6g}) is in {out}"
+                        if control.checkpoints else "nothing was written")
+                print(f"{PROG}: error: cannot write the result to {out} "
+                      f"({type(exc).__name__}: {' '.join(str(exc).split())}); {kept}",
+                      file=sys.stderr)
+                return 1
+    except Aborted as exc:
+        kept = (f"{out} holds the last checkpoint (t = {control.checkpoint_t:.6g})"
+                if control.checkpoints else f"{out} was not written")
+        print(f"{PROG}: {exc}: stopped at once; {kept}", file=sys.stderr)
+        return exc.exit_status
+    note = f"; {note}" if note else ""
+    t_last = float(ds.t[-1])
+    if control.signal is not None:
+        print(f"{PROG}: interrupted by {signal_name(control.signal)}: the result so far "
+              f"(t <= {t_last:.6g}, status '{ds.attrs['status']}') written to {out}{note}; "
+              f"continue with --set \"initial.from='{out}'\"", file=sys.stderr)
+        return exit_status(control.signal)
     if args.plot:
         from .plotting import plot_dataset
-        plot_dataset(ds, args.plot)
+        try:
+            plot_dataset(ds, args.plot)
+        except Exception as exc:
+            print(f"{PROG}: error: plot to {args.plot} failed ({type(exc).__name__}: "
+                  f"{' '.join(str(exc).split())}); the result is in {out}", file=sys.stderr)
+            return 1
     a = ds.attrs
     if not result.success:
         print(f"{PROG}: integration failed: {result.message}; partial result "
-              f"(t <= {float(ds.t[-1]):.6g}) written to {out}", file=sys.stderr)
+              f"(t <= {t_last:.6g}) written to {out}{note}", file=sys.stderr)
+        return 1
+    if note:
+        print(f"{PROG}: error: the run reached t_end but {note[2:]} ({out})", file=sys.stderr)
         return 1
     if not args.quiet:
         print(f"wrote {out}: {int(ds.sizes['t'])} times x {int(ds.sizes['x'])} cells, "
@@ -153,6 +210,11 @@ def build_parser() -> argparse.ArgumentParser:
                    help="override one key, e.g. --set parameters.gamma=2 (value as TOML)")
     r.add_argument("--plot", metavar="OUT.png", help="also plot the result")
     r.add_argument("--quiet", action="store_true", help="no progress bar, no summary")
+    r.add_argument("--checkpoint-every", type=float, default=DEFAULT_CHECKPOINT_EVERY,
+                   metavar="SECONDS",
+                   help="rewrite the output with the result so far every SECONDS of wall "
+                        f"time, from the first SECONDS on (default {DEFAULT_CHECKPOINT_EVERY:g}; "
+                        "0: never)")
     r.set_defaults(func=cmd_run)
     e = sub.add_parser("examples", help="list the bundled examples")
     e.set_defaults(func=cmd_examples)
@@ -191,6 +253,10 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print(f"{PROG}: interrupted", file=sys.stderr)
         return 130
+    except Exception as exc:     # a fault, not a mistake of the user: one line, no traceback
+        print(f"{PROG}: error: {args.command} failed: {type(exc).__name__}: "
+              f"{' '.join(str(exc).split()) or 'no message'}", file=sys.stderr)
+        return 1
 
 
 if __name__ == "__main__":  # pragma: no cover

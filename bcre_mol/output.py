@@ -175,19 +175,27 @@ def atomic_path(path: str | os.PathLike, suffix: str) -> Iterator[pathlib.Path]:
 
     The parent folder is created if missing. On any exception the temporary file is removed,
     ``path`` is left untouched and the exception propagates. The final file gets the usual
-    permissions (0666 minus the umask), not mkstemp's 0600.
+    permissions (0666 minus the umask), not mkstemp's 0600. ``SIGINT``/``SIGTERM`` are held
+    back while the temporary file is created and named, so that an abort by a signal
+    (:class:`bcre_mol.runcontrol.Aborted`) never leaves one behind.
     """
+    from .runcontrol import deferred_signals
+
     target = pathlib.Path(path)
     target.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp_name = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.", suffix=suffix)
-    os.close(fd)
-    tmp = pathlib.Path(tmp_name)
+    tmp = None
     try:
+        with deferred_signals():
+            fd, tmp_name = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.",
+                                            suffix=suffix)
+            tmp = pathlib.Path(tmp_name)
+            os.close(fd)
         yield tmp
         os.chmod(tmp, 0o666 & ~_umask())
         os.replace(tmp, target)
     except BaseException:
-        tmp.unlink(missing_ok=True)
+        if tmp is not None:
+            tmp.unlink(missing_ok=True)
         raise
 
 

@@ -115,19 +115,29 @@ def output_times(cfg: Config, t0: float) -> np.ndarray:
     return times
 
 
-def build_problem(cfg: Config) -> Problem:
-    """Everything :func:`bcre_mol.simulate` integrates, built from a validated config."""
-    g = cfg["grid"]
-    grid = UniformGrid(float(g["x_min"]), float(g["x_max"]), int(g["cells"]))
+def build_system(cfg: Config, grid: UniformGrid, *, sources: bool = True,
+                 ) -> SemiDiscreteSystem:
+    """The semi-discrete system of ``cfg`` on ``grid``.  A small copy (any grid,
+    ``sources=False``: they add no Jacobian entry) tells the bandwidths and the density
+    of the full system's Jacobian (:mod:`bcre_mol.resources`)."""
     params = Parameters.from_mapping(cfg["parameters"])
     gR, gS = ghost_cells(cfg, grid.cells)
     b, m, num = cfg["boundary"], cfg["model"], cfg["numerics"]
-    system = SemiDiscreteSystem(
+    return SemiDiscreteSystem(
         grid=grid, params=params, rolling=m["rolling"], exchange=m["exchange"],
         velocity=m["velocity"], advection=num["advection"], limiter=num["limiter"],
         slope=num["slope"], ghost_R=gR, ghost_S=gS,
         boundaries=Boundaries(b["left"], b["right"], float(b["inflow_flux"])),
-        source_R=source_function(cfg, "R", grid.centres), source_S=source_function(cfg, "S", grid.centres),
+        source_R=source_function(cfg, "R", grid.centres) if sources else None,
+        source_S=source_function(cfg, "S", grid.centres) if sources else None,
     )
+
+
+def build_problem(cfg: Config) -> Problem:
+    """Everything :func:`bcre_mol.simulate` integrates, built from a validated config."""
+    g = cfg["grid"]
+    grid = UniformGrid(float(g["x_min"]), float(g["x_max"]), int(g["cells"]))
+    system = build_system(cfg, grid)
+    params = system.p
     t0, R, S = initial_state(cfg, grid, params)
     return Problem(cfg, grid, params, system, system.pack(R, S), output_times(cfg, t0))

@@ -21,8 +21,8 @@ class IntegrationError(RuntimeError):
         self.dataset = dataset
 
 
-def choose_linear_solver(problem: Problem, requested: str) -> str:
-    """Resolve ``solver.linear_solver``.
+def choose_linear_solver(problem: Problem | Config, requested: str) -> str:
+    """Resolve ``solver.linear_solver`` for a problem (or its config).
 
     ``auto``: ``band`` (SUNDIALS' banded difference quotients, no Jacobian
     assembly, ``O(N)`` memory) unless the boundaries are periodic, whose
@@ -32,7 +32,8 @@ def choose_linear_solver(problem: Problem, requested: str) -> str:
     4000 cells; periodic MUSCL advection at 400 cells, rtol 1e-10: gmres 3.4 s vs
     sparse (SuperLU_MT) 11.3 s.  ``benchmarks/run.py`` re-measures the choice.
     """
-    periodic = problem.config["boundary"]["left"] == "periodic"
+    cfg = problem.config if isinstance(problem, Problem) else problem
+    periodic = cfg["boundary"]["left"] == "periodic"
     if requested == "auto":
         return "gmres" if periodic else "band"
     if requested == "band" and periodic:
@@ -42,9 +43,15 @@ def choose_linear_solver(problem: Problem, requested: str) -> str:
     return requested
 
 
+Monitor = Callable[[float, int, Callable[[], IntegrationResult]], bool]
+
+
 def solve(problem: Problem, progress: Callable[[float, int], None] | None = None,
-          ) -> IntegrationResult:
-    """Integrate a built problem with the solver settings of its config."""
+          monitor: Monitor | None = None) -> IntegrationResult:
+    """Integrate a built problem with the solver settings of its config.
+
+    ``progress`` and ``monitor`` go to :func:`bcre_mol.integrator.integrate` (a monitor
+    may stop the run or checkpoint it: :mod:`bcre_mol.runcontrol`)."""
     s = problem.config["solver"]
     system = problem.system
     linsolver = choose_linear_solver(problem, s["linear_solver"])
@@ -60,7 +67,7 @@ def solve(problem: Problem, progress: Callable[[float, int], None] | None = None
         bandwidth=bandwidth, linear_solver=linsolver,
         rtol=float(s["rtol"]), atol=float(s["atol"]),
         nonnegative=np.arange(0, 2 * system.n, 2), max_steps=int(s["max_steps"]),
-        progress=progress,
+        progress=progress, monitor=monitor,
     )
 
 
@@ -72,11 +79,13 @@ def to_dataset(problem: Problem, result: IntegrationResult, *, method: str = "mo
     n = system.n
     Y = result.y
     R, S = Y[:, 0:2 * n:2], Y[:, 1:2 * n:2]
-    diag = [system.diagnostics(y) for y in Y]
+    v, exchange = np.empty((Y.shape[0], n)), np.empty((Y.shape[0], n))
+    for k, y in enumerate(Y):          # filled row by row: no list of per-row arrays
+        v[k], exchange[k] = system.diagnostics(y)
     cfg = problem.config
     attrs = {
         "title": cfg["title"], "config": cfg.to_toml(),
-        "status": "ok" if result.success else "failed", "message": result.message,
+        "status": result.status, "message": result.message,
         "method": method, "linear_solver": result.linear_solver,
         "steps": result.steps, "rhs_evals": result.rhs_evals, "jac_evals": result.jac_evals,
         "linear_setups": result.linear_setups, "wall_time_s": result.wall_time_s,
@@ -84,23 +93,31 @@ def to_dataset(problem: Problem, result: IntegrationResult, *, method: str = "mo
     }
     return build_dataset(
         x=grid.centres, x_edges=grid.edges, t=result.t, R=R, S=S,
-        v=np.array([d[0] for d in diag]), exchange=np.array([d[1] for d in diag]),
+        v=v, exchange=exchange,
         inflow=Y[:, 2 * n], outflow=Y[:, 2 * n + 1], source=Y[:, 2 * n + 2],
         rho_s=p.rho_s, rho_r=p.rho_r, dx=grid.dx, attrs=attrs,
     )
 
 
 def simulate(config: str | dict | Config | None = None, *,
-             progress: Callable[[float, int], None] | None = None) -> xr.Dataset:
+             progress: Callable[[float, int], None] | None = None,
+             monitor: Monitor | None = None) -> xr.Dataset:
     """Run one simulation and return its Dataset (layout of INTERFACE.md).
 
     ``config`` is a path, a TOML string, a dict or a :class:`Config` (``None``: the
-    default example).  Raises :class:`ConfigError` for bad input and
-    :class:`IntegrationError` (carrying the partial Dataset) if CVODE fails.
+    default example).  Raises :class:`ConfigError` for bad input, including a run
+    too big for the available memory (:func:`bcre_mol.resources.check_memory`), and
+    :class:`IntegrationError` (carrying the partial Dataset, whose ``status`` is
+    ``"failed"`` or ``"interrupted"``) if the run stopped before ``t_end``.
+    ``progress(t, steps)`` and ``monitor(t, steps, snapshot)``: see
+    :func:`bcre_mol.integrator.integrate`.
     """
+    from .resources import check_memory
+
     cfg = load_config(config)
+    check_memory(cfg)
     problem = build_problem(cfg)
-    result = solve(problem, progress)
+    result = solve(problem, progress, monitor)
     ds = to_dataset(problem, result)
     if not result.success:
         raise IntegrationError(result.message, ds)
