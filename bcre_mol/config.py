@@ -358,6 +358,7 @@ def _check_consistency(data: dict, raw: Mapping) -> None:
     if not grid["x_max"] > grid["x_min"]:
         raise ConfigError(f"grid.x_max = {grid['x_max']!r}: must be greater than "
                           f"grid.x_min = {grid['x_min']!r}")
+    _check_cell_width(grid)
     if model["rolling"] != "bcre" and parameters["diffusion"] != 0.0:
         raise ConfigError(f"parameters.diffusion = {parameters['diffusion']!r}: only used "
                           f"by model.rolling = 'bcre' (model.rolling is "
@@ -377,6 +378,22 @@ def _check_consistency(data: dict, raw: Mapping) -> None:
     if isinstance(outputs, list) and outputs[-1] > time["t_end"]:
         raise ConfigError(f"time.outputs: output time {outputs[-1]!r} is after "
                           f"time.t_end = {time['t_end']!r}")
+
+
+#: cell widths the stencils can use: ``1 / dx**2`` finite and non-zero, and cells that
+#: can be told apart from their position (``dx`` at least ``1e-12 |x|``)
+_DX_RANGE, _DX_RELATIVE = (1e-100, 1e100), 1e-12
+
+
+def _check_cell_width(grid: dict) -> None:
+    x_min, x_max, cells = grid["x_min"], grid["x_max"], grid["cells"]
+    dx = (x_max - x_min) / cells     # inf when the width overflows
+    scale = max(abs(x_min), abs(x_max))
+    if not (_DX_RANGE[0] <= dx <= _DX_RANGE[1] and dx >= _DX_RELATIVE * scale):
+        raise ConfigError(
+            f"grid.x_min = {x_min!r}, grid.x_max = {x_max!r}, grid.cells = {cells}: cells "
+            f"of width {dx:.3g}; the width must be in [{_DX_RANGE[0]:g}, {_DX_RANGE[1]:g}] "
+            f"and at least {_DX_RELATIVE:g} times |x|")
 
 
 # --------------------------------------------------------------------------------------

@@ -283,4 +283,25 @@ def integrate(rhs: Callable, y0: np.ndarray, t_out: np.ndarray, *,
         text = " ".join(str(exc).split()) or type(exc).__name__
         status = "failed"
         message = f"stopped at t = {t_now:.6g} by {type(exc).__name__}: {text}"
+    if linear_solver == "sparse" and steps == 0 and status == "failed":
+        _set_up_before_free(solver, counted, y0.size)
     return result(status, message)
+
+
+def _set_up_before_free(solver, counted: _Counted, size: int) -> None:
+    """Take one step of ``dy/dt = 0`` from ``y = 0`` so that SuperLU_MT gets set up.
+
+    scikit-sundae 1.2 with SUNDIALS' SuperLU_MT frees structures that were never
+    allocated when a solver that never reached its first linear-solver setup is
+    destroyed (CVODE failed at once: an exception in the first RHS calls, an unusable
+    stop time): heap corruption, and the process aborts.  A solver that took one step
+    is freed cleanly, so a failed run that never stepped takes this harmless step first.
+    """
+    counted.rhs_fn = lambda t, y, ydot: ydot.fill(0.0)
+    if counted.jac_fn is not None:
+        counted.jac_fn = lambda t, y, JJ: JJ.fill(0.0)
+    try:
+        solver.init_step(0.0, np.zeros(size))
+        solver.step(1.0, method="onestep")
+    except Exception:          # pragma: no cover - nothing else to do
+        pass

@@ -104,15 +104,37 @@ def output_times(cfg: Config, t0: float) -> np.ndarray:
         raise ConfigError(f"time.t_end = {t_end:g}: must be after the start time t = {t0:g}"
                           + (" of initial.from" if "from" in cfg["initial"] else ""))
     if isinstance(outputs, int):
-        return np.linspace(t0, t_end, outputs)
-    times = np.asarray(outputs, float)
-    if times[0] < t0:
-        raise ConfigError(f"time.outputs: times must be >= the start time t = {t0:g}")
-    if times[0] > t0:
-        times = np.concatenate([[t0], times])
-    if times[-1] < t_end:
-        times = np.concatenate([times, [t_end]])
+        times = np.linspace(t0, t_end, outputs)
+    else:
+        times = np.asarray(outputs, float)
+        if times[0] < t0:
+            raise ConfigError(f"time.outputs: times must be >= the start time t = {t0:g}")
+        if times[0] > t0:
+            times = np.concatenate([[t0], times])
+        if times[-1] < t_end:
+            times = np.concatenate([times, [t_end]])
+    _check_spacing(cfg, times)
     return times
+
+
+#: output times closer than this (relative to their size, and absolutely) cannot be told
+#: apart by CVODE's clock (it refuses a stop time too close to the current time)
+MIN_RELATIVE_GAP, MIN_GAP = 1e-12, 1e-100
+
+
+def _check_spacing(cfg: Config, times: np.ndarray) -> None:
+    gaps = np.diff(times)
+    limit = np.maximum(MIN_RELATIVE_GAP * np.maximum(abs(times[:-1]), abs(times[1:])), MIN_GAP)
+    bad = np.flatnonzero(gaps < limit)
+    if bad.size:
+        k = int(bad[0])
+        outputs = cfg["time"]["outputs"]
+        where = ("time.t_end" if isinstance(outputs, int) and outputs == 2 else
+                 f"time.outputs = {outputs}" if isinstance(outputs, int) else "time.outputs")
+        a, b = float(times[k]), float(times[k + 1])
+        raise ConfigError(f"{where}: output times {a!r} and {b!r} are too close to integrate "
+                          f"between (they must be at least {MIN_RELATIVE_GAP:g} times their "
+                          f"size and {MIN_GAP:g} apart)")
 
 
 def build_system(cfg: Config, grid: UniformGrid, *, sources: bool = True,
@@ -140,4 +162,8 @@ def build_problem(cfg: Config) -> Problem:
     system = build_system(cfg, grid)
     params = system.p
     t0, R, S = initial_state(cfg, grid, params)
-    return Problem(cfg, grid, params, system, system.pack(R, S), output_times(cfg, t0))
+    t_out = output_times(cfg, t0)
+    for source in (system.source_R, system.source_S):   # refused now, not at the first step
+        if source is not None:
+            source(t0)
+    return Problem(cfg, grid, params, system, system.pack(R, S), t_out)
