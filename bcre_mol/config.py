@@ -283,6 +283,8 @@ def _validate(raw: Mapping, base_dir: str | os.PathLike | None = None) -> dict:
 def _validate_title(title: Any) -> str:
     if not isinstance(title, str) or not title.strip():
         raise ConfigError(f"title = {_show(title)}: must be a non-empty string")
+    if "\0" in title:   # a netCDF attribute would end there
+        raise ConfigError(f"title = {_show(title)}: must not contain NUL characters")
     return title
 
 

@@ -283,6 +283,10 @@ def integrate(rhs: Callable, y0: np.ndarray, t_out: np.ndarray, *,
         text = " ".join(str(exc).split()) or type(exc).__name__
         status = "failed"
         message = f"stopped at t = {t_now:.6g} by {type(exc).__name__}: {text}"
+    except BaseException:          # KeyboardInterrupt, an abort: on to the caller
+        if linear_solver == "sparse" and steps == 0:
+            _set_up_before_free(solver, counted, y0.size)
+        raise
     if linear_solver == "sparse" and steps == 0 and status == "failed":
         _set_up_before_free(solver, counted, y0.size)
     return result(status, message)

@@ -8,6 +8,11 @@ balance ``mass, inflow, outflow, source, mass_error`` on ``t`` (MODEL.md, "Mass 
     mass_error(t) = mass(t) - mass(0) - inflow(t) + outflow(t) - source(t)
 
 The model is dimensionless, so every variable has ``units = "1"``.
+
+``attrs["status"]`` says how the run ended: ``"ok"`` (reached ``t_end``), ``"failed"`` (the
+solver, ``solver.max_steps`` or an error stopped it) or ``"interrupted"`` (a signal, or a
+checkpoint written while the run went on); ``attrs["message"]`` says more in one line.  A run
+that stopped between two output times has the state it stopped at as its last time.
 """
 
 from __future__ import annotations

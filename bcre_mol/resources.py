@@ -267,26 +267,27 @@ def check_memory(cfg: Config, available: tuple[int, str] | None = None) -> Memor
 # --------------------------------------------------------------------- output paths
 def check_writable(path: str | os.PathLike, option: str) -> None:
     """Refuse (ConfigError naming ``option``, e.g. ``-o``) a file path that cannot be
-    written: a folder, under a file, or in a folder where no file can be created.
+    written: a folder, under a file, a name too long, or in a folder where no file can
+    be created.
 
     Missing parent folders are fine when the nearest existing one is writable (the
-    writers create them).  The check creates a temporary file there and removes it at
-    once: nothing is left behind.
+    writers create them).  The check creates there a temporary file named as the atomic
+    writers name theirs (:func:`bcre_mol.output.atomic_path`) and removes it at once:
+    nothing is left behind.
     """
     target = Path(path)
-    if target.is_dir():
-        raise ConfigError(f"{option} {target}: is a folder; give a file name such as "
-                          f"{target / 'run.nc'}")
-    folder = target.parent
-    while not folder.exists() and folder != folder.parent:
-        folder = folder.parent
-    if not folder.is_dir():
-        raise ConfigError(f"{option} {target}: '{folder}' is a file, not a folder")
     try:
-        fd, probe = tempfile.mkstemp(dir=folder, prefix=".bcre-mol-check-")
+        if target.is_dir():
+            raise ConfigError(f"{option} {target}: is a folder; give a file name such as "
+                              f"{target / 'run.nc'}")
+        folder = target.parent
+        while not folder.exists() and folder != folder.parent:
+            folder = folder.parent
+        if not folder.is_dir():
+            raise ConfigError(f"{option} {target}: '{folder}' is a file, not a folder")
+        fd, probe = tempfile.mkstemp(dir=folder, prefix=f".{target.name}.", suffix=".tmp")
     except OSError as exc:
         reason = exc.strerror or type(exc).__name__
-        raise ConfigError(f"{option} {target}: cannot create a file in '{folder}' "
-                          f"({reason})") from None
+        raise ConfigError(f"{option} {target}: cannot create this file ({reason})") from None
     os.close(fd)
     os.unlink(probe)

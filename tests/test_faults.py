@@ -143,6 +143,14 @@ for jac in (None, lambda t, y, JJ: JJ.fill(-1.0)):
     print(res.status, res.steps)
     del res
     gc.collect()
+def interrupted(t, y, yp):
+    raise KeyboardInterrupt
+try:
+    integrate(interrupted, np.ones(3), [0.0, 1.0], linear_solver="sparse",
+              pattern=sp.identity(3, format="csc"))
+except KeyboardInterrupt:
+    gc.collect()
+    print("interrupted")
 print("survived")
 """
 
@@ -155,4 +163,10 @@ def test_the_sparse_solver_failing_before_its_first_step_does_not_abort_the_proc
     res = subprocess.run([sys.executable, "-c", _FAIL_AT_ONCE], capture_output=True, text=True,
                          timeout=120)
     assert res.returncode == 0, res.stderr[-500:]
-    assert res.stdout.split("\n")[:3] == ["failed 0", "failed 0", "survived"]
+    assert res.stdout.split("\n")[:4] == ["failed 0", "failed 0", "interrupted", "survived"]
+
+
+def test_a_title_with_a_nul_character_is_refused():
+    """netCDF cut the title attribute at the NUL: the file's title differed from its config."""
+    with pytest.raises(bcre_mol.ConfigError, match=r"^title = .*NUL"):
+        bcre_mol.load_config({"title": "a\x00b"})

@@ -175,7 +175,7 @@ def test_unwritable_paths_are_refused_and_nothing_is_left(tmp_path, make, needle
 
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="needs /proc")
 def test_a_folder_where_no_file_can_be_created_is_refused():
-    with pytest.raises(ConfigError, match=r"^--plot /proc/x\.png: cannot create a file in"):
+    with pytest.raises(ConfigError, match=r"^--plot /proc/x\.png: cannot create this file"):
         check_writable("/proc/x.png", "--plot")
 
 
@@ -197,3 +197,13 @@ def test_cli_refuses_bad_paths_before_running(tmp_path, monkeypatch, capsys, arg
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and needle in err[0], err
     assert list(tmp_path.iterdir()) == []          # not even the -o file of the run
+
+
+def test_a_file_name_too_long_is_refused(tmp_path, monkeypatch, capsys):
+    """A long title makes a default output name the file system refuses (found by hand:
+    it used to fail after the run)."""
+    monkeypatch.chdir(tmp_path)
+    assert main(["run", "--quiet", "--set", f"title='{'a' * 300}'"]) == 2
+    line = capsys.readouterr().err.strip()
+    assert "\n" not in line and line.startswith("bcre-mol: error: -o aaaa") and "too long" in line
+    assert list(tmp_path.iterdir()) == []
