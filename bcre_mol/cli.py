@@ -136,8 +136,9 @@ def cmd_run(args) -> int:
         return exc.exit_status
     note = f"; {note}" if note else ""
     t_last = float(ds.t[-1])
-    if control.signal is not None:
-        print(f"{PROG}: interrupted by {signal_name(control.signal)}: the result so far "
+    if control.signal is not None:       # (a signal after the last step: all is there)
+        what = "the whole result" if result.success else "the result so far"
+        print(f"{PROG}: interrupted by {signal_name(control.signal)}: {what} "
               f"(t <= {t_last:.6g}, status '{ds.attrs['status']}') written to {out}{note}; "
               f"continue with --set \"initial.from='{out}'\"", file=sys.stderr)
         return exit_status(control.signal)

@@ -38,7 +38,7 @@ of a run).  A run is refused when the estimate exceeds :data:`MEMORY_FRACTION` o
 available memory: the smallest of ``MemAvailable`` (``/proc/meminfo``, else the free
 physical pages), the process's cgroup limit minus its usage, and ``ulimit -v`` minus the
 address space in use.  The remaining 10% leave room for the interpreter's own growth,
-file buffers and the estimate's error (measured: 0.8 to 1.3 times the peaks, see the
+file buffers and the estimate's error (measured: 0.8 to 1.2 times the peaks, see the
 tests).
 """
 from __future__ import annotations
