@@ -96,7 +96,7 @@ _SCHEMA: dict[str, dict[str, _Field]] = {
         "outputs": _Field("outputs", 51),
     },
     "numerics": {
-        "advection": _choice("muscl", "upwind1", "muscl"),
+        "advection": _choice("muscl", "upwind1", "muscl", "central"),
         "limiter": _choice("vanleer", "minmod", "vanleer", "mc", "superbee"),
         "slope": _choice("upwind", "upwind", "central"),
     },

@@ -1,10 +1,16 @@
-"""Face reconstructions for upwind fluxes: ``upwind1`` and limited-linear ``muscl``.
+"""Face reconstructions for upwind fluxes: ``upwind1``, limited-linear ``muscl`` and
+``central`` (no upwinding).
 
 MUSCL: in cell ``j`` the limited slope ``sigma_j = phi(u_j - u_{j-1}, u_{j+1} - u_j)``;
 the state left of face ``j+1/2`` is ``u_j + sigma_j / 2`` and the state right of it
 ``u_{j+1} - sigma_{j+1} / 2``.  Limiters are written as functions of the two
 one-sided differences ``(a, b)`` and return ``(sigma, dsigma/da, dsigma/db)``; all
 are TVD (Sweby region) and vanish when ``a b <= 0``.
+
+Central: both states at face ``j+1/2`` are the mean ``(u_j + u_{j+1}) / 2``, so the
+upwind choice is void and the flux difference is the central ``D0`` of a constant-speed
+flux: second order, not monotone (it oscillates at steep fronts), the same stencil as
+the operator-splitting reference's advection.
 """
 from __future__ import annotations
 
@@ -12,7 +18,7 @@ from typing import Callable
 
 import numpy as np
 
-from .stencils import face_view
+from .stencils import face_mean, face_view
 
 
 def _agree(a, b):
@@ -102,7 +108,7 @@ LIMITER_VALUES: dict[str, Callable] = {
     "minmod": _minmod_value, "vanleer": _vanleer_value, "mc": _mc_value,
     "superbee": _superbee_value,
 }
-SCHEMES = ("upwind1", "muscl")
+SCHEMES = ("upwind1", "muscl", "central")
 
 
 def face_states(ue: np.ndarray, g: int, scheme: str = "muscl", limiter: str = "vanleer",
@@ -115,6 +121,9 @@ def face_states(ue: np.ndarray, g: int, scheme: str = "muscl", limiter: str = "v
     if scheme == "upwind1":
         uL, uR = face_view(ue, g, 0), face_view(ue, g, 1)
         return (uL, uR, {0: 1.0}, {1: 1.0}) if jac else (uL, uR)
+    if scheme == "central":
+        mean = face_mean(ue, g)
+        return (mean, mean, {0: 0.5, 1: 0.5}, {0: 0.5, 1: 0.5}) if jac else (mean, mean)
     if scheme != "muscl":
         raise ValueError(f"unknown reconstruction {scheme!r}; allowed {SCHEMES}")
     if g < 2:

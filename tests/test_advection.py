@@ -32,7 +32,8 @@ def _l1_error(cells, scheme):
 
 
 @pytest.mark.parametrize("scheme,formal,cells", [("upwind1", 1.0, [100, 200, 400, 800]),
-                                                 ("muscl", 2.0, [50, 100, 200, 400])])
+                                                 ("muscl", 2.0, [50, 100, 200, 400]),
+                                                 ("central", 2.0, [50, 100, 200, 400])])
 def test_translation_converges_at_formal_order(scheme, formal, cells):
     errs = np.array([_l1_error(n, scheme) for n in cells])
     orders = np.log2(errs[:-1] / errs[1:])

@@ -14,7 +14,7 @@ from bcre_mol.problem import build_problem
 
 EXCHANGES = ["bcre", "boutreux", "alamino-prado", "thermodynamic"]
 VELOCITIES = ["constant", "gradient", "slope", "equivalent"]
-SCHEMES = ["upwind1", "muscl"]
+SCHEMES = ["upwind1", "muscl", "central"]
 
 
 def _config(exchange, velocity, advection, rolling="conservative", left="wall", right="outflow",
