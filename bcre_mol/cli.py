@@ -2,6 +2,7 @@
 
 ``bcre-mol run [CONFIG] [-o OUT.nc] [--set KEY=VALUE ...] [--plot OUT.png] [--quiet]``
 ``bcre-mol examples`` | ``bcre-mol example NAME`` | ``bcre-mol plot OUT.nc [-o OUT.png]``
+``bcre-mol sweep`` | ``bcre-mol converge``: studies on Dask (:mod:`bcre_mol.studies.cli`)
 
 Other packages add sub-commands through the ``bcre_mol.commands`` entry-point
 group (``validation`` adds ``validate``), so this module never imports them.
@@ -163,6 +164,8 @@ def build_parser() -> argparse.ArgumentParser:
     pl.add_argument("file", metavar="OUT.nc")
     pl.add_argument("-o", "--output", help="PNG file (default: OUT.png)")
     pl.set_defaults(func=cmd_plot)
+    from .studies.cli import register as register_studies
+    register_studies(sub)                       # sweep, converge (Dask)
     for ep in entry_points(group="bcre_mol.commands"):
         try:
             register = ep.load()

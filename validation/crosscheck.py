@@ -31,6 +31,13 @@ Three studies, on smooth periodic cases:
 
 The MOL runs use ``numerics.slope = "central"`` (the split's ``dS/dx``) and
 ``advection = "muscl"``; the tolerances are in the report.
+
+Any config (``bcre-mol crosscheck``, :func:`crosscheck_config`): one MOL run and split
+runs at the given time steps, all on the Dask engine of :mod:`bcre_mol.studies`.  Where
+the two semi-discretisations coincide (:func:`same_semidiscretisation`: a constant
+speed, and boundaries the split imposes as the MOL does), the MOL runs with
+``advection = "central"`` and ``slope = "central"``, the split's own stencils, so that
+the difference is the splitting error alone, with advection on.
 """
 from __future__ import annotations
 
@@ -42,12 +49,17 @@ import xarray as xr
 
 import bcre_mol
 from bcre_mol.config import Config, load_config
+from bcre_mol.errors import ConfigError
 from bcre_mol.output import atomic_path, write_netcdf
+from bcre_mol.studies import error_norms as norms   # (L1, L2, Linf) of a cell field
+from bcre_mol.studies import restrict               # fine cell averages -> coarse
 
 from . import splitting as split
 
 __all__ = ["CrossCheckReport", "cross_check", "MATCHED_CASE", "PAPER_CASE", "norms",
-           "observed_orders", "restrict", "dt_study", "grid_study"]
+           "observed_orders", "restrict", "dt_study", "grid_study", "crosscheck_config",
+           "same_semidiscretisation", "format_crosscheck", "plot_crosscheck",
+           "write_crosscheck"]
 
 FIELDS = ("R", "S")
 NORMS = ("L1", "L2", "Linf")
@@ -147,13 +159,6 @@ class CrossCheckReport:
 
 
 # ------------------------------------------------------------------ measures
-def norms(d: np.ndarray, dx: float) -> tuple[float, float, float]:
-    """``(L1, L2, Linf)`` of a cell field ``d`` on cells of width ``dx``."""
-    d = np.asarray(d, float)
-    return (float(np.sum(np.abs(d)) * dx), float(np.sqrt(np.sum(d * d) * dx)),
-            float(np.max(np.abs(d))))
-
-
 def observed_orders(h, e) -> np.ndarray:
     """Orders between consecutive ``(h, e)`` along the first axis (NaN for the first)."""
     h = np.asarray(h, float)
@@ -164,12 +169,6 @@ def observed_orders(h, e) -> np.ndarray:
         lh = np.log(h[:-1] / h[1:]).reshape((-1,) + (1,) * (e.ndim - 1))
         out[1:] = ratio / lh
     return out
-
-
-def restrict(u: np.ndarray, factor: int) -> np.ndarray:
-    """Block averages of ``factor`` consecutive cells (fine cell averages -> coarse)."""
-    u = np.asarray(u, float)
-    return u.reshape(-1, factor).mean(axis=1)
 
 
 def _difference(a: xr.Dataset, b: xr.Dataset, dx: float, fine_factor: int = 1) -> np.ndarray:
@@ -446,3 +445,302 @@ def cross_check(outdir, *, quick: bool) -> CrossCheckReport:
     plot(ds, png_path)
     return CrossCheckReport(markdown=markdown, passed=passed,
                             files=[md_path, nc_path, png_path], dataset=ds, checks=checks)
+
+
+# ============================================================ cross-check of any config
+#: the MOL's numerics for a cross-check: ``auto`` (central where the two
+#: semi-discretisations coincide, else the config's), ``central``, ``config``
+MOL_NUMERICS = ("auto", "central", "config")
+CENTRAL = {"numerics.advection": "central", "numerics.slope": "central"}
+
+
+def _constant_speed(cfg: Config) -> float | None:
+    """The rolling velocity if it is one constant, else ``None``."""
+    m, p = cfg["model"], cfg["parameters"]
+    if m["velocity"] == "constant":
+        return float(p["v"])
+    if m["velocity"] == "gradient" and p["alpha"] == 0.0 and p["beta"] == 0.0:
+        return float(p["delta"])
+    return None
+
+
+def same_semidiscretisation(cfg: Config) -> tuple[bool, str]:
+    """Whether the MOL with ``advection = slope = "central"`` has, on the same grid, the
+    split's semi-discretisation (so that as ``dt -> 0`` the split tends to the MOL's ODE
+    solution and their difference is the splitting error alone), and if not, why.
+
+    The split writes the flux divergence as ``f(R) dR/dx + g d2R/dx2 + k (dR/dx)^2`` with
+    central differences; for a constant speed ``c`` that is the MOL's ``-(F_{i+1/2} -
+    F_{i-1/2}) / dx`` with central face states exactly, and every exchange law has the
+    same central ``dS/dx``, ``|dS/dx|`` and ``d2S/dx2`` in both.  At a ``wall`` or
+    ``inflow`` face the split imposes the face value ``F_b / c`` through odd ghosts when
+    ``c`` points into the domain: that reproduces the MOL's face flux for the advection
+    but not for a diffusion ``D`` (``rolling = "bcre"``), and nothing reproduces a wall
+    that grains run into.  ``tests/test_crosscheck_config.py`` checks every case
+    against the split's own step.
+    """
+    c = _constant_speed(cfg)
+    if c is None:
+        return False, (f"model.velocity = '{cfg['model']['velocity']}' is not a constant "
+                       f"speed: the split advects in the non-conservative form f(R) dR/dx "
+                       f"(+ g d2R/dx2 + k (dR/dx)^2), the MOL as the divergence of face "
+                       f"fluxes; they differ at O(dx^2)")
+    b = cfg["boundary"]
+    if b["left"] == "periodic":
+        return True, "periodic boundaries, constant speed"
+    D = float(cfg["parameters"]["diffusion"]) if cfg["model"]["rolling"] == "bcre" else 0.0
+    left, right = b["left"], b["right"]
+    if left == "wall":
+        if c < 0.0:
+            return False, (f"boundary.left = 'wall' with speed {c:g} < 0: grains run into "
+                           f"the wall, which the split cannot hold")
+        if c > 0.0 and D != 0.0:
+            return False, ("boundary.left = 'wall' with diffusion: the split's odd ghost "
+                           "cells do not give the MOL's zero diffusive flux")
+    elif left == "inflow":
+        if c < 0.0:
+            return False, (f"boundary.left = 'inflow' with speed {c:g} < 0: the split "
+                           f"cannot impose the inflow")
+        if c == 0.0 and b["inflow_flux"] != 0.0:
+            return False, ("boundary.left = 'inflow' with speed 0: the split cannot "
+                           "impose an inflow that nothing carries")
+        if c > 0.0 and D != 0.0:
+            return False, ("boundary.left = 'inflow' with diffusion: the split's odd ghost "
+                           "cells do not give the MOL's face flux")
+    if right == "wall":
+        if c > 0.0:
+            return False, (f"boundary.right = 'wall' with speed {c:g} > 0: grains run into "
+                           f"the wall, which the split cannot hold")
+        if c < 0.0 and D != 0.0:
+            return False, ("boundary.right = 'wall' with diffusion: the split's odd ghost "
+                           "cells do not give the MOL's zero diffusive flux")
+    return True, f"constant speed {c:g}, boundaries {left} / {right}"
+
+
+def _split_run(config_toml: str, dt: float, splitting: str) -> xr.Dataset:
+    """One member of a cross-check in a worker (module level: workers import it)."""
+    return split.simulate(config_toml, dt, splitting)
+
+
+def _check_dts(dts) -> list[float]:
+    out = []
+    for v in dts:
+        try:
+            v = float(v)
+        except (TypeError, ValueError):
+            raise ConfigError(f"--dt {v!r}: must be a number > 0") from None
+        if not (np.isfinite(v) and v > 0.0):
+            raise ConfigError(f"--dt {v!r}: each time step must be finite and > 0")
+        out.append(v)
+    if not out:
+        raise ConfigError("--dt: give at least one time step")
+    if len(set(out)) != len(out):
+        raise ConfigError(f"--dt {','.join(map(repr, out))}: a time step is repeated")
+    return sorted(out, reverse=True)
+
+
+def crosscheck_config(config, dt, *, splittings=split.SPLITTINGS, numerics: str = "auto",
+                      mol_rtol: float | None = None, client=None, workers: int | None = None,
+                      scheduler: str | None = None, progress: bool | None = None) -> xr.Dataset:
+    """The splitting reference against the MOL for any config, every run on Dask.
+
+    One MOL run (``bcre_mol.simulate``) and one split run per time step in ``dt`` and
+    per splitting, compared at the last output time: ``difference(splitting, dt, field,
+    norm)`` of ``split - MOL``, its ``order`` in ``dt`` between successive steps, the
+    split's ``dt_used``, ``mass_error`` (at the last time), ``status`` and ``message``.
+
+    ``numerics``: the MOL's discretisation.  ``auto``: where
+    :func:`same_semidiscretisation` holds, central advection and slope (the difference is
+    then the splitting error: order 1 for Lie, 2 for Strang, down to the MOL's own time
+    error), else the config's own (the difference levels off at the gap between the two
+    spatial discretisations); ``central`` or ``config`` force one.  ``mol_rtol``: the
+    MOL's rtol (default ``min(solver.rtol, 1e-9)``, atol scaled alike).  A config the
+    split cannot represent, or bad arguments, raise :class:`ConfigError` before
+    anything runs.
+    """
+    from bcre_mol.problem import build_problem
+    from bcre_mol.studies import call_member, client_for, run_member, run_tasks
+
+    cfg = load_config(config)
+    dts = _check_dts(np.atleast_1d(dt) if not isinstance(dt, (list, tuple)) else dt)
+    splittings = tuple(splittings)
+    for s in splittings:
+        if s not in split.SPLITTINGS:
+            raise ConfigError(f"--splitting {s}: allowed {', '.join(split.SPLITTINGS)}")
+    if not splittings or len(set(splittings)) != len(splittings):
+        raise ConfigError(f"--splitting {','.join(splittings)}: give each of "
+                          f"{', '.join(split.SPLITTINGS)} at most once, at least one")
+    if numerics not in MOL_NUMERICS:
+        raise ConfigError(f"--numerics {numerics}: allowed {', '.join(MOL_NUMERICS)}")
+    split.SplitScheme(build_problem(cfg), splittings[0])    # refuses what it cannot split
+    same, reason = same_semidiscretisation(cfg)
+    central = numerics == "central" or (numerics == "auto" and same)
+    s = cfg["solver"]
+    rtol = float(mol_rtol) if mol_rtol is not None else min(float(s["rtol"]), 1e-9)
+    if not (0.0 < rtol < 1.0):
+        raise ConfigError(f"--mol-rtol {mol_rtol!r}: must be in (0, 1)")
+    atol = float(s["atol"]) * rtol / float(s["rtol"])
+    mol_cfg = cfg.with_overrides({**(CENTRAL if central else {}),
+                                  "solver.rtol": rtol, "solver.atol": atol})
+    toml = cfg.to_toml()
+    tasks = [(run_member, (mol_cfg.to_toml(),))]
+    tasks += [(call_member, (_split_run, toml, d, name)) for name in splittings for d in dts]
+    outcomes = [None] * len(tasks)
+    with client_for(client, workers, scheduler) as c:
+        for i, out in run_tasks(c, tasks, progress=progress, desc="crosscheck"):
+            outcomes[i] = out
+    mol = outcomes[0]
+    shape = (len(splittings), len(dts))
+    diff = np.full(shape + (len(FIELDS), len(NORMS)), np.nan)
+    used, mass_err, wall = np.full(shape, np.nan), np.full(shape, np.nan), np.full(shape, np.nan)
+    status = np.full(shape, "", dtype=object)
+    message = np.full(shape, "", dtype=object)
+    for j, name in enumerate(splittings):
+        for k in range(len(dts)):
+            out = outcomes[1 + j * len(dts) + k]
+            status[j, k], message[j, k], wall[j, k] = out.status, out.message, out.wall_time_s
+            ds = out.dataset
+            if ds is None:
+                continue
+            used[j, k] = float(ds.attrs.get("dt_used", np.nan))
+            mass_err[j, k] = float(ds["mass_error"].values[-1])
+            if out.status == "ok" and mol.status == "ok":
+                dx = float(ds.x_edges[1] - ds.x_edges[0])
+                diff[j, k] = _difference(ds, mol.dataset, dx)
+    # orders against the step actually used (an output interval holds whole steps)
+    order = np.stack([observed_orders(used[j], diff[j]) for j in range(len(splittings))])
+    dims = ("splitting", "dt", "field", "norm")
+    t_end = (float(mol.dataset["t"].values[-1]) if mol.dataset is not None
+             else float(cfg["time"]["t_end"]))
+    result = xr.Dataset(
+        {
+            "difference": (dims, diff, {"long_name": "norm of split - MOL at the last "
+                                                     "output time", "units": "1"}),
+            "order": (dims, order, {"long_name": "observed order in dt from the previous "
+                                                 "(larger) time step", "units": "1"}),
+            "dt_used": (dims[:2], used, {"long_name": "split step actually used (output "
+                                                      "intervals hold whole steps)"}),
+            "mass_error": (dims[:2], mass_err, {"long_name": "split mass_error at the last "
+                                                             "output time", "units": "1"}),
+            "wall_time_s": (dims[:2], wall, {"long_name": "wall time of the split run",
+                                             "units": "s"}),
+            "status": (dims[:2], status.astype(str), {"long_name": "split run outcome"}),
+            "message": (dims[:2], message.astype(str), {"long_name": "split run message"}),
+        },
+        coords={"splitting": list(splittings), "dt": np.asarray(dts),
+                "field": list(FIELDS), "norm": list(NORMS)},
+        attrs={
+            "title": f"cross-check of {cfg['title']}", "time": t_end,
+            "same_semidiscretisation": int(same), "reason": reason,
+            "mol_numerics": "central advection and slope" if central else
+            "the config's (advection = {advection}, slope = {slope})".format(
+                **cfg["numerics"]),
+            "matched": int(central and same),
+            "mol_rtol": rtol, "mol_atol": atol, "mol_status": mol.status,
+            "mol_message": mol.message, "mol_steps": int(mol.dataset.attrs.get("steps", -1))
+            if mol.dataset is not None else -1,
+            "mol_wall_time_s": mol.wall_time_s, "config": toml,
+            "mol_config": mol_cfg.to_toml(),
+        },
+    )
+    return result
+
+
+def format_crosscheck(ds: xr.Dataset) -> str:
+    """The cross-check as a plain-text table (what ``bcre-mol crosscheck`` prints)."""
+    a = ds.attrs
+    if a["matched"]:
+        expect = ("same semi-discretisation (" + a["reason"] + "): the difference is the "
+                  "splitting error, expected order 1 (lie) and 2 (strang) until it meets "
+                  "the MOL's own error (rtol)")
+    elif a["same_semidiscretisation"]:
+        expect = ("the MOL uses the config's numerics: the difference levels off at the "
+                  "gap between the two spatial discretisations (--numerics central "
+                  "compares the same semi-discretisation)")
+    else:
+        expect = ("different semi-discretisations (" + a["reason"] + "): the difference "
+                  "falls with dt until it meets their O(dx^p) gap, then levels off")
+    lines = [f"{a['title']}: splitting reference - MOL at t = {a['time']:g}",
+             f"MOL: {a['mol_numerics']}, rtol = {a['mol_rtol']:g}, atol = "
+             f"{a['mol_atol']:g}: {a['mol_status']}", expect, "",
+             f"{'splitting':>9} {'dt':>10} {'dt used':>10}"
+             + "".join(f" {f + ' ' + n:>10}" for f in FIELDS for n in NORMS)
+             + "".join(f" {'p ' + f + ' L2':>7}" for f in FIELDS)
+             + f" {'mass_error':>11}  status"]
+    j2 = NORMS.index("L2")
+    for s in ds.splitting.values:
+        for k, dt in enumerate(ds.dt.values):
+            d = ds.difference.sel(splitting=s).values[k]
+            p = ds.order.sel(splitting=s).values[k, :, j2]
+            row = f"{s:>9} {dt:>10.4g} {ds.dt_used.sel(splitting=s).values[k]:>10.4g}"
+            row += "".join(f" {v:>10.3e}" if np.isfinite(v) else f" {'-':>10}"
+                           for v in d.ravel())
+            row += "".join(f" {v:>7.2f}" if np.isfinite(v) else f" {'-':>7}" for v in p)
+            me = ds.mass_error.sel(splitting=s).values[k]
+            row += f" {me:>11.2e}" if np.isfinite(me) else f" {'-':>11}"
+            lines.append(row + f"  {ds.status.sel(splitting=s).values[k]}")
+    return "\n".join(lines)
+
+
+def plot_crosscheck(ds: xr.Dataset, path) -> Path:
+    """Log-log ``split - MOL`` (L2 solid, Linf dashed) against ``dt`` for ``R`` and ``S``,
+    with order-1 and order-2 guides (matplotlib's Agg canvas)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+    from matplotlib.ticker import NullFormatter
+
+    fig = Figure(figsize=(6.4, 4.6), layout="constrained")
+    FigureCanvasAgg(fig)
+    ax = fig.subplots()
+    dt = ds.dt.values
+    marker = {"lie": "o", "strang": "s"}
+    for j, s in enumerate(ds.splitting.values):
+        for i, f in enumerate(FIELDS):
+            for n, style in (("L2", "-"), ("Linf", "--")):
+                e = ds.difference.sel(splitting=s, field=f, norm=n).values
+                ok = np.isfinite(e) & (e > 0)
+                ax.loglog(dt[ok], e[ok], style + marker.get(str(s), "^"), color=f"C{i}",
+                          mfc="none" if n == "Linf" else None, label=f"{s}, {f} {n}")
+    e0 = ds.difference.sel(norm="L2").values[..., 0, :]
+    if np.any(np.isfinite(e0)):
+        top = float(np.nanmax(e0))
+        for p, style in ((1, ":"), (2, "-.")):
+            ax.loglog(dt, top * (dt / dt[0]) ** p, style, color="0.5", label=f"order {p}")
+    ax.set(xlabel="dt", ylabel=f"|split - MOL| at t = {ds.attrs['time']:g}",
+           title=f"{ds.attrs['title']}\nMOL: {ds.attrs['mol_numerics']}")
+    ax.title.set_fontsize("medium")
+    ax.xaxis.set_minor_formatter(NullFormatter())
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize="x-small", ncol=2)
+    with atomic_path(path, ".png.tmp") as tmp:
+        fig.savefig(tmp, format="png", dpi=120)
+    return Path(path)
+
+
+def write_crosscheck(ds: xr.Dataset, outdir) -> list[Path]:
+    """``DIR/crosscheck.nc``, ``.csv`` (one row per splitting, dt, field, norm) and
+    ``.png``, each written atomically."""
+    import csv
+
+    out = Path(outdir)
+    out.mkdir(parents=True, exist_ok=True)
+    nc = write_netcdf(ds, out / "crosscheck.nc")
+    csv_path = out / "crosscheck.csv"
+    with atomic_path(csv_path, ".csv.tmp") as tmp:
+        with open(tmp, "w", newline="") as fh:
+            w = csv.writer(fh)
+            w.writerow(["splitting", "dt", "dt_used", "field", "norm", "difference", "order",
+                        "mass_error", "status"])
+            for s in ds.splitting.values:
+                for k, dt in enumerate(ds.dt.values):
+                    for f in FIELDS:
+                        for n in NORMS:
+                            sel = dict(splitting=s, field=f, norm=n)
+                            w.writerow([s, repr(float(dt)),
+                                        repr(float(ds.dt_used.sel(splitting=s).values[k])),
+                                        f, n,
+                                        repr(float(ds.difference.sel(sel).values[k])),
+                                        repr(float(ds.order.sel(sel).values[k])),
+                                        repr(float(ds.mass_error.sel(splitting=s).values[k])),
+                                        ds.status.sel(splitting=s).values[k]])
+    return [nc, csv_path, plot_crosscheck(ds, out / "crosscheck.png")]
