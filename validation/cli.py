@@ -69,7 +69,6 @@ def register_crosscheck(subparsers) -> None:
     from bcre_mol.studies.cli import add_study_options
 
     from .splitting import SPLITTINGS
-    from .crosscheck import MOL_NUMERICS
 
     p = subparsers.add_parser(
         "crosscheck", help="the operator-splitting reference against the MOL for a config "
@@ -84,7 +83,7 @@ def register_crosscheck(subparsers) -> None:
                    help="split time steps, e.g. 0.1,0.05,0.025")
     p.add_argument("--splitting", default=",".join(SPLITTINGS), metavar="lie|strang",
                    help="one or both of lie, strang (default: both)")
-    p.add_argument("--numerics", default="auto", choices=MOL_NUMERICS,
+    p.add_argument("--numerics", default="auto", metavar="auto|central|config",
                    help="the MOL's advection and slope: auto (central where the "
                         "semi-discretisations coincide), central, or the config's")
     p.add_argument("--mol-rtol", type=float, metavar="R",

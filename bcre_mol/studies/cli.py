@@ -141,9 +141,6 @@ def cmd_converge(args) -> int:
     from .functionals import check_functionals
 
     cfg = study_config(args)
-    if (args.cells is None) == (args.rtol is None):
-        raise ConfigError("converge: give either --cells (a grid ladder) or --rtol (a "
-                          "tolerance ladder on one grid)")
     cells = parse_list(args.cells, "--cells", int) if args.cells is not None else None
     rtols = parse_list(args.rtol, "--rtol", float) if args.rtol is not None else None
     fields = [s.strip() for s in args.fields.split(",") if s.strip()]
