@@ -45,9 +45,10 @@ def _same(a, b) -> bool:
 
 
 def _serial(cfg, vary_key, values):
-    start = time.perf_counter()
+    """Wall time, CPU time of this process, and the Datasets of the members run here."""
+    start, cpu = time.perf_counter(), time.process_time()
     out = [bcre_mol.simulate(cfg.with_overrides({vary_key: v})) for v in values]
-    return time.perf_counter() - start, out
+    return time.perf_counter() - start, time.process_time() - cpu, out
 
 
 def main(argv=None) -> int:
@@ -71,7 +72,7 @@ def main(argv=None) -> int:
     print(f"# {args.members} members: default example, {args.cells} cells, t_end = "
           f"{args.t_end:g}; {args.workers} workers; os.cpu_count() = {os.cpu_count()}",
           file=sys.stderr)
-    serial_1, serial_runs = _serial(cfg, key, values)
+    serial_1, cpu_1, serial_runs = _serial(cfg, key, values)
     print(f"# serial pass 1: {serial_1:.2f} s", file=sys.stderr)
 
     t0 = time.perf_counter()
@@ -82,7 +83,7 @@ def main(argv=None) -> int:
         warm = studies.sweep(cfg, {key: values}, client=client, progress=False)
         t_warm = time.perf_counter()
         # tiny members: scheduling overhead
-        serial_tiny, tiny_runs = _serial(tiny_cfg, key, tiny_values)
+        serial_tiny, _, tiny_runs = _serial(tiny_cfg, key, tiny_values)
         t1 = time.perf_counter()
         tiny = studies.sweep(tiny_cfg, {key: tiny_values}, client=client, progress=False)
         wall_tiny = time.perf_counter() - t1
@@ -94,13 +95,14 @@ def main(argv=None) -> int:
         wall_noop = time.perf_counter() - t1
         t_close = time.perf_counter()
     t_closed = time.perf_counter()
-    serial_2, _ = _serial(cfg, key, values)
+    serial_2, cpu_2, _ = _serial(cfg, key, values)
     print(f"# serial pass 2: {serial_2:.2f} s", file=sys.stderr)
     serial = 0.5 * (serial_1 + serial_2)
 
     cold_wall = t_cold - t0
     warm_wall = t_warm - t_cold
     member_s = np.asarray(cold.ds.member_wall_time_s.values, float)
+    member_cpu = np.asarray(cold.ds.member_cpu_time_s.values, float)
     equal_serial = sum(_same(studies.member(cold, **{key: v}), s)
                        for v, s in zip(values, serial_runs))
     equal_warm = sum(_same(studies.member(cold, **{key: v}), studies.member(warm, **{key: v}))
@@ -117,7 +119,9 @@ def main(argv=None) -> int:
         "members": args.members, "cells": args.cells, "t_end": args.t_end,
         "workers": args.workers,
         "serial_s": [serial_1, serial_2], "serial_mean_s": serial,
+        "serial_cpu_s": [cpu_1, cpu_2],
         "member_in_worker_s_mean": float(np.mean(member_s)),
+        "member_in_worker_cpu_s_mean": float(np.mean(member_cpu)),
         "cluster_start_s": t_started - t0, "sweep_cold_s": cold_wall,
         "sweep_warm_s": warm_wall, "cluster_close_s": t_closed - t_close,
         "ratio_cold": cold_wall / serial, "ratio_cold_with_close": (t_closed - t0 -
@@ -133,8 +137,9 @@ def main(argv=None) -> int:
     print(f"\n| measure | value |\n|---|---|")
     rows = [
         ("serial, one process (mean of the passes before and after)",
-         f"{serial:.2f} s ({serial_1:.2f}, {serial_2:.2f}); member in a worker "
-         f"{np.mean(member_s):.2f} s"),
+         f"{serial:.2f} s ({serial_1:.2f}, {serial_2:.2f}); CPU {cpu_1:.2f}, {cpu_2:.2f} s"),
+        ("one member in a worker (cold sweep), mean wall / CPU",
+         f"{np.mean(member_s):.2f} s / {np.mean(member_cpu):.2f} s"),
         (f"sweep on a new {args.workers}-worker LocalCluster, start included",
          f"{cold_wall:.2f} s (start {t_started - t0:.2f} s)"),
         ("the same sweep again, warm cluster", f"{warm_wall:.2f} s"),

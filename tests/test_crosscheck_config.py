@@ -13,8 +13,8 @@ from bcre_mol.cli import main
 from bcre_mol.config import load_config
 from bcre_mol.errors import ConfigError
 from bcre_mol.problem import build_problem
-from validation.crosscheck import (CENTRAL, crosscheck_config, format_crosscheck,
-                                   same_semidiscretisation)
+from validation.crosscheck import (CENTRAL, choose_mol_numerics, crosscheck_config,
+                                   format_crosscheck, same_semidiscretisation)
 from validation.splitting import SplitScheme
 
 BASE = {"grid": {"cells": 40, "x_max": 1.0},
@@ -190,3 +190,16 @@ def test_bad_numerics_is_one_line(tmp_path, monkeypatch, capsys):
     assert main(["crosscheck", "--dt", "0.1", "--numerics", "upwind"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "--numerics upwind" in err[0]
+
+
+def test_auto_keeps_the_configs_numerics_where_R_comes_near_zero():
+    """The default avalanche has the split's semi-discretisation, but its rolling heap is
+    a Gaussian on a bare pile: central advection would undershoot (the MOL then stalls at
+    max_steps), so ``auto`` keeps muscl and says why."""
+    central, same, reason = choose_mol_numerics(load_config(None))
+    assert same and not central and "near 0" in reason
+    assert choose_mol_numerics(load_config(None), "central")[0] is True
+    assert choose_mol_numerics(load_config(MATCHED))[:2] == (True, True)
+    gradient = load_config(MATCHED).with_overrides({"model.velocity": "gradient",
+                                                    "parameters.beta": 0.3})
+    assert choose_mol_numerics(gradient)[:2] == (False, False)

@@ -58,7 +58,8 @@ from . import splitting as split
 
 __all__ = ["CrossCheckReport", "cross_check", "MATCHED_CASE", "PAPER_CASE", "norms",
            "observed_orders", "restrict", "dt_study", "grid_study", "crosscheck_config",
-           "same_semidiscretisation", "format_crosscheck", "plot_crosscheck",
+           "same_semidiscretisation", "choose_mol_numerics", "format_crosscheck",
+           "plot_crosscheck",
            "write_crosscheck"]
 
 FIELDS = ("R", "S")
@@ -451,6 +452,12 @@ def cross_check(outdir, *, quick: bool) -> CrossCheckReport:
 #: the MOL's numerics for a cross-check: ``auto`` (central where the two
 #: semi-discretisations coincide, else the config's), ``central``, ``config``
 MOL_NUMERICS = ("auto", "central", "config")
+#: ``auto`` takes central advection only if the initial ``R`` stays above this fraction
+#: of its maximum: central face states are not positive, and where ``R`` comes near 0
+#: their undershoots against CVODE's ``R >= 0`` constraint stall the MOL (the default
+#: avalanche, a Gaussian heap of rolling grains on a bare pile, reaches
+#: ``solver.max_steps`` before ``t = 2.6`` at rtol 1e-9)
+POSITIVE_FRACTION = 0.01
 CENTRAL = {"numerics.advection": "central", "numerics.slope": "central"}
 
 
@@ -517,6 +524,28 @@ def same_semidiscretisation(cfg: Config) -> tuple[bool, str]:
     return True, f"constant speed {c:g}, boundaries {left} / {right}"
 
 
+def choose_mol_numerics(cfg: Config, numerics: str = "auto", problem=None,
+                        ) -> tuple[bool, bool, str]:
+    """``(central, same, reason)``: whether the cross-check's MOL runs with central
+    advection and slope, whether that is the split's semi-discretisation
+    (:func:`same_semidiscretisation`), and why (see :func:`crosscheck_config`)."""
+    same, reason = same_semidiscretisation(cfg)
+    if numerics != "auto":
+        return numerics == "central", same, reason
+    if not same:
+        return False, same, reason
+    if problem is None:
+        from bcre_mol.problem import build_problem
+        problem = build_problem(cfg)
+    R0 = problem.system.split(problem.y0)[0]
+    if R0.max() > 0 and R0.min() >= POSITIVE_FRACTION * R0.max():
+        return True, same, reason
+    return False, same, (f"{reason}; but the initial R comes near 0 (min {R0.min():.3g}, "
+                         f"max {R0.max():.3g}), where central advection, which is not "
+                         f"positive, undershoots and CVODE's R >= 0 constraint stalls it; "
+                         f"--numerics central forces it")
+
+
 def _split_run(config_toml: str, dt: float, splitting: str) -> xr.Dataset:
     """One member of a cross-check in a worker (module level: workers import it)."""
     return split.simulate(config_toml, dt, splitting)
@@ -550,10 +579,11 @@ def crosscheck_config(config, dt, *, splittings=split.SPLITTINGS, numerics: str 
     split's ``dt_used``, ``mass_error`` (at the last time), ``status`` and ``message``.
 
     ``numerics``: the MOL's discretisation.  ``auto``: where
-    :func:`same_semidiscretisation` holds, central advection and slope (the difference is
-    then the splitting error: order 1 for Lie, 2 for Strang, down to the MOL's own time
-    error), else the config's own (the difference levels off at the gap between the two
-    spatial discretisations); ``central`` or ``config`` force one.  ``mol_rtol``: the
+    :func:`same_semidiscretisation` holds and the initial ``R`` stays away from 0
+    (:data:`POSITIVE_FRACTION`), central advection and slope (the difference is then the
+    splitting error: order 1 for Lie, 2 for Strang, down to the MOL's own time error),
+    else the config's own (the difference levels off at the gap between the two spatial
+    discretisations); ``central`` or ``config`` force one.  ``mol_rtol``: the
     MOL's rtol (default ``min(solver.rtol, 1e-9)``, atol scaled alike).  A config the
     split cannot represent, or bad arguments, raise :class:`ConfigError` before
     anything runs.
@@ -572,9 +602,9 @@ def crosscheck_config(config, dt, *, splittings=split.SPLITTINGS, numerics: str 
                           f"{', '.join(split.SPLITTINGS)} at most once, at least one")
     if numerics not in MOL_NUMERICS:
         raise ConfigError(f"--numerics {numerics}: allowed {', '.join(MOL_NUMERICS)}")
-    split.SplitScheme(build_problem(cfg), splittings[0])    # refuses what it cannot split
-    same, reason = same_semidiscretisation(cfg)
-    central = numerics == "central" or (numerics == "auto" and same)
+    problem = build_problem(cfg)
+    split.SplitScheme(problem, splittings[0])               # refuses what it cannot split
+    central, same, reason = choose_mol_numerics(cfg, numerics, problem)
     s = cfg["solver"]
     rtol = float(mol_rtol) if mol_rtol is not None else min(float(s["rtol"]), 1e-9)
     if not (0.0 < rtol < 1.0):
@@ -654,9 +684,9 @@ def format_crosscheck(ds: xr.Dataset) -> str:
                   "splitting error, expected order 1 (lie) and 2 (strang) until it meets "
                   "the MOL's own error (rtol)")
     elif a["same_semidiscretisation"]:
-        expect = ("the MOL uses the config's numerics: the difference levels off at the "
-                  "gap between the two spatial discretisations (--numerics central "
-                  "compares the same semi-discretisation)")
+        expect = ("the MOL keeps the config's numerics (" + a["reason"] + "): the "
+                  "difference levels off at the gap between the two spatial "
+                  "discretisations")
     else:
         expect = ("different semi-discretisations (" + a["reason"] + "): the difference "
                   "falls with dt until it meets their O(dx^p) gap, then levels off")

@@ -410,8 +410,13 @@ def plot_convergence(ds: xr.Dataset, path) -> pathlib.Path:
         top, hs = float(np.nanmax(e0)), h[:-1]      # where there are errors
         for p, style in ((1, ":"), (2, "-.")):
             ax.loglog(hs, top * (hs / hs[0]) ** p, style, color="0.5", label=f"order {p}")
-    ax.set_xlabel("dx" if axis == "cells" else "rtol")
     ax.xaxis.set_minor_formatter(NullFormatter())
+    if axis == "cells":
+        ax.set_xticks(h, [f"{dx:.3g}\n({n})" for dx, n in zip(h, ds.cells.values)])
+        ax.set_xlabel("dx (cells)")
+    else:
+        ax.set_xticks(h, [f"{r:.0e}" for r in h])
+        ax.set_xlabel("rtol")
     ax.set_ylabel(f"error at t = {ds.attrs['time']:g}")
     ax.set_title(f"{ds.attrs['title']}\n(reference: {ds.attrs['reference']})",
                  fontsize="medium")

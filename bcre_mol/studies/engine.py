@@ -48,6 +48,7 @@ class Outcome:
     message: str
     dataset: xr.Dataset | None
     wall_time_s: float          # in the worker: config, build, integration, Dataset
+    cpu_time_s: float = float("nan")    # CPU time of the worker process over the same
 
     @property
     def finished(self) -> bool:
@@ -67,7 +68,7 @@ def call_member(solver: Callable[..., xr.Dataset], *args) -> Outcome:
     partial Dataset, any other exception ``error`` with its message.  ``solver`` must be
     importable by the workers (a module-level function).
     """
-    start = time.perf_counter()
+    start, cpu = time.perf_counter(), time.process_time()
     try:
         ds = solver(*args)
         status, message = "ok", str(ds.attrs.get("message", ""))
@@ -75,7 +76,8 @@ def call_member(solver: Callable[..., xr.Dataset], *args) -> Outcome:
         ds, status, message = exc.dataset, "failed", " ".join(str(exc).split())
     except Exception as exc:  # noqa: BLE001 - a member's failure is data, not a crash
         ds, status, message = None, "error", _one_line(exc)
-    return Outcome(status, message, ds, time.perf_counter() - start)
+    return Outcome(status, message, ds, time.perf_counter() - start,
+                   time.process_time() - cpu)
 
 
 def run_member(config_toml: str) -> Outcome:
@@ -104,7 +106,7 @@ def cluster(workers: int | None = None, scheduler: str | None = None, *,
     ``scheduler``: the address of a running scheduler (``tcp://host:port``); an address
     that does not answer within ``timeout`` seconds raises :class:`ConfigError` and
     nothing is started.  Otherwise a ``LocalCluster`` of ``workers`` worker processes
-    (default: the number of cores), one thread each, no dashboard.
+    (default: the number of cores), one thread each, their HTTP server on a free port.
     """
     from distributed import Client, LocalCluster
 
@@ -123,8 +125,10 @@ def cluster(workers: int | None = None, scheduler: str | None = None, *,
             client.close()
         return
     n = _check_workers(workers)
+    # CRITICAL: the workers' own logs (e.g. a heartbeat cut off while the cluster
+    # closes) are noise here; what happens to a member comes back through its future
     local = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                         dashboard_address=None, silence_logs=logging.ERROR)
+                         dashboard_address=":0", silence_logs=logging.CRITICAL)
     try:
         client = Client(local, set_as_default=False)
         try:

@@ -7,8 +7,9 @@ engine and returns an :class:`xarray.DataTree`:
 * the root holds the **summary**, a Dataset with one dimension per varied key (with
   ``zip``, one dimension ``member`` with a coordinate per key) and, per member, its
   ``status`` and ``message``, the solver's counters (``steps``, ``rhs_evals``,
-  ``jac_evals``, ``wall_time_s``), the member's own wall time in its worker
-  (``member_wall_time_s``), the last time reached ``t_final``, the final and the
+  ``jac_evals``, ``wall_time_s``), the member's own wall and CPU time in its worker
+  (``member_wall_time_s``, ``member_cpu_time_s``), the last time reached ``t_final``,
+  the final and the
   largest mass-balance error, the name of its ``group``, and any extra scalars of the
   study (``scalars``, e.g. the functionals of :data:`FUNCTIONALS`);
 * ``members/m0000``, ``members/m0001``, ... hold the members' own output Datasets, each
@@ -209,6 +210,8 @@ _SUMMARY_ATTRS = {
     "wall_time_s": ("wall time of the integration", "s"),
     "member_wall_time_s": ("wall time of the member in its worker (config, build, "
                            "integration, Dataset)", "s"),
+    "member_cpu_time_s": ("CPU time of the member's worker process over the same span "
+                          "(below the wall time when the machine is shared)", "s"),
     "t_final": ("last output time reached", "1"),
     "mass_error_final": ("mass_error at the last output time", "1"),
     "mass_error_max": ("largest |mass_error| over the output times", "1"),
@@ -234,7 +237,8 @@ def _summary(plan: SweepPlan, outcomes: Mapping[int, Outcome],
     text = {name: np.full(n, "", dtype=object) for name in ("status", "message", "group")}
     ints = {name: np.full(n, -1, dtype=np.int64) for name in _COUNTERS}
     floats: dict[str, np.ndarray] = {name: np.full(n, np.nan) for name in
-                                     ("wall_time_s", "member_wall_time_s", "t_final",
+                                     ("wall_time_s", "member_wall_time_s",
+                                      "member_cpu_time_s", "t_final",
                                       "mass_error_final", "mass_error_max")}
     extra_names: list[str] = []
     for flat, m in enumerate(plan.members):
@@ -245,6 +249,7 @@ def _summary(plan: SweepPlan, outcomes: Mapping[int, Outcome],
             continue
         text["status"][flat], text["message"][flat] = out.status, out.message
         floats["member_wall_time_s"][flat] = out.wall_time_s
+        floats["member_cpu_time_s"][flat] = out.cpu_time_s
         ds = out.dataset
         if ds is None:
             continue
@@ -304,6 +309,7 @@ def _tree(plan: SweepPlan, outcomes: Mapping[int, Outcome],
         if out is not None and out.dataset is not None:
             ds = out.dataset.copy()
             ds.attrs["member_wall_time_s"] = float(out.wall_time_s)
+            ds.attrs["member_cpu_time_s"] = float(out.cpu_time_s)
             ds.attrs["member_overrides"] = "\n".join(
                 f"{k} = {_toml_list([v])[1:-1]}" for k, v in m.overrides.items())
             nodes[f"/{MEMBERS}/{m.group}"] = ds
@@ -343,16 +349,15 @@ def _previous(path: pathlib.Path) -> dict[str, Outcome]:
     done: dict[str, Outcome] = {}
     status = np.asarray(summary["status"].values).ravel()
     groups = np.asarray(summary["group"].values).ravel()
-    wall = np.asarray(summary["member_wall_time_s"].values, float).ravel() \
-        if "member_wall_time_s" in summary else np.full(status.size, np.nan)
-    for st, group, w in zip(status, groups, wall):
+    for st, group in zip(status, groups):
         if str(st) not in ("ok", "failed") or not str(group):
             continue
         ds = tree[str(group)].to_dataset(inherit=False)
         toml = str(ds.attrs.get("config", ""))
-        ds.attrs.pop("member_wall_time_s", None)
+        wall = float(ds.attrs.pop("member_wall_time_s", np.nan))
+        cpu = float(ds.attrs.pop("member_cpu_time_s", np.nan))
         ds.attrs.pop("member_overrides", None)
-        done[toml] = Outcome(str(st), str(ds.attrs.get("message", "")), ds, float(w))
+        done[toml] = Outcome(str(st), str(ds.attrs.get("message", "")), ds, wall, cpu)
     return done
 
 
