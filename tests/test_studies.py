@@ -395,3 +395,22 @@ def test_resume_of_a_file_that_is_not_a_sweep_is_exit_2(tmp_path, capsys, no_clu
     err = capsys.readouterr().err.strip().splitlines()
     assert code == 2 and len(err) == 1 and "not a bcre-mol sweep file" in err[0]
     assert no_cluster == []
+
+
+def test_interrupt_writes_the_finished_members(tmp_path, monkeypatch):
+    """Ctrl-C during a sweep: what finished is written, the rest is ``not-run``."""
+    from bcre_mol.studies import sweep as sweep_module
+    from bcre_mol.studies.engine import run_member
+
+    def one_then_interrupt(client, tasks, **kwargs):
+        yield 1, run_member(*tasks[1][1])           # the second member finishes first
+        raise KeyboardInterrupt
+    monkeypatch.setattr(sweep_module, "run_tasks", one_then_interrupt)
+    out = tmp_path / "i.nc"
+    with pytest.raises(sweep_module.SweepInterrupted) as info:
+        sweep(SMALL, {"parameters.gamma": [0.5, 1.0, 2.0]}, client=object(), output=out,
+              progress=False)
+    assert isinstance(info.value, KeyboardInterrupt)
+    s = xr.load_dataset(out)
+    assert list(s.status.values) == ["not-run", "ok", "not-run"]
+    assert s.attrs["members_not_run"] == 2 and info.value.path == out

@@ -102,7 +102,7 @@ def cmd_sweep(args) -> int:
     import numpy as np
 
     from .functionals import Functionals, check_functionals
-    from .sweep import parse_vary, sweep
+    from .sweep import SweepInterrupted, parse_vary, sweep
 
     cfg = study_config(args)
     vary = parse_vary(args.vary)
@@ -112,9 +112,16 @@ def cmd_sweep(args) -> int:
         scalars = Functionals(names)
     out = Path(args.output) if args.output else Path(f"{slug(cfg['title'])}-sweep.nc")
     start = time.perf_counter()
-    tree = sweep(cfg, vary, zip=args.zip, output=out, resume=args.resume,
-                 workers=args.workers, scheduler=args.scheduler, scalars=scalars,
-                 progress=_progress(args), log=_log(args))
+    try:
+        tree = sweep(cfg, vary, zip=args.zip, output=out, resume=args.resume,
+                     workers=args.workers, scheduler=args.scheduler, scalars=scalars,
+                     progress=_progress(args), log=_log(args))
+    except SweepInterrupted as stop:
+        a = stop.tree.ds.attrs
+        print(f"bcre-mol: interrupted: {a['members'] - a['members_not_run']} of "
+              f"{a['members']} members written to {out}; --resume runs the others",
+              file=sys.stderr)
+        return 130
     summary = tree.ds
     status = np.asarray(summary["status"].values).ravel()
     message = np.asarray(summary["message"].values).ravel()

@@ -40,7 +40,7 @@ from ..output import CONVENTIONS, atomic_path
 from .engine import Outcome, client_for, run_member, run_tasks
 from .functionals import FUNCTIONALS
 
-__all__ = ["Member", "SweepPlan", "plan_sweep", "parse_vary", "split_values", "sweep",
+__all__ = ["Member", "SweepPlan", "SweepInterrupted", "plan_sweep", "parse_vary", "split_values", "sweep",
            "member", "read_sweep", "write_sweep"]
 
 MEMBERS = "members"
@@ -372,6 +372,15 @@ def member(tree: xr.DataTree, **where) -> xr.Dataset:
 
 
 # ------------------------------------------------------------------------ sweep()
+class SweepInterrupted(KeyboardInterrupt):
+    """A sweep stopped by an interrupt: ``.tree`` holds the members finished so far (the
+    others ``not-run``), already written to ``.path`` if the sweep had an output."""
+
+    def __init__(self, tree: xr.DataTree, path: pathlib.Path | None):
+        super().__init__("sweep interrupted")
+        self.tree, self.path = tree, path
+
+
 def sweep(config, vary: Mapping[str, Sequence], *, zip: bool = False,
           output: str | os.PathLike | None = None, resume: bool = False, client=None,
           workers: int | None = None, scheduler: str | None = None,
@@ -386,7 +395,8 @@ def sweep(config, vary: Mapping[str, Sequence], *, zip: bool = False,
     ``f(member Dataset) -> {name: float}``, extra summary variables (computed here, in
     the calling process).  Bad input raises :class:`ConfigError` before anything runs.
     On ``KeyboardInterrupt`` the members finished so far are written (the others
-    ``not-run``, for ``resume``) and the interrupt goes on.
+    ``not-run``, for ``resume``) and :class:`SweepInterrupted` (a ``KeyboardInterrupt``)
+    is raised.
     """
     plan = plan_sweep(config, vary, zip)
     if resume and output is None:
@@ -416,9 +426,10 @@ def sweep(config, vary: Mapping[str, Sequence], *, zip: bool = False,
                 for i, out in run_tasks(c, tasks, progress=progress, desc="sweep"):
                     outcomes[todo[i]] = out
     except KeyboardInterrupt:
+        tree = _tree(plan, outcomes, scalars)
         if target is not None:
-            write_sweep(_tree(plan, outcomes, scalars), target)
-        raise
+            write_sweep(tree, target)
+        raise SweepInterrupted(tree, target) from None
     tree = _tree(plan, outcomes, scalars)
     if target is not None:
         write_sweep(tree, target)
