@@ -12,9 +12,9 @@ import bcre_mol
 from bcre_mol.cli import main
 from bcre_mol.errors import ConfigError
 from bcre_mol.studies import converge, member, parse_vary, plan_sweep, read_sweep, sweep
-from bcre_mol.studies.converge import error_norms, observed_orders, restrict, richardson
+from bcre_mol.studies.convergence import error_norms, observed_orders, restrict, richardson
 from bcre_mol.studies.engine import Outcome
-from bcre_mol.studies.sweep import _tree, split_values, write_sweep
+from bcre_mol.studies.sweeps import _tree, split_values, write_sweep
 
 #: a member of ~0.05 s: the default example, coarse and short
 SMALL = {"grid": {"cells": 60}, "time": {"t_end": 0.5, "outputs": 3}}
@@ -399,7 +399,7 @@ def test_resume_of_a_file_that_is_not_a_sweep_is_exit_2(tmp_path, capsys, no_clu
 
 def test_interrupt_writes_the_finished_members(tmp_path, monkeypatch):
     """Ctrl-C during a sweep: what finished is written, the rest is ``not-run``."""
-    from bcre_mol.studies import sweep as sweep_module
+    from bcre_mol.studies import sweeps as sweep_module
     from bcre_mol.studies.engine import run_member
 
     def one_then_interrupt(client, tasks, **kwargs):

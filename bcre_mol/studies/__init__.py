@@ -10,14 +10,17 @@
   cluster.
 
 The command line (``bcre-mol sweep``, ``bcre-mol converge``) is in
-:mod:`bcre_mol.studies.cli`.
+:mod:`bcre_mol.studies.cli`; the modules: :mod:`~bcre_mol.studies.engine` (Dask),
+:mod:`~bcre_mol.studies.sweeps`, :mod:`~bcre_mol.studies.convergence`,
+:mod:`~bcre_mol.studies.functionals`.
 """
-from .converge import converge, restrict, error_norms
+from .convergence import converge, error_norms, restrict
 from .engine import Outcome, call_member, client_for, cluster, run_member, run_tasks
 from .functionals import DEFAULT_FUNCTIONALS, FUNCTIONALS, Functionals
-from .sweep import member, parse_vary, plan_sweep, read_sweep, sweep, write_sweep
+from .sweeps import (SweepInterrupted, member, parse_vary, plan_sweep, read_sweep, sweep,
+                     write_sweep)
 
 __all__ = ["sweep", "converge", "cluster", "client_for", "member", "read_sweep",
-           "write_sweep", "plan_sweep", "parse_vary", "run_member", "call_member",
-           "run_tasks", "Outcome", "restrict", "error_norms", "FUNCTIONALS",
+           "write_sweep", "plan_sweep", "parse_vary", "SweepInterrupted", "run_member",
+           "call_member", "run_tasks", "Outcome", "restrict", "error_norms", "FUNCTIONALS",
            "DEFAULT_FUNCTIONALS", "Functionals"]

@@ -102,7 +102,7 @@ def cmd_sweep(args) -> int:
     import numpy as np
 
     from .functionals import Functionals, check_functionals
-    from .sweep import SweepInterrupted, parse_vary, sweep
+    from .sweeps import SweepInterrupted, parse_vary, sweep
 
     cfg = study_config(args)
     vary = parse_vary(args.vary)
@@ -144,7 +144,7 @@ def cmd_sweep(args) -> int:
 def cmd_converge(args) -> int:
     import numpy as np
 
-    from .converge import converge, format_table, write_outputs
+    from .convergence import converge, format_table, write_outputs
     from .functionals import check_functionals
 
     cfg = study_config(args)

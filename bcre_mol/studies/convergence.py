@@ -39,7 +39,7 @@ from ..config import load_config
 from ..errors import ConfigError
 from ..output import atomic_path, write_netcdf
 from .functionals import DEFAULT_FUNCTIONALS, FUNCTIONALS, cell_width, check_functionals
-from .sweep import member, sweep
+from .sweeps import member, sweep
 
 __all__ = ["converge", "error_norms", "restrict", "observed_orders", "richardson",
            "format_table", "write_outputs", "plot_convergence", "FIELDS", "NORMS"]
