@@ -88,6 +88,7 @@ def test_plan_product_and_zip():
     ({"grid.cells": [2, 10]}, False, "grid.cells"),
     ({"nosuch.key": [1]}, False, "nosuch"),
     ({"parameters.gamma": [1, 1]}, False, "given twice"),
+    ({"parameters.gamma": [1, 2, 1.0]}, False, "given twice"),
     ({"parameters.gamma": [1, 2], "grid.cells": [30]}, True, "--zip"),
     ({}, False, "--vary"),
 ])

@@ -167,10 +167,10 @@ def plan_sweep(config, vary: Mapping[str, Sequence], zip: bool = False) -> Sweep
     for key, values in vary.items():
         if not values:
             raise ConfigError(f"--vary {key}: no values")
-        shown = [repr(v) for v in values]
-        dup = next((s for i, s in enumerate(shown) if s in shown[:i]), None)
+        coord = _coordinate(values).tolist()      # 1 and 1.0 are the same coordinate
+        dup = next((values[i] for i, c in enumerate(coord) if c in coord[:i]), None)
         if dup is not None:
-            raise ConfigError(f"--vary {key}: value {dup} given twice")
+            raise ConfigError(f"--vary {key}: value {_show(dup)} given twice")
     if zip:
         lengths = {key: len(v) for key, v in vary.items()}
         if len(set(lengths.values())) > 1:
