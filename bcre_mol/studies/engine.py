@@ -34,6 +34,14 @@ __all__ = ["CONNECT_TIMEOUT", "Outcome", "call_member", "client_for", "cluster",
 #: address must fail fast: it is a bad argument, not a long wait)
 CONNECT_TIMEOUT = 2.0
 
+#: glibc's trim threshold in the workers.  Dask's default (64 KiB) hands freed memory
+#: back to the OS at once, which suits workers holding data for long; a member frees and
+#: allocates the same temporaries at every right-hand side call, and the page faults
+#: cost it 20-30 % more CPU (default example, 4000 cells, t_end = 1: 0.51-0.55 s per
+#: member with 32 MiB or glibc's own dynamic threshold, 0.63-0.98 s with 64 KiB).
+#: A value set in the environment wins.
+WORKER_MALLOC_TRIM_THRESHOLD = 32 * 1024 * 1024
+
 #: member outcomes: ``ok`` reached t_end; ``failed`` the integrator stopped (the
 #: partial result is kept); ``error`` an exception or a lost worker (no result);
 #: ``not-run`` the study was interrupted before the member finished
@@ -124,11 +132,15 @@ def cluster(workers: int | None = None, scheduler: str | None = None, *,
         finally:
             client.close()
         return
+    import dask
+
     n = _check_workers(workers)
     # CRITICAL: the workers' own logs (e.g. a heartbeat cut off while the cluster
     # closes) are noise here; what happens to a member comes back through its future
-    local = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                         dashboard_address=":0", silence_logs=logging.CRITICAL)
+    with dask.config.set({"distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_":
+                          WORKER_MALLOC_TRIM_THRESHOLD}):
+        local = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                             dashboard_address=":0", silence_logs=logging.CRITICAL)
     try:
         client = Client(local, set_as_default=False)
         try:
