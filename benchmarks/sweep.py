@@ -166,7 +166,7 @@ def main(argv=None) -> int:
         "tiny_equal_to_serial": f"{equal_tiny}/{args.tiny}",
         "half_sweep_equal_to_full": f"{equal_half}/{len(tiny_values[::2])}",
     }
-    print(f"\n| measure | value |\n|---|---|")
+    print("\n| measure | value |\n|---|---|")
     rows = [
         ("serial, one process (mean of the passes before and after)",
          f"{serial:.2f} s ({serial_1:.2f}, {serial_2:.2f}); CPU {cpu_1:.2f}, {cpu_2:.2f} s"),
@@ -205,7 +205,7 @@ def main(argv=None) -> int:
          equal_serial == args.members and equal_tiny == args.tiny
          and equal_half == len(tiny_values[::2])),
     ]
-    print(f"\n| goal | measured | met |\n|---|---|---|")
+    print("\n| goal | measured | met |\n|---|---|---|")
     for name, value, met in goals:
         print(f"| {name} | {value} | {'yes' if met else 'no'} |")
     results["goals_met"] = {name: bool(met) for name, _, met in goals}

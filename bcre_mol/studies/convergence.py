@@ -28,9 +28,8 @@ from __future__ import annotations
 
 import csv
 import math
-import os
 import pathlib
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 
 import numpy as np
 import xarray as xr

@@ -38,7 +38,6 @@ from ..config import Config, _toml_value, load_config, parse_set_option
 from ..errors import ConfigError
 from ..output import CONVENTIONS, atomic_path
 from .engine import Outcome, client_for, run_member, run_tasks
-from .functionals import FUNCTIONALS
 
 __all__ = ["Member", "SweepPlan", "SweepInterrupted", "plan_sweep", "parse_vary", "split_values", "sweep",
            "member", "read_sweep", "write_sweep"]
