@@ -155,6 +155,7 @@ def test_cli_crosscheck(dask_client, tmp_path, capsys):
     cfg.write_text(MATCHED)
     out = tmp_path / "cc"
     code = main(["crosscheck", str(cfg), "--dt", "0.1,0.05", "--splitting", "strang",
+                 "--set", "time.outputs=51",       # output interval 0.01 < dt
                  "-o", str(out), "--scheduler", dask_client.scheduler.address])
     io = capsys.readouterr()
     assert code == 0, io.err
@@ -163,6 +164,8 @@ def test_cli_crosscheck(dask_client, tmp_path, capsys):
                                                      "crosscheck.png"]
     ds = xr.load_dataset(out / "crosscheck.nc")
     assert ds.difference.dims == ("splitting", "dt", "field", "norm")
+    # compared at t_end only, so the output interval does not cap the split's step
+    assert ds.dt_used.sel(splitting="strang").values.tolist() == [0.1, 0.05]
     assert len((out / "crosscheck.csv").read_text().splitlines()) == 1 + 2 * 2 * 3
 
 

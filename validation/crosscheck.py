@@ -574,7 +574,8 @@ def crosscheck_config(config, dt, *, splittings=split.SPLITTINGS, numerics: str 
     """The splitting reference against the MOL for any config, every run on Dask.
 
     One MOL run (``bcre_mol.simulate``) and one split run per time step in ``dt`` and
-    per splitting, compared at the last output time: ``difference(splitting, dt, field,
+    per splitting, both with ``time.outputs = 2`` (intermediate outputs would cap the
+    split's step at the output interval), compared at ``t_end``: ``difference(splitting, dt, field,
     norm)`` of ``split - MOL``, its ``order`` in ``dt`` between successive steps, the
     split's ``dt_used``, ``mass_error`` (at the last time), ``status`` and ``message``.
 
@@ -610,6 +611,9 @@ def crosscheck_config(config, dt, *, splittings=split.SPLITTINGS, numerics: str 
     if not (0.0 < rtol < 1.0):
         raise ConfigError(f"--mol-rtol {mol_rtol!r}: must be in (0, 1)")
     atol = float(s["atol"]) * rtol / float(s["rtol"])
+    # compared at t_end only: intermediate outputs would cap the split's step at the
+    # output interval (and make a dt ladder above it meaningless)
+    cfg = cfg.with_overrides({"time.outputs": 2})
     mol_cfg = cfg.with_overrides({**(CENTRAL if central else {}),
                                   "solver.rtol": rtol, "solver.atol": atol})
     toml = cfg.to_toml()
