@@ -3,6 +3,8 @@
 ``bcre-mol run [CONFIG] [-o OUT.nc] [--set KEY=VALUE ...] [--plot OUT.png]
 [--animate OUT.gif] [--quiet]``
 ``bcre-mol examples`` | ``bcre-mol example NAME`` | ``bcre-mol plot OUT.nc [-o OUT.png]``
+``bcre-mol sweep`` | ``bcre-mol converge``: studies on Dask (:mod:`bcre_mol.studies.cli`)
+
 ``bcre-mol animate OUT.nc [-o OUT.gif|OUT.mp4|OUT.html] [--fps FPS] [--frames N]``
 
 Without ``-o``, ``run`` writes ``<name>.nc`` in the current folder: the example's name for a
@@ -295,6 +297,8 @@ def build_parser() -> argparse.ArgumentParser:
     an.add_argument("--frames", type=int, metavar="N", help="at most N frames, evenly "
                     "spread over the output times (default: every output time, at most 300)")
     an.set_defaults(func=cmd_animate)
+    from .studies.cli import register as register_studies
+    register_studies(sub)                       # sweep, converge (Dask)
     for ep in entry_points(group="bcre_mol.commands"):
         try:
             register = ep.load()

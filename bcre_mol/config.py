@@ -131,9 +131,10 @@ _SCHEMA: dict[str, dict[str, _Field]] = {
                                              "the start to t_end, or a list of times"),
     },
     "numerics": {
-        "advection": _choice("muscl", "upwind1", "muscl",
-                             doc="face states of the rolling flux: first-order upwind or "
-                                 "limited linear reconstruction (second order)"),
+        "advection": _choice("muscl", "upwind1", "muscl", "central",
+                             doc="face states of the rolling flux: first-order upwind, "
+                                 "limited linear reconstruction (second order) or the face "
+                                 "mean (central, second order, no upwinding)"),
         "limiter": _choice("vanleer", "minmod", "vanleer", "mc", "superbee",
                            doc="slope limiter of muscl"),
         "slope": _choice("upwind", "upwind", "central",
