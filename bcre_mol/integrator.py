@@ -17,6 +17,12 @@ Linear solvers
 The driver steps with CVODE's one-step mode and a stop time at every output time,
 so it counts steps, reports progress after each one and, when a step fails,
 still returns every output reached plus the last state computed.
+
+After every call of the step function a ``monitor(t, steps, snapshot)``, if given,
+may stop the run (it returns True: ``status = "interrupted"``) or save what has been
+computed so far: ``snapshot()`` builds, only when called, the
+:class:`IntegrationResult` of every output reached plus the current state.  What
+stops a run and what is saved when is the caller's business (signals, checkpoints).
 """
 from __future__ import annotations
 
@@ -29,12 +35,47 @@ import numpy as np
 import scipy.sparse as sp
 
 LINEAR_SOLVERS = ("band", "sparse", "gmres")
+
+#: BDF orders the automatic cap steps through, highest first
+BDF_ORDERS = (5, 3, 2)
+#: largest ``h * oscillation_rate`` at which each BDF order keeps a smooth advection run
+#: stable (measured on the default example and its grid and tolerance ladders: BDF5
+#: loses it beyond ~1, BDF3 beyond ~8; BDF1-2 are A-stable)
+STABLE_OSCILLATION = {5: 2.0, 4: 3.0, 3: 8.0, 2: float("inf"), 1: float("inf")}
+#: steps between two evaluations of the oscillation rate
+RATE_EVERY = 20
+
+
+def order_cap(h_rate: float, cap: int) -> int:
+    """The highest order of :data:`BDF_ORDERS`, not above ``cap``, whose stability limit
+    (:data:`STABLE_OSCILLATION`) admits ``h * rate = h_rate``.
+
+    BDF methods of order 3 and above are not A-stable: their stability regions leave out
+    a sliver next to the imaginary axis, so eigenvalues ``lambda`` of a semi-discrete
+    advection (close to that axis, ``|Im lambda|`` up to ~``|v| / dx``) are amplified
+    once ``h |lambda|`` reaches into it.  CVODE's error test then holds the step near
+    ``dx / |v|`` and the step count grows with the grid; capping the order before that
+    keeps the step set by accuracy.
+    """
+    for q in BDF_ORDERS:
+        if q <= cap and h_rate <= STABLE_OSCILLATION[q]:
+            return q
+    return BDF_ORDERS[-1]
 #: CVODE's linear multistep methods: config name -> scikit-sundae's name
 METHODS = {"bdf": "BDF", "adams": "Adams"}
 
 
+STATUSES = ("ok", "failed", "interrupted")
+
+
 @dataclass
 class IntegrationResult:
+    """Every output time reached (``t``, rows of ``y``), plus the last state computed
+    when the run stopped between two output times.  ``status``: ``"ok"`` (reached the
+    last output time), ``"failed"`` (CVODE, ``max_steps`` or an exception of a
+    callback stopped it) or ``"interrupted"`` (the monitor stopped it); ``success``
+    is ``status == "ok"``."""
+
     t: np.ndarray
     y: np.ndarray                 # (len(t), size)
     success: bool
@@ -46,6 +87,14 @@ class IntegrationResult:
     wall_time_s: float = 0.0
     linear_solver: str = ""
     stats: dict = field(default_factory=dict)
+    order_caps: tuple = ()        # the BDF order caps used, in order (automatic choice)
+    status: str = ""              # derived from ``success`` when not given
+
+    def __post_init__(self):
+        if not self.status:
+            self.status = "ok" if self.success else "failed"
+        if self.status not in STATUSES:
+            raise ValueError(f"status {self.status!r}: must be one of {STATUSES}")
 
 
 class _Unconstrained(float):
@@ -153,14 +202,29 @@ def integrate(rhs: Callable, y0: np.ndarray, t_out: np.ndarray, *,
               bandwidth: tuple[int, int] | None = None, linear_solver: str = "sparse",
               rtol: float = 1e-6, atol: float | np.ndarray = 1e-9,
               nonnegative: np.ndarray | None = None, max_steps: int = 1_000_000,
-              progress: Callable[[float, int], None] | None = None, method: str = "bdf",
-              max_order: int | None = None, **cvode_options) -> IntegrationResult:
+              progress: Callable[[float, int], None] | None = None,
+              monitor: Callable[[float, int, Callable[[], IntegrationResult]], bool]
+              | None = None, method: str = "bdf", max_order: int | None = None,
+              oscillation_rate: Callable[[float, np.ndarray], float] | None = None,
+              **cvode_options) -> IntegrationResult:
     """Integrate ``dy/dt = rhs(t, y)`` from ``t_out[0]`` through every ``t_out``.
 
     ``rhs(t, y, ydot)`` and ``jac(t, y, JJ)`` write in place.  ``nonnegative``
     lists indices kept ``>= 0`` by CVODE's inequality constraints.  ``progress(t,
-    steps)`` is called after every internal step.  Extra keyword arguments go to
-    ``sksundae.cvode.CVODE`` (e.g. ``max_order``, ``max_step``, ``first_step``).
+    steps)`` is called after every internal step.  ``monitor(t, steps, snapshot)``
+    is called after every call of the step function; ``snapshot()`` returns the
+    result so far (every output reached plus the current state, built on demand,
+    without copying the outputs: use or copy it before the monitor returns); a True
+    return stops the run with ``status = "interrupted"``.  An exception of a
+    callback (``rhs``, ``jac``, ``progress``, ``monitor``) ends the run with
+    ``status = "failed"`` and its message; ``BaseException``s that are not
+    ``Exception``s (``KeyboardInterrupt``, ``SystemExit``) propagate.  Extra keyword
+    arguments go to ``sksundae.cvode.CVODE`` (e.g. ``max_step``).
+
+    ``method``: ``"bdf"`` or ``"adams"``; ``max_order`` caps the method's order.  With
+    BDF and no ``max_order``, ``oscillation_rate(t, y)`` (an estimate of the largest
+    imaginary part of the Jacobian's eigenvalues, ``|v| / dx`` for advection) lets the
+    driver choose the cap: see :func:`order_cap`.
     """
     from sksundae.cvode import CVODE, CVODEPrecond
 
@@ -171,8 +235,10 @@ def integrate(rhs: Callable, y0: np.ndarray, t_out: np.ndarray, *,
         raise ValueError(f"unknown method {method!r}; allowed {METHODS}")
     opts = dict(method=METHODS[method], rtol=rtol, atol=atol,
                 max_num_steps=max(int(max_steps), 1))
-    if max_order is not None:
-        opts["max_order"] = int(max_order)
+    adaptive = method == "bdf" and max_order is None and oscillation_rate is not None
+    cap = BDF_ORDERS[0] if adaptive else max_order
+    if cap is not None:
+        opts["max_order"] = int(cap)
     if nonnegative is not None and len(nonnegative):
         opts.update(constraint_options(y0.size, nonnegative))
     if linear_solver == "band":
@@ -195,43 +261,110 @@ def integrate(rhs: Callable, y0: np.ndarray, t_out: np.ndarray, *,
     opts.update(cvode_options)
 
     import warnings
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        solver = CVODE(counted.rhs, **opts)
+
+    def new_solver(t0: float, y_start: np.ndarray, **extra):
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            s = CVODE(counted.rhs, **{**opts, **extra})
+        s.init_step(t0, y_start)
+        return s
+
     start = _time.perf_counter()
-    solver.init_step(float(t_out[0]), y0)
+    solver = new_solver(float(t_out[0]), y0)
+    caps = [cap] if cap is not None else []
+    rate, rate_at = 0.0, -1
     # outputs written into one preallocated array (no list + concatenation at the end)
     Y = np.empty((t_out.size, y0.size))
     Y[0] = y0
     ts = [float(t_out[0])]
-    steps, success, message = 0, True, "reached the final time"
+    steps, status, message = 0, "ok", "reached the final time"
     t_now, y_now = float(t_out[0]), y0
-    for t_next in t_out[1:]:
-        while t_now < t_next:
-            if steps >= max_steps:
-                success = False
-                message = (f"reached solver.max_steps = {max_steps} at t = {t_now:.6g} "
-                           f"before t_end = {t_out[-1]:.6g}")
+
+    def result(status: str, message: str) -> IntegrationResult:
+        """Every output reached plus, if later, the current state.  No copy: the
+        current state goes into the row of the next output time (overwritten when the
+        run goes on), so ``y`` is a read-only view of the output array."""
+        k = len(ts)
+        if status != "ok" and t_now > ts[-1]:
+            Y[k] = y_now
+            t, y = np.append(np.asarray(ts), t_now), Y[:k + 1]
+        else:
+            t, y = np.asarray(ts), Y[:k]
+        y = y.view()
+        y.flags.writeable = False
+        return IntegrationResult(
+            t=t, y=y, success=status == "ok", status=status, message=message,
+            steps=steps, rhs_evals=counted.nrhs, jac_evals=counted.njac,
+            linear_setups=counted.nsetup, wall_time_s=_time.perf_counter() - start,
+            linear_solver=linear_solver, order_caps=tuple(caps))
+
+    def stopped() -> str:
+        return f"stopped at t = {t_now:.6g} after {steps} steps, before t_end = {t_out[-1]:.6g}"
+
+    def snapshot() -> IntegrationResult:
+        # valid until the monitor returns: its last row is the live current state
+        return result("interrupted", stopped())
+
+    try:
+        for t_next in t_out[1:]:
+            while t_now < t_next:
+                if steps >= max_steps:
+                    status = "failed"
+                    message = (f"reached solver.max_steps = {max_steps} at t = {t_now:.6g} "
+                               f"before t_end = {t_out[-1]:.6g}")
+                    break
+                res = solver.step(float(t_next), method="onestep", tstop=float(t_next))
+                if not res.success:
+                    status, message = "failed", f"CVODE failed at t = {t_now:.6g}: {res.message}"
+                    break
+                steps += 1
+                h = float(res.t) - t_now
+                t_now, y_now = float(res.t), res.y
+                if adaptive and cap > BDF_ORDERS[-1]:
+                    if steps - rate_at >= RATE_EVERY or rate_at < 0:
+                        rate, rate_at = float(oscillation_rate(t_now, y_now)), steps
+                    lower = order_cap(h * rate, cap)
+                    if lower < cap:                 # restart below the stability limit
+                        cap = lower
+                        caps.append(cap)
+                        opts["max_order"] = cap
+                        solver = new_solver(t_now, y_now, first_step=0.1 * h)
+                if progress is not None:
+                    progress(t_now, steps)
+                if monitor is not None and monitor(t_now, steps, snapshot):
+                    status, message = "interrupted", stopped()
+                    break
+            if status != "ok":
                 break
-            res = solver.step(float(t_next), method="onestep", tstop=float(t_next))
-            if not res.success:
-                success, message = False, f"CVODE failed at t = {t_now:.6g}: {res.message}"
-                break
-            steps += 1
-            t_now, y_now = float(res.t), res.y
-            if progress is not None:
-                progress(t_now, steps)
-        if not success:
-            break
-        Y[len(ts)] = y_now
-        ts.append(float(t_next))
-    Y = Y[:len(ts)]
-    if not success and t_now > ts[-1]:
-        ts.append(t_now)
-        Y = np.vstack([Y, np.asarray(y_now, float)[None, :]])
-    wall = _time.perf_counter() - start
-    return IntegrationResult(
-        t=np.asarray(ts), y=Y, success=success, message=message, steps=steps,
-        rhs_evals=counted.nrhs, jac_evals=counted.njac, linear_setups=counted.nsetup,
-        wall_time_s=wall, linear_solver=linear_solver,
-    )
+            Y[len(ts)] = y_now
+            ts.append(float(t_next))
+    except Exception as exc:       # a callback raised: keep what was computed
+        text = " ".join(str(exc).split()) or type(exc).__name__
+        status = "failed"
+        message = f"stopped at t = {t_now:.6g} by {type(exc).__name__}: {text}"
+    except BaseException:          # KeyboardInterrupt, an abort: on to the caller
+        if linear_solver == "sparse" and steps == 0:
+            _set_up_before_free(solver, counted, y0.size)
+        raise
+    if linear_solver == "sparse" and steps == 0 and status == "failed":
+        _set_up_before_free(solver, counted, y0.size)
+    return result(status, message)
+
+
+def _set_up_before_free(solver, counted: _Counted, size: int) -> None:
+    """Take one step of ``dy/dt = 0`` from ``y = 0`` so that SuperLU_MT gets set up.
+
+    scikit-sundae 1.2 with SUNDIALS' SuperLU_MT frees structures that were never
+    allocated when a solver that never reached its first linear-solver setup is
+    destroyed (CVODE failed at once: an exception in the first RHS calls, an unusable
+    stop time): heap corruption, and the process aborts.  A solver that took one step
+    is freed cleanly, so a failed run that never stepped takes this harmless step first.
+    """
+    counted.rhs_fn = lambda t, y, ydot: ydot.fill(0.0)
+    if counted.jac_fn is not None:
+        counted.jac_fn = lambda t, y, JJ: JJ.fill(0.0)
+    try:
+        solver.init_step(0.0, np.zeros(size))
+        solver.step(1.0, method="onestep")
+    except Exception:          # pragma: no cover - nothing else to do
+        pass

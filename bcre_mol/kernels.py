@@ -48,8 +48,8 @@ I_VARIANT = 14                              # the Variant's fields, for the gene
 I_HEADER = I_VARIANT + 10
 # --- layout of the float work array ``fw`` -----------------------------------------------
 NP = len(Parameters._fields)
-F_DX, F_EPS, F_PHI, F_D, F_INFLOW = NP, NP + 1, NP + 2, NP + 3, NP + 4
-F_HEADER = NP + 5
+F_DX, F_EPS, F_PHI, F_D, F_INFLOW, F_FLOOR = NP, NP + 1, NP + 2, NP + 3, NP + 4, NP + 5
+F_HEADER = NP + 6
 
 # boundary kinds (rolling phase)
 LEFT_WALL, LEFT_INFLOW, LEFT_PERIODIC = 0, 1, 2
@@ -198,16 +198,17 @@ def rhs_kernel(variant: Variant):
         n = iw[I_N]
         p = params(fw)
         dx, eps, phi, D, inflow = fw[F_DX], fw[F_EPS], fw[F_PHI], fw[F_D], fw[F_INFLOW]
+        floor = fw[F_FLOOR]
         Re, Se = _extend_fields(y, fw, iw)
         sR = fw[iw[I_O_SR]:iw[I_O_SR] + n]
         sS = fw[iw[I_O_SS]:iw[I_O_SS] + n]
         inv_dx = 1.0 / dx
         total = 0.0
         F_left = F_prev = 0.0
-        slope_l = cell_slope(SCH, LIM, eps, Re[G - 2], Re[G - 1], Re[G])      # cell -1
+        slope_l = cell_slope(SCH, LIM, eps, floor, Re[G - 2], Re[G - 1], Re[G])  # cell -1
         for f in range(n + 1):                  # face f, then cell f - 1
             e = G + f
-            slope_r = cell_slope(SCH, LIM, eps, Re[e - 1], Re[e], Re[e + 1])  # cell f
+            slope_r = cell_slope(SCH, LIM, eps, floor, Re[e - 1], Re[e], Re[e + 1])
             F = face_flux(f, Re, Se, p, slope_l, slope_r, VEL, SCH, LEFT, RIGHT, n, dx, D,
                           inflow)[0]
             slope_l = slope_r
@@ -251,16 +252,17 @@ def jacobian_blocks(t, y, values, fw, iw):
     SLOPE, LEFT, RIGHT, THERMO = iw[o + 4], iw[o + 5], iw[o + 6], iw[o + 7] == 1
     p = params(fw)
     dx, eps, phi, D, inflow = fw[F_DX], fw[F_EPS], fw[F_PHI], fw[F_D], fw[F_INFLOW]
+    floor = fw[F_FLOOR]
     inv_dx = 1.0 / dx
     Re, Se = _extend_fields(y, fw, iw)
     slot = iw[iw[I_O_SLOT]:iw[I_O_SLOT] + 16]
     qslot = iw[iw[I_O_QSLOT]:iw[I_O_QSLOT] + 8]
     z4 = (0.0, 0.0, 0.0, 0.0)
     aR, aS = z4, z4                         # face i: partials by cells i-2 .. i+1
-    slope_l = cell_slope(SCH, LIM, eps, Re[G - 2], Re[G - 1], Re[G])      # cell -1
+    slope_l = cell_slope(SCH, LIM, eps, floor, Re[G - 2], Re[G - 1], Re[G])      # cell -1
     for f in range(n + 1):                  # face f, then the rows of cell f - 1
         e = G + f
-        slope_r = cell_slope(SCH, LIM, eps, Re[e - 1], Re[e], Re[e + 1])  # cell f
+        slope_r = cell_slope(SCH, LIM, eps, floor, Re[e - 1], Re[e], Re[e + 1])  # cell f
         _, bR, bS = face_flux(f, Re, Se, p, slope_l, slope_r, VEL, SCH, LEFT, RIGHT, n,
                               dx, D, inflow)
         slope_l = slope_r

@@ -42,6 +42,8 @@ EXTRA = 3  # Q_in, Q_out, Q_src
 
 #: the smooth limiters' threshold is ``eps = (LIMITER_THRESHOLD * dx)^3``
 LIMITER_THRESHOLD = 5.0
+#: noise level of the smooth limiters' positivity cap (the default absolute tolerance)
+POSITIVITY_FLOOR = 1e-9
 
 _LEFT = {"wall": K.LEFT_WALL, "inflow": K.LEFT_INFLOW, "periodic": K.LEFT_PERIODIC}
 _RIGHT = {"outflow": K.RIGHT_OUTFLOW, "wall": K.RIGHT_WALL, "periodic": K.RIGHT_PERIODIC}
@@ -98,7 +100,8 @@ class SemiDiscreteSystem:
                  ghost_R: GhostCells, ghost_S: GhostCells, boundaries: Boundaries,
                  source_R: Callable[[float], np.ndarray] | None = None,
                  source_S: Callable[[float], np.ndarray] | None = None,
-                 limiter_threshold: float = LIMITER_THRESHOLD) -> None:
+                 limiter_threshold: float | None = None,
+                 positivity_floor: float = POSITIVITY_FLOOR) -> None:
         self._init_kwargs = {k: v for k, v in locals().items() if k not in ("self", "n")}
         self.grid, self.p = grid, Parameters(*map(float, params))
         self.n = n = grid.cells
@@ -111,7 +114,9 @@ class SemiDiscreteSystem:
         self.bc = boundaries
         self.source_R, self.source_S = source_R, source_S
         self.size = 2 * n + EXTRA
-        self.eps = (limiter_threshold * dx) ** 3 if limiter in LIMITERS_SMOOTH else 0.0
+        thr = LIMITER_THRESHOLD if limiter_threshold is None else float(limiter_threshold)
+        self.eps = (thr * dx) ** 3 if limiter in LIMITERS_SMOOTH else 0.0
+        self.floor = float(positivity_floor)
         self._assembler: JacobianAssembler | None = None
         self._structure = self._reach()
         self._fw, self._iw = self._pack()
@@ -145,6 +150,7 @@ class SemiDiscreteSystem:
         fw[K.F_DX], fw[K.F_EPS] = self.dx, self.eps
         fw[K.F_PHI], fw[K.F_D] = self.rolling.exchange_factor, self.rolling.diffusion
         fw[K.F_INFLOW] = self.bc.inflow_flux
+        fw[K.F_FLOOR] = self.floor
         for field, (dst, src, w, const) in enumerate(rules):
             pad = np.zeros((nr, width), dtype=np.int64)
             pad[:, :src.shape[1]] = src
@@ -309,6 +315,15 @@ class SemiDiscreteSystem:
         return self.assembler.pattern()
 
     # --------------------------------------------------------- diagnostics
+    def oscillation_rate(self, t: float, y: np.ndarray) -> float:
+        """``max |v| / dx``: the frequency of the fastest advected grid mode, an estimate of
+        the largest imaginary part of the Jacobian's eigenvalues (the driver caps the BDF
+        order with it).  The constant velocity law needs no pass over the cells."""
+        if not self.velocity_law.needs:
+            return abs(self.p.v) / self.dx
+        v, _ = self.diagnostics(y)
+        return float(np.max(np.abs(v), initial=0.0)) / self.dx
+
     def diagnostics(self, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Velocity at cell centres and exchange ``E = dS/dt`` (without sources)."""
         v, E = np.empty(self.n), np.empty(self.n)

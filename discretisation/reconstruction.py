@@ -22,8 +22,10 @@ where ``a^2, b^2 << eps`` it is the unlimited centred slope ``(a + b) / 2``.  Wi
 differences are ``O(dx^2)``, are not clipped (second order, no kink), while jumps
 (``O(1)`` differences) are limited on every grid.
 
-``central``: both face states are the mean of the two neighbours (second order, no
-upwinding).
+``central``: both states at face ``j+1/2`` are the mean ``(u_j + u_{j+1}) / 2``, so the
+upwind choice is void and the flux difference is the central ``D0`` of a constant-speed
+flux: second order, not monotone (it oscillates at steep fronts), the same stencil as
+the operator-splitting reference's advection.
 """
 from __future__ import annotations
 
@@ -121,17 +123,43 @@ def limiter(kind, a, b, eps):
 
 
 UPWIND1, MUSCL, CENTRAL = 0, 1, 2
+SMOOTH = len(LIMITERS_TVD)          # limiter numbers from here on are smooth
 
 
 @jit
-def cell_slope(scheme, lim, eps, um, u0, up):
+def positivity_cap(s, u0, floor):
+    """``s 2 u0 / sqrt(4 u0^2 + s^2 + floor^2)`` and its partials by ``s`` and ``u0``:
+    a slope of a cell of value ``u0 >= 0`` scaled so that both face values
+    ``u0 +- s / 2`` stay positive (``|capped| < 2 u0``), a smooth function of ``(s, u0)``
+    that leaves a slope much smaller than the cell value alone (relative change
+    ``s^2 / (8 u0^2)``: second order where the data are smooth).  ``floor`` regularises
+    the ratio at the noise level, where ``u0`` and ``s`` are both ``O(floor)``."""
+    if u0 <= 0.0:
+        return 0.0, 0.0, 0.0
+    q = 4.0 * u0 * u0 + s * s + floor * floor
+    rq = 1.0 / (q * q ** 0.5)
+    return (2.0 * s * u0 / q ** 0.5, 2.0 * u0 * (4.0 * u0 * u0 + floor * floor) * rq,
+            2.0 * s * (s * s + floor * floor) * rq)
+
+
+@jit
+def cell_slope(scheme, lim, eps, floor, um, u0, up):
     """Slope ``sigma_i = phi(u_i - u_{i-1}, u_{i+1} - u_i)`` of a cell and its partials
     ``(sigma, dsigma/du_{i-1}, dsigma/du_i, dsigma/du_{i+1})``; zero unless ``muscl``.
-    ``scheme``, ``lim``: indices in :data:`SCHEMES` and :data:`LIMITER_NAMES`."""
+    ``scheme``, ``lim``: indices in :data:`SCHEMES` and :data:`LIMITER_NAMES`.
+
+    The smooth limiters do not keep a positive field positive by themselves (beside a
+    cell that empties, the centred slope reaches below zero): their slope is passed
+    through :func:`positivity_cap` (``floor``: its noise level), which the TVD limiters,
+    bounded by twice the smaller one-sided difference, do not need."""
     if scheme != MUSCL:
         return 0.0, 0.0, 0.0, 0.0
     s, da, db = limiter(lim, u0 - um, up - u0, eps)
-    return s, -da, da - db, db
+    dm, d0, dp = -da, da - db, db
+    if lim >= SMOOTH:
+        c, cs, cu = positivity_cap(s, u0, floor)
+        return c, cs * dm, cs * d0 + cu, cs * dp
+    return s, dm, d0, dp
 
 
 @jit
@@ -176,12 +204,13 @@ def _limiter_map(kind, a, b, eps, sig, da, db):
 
 
 @jit
-def _face_states_map(scheme, lim, eps, ue, g, out):
+def _face_states_map(scheme, lim, eps, floor, ue, g, out):
     n = ue.shape[0] - 2 * g
-    left = cell_slope(scheme, lim, eps, ue[g - 2] if g >= 2 else 0.0, ue[g - 1], ue[g])
+    left = cell_slope(scheme, lim, eps, floor, ue[g - 2] if g >= 2 else 0.0, ue[g - 1],
+                      ue[g])
     for f in range(n + 1):
         e = g + f                                       # extended index of cell f
-        right = cell_slope(scheme, lim, eps, ue[e - 1], ue[e],
+        right = cell_slope(scheme, lim, eps, floor, ue[e - 1], ue[e],
                            ue[e + 1] if e + 1 < ue.shape[0] else 0.0)
         uL, uR, dL, dR = face_states(scheme, ue[e - 1], ue[e], left, right)
         out[0, f] = uL
@@ -215,11 +244,13 @@ _OFFSETS = {0: ((0,), (1,)), 1: ((-1, 0, 1), (0, 1, 2)), 2: ((0, 1), (0, 1))}
 
 
 def face_states_array(ue: np.ndarray, g: int, scheme: str = "muscl",
-                      limiter: str = "vanleer", jac: bool = False, eps: float = 0.0):
+                      limiter: str = "vanleer", jac: bool = False, eps: float = 0.0,
+                      floor: float = 0.0):
     """States ``(u_left, u_right)`` at every face ``f = 0 .. n`` of an extended array.
 
     With ``jac=True`` also ``({m: du_left/du_{f-1+m}}, {m: du_right/du_{f-1+m}})``.
-    ``muscl`` needs ``g >= 2``; ``eps`` is the smooth limiters' threshold.
+    ``muscl`` needs ``g >= 2``; ``eps`` is the smooth limiters' threshold and ``floor``
+    the noise level of their positivity cap.
     """
     s = scheme_index(scheme)
     if s == 1 and g < 2:
@@ -227,7 +258,7 @@ def face_states_array(ue: np.ndarray, g: int, scheme: str = "muscl",
     ue = np.ascontiguousarray(ue, dtype=float)
     n = ue.shape[0] - 2 * g
     out = np.empty((10, n + 1))
-    _face_states_map(s, limiter_index(limiter), float(eps), ue, g, out)
+    _face_states_map(s, limiter_index(limiter), float(eps), float(floor), ue, g, out)
     if not jac:
         return out[0], out[1]
     offL, offR = _OFFSETS[s]

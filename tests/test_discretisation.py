@@ -125,8 +125,12 @@ def test_muscl_exact_for_linear_and_partials(name):
     ue = 0.5 + 0.3 * np.arange(12.0)
     uL, uR = face_states(ue, g, "muscl", name)
     faces = 0.5 * (ue[g - 1:g + 8] + ue[g:g + 9])         # face values of the line
-    np.testing.assert_allclose(uL, faces, atol=1e-12)
-    np.testing.assert_allclose(uR, faces, atol=1e-12)
+    if name in LIMITERS_TVD:
+        np.testing.assert_allclose(uL, faces, atol=1e-12)
+        np.testing.assert_allclose(uR, faces, atol=1e-12)
+    else:   # the positivity cap changes a slope s of a cell u by ~ s^2 / (8 u^2) of it
+        rel = (0.3 / ue[g - 1:g + 8]) ** 2 / 8
+        assert np.all(np.abs(uL - faces) <= 0.15 * rel + 1e-12)  # 1 - 1/sqrt(1+x) <= x/2
     rng = np.random.default_rng(5)
     w = np.cumsum(rng.random(12)) + np.sin(np.arange(12.0))
     uL, uR, dL, dR = face_states(w, g, "muscl", name, jac=True)
