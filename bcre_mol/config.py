@@ -135,9 +135,10 @@ _SCHEMA: dict[str, dict[str, _Field]] = {
                              doc="face states of the rolling flux: first-order upwind, "
                                  "limited linear reconstruction (second order) or the face "
                                  "mean (central, second order, no upwinding)"),
-        "limiter": _choice("vanleer", "minmod", "vanleer", "mc", "superbee", "vanalbada",
-                           doc="slope limiter of muscl: TVD (minmod, vanleer, mc, superbee) "
-                               "or smooth (vanalbada, differentiable everywhere)"),
+        "limiter": _choice("vanalbada", "minmod", "vanleer", "mc", "superbee", "vanalbada",
+                           doc="slope limiter of muscl: smooth (vanalbada: differentiable "
+                               "everywhere, positivity-capped) or TVD (minmod, vanleer, mc, "
+                               "superbee: kinks at extrema)"),
         "slope": _choice("upwind", "upwind", "central",
                          doc="dS/dx inside the exchange: upwind (Godunov form of |dS/dx|) "
                              "or central"),

@@ -488,8 +488,7 @@ class ManufacturedCase:
             "initial": {"R": d.initial_R, "S": d.initial_S},
             "source": {"R": d.source_R, "S": d.source_S},
             "time": {"t_end": self.t_end, "outputs": 2},
-            "numerics": {"advection": self.advection, "limiter": "vanleer",
-                         "slope": self.slope},
+            "numerics": {"advection": self.advection, "slope": self.slope},  # default limiter
             # periodic: the wrap-around rules out 'band'; GMRES with the analytic
             # Jacobian as preconditioner is the faster of the other two here
             "solver": {"rtol": RTOL, "atol": ATOL,
