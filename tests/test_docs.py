@@ -197,7 +197,9 @@ FORBIDDEN = {
     "a path outside the repository": r"\.\./shared|\bshared/(?:spec|paper)\b|/work/|/tmp/",
     "a specification file": r"\b(?:MODEL|INTERFACE|QUALITY)\.md\b",
     "an issue number": r"(?i)\bissues?\s*#?\s*\d+",
-    "the organisation of the work": (r"(?i)\bthe\s+lead\b|\blead's\b|\bsessions?\b|"
+    # (pytest's "session" scope of a fixture is not a work session)
+    "the organisation of the work": (r"(?i)\bthe\s+lead\b|\blead's\b|"
+                                     r"(?<!scope=\")\bsessions?\b(?![- ]scope)|"
                                      r"\bbriefs?\b|\bworktrees?\b|\bscratch\s+scripts?\b"),
 }
 # this file, which names what it looks for, and two notes about performance, rewritten

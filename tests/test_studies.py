@@ -1,5 +1,5 @@
 """Studies on Dask (bcre_mol.studies): sweeps and convergence, with real worker
-processes (the session's two-worker LocalCluster, ``dask_client``)."""
+processes (the two-worker LocalCluster of the test run, ``dask_client``)."""
 from __future__ import annotations
 
 import math
