@@ -193,8 +193,8 @@ def rhs_kernel(variant: Variant):
 
     @jit(inline="never")
     def rhs(t, y, ydot, fw, iw):
-        """``ydot = f(t, y)`` (module doc); ``y = [R_0, S_0, ..., Q_in, Q_out, Q_src]``,
-        the last three the cumulative masses in, out and from sources."""
+        """``ydot = f(t, y)`` (module doc); ``y = [R_0, S_0, ..., Q_out, Q_in, Q_src]``,
+        the last three the cumulative masses out, in and from sources."""
         n = iw[I_N]
         p = params(fw)
         dx, eps, phi, D, inflow = fw[F_DX], fw[F_EPS], fw[F_PHI], fw[F_D], fw[F_INFLOW]
@@ -228,9 +228,9 @@ def rhs_kernel(variant: Variant):
                 ydot[2 * i] = dR
                 ydot[2 * i + 1] = dS
             F_prev = F
-        ydot[2 * n] = F_left if LEFT == LEFT_INFLOW else 0.0
-        ydot[2 * n + 1] = F_prev if RIGHT == RIGHT_OUTFLOW else 0.0
-        ydot[2 * n + 2] = total * dx
+        ydot[2 * n] = F_prev if RIGHT == RIGHT_OUTFLOW else 0.0       # Q_out
+        ydot[2 * n + 1] = F_left if LEFT == LEFT_INFLOW else 0.0      # Q_in
+        ydot[2 * n + 2] = total * dx                                  # Q_src
 
     return rhs
 

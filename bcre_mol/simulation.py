@@ -110,7 +110,7 @@ def to_dataset(problem: Problem, result: IntegrationResult, *, method: str = "mo
     return build_dataset(
         x=grid.centres, x_edges=grid.edges, t=result.t, R=R, S=S,
         v=v, exchange=exchange,
-        inflow=Y[:, 2 * n], outflow=Y[:, 2 * n + 1], source=Y[:, 2 * n + 2],
+        **dict(zip(("inflow", "outflow", "source"), system.mass_states(Y))),
         rho_s=p.rho_s, rho_r=p.rho_r, dx=grid.dx, attrs=attrs,
     )
 

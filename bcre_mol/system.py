@@ -2,11 +2,14 @@
 
 State, ordered cell by cell so that the Jacobian is banded (``docs/model.md``)::
 
-    y = [R_0, S_0, R_1, S_1, ..., R_{n-1}, S_{n-1}, Q_in, Q_out, Q_src]
+    y = [R_0, S_0, R_1, S_1, ..., R_{n-1}, S_{n-1}, Q_out, Q_in, Q_src]
 
 ``Q_in``, ``Q_out``, ``Q_src`` are the cumulative masses that entered through the
 left face, left through the right face, and came from the sources; integrating
-them as ODE states gives the mass balance to solver accuracy.
+them as ODE states gives the mass balance to solver accuracy.  ``Q_out`` comes first:
+it reads the last cells, so next to them it keeps the lower half-bandwidth at the
+stencil's (4 instead of 5: a smaller band LU and one difference quotient less per
+Jacobian).
 
 The finite-volume equations are those of :mod:`bcre_mol.kernels`, whose compiled loops
 evaluate them in one pass over the cells (right-hand side, Jacobian blocks,
@@ -38,7 +41,8 @@ from .velocity import VELOCITY_LAWS
 
 RFIELD, SFIELD = 0, 1
 GHOSTS = K.G
-EXTRA = 3  # Q_in, Q_out, Q_src
+EXTRA = 3  # Q_out, Q_in, Q_src (in this order after the cells)
+Q_OUT, Q_IN, Q_SRC = 0, 1, 2
 
 #: the smooth limiters' threshold is ``eps = (LIMITER_THRESHOLD * dx)^3``
 LIMITER_THRESHOLD = 5.0
@@ -232,10 +236,18 @@ class SemiDiscreteSystem:
         return y[0:2 * n:2], y[1:2 * n:2]
 
     def pack(self, R: np.ndarray, S: np.ndarray, Q=(0.0, 0.0, 0.0)) -> np.ndarray:
+        """The state of fields ``R``, ``S`` and cumulative masses ``Q = (inflow, outflow,
+        source)``."""
         y = np.empty(self.size)
-        y[0:2 * self.n:2], y[1:2 * self.n:2] = R, S
-        y[2 * self.n:] = Q
+        n = self.n
+        y[0:2 * n:2], y[1:2 * n:2] = R, S
+        y[2 * n + Q_IN], y[2 * n + Q_OUT], y[2 * n + Q_SRC] = Q
         return y
+
+    def mass_states(self, Y: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(inflow, outflow, source)`` of a state, or of states in the rows of ``Y``."""
+        o = 2 * self.n
+        return Y[..., o + Q_IN], Y[..., o + Q_OUT], Y[..., o + Q_SRC]
 
     # ----------------------------------------------------------------- rhs
     def rhs(self, t: float, y: np.ndarray, ydot: np.ndarray) -> None:
@@ -271,7 +283,7 @@ class SemiDiscreteSystem:
             i = np.arange(n)
             blocks = [Block(rows=2 * i + a, field=b, j=i + k)
                       for (a, b, k) in K.CELL_BLOCKS if (a, b, k) in used]
-            row = np.array([2 * n + 1])
+            row = np.array([2 * n + Q_OUT])
             blocks += [Block(rows=row, field=b, j=np.array([n - 1 + m]))
                        for b in (RFIELD, SFIELD) for m in range(-1, 3) if m in qout[b]]
             self._assembler = JacobianAssembler(n, 2, [self.ghost_R, self.ghost_S], blocks,

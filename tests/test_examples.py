@@ -189,7 +189,8 @@ def test_fig5_slope_law_holds_grains_at_the_barrier(fig5):
     total = rolling_mass(fig5[labels[0]], index=0)
     slow, fast, free = (rolling_mass(fig5[label], barrier_window(fig5[label]))
                         for label in labels)
-    # measured (150 cells): 1.00, 0.52 and 0.00 of the rolling mass in the window
+    # measured (150 cells, the bed evolving with gamma = 0.1): 1.02, 0.49 and 0.00 of the
+    # released rolling mass in the window
     assert slow > 0.9 * total
     assert slow > 1.3 * fast
     assert fast > free + 0.25 * total

@@ -132,6 +132,9 @@ def _values(section, key, field):
     if name == "solver.max_steps":
         return st.integers(1, MAX_STEPS), st.one_of(st.integers(-2, 0), st.just(5.0),
                                                     _WRONG_TYPES)
+    if name == "solver.max_order":      # 1..5 for bdf, 1..12 for adams
+        return st.integers(1, 5), st.one_of(st.integers(-1, 0), st.just(13), st.just(3.0),
+                                            _WRONG_TYPES)
     if name == "time.t_end":
         return (st.floats(1e-6, MAX_T_END),
                 st.one_of(st.just(0.0), st.just(-1.0), st.just(math.nan), _WRONG_TYPES))
