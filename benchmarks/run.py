@@ -1,16 +1,29 @@
 #!/usr/bin/env python
-"""bcre-mol benchmarks (issue 5): wall time, steps, RHS/Jacobian evaluations, linear-solver
-setups, peak memory and cell-steps per second for the default example at 10^3 .. 10^6
-cells, the ``fig4-front`` and ``open-table`` examples, and the comparison ratios against
-``scipy.integrate.solve_ivp(BDF)``, the splitting reference and py-pde.
+"""bcre-mol benchmarks: the speed goals with their measured values, side by side.
 
-    python benchmarks/run.py            # everything (tens of minutes on a shared 2-core box)
-    python benchmarks/run.py --quick    # about two minutes: 10^3, 10^4 cells, small ratios
+    python benchmarks/run.py            # everything (an hour or more on a shared 2-core box)
+    python benchmarks/run.py --quick    # a few minutes: 10^3, 10^4 cells, small ladders
 
-Every case runs in a fresh subprocess (peak RSS is that process's ``ru_maxrss``);
-every ratio is measured side by side inside one subprocess.  Nothing here asserts on
-time: the script prints a table, the goals with their measured values, and writes
-``benchmarks/results.json``.
+What runs, each case in a fresh subprocess (peak RSS is that process's ``ru_maxrss``;
+every ratio is measured side by side inside one subprocess):
+
+- the size table: the default example (``avalanche``) at 10^3 ... 10^6 cells to
+  ``t_end = 1`` (a 10^6-cell run to ``t_end = 0.01`` for memory and cost per step), the
+  ``fig4-front`` and ``open-table`` examples: wall time, steps, RHS and Jacobian
+  evaluations, linear-solver setups, CVODE's convergence failures, peak memory;
+- the work-precision study (``work_precision.py``) on the default and the stiff case,
+  with py-pde's solvers and the operator-splitting reference; its plot;
+- the same first-order upwind scheme as py-pde on one grid (10^3 and 10^4 cells);
+- ``scipy.integrate.solve_ivp(method="BDF", jac_sparsity=...)`` on the same
+  semi-discrete system, first-order and default scheme;
+- the cold start: ``bcre-mol run`` in a fresh process with an empty numba cache (the
+  first run after an install) and again with that cache warm.
+
+It prints the tables and the goals with their measured values and writes
+``benchmarks/results.json`` and ``benchmarks/work-precision.png``.  Nothing here
+asserts on time.  Every case first runs once on a small grid in its own process, so
+compilation and first-call caches are not in the timings (the cold start measures
+them).
 """
 from __future__ import annotations
 
@@ -19,16 +32,23 @@ import json
 import os
 import platform
 import resource
+import shutil
 import subprocess
 import sys
+import tempfile
 import time
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
-if ROOT not in sys.path:
-    sys.path.insert(0, ROOT)
+for _p in (ROOT, HERE):
+    if _p not in sys.path:
+        sys.path.insert(0, _p)
 
 T_END = 1.0
+
+#: the schemes of the solve_ivp comparison
+SCIPY_SCHEMES = (("first order (upwind1)", {"numerics.advection": "upwind1"}),
+                 ("default scheme", {}))
 
 
 # ---------------------------------------------------------------------------- helpers
@@ -100,9 +120,22 @@ class _CvodeProbe:
             return {}
 
 
+def _warm_up(example: str | None, overrides: dict) -> float:
+    """One short run of the same config on 64 cells (compilation, first-call caches)."""
+    from bcre_mol.problem import build_problem
+    from bcre_mol.simulation import solve
+
+    cfg = _config(example, overrides)
+    t0 = time.perf_counter()
+    solve(build_problem(cfg.with_overrides({"grid.cells": 64, "time.outputs": 2,
+                                            "time.t_end": 0.01 * cfg["time"]["t_end"]})))
+    return time.perf_counter() - t0
+
+
 # ---------------------------------------------------------------------------- workers
 def job_mol(spec: dict) -> dict:
     """One run of the solver: ``spec = {example, overrides}``."""
+    warm = _warm_up(spec.get("example"), spec.get("overrides", {}))
     probe = _CvodeProbe()
     from bcre_mol.problem import build_problem
     from bcre_mol.simulation import solve
@@ -118,7 +151,8 @@ def job_mol(spec: dict) -> dict:
     rss = _rss_kb()
     out = dict(cells=cells, linear_solver=res.linear_solver, success=res.success,
                steps=res.steps, rhs_evals=res.rhs_evals, jac_evals=res.jac_evals,
-               linear_setups=res.linear_setups, build_s=w1 - w0, wall_s=w2 - w1,
+               linear_setups=res.linear_setups, warmup_s=warm, build_s=w1 - w0,
+               wall_s=w2 - w1, total_s=w2 - w0,
                cpu_s=time.process_time() - c0, t_end=float(problem.t_out[-1] - problem.t_out[0]),
                rss_kb=rss, rss_baseline_kb=rss0,
                rss_per_cell_b=1024.0 * rss / cells,
@@ -129,7 +163,8 @@ def job_mol(spec: dict) -> dict:
 
 
 def job_scipy(spec: dict) -> dict:
-    """bcre-mol and ``solve_ivp(BDF, jac_sparsity)`` on the same semi-discrete system."""
+    """bcre-mol and ``solve_ivp(BDF, jac_sparsity)`` on the same semi-discrete system
+    (one scheme: ``spec["overrides"]``), same rtol/atol and output times."""
     import numpy as np
     from scipy.integrate import solve_ivp
 
@@ -137,171 +172,78 @@ def job_scipy(spec: dict) -> dict:
     from bcre_mol.simulation import solve
 
     cells = spec["cells"]
-    cfg = _config(None, {"grid.cells": cells, "time.t_end": T_END, "time.outputs": 2})
-    problem = build_problem(cfg)
-    system = problem.system
+    over = {**spec.get("overrides", {}), "grid.cells": cells, "time.t_end": T_END,
+            "time.outputs": 2}
+    _warm_up(None, over)
+    cfg = _config(None, over)
     w0 = time.perf_counter()
+    problem = build_problem(cfg)
     res = solve(problem)
     w_mol = time.perf_counter() - w0
+    system = problem.system
     s = cfg["solver"]
     pattern = system.pattern()
+    system(problem.t_out[0], problem.y0.copy())      # its first call, outside the timing
     w0 = time.perf_counter()
     sol = solve_ivp(system, (problem.t_out[0], problem.t_out[-1]), problem.y0.copy(),
                     method="BDF", jac_sparsity=pattern, rtol=float(s["rtol"]),
                     atol=float(s["atol"]), t_eval=problem.t_out)
     w_sp = time.perf_counter() - w0
     n = system.n
-    diff = float(np.abs(sol.y[:2 * n, -1] - res.y[-1][:2 * n]).sum() * problem.grid.dx)
-    return dict(cells=cells, mol_wall_s=w_mol, mol_steps=res.steps, mol_rhs=res.rhs_evals,
-                scipy_wall_s=w_sp, scipy_steps=int(sol.t.size and len(sol.t)),
+    diff = float(np.abs(sol.y[:2 * n, -1] - res.y[-1][:2 * n]).mean())
+    return dict(cells=cells, label=spec.get("label"), overrides=spec.get("overrides", {}),
+                mol_wall_s=w_mol, mol_steps=res.steps, mol_rhs=res.rhs_evals,
+                scipy_wall_s=w_sp, scipy_steps=int(len(sol.t)),
                 scipy_nfev=int(sol.nfev), scipy_njev=int(sol.njev), scipy_nlu=int(sol.nlu),
-                scipy_status=int(sol.status), l1_difference=diff, ratio=w_sp / w_mol)
+                scipy_status=int(sol.status), mean_abs_difference=diff, ratio=w_sp / w_mol)
 
 
-def _l1(a_R, a_S, b_R, b_S, dx) -> float:
-    import numpy as np
+def job_wp(spec: dict) -> dict:
+    """The work-precision study of one case (``work_precision.study``)."""
+    import work_precision as wp
 
-    return float((np.abs(a_R - b_R).sum() + np.abs(a_S - b_S).sum()) * dx)
-
-
-def _coarsen(u, factor):
-    return u.reshape(-1, factor).mean(axis=1)
+    return wp.study(spec["case"], spec["quick"], with_pde=spec.get("with_pde", True))
 
 
-def job_split(spec: dict) -> dict:
-    """Wall time at equal accuracy: the cheapest run of each method whose L1 error (R and
-    S at ``t_end``) against a converged reference is <= ``target``."""
-    import numpy as np
+def job_same(spec: dict) -> dict:
+    """The same first-order scheme as py-pde, one grid after the other in one process
+    (``work_precision.same_scheme``): ``{str(cells): study}``."""
+    import work_precision as wp
 
-    from bcre_mol.simulation import simulate
-
-    try:
-        from validation.splitting import simulate as split_simulate
-    except ImportError as exc:
-        return {"skipped": f"validation.splitting not importable: {exc}"}
-    t_end, target = spec["t_end"], spec["target"]
-    ref_cells, ladder = spec["ref_cells"], spec["ladder"]
-    base = {"time.t_end": t_end, "time.outputs": 2}
-    cfg_ref = _config(None, {**base, "grid.cells": ref_cells, "solver.rtol": 1e-9,
-                             "solver.atol": 1e-12})
-    w0 = time.perf_counter()
-    ref = simulate(cfg_ref)
-    ref_wall = time.perf_counter() - w0
-    Rr, Sr = ref.R.values[-1], ref.S.values[-1]
-    runs = []
-    best = {}
-    for cells in ladder:
-        f = ref_cells // cells
-        dx = 10.0 / cells                     # the default example's domain is [0, 10]
-        R0, S0 = _coarsen(Rr, f), _coarsen(Sr, f)
-        cands = [("mol", {"solver.rtol": r}) for r in spec["mol_rtols"]]
-        cands += [("split", {"dt": c * dx}) for c in spec["split_cfl"]]
-        for method, opt in cands:
-            if method in best and best[method]["cells"] < cells:
-                continue
-            over = {**base, "grid.cells": cells}
-            try:
-                w0 = time.perf_counter()
-                if method == "mol":
-                    ds = simulate(_config(None, {**over, **opt}))
-                else:
-                    ds = split_simulate(_config(None, over), opt["dt"])
-                wall = time.perf_counter() - w0
-                err = _l1(ds.R.values[-1], ds.S.values[-1], R0, S0, dx)
-            except Exception as exc:  # a setting the method cannot run
-                runs.append(dict(method=method, cells=cells, **opt, error=str(exc)[:200]))
-                continue
-            runs.append(dict(method=method, cells=cells, **opt, wall_s=wall, l1=err))
-            if err <= target and (method not in best or wall < best[method]["wall_s"]):
-                best[method] = dict(cells=cells, wall_s=wall, l1=err, **opt)
-    out = dict(t_end=t_end, target=target, ref_cells=ref_cells, ref_wall_s=ref_wall,
-               runs=runs, best=best)
-    if "mol" in best and "split" in best:
-        out["ratio"] = best["split"]["wall_s"] / best["mol"]["wall_s"]
-    return out
+    return {str(n): wp.same_scheme(n, spec["quick"]) for n in spec["cells"]}
 
 
-def job_pde(spec: dict) -> dict:
-    """py-pde's solvers (warm) against bcre-mol at the loosest rtol whose L1 error
-    against its own converged solution (same grid) is <= 1e-4."""
-    import numpy as np
-
-    sys.path.insert(0, HERE)
+def job_pde_cold(spec: dict) -> dict:
+    """py-pde's first result in a fresh process (the parent times the process)."""
     import pde_reference as pr
 
     if not pr.available():
-        return {"skipped": "py-pde not installed (pip install -e .[benchmarks])"}
-    from bcre_mol.problem import build_problem
-    from bcre_mol.simulation import solve
-
-    cells, kappa = spec["cells"], spec["kappa"]
-    dx = 10.0 / cells
-    over = {"grid.cells": cells, "time.t_end": T_END, "time.outputs": 2,
-            "parameters.kappa": kappa}
-    ref = solve(build_problem(_config(None, {**over, "solver.rtol": 1e-10,
-                                              "solver.atol": 1e-13})))
-    yref = ref.y[-1]
-    ours = []
-    chosen = None
-    for rtol, atol in spec["mol_tols"]:
-        pb = build_problem(_config(None, {**over, "solver.rtol": rtol, "solver.atol": atol}))
-        solve(pb)                                 # warm (imports, first-call caches)
-        pb = build_problem(_config(None, {**over, "solver.rtol": rtol, "solver.atol": atol}))
-        w0 = time.perf_counter()
-        r = solve(pb)
-        wall = time.perf_counter() - w0
-        err = float(np.abs(r.y[-1][:2 * cells] - yref[:2 * cells]).sum() * dx)
-        ours.append(dict(rtol=rtol, atol=atol, wall_s=wall, steps=r.steps, l1=err))
-        if err <= 1e-4 and chosen is None:
-            chosen = ours[-1]
-    theirs = pr.time_solvers(cells, kappa, T_END, repeats=2, budget_s=spec.get("budget_s", 60),
-                             only=tuple(spec["solvers"]) if spec.get("solvers") else None)
-    R_ref, S_ref = yref[0:2 * cells:2], yref[1:2 * cells:2]
-    table = {}
-    for label, e in theirs.items():
-        table[label] = dict(wall_s=e["wall_s"], first_s=e["first_s"],
-                            make_stepper_s=e["make_stepper_s"], steps=e["steps"],
-                            l1_vs_mol_reference=_l1(e["R"], e["S"], R_ref, S_ref, dx))
-    fastest = min(table, key=lambda k: table[k]["wall_s"])
-    out = dict(cells=cells, kappa=kappa, mol=ours, mol_chosen=chosen, pde=table,
-               pde_fastest=fastest)
-    if chosen:
-        out["ratio"] = table[fastest]["wall_s"] / chosen["wall_s"]
-    return out
+        return {"skipped": "py-pde not installed"}
+    label, solver, options = pr.SOLVERS[1]
+    eq, state = pr.BCREPDE(), pr.initial_state(spec["cells"])
+    stepper, obj = pr.make_stepper(eq, state, solver, options)
+    stepper(state.copy(), 0.0, T_END)
+    return {"done": True, "solver": label}
 
 
-def job_cold(spec: dict) -> dict:
-    """Fresh process to first result (the parent times the whole subprocess)."""
-    if spec["which"] == "mol":
-        from bcre_mol.simulation import simulate
-
-        simulate(_config(None, {"grid.cells": spec["cells"], "time.t_end": T_END,
-                                "time.outputs": 2}))
-    else:
-        sys.path.insert(0, HERE)
-        import pde_reference as pr
-
-        if not pr.available():
-            return {"skipped": "py-pde not installed"}
-        label, solver, options = pr.SOLVERS[1]
-        stepper, state, _ = pr.make_stepper(spec["cells"], 0.0, solver, options)
-        stepper(state.copy(), 0.0, T_END)
-    return {"done": True}
+JOBS = {"mol": job_mol, "scipy": job_scipy, "wp": job_wp, "same": job_same,
+        "pde_cold": job_pde_cold}
 
 
-JOBS = {"mol": job_mol, "scipy": job_scipy, "split": job_split, "pde": job_pde,
-        "cold": job_cold}
+def _env(numba_cache: str | None) -> dict:
+    env = dict(os.environ, PYTHONPATH=ROOT + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    if numba_cache:
+        env["NUMBA_CACHE_DIR"] = numba_cache
+    return env
 
 
-def spawn(spec: dict, timeout: float) -> dict:
+def spawn(spec: dict, timeout: float, numba_cache: str | None = None) -> dict:
     """Run one job in a fresh interpreter; its JSON result (or an error/timeout)."""
-    env = dict(os.environ, PYTHONPATH=ROOT + os.pathsep + os.environ.get("PYTHONPATH", ""),
-               NUMBA_CACHE_DIR=os.environ.get("NUMBA_CACHE_DIR", "/nonexistent-numba-cache"))
     w0 = time.perf_counter()
     try:
         p = subprocess.run([sys.executable, os.path.abspath(__file__), "--worker",
                             json.dumps(spec)], capture_output=True, text=True,
-                           timeout=timeout, env=env, cwd=ROOT)
+                           timeout=timeout, env=_env(numba_cache), cwd=ROOT)
     except subprocess.TimeoutExpired:
         return {"error": f"timeout after {timeout:.0f} s", "process_s": timeout}
     wall = time.perf_counter() - w0
@@ -311,6 +253,37 @@ def spawn(spec: dict, timeout: float) -> dict:
                 "process_s": wall}
     out = json.loads(lines[-1])
     out["process_s"] = wall
+    return out
+
+
+def cold_start(timeout: float = 600.0) -> dict:
+    """``bcre-mol run --quiet`` (the default example, written to a netCDF file) in a
+    fresh process: first with an empty numba cache (``NUMBA_CACHE_DIR`` a new
+    directory: the first run after an install), then twice with that cache warm."""
+    tmp = tempfile.mkdtemp(prefix="bcre-bench-cold-")
+    cache = os.path.join(tmp, "numba-cache")
+    out = {}
+    try:
+        for label in ("empty_cache", "warm_cache", "warm_cache_again"):
+            cmd = [sys.executable, "-m", "bcre_mol", "run", "--quiet", "-o",
+                   os.path.join(tmp, f"{label}.nc")]
+            w0 = time.perf_counter()
+            try:
+                p = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout,
+                                   env=_env(cache), cwd=tmp)
+            except subprocess.TimeoutExpired:
+                out[label] = {"error": f"timeout after {timeout:.0f} s"}
+                continue
+            wall = time.perf_counter() - w0
+            out[label] = {"process_s": wall, "returncode": p.returncode,
+                          "stderr": p.stderr.strip().splitlines()[:3]}
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    warm = [v["process_s"] for k, v in out.items() if k.startswith("warm")
+            and v.get("returncode") == 0]
+    out["warm_s"] = min(warm) if warm else None
+    e = out.get("empty_cache", {})
+    out["empty_s"] = e.get("process_s") if e.get("returncode") == 0 else None
     return out
 
 
@@ -326,186 +299,269 @@ def _fmt(v, spec=".3g"):
 def print_cases(cases: list[dict]) -> None:
     head = ("case", "cells", "lin", "wall s", "steps", "rhs", "jac", "setups", "conv f",
             "RSS MB", "B/cell", "cell-steps/s")
-    print(" | ".join(f"{h:>12s}" if i else f"{h:<24s}" for i, h in enumerate(head)))
+    print(" | ".join(f"{h:>12s}" if i else f"{h:<26s}" for i, h in enumerate(head)))
     for c in cases:
         r = c["result"]
         if "error" in r:
-            print(f"{c['name']:<24s} | {r['error']}")
+            print(f"{c['name']:<26s} | {r['error']}")
             continue
         cv = r.get("cvode", {})
         row = (c["name"], r["cells"], r["linear_solver"], _fmt(r["wall_s"]), r["steps"],
                r["rhs_evals"], r["jac_evals"], cv.get("NumLinSolvSetups", r["linear_setups"]),
                cv.get("NumNonlinSolvConvFails"), _fmt(r["rss_kb"] / 1024.0, ".0f"),
                _fmt(r["rss_per_cell_b"], ".0f"), _fmt(r["cell_steps_per_s"], ".3g"))
-        print(" | ".join(f"{_fmt(x):>12s}" if i else f"{x:<24s}" for i, x in enumerate(row)))
+        print(" | ".join(f"{_fmt(x):>12s}" if i else f"{x:<26s}" for i, x in enumerate(row)))
+
+
+def _goal(goal, value, met, detail="", unit="x"):
+    return dict(goal=goal, value=value, unit=unit, met=met, detail=detail)
+
+
+def _speedup(study: dict | None, goal: str, need: float, key: str = "speedup_vs_pde",
+             other: str = "py-pde") -> dict:
+    """A goal ``t(other) / t(bcre-mol) >= need`` at the study's target (interpolated
+    along the frontiers; the cheapest run meeting the target in the detail)."""
+    if not study or "error" in study or "summary" not in study:
+        return _goal(goal, None, False, (study or {}).get("error", "not run"))
+    s = study["summary"]
+    v, c = s["interpolate"][key], s["cheapest"][key]
+    mol, oth = s["interpolate"]["bcre-mol"], s["interpolate"][other]
+    detail = (f"E = {s['target']:g}: bcre-mol {mol['method'] if mol else '-'} "
+              f"{_fmt(mol and mol['wall_s'] * 1e3)} ms, {other} "
+              f"{oth['method'] if oth else '-'} {_fmt(oth and oth['wall_s'] * 1e3)} ms "
+              f"(interpolated); cheapest run meeting E: {_fmt(c)}x")
+    if study.get("skipped"):
+        detail += "; skipped: " + ", ".join(study["skipped"])
+    return _goal(goal, v, v is not None and v >= need, detail)
 
 
 def goals(res: dict) -> list[dict]:
+    """The goals of the speed work with their measured values (module doc)."""
     out = []
+    wp = res.get("wp", {})
+    out.append(_speedup(wp.get("default"), "work-precision, default case, error 1e-4: "
+                        "at least as fast as py-pde's fastest", 1.0))
+    out.append(_speedup(wp.get("stiff"), "work-precision, stiff case, error 1e-4: "
+                        ">= 10x faster than py-pde's fastest", 10.0))
+    for cells in (1_000, 10_000):
+        same = res.get("same", {}).get(str(cells))
+        g = _speedup(same, f"same first-order scheme as py-pde, {cells} cells: "
+                     ">= 1x its fastest", 1.0)
+        if same and same.get("agreement") is not None:
+            g["detail"] += f"; systems agree to {same['agreement']:.1e}"
+        out.append(g)
+    for label, _ in SCIPY_SCHEMES:
+        sc = res.get("scipy", {}).get(label) or {}
+        cells = sc.get("cells")
+        out.append(_goal(f">= 10x solve_ivp(BDF, jac_sparsity), 10^4 cells, {label}",
+                         sc.get("ratio"), (sc.get("ratio") or 0) >= 10 and cells == 10_000,
+                         (f"{cells} cells: bcre-mol {_fmt(sc.get('mol_wall_s'))} s, "
+                          f"solve_ivp {_fmt(sc.get('scipy_wall_s'))} s, states differ by "
+                          f"{_fmt(sc.get('mean_abs_difference'), '.1e')}") if "ratio" in sc
+                         else sc.get("error", "not run")))
     sizes = {c["result"].get("cells"): c["result"] for c in res["cases"]
              if c["name"].startswith("avalanche") and "error" not in c["result"]
-             and abs(c["result"].get("t_end", 0.0) - T_END) < 1e-12}
-    short = [c["result"] for c in res["cases"] if c["name"].startswith("avalanche 1e6, t_end")
-             and "error" not in c["result"]]
-    sc = res.get("scipy", {})
-    out.append(dict(goal=">= 10x faster than solve_ivp(BDF, jac_sparsity) at 10^4 cells",
-                    value=sc.get("ratio"), met=(sc.get("ratio") or 0) >= 10 and
-                    sc.get("cells") == 10_000,
-                    detail=f"cells {sc.get('cells')}, bcre-mol {_fmt(sc.get('mol_wall_s'))} s, "
-                           f"scipy {_fmt(sc.get('scipy_wall_s'))} s" if sc else "not run"))
-    sp = res.get("split", {})
-    out.append(dict(goal=">= 10x less wall time than the splitting reference at L1 <= 1e-4",
-                    value=sp.get("ratio"), met=(sp.get("ratio") or 0) >= 10,
-                    detail=(sp.get("skipped") or f"best {sp.get('best')}") if sp else "not run"))
+             and c["result"].get("success") and abs(c["result"].get("t_end", 0) - T_END) < 1e-12}
     if 1_000 in sizes and 1_000_000 in sizes:
         ratio = sizes[1_000_000]["steps"] / sizes[1_000]["steps"]
-        out.append(dict(goal="steps(10^6) <= 3 x steps(10^3)", value=ratio, met=ratio <= 3,
-                        detail=f"{sizes[1_000_000]['steps']} vs {sizes[1_000]['steps']}"))
+        out.append(_goal("steps(10^6) <= 1.5 x steps(10^3), default example", ratio,
+                         ratio <= 1.5, f"{sizes[1_000_000]['steps']} vs {sizes[1_000]['steps']}"))
     else:
-        big = max((n for n in sizes if n), default=None)
+        big = max((n for n in sizes if n and n > 1_000), default=None)
+        detail = "10^6 not run or not finished"
         if big and 1_000 in sizes:
-            ratio = sizes[big]["steps"] / sizes[1_000]["steps"]
-            out.append(dict(goal="steps(10^6) <= 3 x steps(10^3)", value=None, met=False,
-                            detail=f"10^6 not run; steps({big}) / steps(1000) = {ratio:.2f}"))
+            detail += (f"; steps({big}) / steps(1000) = "
+                       f"{sizes[big]['steps'] / sizes[1_000]['steps']:.2f}")
+        out.append(_goal("steps(10^6) <= 1.5 x steps(10^3), default example", None, False,
+                         detail))
+    r5 = sizes.get(100_000)
+    out.append(_goal("10^5 cells to t_end = 1 in <= 5 s", r5 and r5["total_s"],
+                     bool(r5 and r5["total_s"] <= 5), "" if r5 else "not run or not finished",
+                     unit="s"))
     r6 = sizes.get(1_000_000)
-    out.append(dict(goal="10^6 cells to t_end = 1 in < 60 s", value=r6 and r6["wall_s"],
-                    met=bool(r6 and r6["success"] and r6["wall_s"] < 60),
-                    detail="" if r6 else "10^6 not run (or failed / timed out)"))
+    short = [c["result"] for c in res["cases"] if c["name"].startswith("avalanche 1e6, t_end")
+             and "error" not in c["result"]]
     mem = r6 or (short[0] if short else None)
-    out.append(dict(goal="peak memory <= 1 KB per cell at 10^6",
-                    value=mem and mem["rss_per_cell_b"],
-                    met=bool(mem and mem["rss_per_cell_b"] <= 1024),
-                    detail=("" if r6 else "from the t_end = 0.01 run at 10^6" if mem
-                            else "10^6 not run")))
-    if short:
-        s6 = short[0]
-        out.append(dict(goal="(info) 10^6 cells, t_end 0.01: seconds per step",
-                        value=s6["wall_s"] / max(s6["steps"], 1), met=None,
-                        detail=f"{s6['steps']} steps, {s6['rhs_evals']} RHS in "
-                               f"{s6['wall_s']:.1f} s"))
-    for p in res.get("pde", []):
-        lab = f"faster than py-pde's fastest at {p.get('cells')} cells, kappa {p.get('kappa')}"
-        if "skipped" in p or "error" in p:
-            out.append(dict(goal=lab, value=None, met=False,
-                            detail=p.get("skipped") or p.get("error")))
-            continue
-        ch = p.get("mol_chosen") or {}
-        out.append(dict(goal=lab, value=p.get("ratio"), met=(p.get("ratio") or 0) > 1,
-                        detail=f"py-pde {p['pde_fastest']} {_fmt(p['pde'][p['pde_fastest']]['wall_s'])} s"
-                               f" vs bcre-mol {_fmt(ch.get('wall_s'))} s at rtol {ch.get('rtol')}"
-                               f" (L1 {_fmt(ch.get('l1'))})"))
+    out.append(_goal("10^6 cells to t_end = 1 in <= 30 s at <= 1 KB/cell peak",
+                     r6 and r6["total_s"],
+                     bool(r6 and r6["total_s"] <= 30 and r6["rss_per_cell_b"] <= 1024),
+                     (f"peak {mem['rss_per_cell_b']:.0f} B/cell"
+                      + ("" if r6 else " (from the t_end = 0.01 run); 10^6 to t_end = 1 "
+                         "not run or not finished")) if mem else "not run", unit="s"))
+    out.append(_speedup(wp.get("default"), ">= 10x less wall time than the splitting "
+                        "reference at equal accuracy (error 1e-4)", 10.0,
+                        key="speedup_vs_split", other="splitting"))
+    cold = res.get("cold_start") or {}
+    out.append(_goal("cold start: fresh process, warm numba cache, to first result "
+                     "<= 1.5 s", cold.get("warm_s"),
+                     cold.get("warm_s") is not None and cold["warm_s"] <= 1.5,
+                     "bcre-mol run --quiet, the default example" if cold else "not run",
+                     unit="s"))
+    e = cold.get("empty_cache", {})
+    out.append(_goal("first run after an install (empty numba cache) <= 20 s",
+                     cold.get("empty_s"), cold.get("empty_s") is not None
+                     and cold["empty_s"] <= 20,
+                     ("stderr: " + " / ".join(e.get("stderr") or ["(nothing)"]))[:160]
+                     if cold else "not run", unit="s"))
     return out
+
+
+def print_goals(gs: list[dict]) -> None:
+    print("Goals (ratios measured side by side in this run; seconds are this machine's)")
+    for g in gs:
+        mark = "INFO" if g["met"] is None else "MET" if g["met"] else "NOT MET"
+        val = "-" if g["value"] is None else f"{g['value']:.3g}{' s' if g['unit'] == 's' else 'x'}"
+        print(f"  [{mark:7s}] {g['goal']}: {val}")
+        if g["detail"]:
+            print(f"            {g['detail']}")
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--quick", action="store_true", help="a short version (~2 minutes)")
+    ap.add_argument("--quick", action="store_true", help="a short version (a few minutes)")
     ap.add_argument("--out", default=os.path.join(HERE, "results.json"))
+    ap.add_argument("--plot", default=os.path.join(HERE, "work-precision.png"),
+                    help="the work-precision plot (PNG)")
     ap.add_argument("--worker", help=argparse.SUPPRESS)
     ap.add_argument("--sizes", help="comma-separated cell counts of the default example")
     ap.add_argument("--timeout", type=float, default=1800.0,
-                    help="seconds allowed for the 10^6-cell run (default 1800)")
-    ap.add_argument("--skip", default="", help="comma-separated: scipy,split,pde,cold")
+                    help="seconds allowed for each of the 10^5 and 10^6-cell runs "
+                         "(default 1800)")
+    ap.add_argument("--skip", default="",
+                    help="comma-separated: cases,scipy,wp,same,cold,pde-cold")
     args = ap.parse_args(argv)
     if args.worker:
         spec = json.loads(args.worker)
-        print(json.dumps(JOBS[spec["job"]](spec)))
+        print(json.dumps(JOBS[spec["job"]](spec), default=float))
         return 0
+    skip = set(filter(None, args.skip.split(",")))
+    bad = skip - {"cases", "scipy", "wp", "same", "cold", "pde-cold"}
+    if bad:
+        print(f"--skip: {', '.join(sorted(bad))}: allowed cases, scipy, wp, same, cold, "
+              f"pde-cold", file=sys.stderr)
+        return 2
 
     quick = args.quick
     sizes = ([int(s) for s in args.sizes.split(",")] if args.sizes else
              [1_000, 10_000] if quick else [1_000, 10_000, 100_000, 1_000_000])
     res: dict = {"quick": quick, "python": platform.python_version(),
                  "machine": f"{platform.machine()}, {os.cpu_count()} cores",
-                 "started": time.strftime("%Y-%m-%d %H:%M:%S"), "cases": []}
+                 "started": time.strftime("%Y-%m-%d %H:%M:%S"),
+                 "load_average_at_start": os.getloadavg(), "cases": []}
     t_start = time.perf_counter()
 
+    # the cold start first: it needs its own empty cache; the rest shares one cache
+    res["cold_start"] = {} if "cold" in skip else cold_start()
+    if res["cold_start"]:
+        print(f"  cold start: empty cache {_fmt(res['cold_start']['empty_s'])} s, warm "
+              f"{_fmt(res['cold_start']['warm_s'])} s", flush=True)
+    own_cache = None if os.environ.get("NUMBA_CACHE_DIR") else tempfile.mkdtemp(
+        prefix="bcre-bench-numba-")
+    cache = own_cache or os.environ["NUMBA_CACHE_DIR"]
+    try:
+        _run_all(args, res, quick, sizes, skip, cache)
+    finally:
+        if own_cache:
+            shutil.rmtree(own_cache, ignore_errors=True)
+    res["goals"] = goals(res)
+    res["total_s"] = time.perf_counter() - t_start
+    _report(res)
+    with open(args.out, "w") as fh:
+        json.dump(res, fh, indent=1, default=float)
+    print(f"\nwrote {args.out} ({res['total_s']:.0f} s)")
+    return 0
+
+
+def _run_all(args, res, quick, sizes, skip, cache) -> None:
     cases = [(f"avalanche {n:.0e}".replace("+0", ""), None,
               {"grid.cells": n, "time.t_end": T_END, "time.outputs": 2},
-              args.timeout if n >= 1_000_000 else 3600)
-             for n in sizes]
-    if not quick:
+              args.timeout if n >= 100_000 else 3600)
+             for n in ([] if "cases" in skip else sizes)]
+    if "cases" not in skip and not quick:
         # memory and cost per step at 10^6 even when the full run does not finish
         cases += [("avalanche 1e6, t_end 0.01", None,
                    {"grid.cells": 1_000_000, "time.t_end": 0.01, "time.outputs": 2}, 1800)]
         cases += [("fig4-front", "fig4-front", {}, 1200),
                   ("open-table (t_end 25)", "open-table", {}, 1200)]
-    else:
+    elif "cases" not in skip:
         cases += [("fig4-front (t_end 0.5)", "fig4-front", {"time.t_end": 0.5}, 300)]
     for name, example, over, timeout in cases:
-        r = spawn({"job": "mol", "example": example, "overrides": over}, timeout)
+        r = spawn({"job": "mol", "example": example, "overrides": over}, timeout, cache)
         res["cases"].append({"name": name, "example": example or "avalanche",
                              "overrides": over, "result": r})
         print(f"  ran {name}: {r.get('wall_s', r.get('error'))}", flush=True)
 
-    skip = set(filter(None, args.skip.split(",")))
+    res["wp"] = {}
+    for case in ([] if "wp" in skip else ["default", "stiff"]):
+        r = spawn({"job": "wp", "case": case, "quick": quick}, 3600 if quick else 14400,
+                  cache)
+        res["wp"][case] = r
+        sp = (r.get("summary") or {}).get("interpolate", {}).get("speedup_vs_pde")
+        print(f"  ran work-precision {case}: speed-up vs py-pde {_fmt(sp)}"
+              f"{' ' + r['error'] if 'error' in r else ''}", flush=True)
+    studies = [res["wp"][c] for c in ("default", "stiff") if "points" in res["wp"].get(c, {})]
+    if studies and args.plot:
+        import work_precision as wp
+
+        res["plot"] = wp.plot(studies, args.plot)
+
+    res["same"] = {}
+    if "same" not in skip:
+        r = spawn({"job": "same", "cells": [1_000, 10_000], "quick": quick},
+                  1800 if quick else 7200, cache)
+        process_s = r.pop("process_s", None)
+        res["same"] = ({n: {"error": r["error"]} for n in ("1000", "10000")} if "error" in r
+                       else r)
+        res["same_process_s"] = process_s
+        for cells, v in res["same"].items():
+            sp = (v.get("summary") or {}).get("interpolate", {}).get("speedup_vs_pde")
+            print(f"  ran same scheme {cells}: speed-up vs py-pde {_fmt(sp)}"
+                  f"{' ' + v['error'] if 'error' in v else ''}", flush=True)
+
+    res["scipy"] = {}
     sc_cells = 2_000 if quick else 10_000        # the goal is at 10^4; --quick shows 2000
-    res["scipy"] = ({"skipped": "--skip"} if "scipy" in skip else
-                    spawn({"job": "scipy", "cells": sc_cells}, 300 if quick else 1800))
-    print(f"  ran scipy comparison: ratio {res['scipy'].get('ratio', res['scipy'].get('error'))}",
-          flush=True)
+    for label, over in ([] if "scipy" in skip else SCIPY_SCHEMES):
+        r = spawn({"job": "scipy", "cells": sc_cells, "label": label, "overrides": over},
+                  600 if quick else 3600, cache)
+        res["scipy"][label] = r
+        print(f"  ran scipy comparison, {label}: ratio {r.get('ratio', r.get('error'))}",
+              flush=True)
 
-    split_spec = ({"job": "split", "t_end": 0.5, "target": 1e-4, "ref_cells": 3200,
-                   "ladder": [400, 800, 1600], "mol_rtols": [1e-5, 1e-6],
-                   "split_cfl": [0.5, 0.2]} if quick else
-                  {"job": "split", "t_end": 0.5, "target": 1e-4, "ref_cells": 6400,
-                   "ladder": [400, 800, 1600, 3200], "mol_rtols": [1e-4, 1e-5, 1e-6],
-                   "split_cfl": [0.5, 0.2, 0.1]})
-    res["split"] = ({"skipped": "--skip"} if "split" in skip else
-                    spawn(split_spec, 300 if quick else 3600))
-    print(f"  ran splitting comparison: ratio {res['split'].get('ratio', res['split'].get('skipped', res['split'].get('error')))}",
-          flush=True)
+    if "pde-cold" not in skip and not quick:
+        r = spawn({"job": "pde_cold", "cells": 1_000}, 600, None)
+        res["pde_cold_start_s"] = r.get("process_s") if "done" in r else r
 
-    res["pde"] = []
-    mol_tols = [[1e-3, 1e-6], [1e-4, 1e-7], [1e-5, 1e-8], [1e-6, 1e-9], [1e-7, 1e-10]]
-    for cells in ([] if "pde" in skip else [1_000] if quick else [1_000, 10_000]):
-        for kappa in (0.0, 0.3):
-            r = spawn({"job": "pde", "cells": cells, "kappa": kappa, "mol_tols": mol_tols,
-                       "budget_s": 20 if quick else 120,
-                       "solvers": ["runge-kutta adaptive"] if quick else None},
-                      600 if quick else 3600)
-            res["pde"].append(r)
-            print(f"  ran py-pde comparison {cells} kappa {kappa}: ratio "
-                  f"{r.get('ratio', r.get('skipped', r.get('error')))}", flush=True)
-    cold = {}
-    for which in (() if "cold" in skip else ("mol", "pde")):
-        r = spawn({"job": "cold", "which": which, "cells": 1_000}, 600)
-        cold[which] = r.get("process_s") if "error" not in r and "skipped" not in r else r
-    res["cold_start_s"] = cold
-    res["goals"] = goals(res)
-    res["total_s"] = time.perf_counter() - t_start
+
+def _report(res: dict) -> None:
+    import work_precision as wp
 
     print()
     print_cases(res["cases"])
+    for case in ("default", "stiff"):
+        if "points" in res["wp"].get(case, {}):
+            print()
+            wp.print_study(res["wp"][case])
+    for cells, r in res["same"].items():
+        if "points" in r:
+            print()
+            wp.print_study(r)
     print()
-    sc = res["scipy"]
-    if "ratio" in sc:
-        print(f"scipy BDF at {sc['cells']} cells: bcre-mol {sc['mol_wall_s']:.2f} s "
-              f"({sc['mol_steps']} steps), solve_ivp {sc['scipy_wall_s']:.2f} s "
-              f"(nfev {sc['scipy_nfev']}, njev {sc['scipy_njev']}, nlu {sc['scipy_nlu']}); "
-              f"ratio {sc['ratio']:.1f}; L1 difference {sc['l1_difference']:.2e}")
-    sp = res["split"]
-    if sp.get("best"):
-        print(f"splitting at L1 <= {sp['target']:g} (t_end {sp['t_end']}, reference "
-              f"{sp['ref_cells']} cells): best {json.dumps(sp['best'])}; ratio "
-              f"{_fmt(sp.get('ratio'))}")
-    for p in res["pde"]:
-        if "pde" in p:
-            ch = p.get("mol_chosen") or {}
-            theirs = ", ".join(f"{k} {v['wall_s'] * 1e3:.1f} ms ({v['steps']} steps, "
-                               f"L1 {v['l1_vs_mol_reference']:.1e})" for k, v in p["pde"].items())
-            print(f"py-pde {p['cells']} cells kappa {p['kappa']}: {theirs}; bcre-mol "
-                  f"{_fmt(ch.get('wall_s', 0) * 1e3)} ms at rtol {ch.get('rtol')} "
-                  f"(L1 {_fmt(ch.get('l1'))}); ratio {_fmt(p.get('ratio'))}")
-    print(f"cold start (fresh process to first result, 10^3 cells): {json.dumps(cold)}")
+    for label, sc in res["scipy"].items():
+        if "ratio" in sc:
+            print(f"solve_ivp BDF, {label}, {sc['cells']} cells: bcre-mol "
+                  f"{sc['mol_wall_s']:.2f} s ({sc['mol_steps']} steps), solve_ivp "
+                  f"{sc['scipy_wall_s']:.2f} s (nfev {sc['scipy_nfev']}, njev "
+                  f"{sc['scipy_njev']}, nlu {sc['scipy_nlu']}); ratio {sc['ratio']:.1f}; "
+                  f"states differ by {sc['mean_abs_difference']:.1e}")
+    cold = res.get("cold_start") or {}
+    if cold:
+        print(f"cold start (bcre-mol run --quiet, fresh process): empty numba cache "
+              f"{_fmt(cold.get('empty_s'))} s, warm cache {_fmt(cold.get('warm_s'))} s")
+    if "pde_cold_start_s" in res:
+        print(f"py-pde, fresh process to its first result (Runge-Kutta, 10^3 cells, "
+              f"numba compilation): {_fmt(res['pde_cold_start_s'])} s")
     print()
-    for g in res["goals"]:
-        mark = "INFO" if g["met"] is None else "MET" if g["met"] else "NOT MET"
-        print(f"[{mark}] {g['goal']}: {_fmt(g['value'])}  {g['detail']}")
-    with open(args.out, "w") as fh:
-        json.dump(res, fh, indent=1, default=float)
-    print(f"\nwrote {args.out} ({res['total_s']:.0f} s)")
-    return 0
+    print_goals(res["goals"])
 
 
 if __name__ == "__main__":
