@@ -326,10 +326,10 @@ def _speedup(study: dict | None, goal: str, need: float, key: str = "speedup_vs_
     s = study["summary"]
     v, c = s["interpolate"][key], s["cheapest"][key]
     mol, oth = s["interpolate"]["bcre-mol"], s["interpolate"][other]
-    detail = (f"E = {s['target']:g}: bcre-mol {mol['method'] if mol else '-'} "
-              f"{_fmt(mol and mol['wall_s'] * 1e3)} ms, {other} "
-              f"{oth['method'] if oth else '-'} {_fmt(oth and oth['wall_s'] * 1e3)} ms "
-              f"(interpolated); cheapest run meeting E: {_fmt(c)}x")
+    detail = (f"E = {s['target']:g}: {mol['method'] if mol else 'bcre-mol -'} "
+              f"{_fmt(mol and mol['wall_s'] * 1e3)} ms, "
+              f"{oth['method'] if oth else other + ' -'} {_fmt(oth and oth['wall_s'] * 1e3)}"
+              f" ms (interpolated); cheapest run meeting E: {_fmt(c)}x")
     if study.get("skipped"):
         detail += "; skipped: " + ", ".join(study["skipped"])
     return _goal(goal, v, v is not None and v >= need, detail)
@@ -503,7 +503,7 @@ def _run_all(args, res, quick, sizes, skip, cache) -> None:
     if studies and args.plot:
         import work_precision as wp
 
-        res["plot"] = wp.plot(studies, args.plot)
+        res["plot"] = os.path.relpath(wp.plot(studies, args.plot), ROOT)
 
     res["same"] = {}
     if "same" not in skip:

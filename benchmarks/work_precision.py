@@ -550,37 +550,39 @@ def plot(studies: list[dict], path: str) -> str:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(1, len(studies), figsize=(6.4 * len(studies), 5.2),
-                             squeeze=False)
+    fig, axes = plt.subplots(1, len(studies), figsize=(6.4 * len(studies), 6.2),
+                             squeeze=False, sharey=True)
     styles = {"bcre-mol": "-", "py-pde": "--", "splitting": ":"}
     markers = {"bcre-mol": "o", "py-pde": "s", "splitting": "^"}
     methods = sorted({p["method"] for res in studies for p in res["points"]})
     colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
     color = {m: colors[k % len(colors)] for k, m in enumerate(methods)}
+    handles = {}
     for ax, res in zip(axes[0], studies):
         for m in methods:
             pts = [p for p in res["points"] if p["method"] == m and _ok(p)]
             if not pts:
                 continue
             fam = pts[0]["family"]
-            c = color[m]
             f = frontier(pts)
-            ax.plot([p["wall_s"] for p in f], [p["error"] for p in f], styles[fam],
-                    marker=markers[fam], color=c, label=m, ms=4)
+            handles[m], = ax.plot([p["wall_s"] for p in f], [p["error"] for p in f],
+                                  styles[fam], marker=markers[fam], color=color[m],
+                                  label=m, ms=4)
             ax.plot([p["wall_s"] for p in pts], [p["error"] for p in pts], markers[fam],
-                    color=c, alpha=0.25, ms=3)
-        target = res["summary"]["target"]
-        ax.axhline(target, color="0.5", lw=0.8)
+                    color=color[m], alpha=0.25, ms=3)
+        s = res["summary"]
+        ax.axhline(s["target"], color="0.5", lw=0.8)
         ax.set_xscale("log")
         ax.set_yscale("log")
         ax.set_xlabel("warm wall time [s]")
-        ax.set_ylabel("mean absolute error of R and S at t_end")
-        sp = res["summary"]["interpolate"]["speedup_vs_pde"]
-        ax.set_title(f"{res['title']}\nat E = {target:g}: t(py-pde)/t(bcre-mol) = "
+        sp = s["interpolate"]["speedup_vs_pde"]
+        ax.set_title(f"{res['title']}\nat E = {s['target']:g}: t(py-pde)/t(bcre-mol) = "
                      f"{_g(sp, '.2g')}", fontsize=10)
         ax.grid(True, which="both", alpha=0.3)
-        ax.legend(fontsize=7)
-    fig.tight_layout()
+    axes[0][0].set_ylabel("mean absolute error of R and S at t_end")
+    fig.legend(handles=list(handles.values()), loc="lower center", ncol=3, fontsize=8,
+               frameon=False)
+    fig.tight_layout(rect=(0, 0.03 + 0.035 * math.ceil(len(handles) / 3), 1, 1))
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
