@@ -328,6 +328,7 @@ def integrate(rhs: Callable, y0: np.ndarray, t_out: np.ndarray, *,
                         cap = lower
                         caps.append(cap)
                         opts["max_order"] = cap
+                        solver = None           # free it first: one solver's memory at a time
                         solver = new_solver(t_now, y_now, first_step=0.1 * h)
                 if progress is not None:
                     progress(t_now, steps)

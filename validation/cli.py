@@ -68,8 +68,6 @@ def register_crosscheck(subparsers) -> None:
     """Add ``crosscheck``: the splitting reference against the MOL for any config."""
     from bcre_mol.studies.cli import add_study_options
 
-    from .splitting import SPLITTINGS
-
     p = subparsers.add_parser(
         "crosscheck", help="the operator-splitting reference against the MOL for a config "
                            "(Dask)",
@@ -81,7 +79,9 @@ def register_crosscheck(subparsers) -> None:
     add_study_options(p)
     p.add_argument("--dt", required=True, metavar="D1,D2,...",
                    help="split time steps, e.g. 0.1,0.05,0.025")
-    p.add_argument("--splitting", default=",".join(SPLITTINGS), metavar="lie|strang",
+    # (the choices are validation.splitting.SPLITTINGS, checked when the command runs:
+    # importing the splitting module here would slow down every bcre-mol command)
+    p.add_argument("--splitting", default="lie,strang", metavar="lie|strang",
                    help="one or both of lie, strang (default: both)")
     p.add_argument("--numerics", default="auto", metavar="auto|central|config",
                    help="the MOL's advection and slope: auto (central where the "

@@ -1,0 +1,120 @@
+"""The compiled kernels: one source for each law and stencil, compiled and interpreted
+paths alike, a cache stamped with every kernel source, and linear cost in the cells."""
+import ast
+import json
+import os
+import pathlib
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+import bcre_mol
+from bcre_mol.problem import build_problem
+from discretisation import jit as jitmod
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+
+#: the variants compared between the compiled and the interpreted (NUMBA_DISABLE_JIT) path
+VARIANTS = [
+    {},
+    {"model.exchange": "bcre", "model.velocity": "gradient", "numerics.slope": "central",
+     "parameters.alpha": -0.2, "parameters.beta": 0.4},
+    {"model.exchange": "thermodynamic", "model.velocity": "equivalent",
+     "numerics.limiter": "vanleer", "boundary.left": "inflow", "boundary.inflow_flux": 0.2},
+    {"model.exchange": "boutreux", "model.velocity": "slope", "numerics.advection": "upwind1",
+     "parameters.slope_switch_width": 0.1, "model.rolling": "bcre", "parameters.rho_s": 1.5,
+     "parameters.diffusion": 0.1},
+    {"numerics.advection": "central", "boundary.left": "periodic", "boundary.right": "periodic"},
+]
+
+_EVALUATE = """
+import json, sys
+import numpy as np
+import bcre_mol
+from bcre_mol.problem import build_problem
+out = []
+for over in json.loads(sys.argv[1]):
+    pb = build_problem(bcre_mol.load_config(None).with_overrides({"grid.cells": 9, **over}))
+    x = pb.grid.centres
+    y = pb.system.pack(0.4 + 0.3 * np.sin(x), 5 - 0.6 * x + 0.2 * np.cos(3 * x), (0.1, 0.2, 0.3))
+    v, E = pb.system.diagnostics(y)
+    out.append({"rhs": pb.system(0.0, y).tolist(),
+                "jac": pb.system.jacobian_matrix(0.0, y).toarray().tolist(),
+                "v": v.tolist(), "E": E.tolist()})
+print(json.dumps(out))
+"""
+
+
+def _evaluate(disable_jit: bool):
+    env = dict(os.environ, NUMBA_DISABLE_JIT="1" if disable_jit else "0")
+    p = subprocess.run([sys.executable, "-c", _EVALUATE, json.dumps(VARIANTS)], env=env,
+                       capture_output=True, text=True, check=True, cwd=ROOT)
+    return json.loads(p.stdout.strip().splitlines()[-1])
+
+
+def test_compiled_kernels_equal_the_interpreted_functions():
+    """The same Python functions run compiled (numba) and interpreted
+    (NUMBA_DISABLE_JIT=1): right-hand side, analytic Jacobian and diagnostics agree to
+    round-off (1e-12 relative: the compiler may contract or reorder a few operations)."""
+    compiled, interpreted = _evaluate(False), _evaluate(True)
+    for over, a, b in zip(VARIANTS, compiled, interpreted):
+        for key in ("rhs", "jac", "v", "E"):
+            x, y = np.asarray(a[key]), np.asarray(b[key])
+            scale = max(1.0, np.abs(y).max())
+            np.testing.assert_allclose(x, y, rtol=0, atol=1e-12 * scale, err_msg=f"{over} {key}")
+
+
+def test_every_module_with_compiled_functions_is_stamped():
+    """An edit of any file that holds compiled code must reach the cache stamp (numba
+    alone checks only the file of the cached function itself)."""
+    using = set()
+    for path in list((ROOT / "bcre_mol").rglob("*.py")) + list((ROOT / "discretisation").rglob("*.py")):
+        tree = ast.parse(path.read_text(encoding="utf-8"))
+        for node in ast.walk(tree):
+            if isinstance(node, (ast.FunctionDef,)) and any(
+                    (isinstance(d, ast.Name) and d.id == "jit") or
+                    (isinstance(d, ast.Call) and getattr(d.func, "id", "") == "jit")
+                    for d in node.decorator_list):
+                using.add(path.relative_to(ROOT).as_posix())
+    assert using, "no compiled function found"
+    assert using <= set(jitmod.KERNEL_SOURCES), using - set(jitmod.KERNEL_SOURCES)
+    assert "bcre_mol/parameters.py" in jitmod.KERNEL_SOURCES   # the layout of Parameters
+
+
+def test_kernel_stamp_follows_every_source(tmp_path, monkeypatch):
+    """Changing one byte of one kernel source changes the stamp."""
+    monkeypatch.setattr(jitmod, "_STAMP", None)
+    before = jitmod.kernel_stamp()
+    fake = tmp_path / "discretisation"
+    fake.mkdir()
+    for rel in jitmod.KERNEL_SOURCES:
+        target = tmp_path / rel
+        target.parent.mkdir(parents=True, exist_ok=True)
+        target.write_bytes((ROOT / rel).read_bytes())
+    monkeypatch.setattr(jitmod, "_ROOT", tmp_path)
+    monkeypatch.setattr(jitmod, "_STAMP", None)
+    assert jitmod.kernel_stamp() == before
+    law = tmp_path / "bcre_mol" / "exchange.py"
+    law.write_bytes(law.read_bytes() + b"\n")
+    monkeypatch.setattr(jitmod, "_STAMP", None)
+    assert jitmod.kernel_stamp() != before
+
+
+def test_rhs_allocates_nothing_per_call():
+    """The compiled right-hand side writes in place: repeated calls allocate no array of
+    the state's size (tracemalloc sees numpy's allocations)."""
+    import tracemalloc
+
+    pb = build_problem(bcre_mol.load_config(None).with_overrides({"grid.cells": 20000}))
+    f = pb.system.rhs_function()
+    y = pb.y0.copy()
+    ydot = np.empty_like(y)
+    f(0.0, y, ydot)
+    tracemalloc.start()
+    for _ in range(5):
+        f(0.0, y, ydot)
+    peak = tracemalloc.get_traced_memory()[1]
+    tracemalloc.stop()
+    assert peak < 1e4, peak          # bytes: a state is 320 kB
