@@ -26,7 +26,7 @@ from __future__ import annotations
 import functools
 from typing import NamedTuple
 
-from discretisation.ghost import extend_strided
+from discretisation.ghost import fill_ghosts
 from discretisation.jit import jit
 from discretisation.reconstruction import cell_slope, face_states
 from discretisation.stencils import (central, central_abs, face_difference, face_mean,
@@ -45,7 +45,8 @@ I_O_WR, I_O_WS = 5, 6                       # offsets (in fw) of the rule weight
 I_O_RE, I_O_SE, I_O_SR, I_O_SS = 7, 8, 9, 10      # offsets (in fw) of scratch and sources
 I_O_SLOT, I_NUSED, I_O_QSLOT = 11, 12, 13   # Jacobian: block slots, blocks used, Q_out slots
 I_VARIANT = 14                              # the Variant's fields, for the generic kernels
-I_HEADER = I_VARIANT + 10
+I_O_SREF = I_VARIANT + 10                   # offset (in fw) of the static reference S_ref
+I_HEADER = I_O_SREF + 1
 # --- layout of the float work array ``fw`` -----------------------------------------------
 NP = len(Parameters._fields)
 F_DX, F_EPS, F_PHI, F_D, F_INFLOW, F_FLOOR = NP, NP + 1, NP + 2, NP + 3, NP + 4, NP + 5
@@ -71,10 +72,16 @@ def params(fw):
 
 @jit(inline="always")
 def _extend_fields(y, fw, iw):
+    """The extended arrays of ``R`` and ``S = S_ref + s`` (the state holds the change ``s``
+    of the static phase, see :class:`bcre_mol.system.SemiDiscreteSystem`)."""
     n, nr, width = iw[I_N], iw[I_NRULE], iw[I_RWIDTH]
     m = n + 2 * G
     Re = fw[iw[I_O_RE]:iw[I_O_RE] + m]
     Se = fw[iw[I_O_SE]:iw[I_O_SE] + m]
+    S_ref = fw[iw[I_O_SREF]:iw[I_O_SREF] + n]
+    for i in range(n):
+        Re[G + i] = y[2 * i]
+        Se[G + i] = S_ref[i] + y[2 * i + 1]
     for field in range(2):
         oi = iw[I_O_RULES_R] if field == 0 else iw[I_O_RULES_S]
         of = iw[I_O_WR] if field == 0 else iw[I_O_WS]
@@ -82,7 +89,7 @@ def _extend_fields(y, fw, iw):
         src = iw[oi + nr:oi + nr + nr * width].reshape((nr, width))
         w = fw[of:of + nr * width].reshape((nr, width))
         const = fw[of + nr * width:of + nr * width + nr]
-        extend_strided(y, 2, field, n, G, dst, src, w, const, Re if field == 0 else Se)
+        fill_ghosts(Re if field == 0 else Se, n, G, dst, src, w, const)
     return Re, Se
 
 

@@ -166,4 +166,5 @@ def build_problem(cfg: Config) -> Problem:
     for source in (system.source_R, system.source_S):   # refused now, not at the first step
         if source is not None:
             source(t0)
+    system.set_reference(S)          # the state holds the change of S from here
     return Problem(cfg, grid, params, system, system.pack(R, S), t_out)

@@ -91,7 +91,7 @@ def to_dataset(problem: Problem, result: IntegrationResult, *, method: str = "mo
     system, grid, p = problem.system, problem.grid, problem.params
     n = system.n
     Y = result.y
-    R, S = Y[:, 0:2 * n:2], Y[:, 1:2 * n:2]
+    R, S = system.split(Y)
     v, exchange = np.empty((Y.shape[0], n)), np.empty((Y.shape[0], n))
     for k, y in enumerate(Y):          # filled row by row: no list of per-row arrays
         v[k], exchange[k] = system.diagnostics(y)

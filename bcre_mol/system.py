@@ -2,7 +2,15 @@
 
 State, ordered cell by cell so that the Jacobian is banded (``docs/model.md``)::
 
-    y = [R_0, S_0, R_1, S_1, ..., R_{n-1}, S_{n-1}, Q_out, Q_in, Q_src]
+    y = [R_0, s_0, R_1, s_1, ..., R_{n-1}, s_{n-1}, Q_out, Q_in, Q_src]
+
+``s_i = S_i - S_ref,i`` is the change of the static phase since the start
+(:meth:`SemiDiscreteSystem.set_reference`, the initial state).  CVODE weighs each error
+by ``rtol |y_i| + atol``: with ``S`` itself (heights of a few units) the error allowed in
+``S`` would be ``rtol |S|``, as large on a fine grid as the change of ``S`` across a cell,
+so ``dS/dx`` inside the exchange law would carry errors of order one (measured: on
+``10^6`` cells the default run crawls at steps 10x smaller from ``t ~ 0.1``).  With the
+change ``s`` the error is held to ``atol`` where the pile has not moved.
 
 ``Q_in``, ``Q_out``, ``Q_src`` are the cumulative masses that entered through the
 left face, left through the right face, and came from the sources; integrating
@@ -44,7 +52,9 @@ GHOSTS = K.G
 EXTRA = 3  # Q_out, Q_in, Q_src (in this order after the cells)
 Q_OUT, Q_IN, Q_SRC = 0, 1, 2
 
-#: the smooth limiters' threshold is ``eps = (LIMITER_THRESHOLD * dx)^3``
+#: the smooth limiters' threshold is ``eps = (LIMITER_THRESHOLD * dx)^2``: one-sided
+#: differences below ``LIMITER_THRESHOLD * dx`` (slopes below it) are smooth data, whatever
+#: the grid, so on smooth data the limiter is as (in)active on every grid
 LIMITER_THRESHOLD = 5.0
 #: noise level of the smooth limiters' positivity cap (the default absolute tolerance)
 POSITIVITY_FLOOR = 1e-9
@@ -119,7 +129,7 @@ class SemiDiscreteSystem:
         self.source_R, self.source_S = source_R, source_S
         self.size = 2 * n + EXTRA
         thr = LIMITER_THRESHOLD if limiter_threshold is None else float(limiter_threshold)
-        self.eps = (thr * dx) ** 3 if limiter in LIMITERS_SMOOTH else 0.0
+        self.eps = (thr * dx) ** 2 if limiter in LIMITERS_SMOOTH else 0.0
         self.floor = float(positivity_floor)
         self._assembler: JacobianAssembler | None = None
         self._structure = self._reach()
@@ -174,9 +184,20 @@ class SemiDiscreteSystem:
         head = len(fw)
         iw[K.I_O_RE], iw[K.I_O_SE] = head, head + m
         iw[K.I_O_SR], iw[K.I_O_SS] = head + 2 * m, head + 2 * m + n
-        fw_arr = np.zeros(head + 2 * m + 2 * n)
+        iw[K.I_O_SREF] = head + 2 * m + 2 * n
+        fw_arr = np.zeros(head + 2 * m + 3 * n)
         fw_arr[:head] = fw
         return fw_arr, np.array(iw, dtype=np.int64)
+
+    @property
+    def S_ref(self) -> np.ndarray:
+        """The static reference: the state holds ``S - S_ref`` (module doc)."""
+        o = self._iw[K.I_O_SREF]
+        return self._fw[o:o + self.n]
+
+    def set_reference(self, S_ref: np.ndarray) -> None:
+        """Make ``S_ref`` (the initial static phase) the reference of the state's ``s``."""
+        self.S_ref[:] = S_ref
 
     def _source_view(self, name: str) -> np.ndarray:
         o = self._iw[K.I_O_SR if name == "R" else K.I_O_SS]
@@ -231,16 +252,17 @@ class SemiDiscreteSystem:
 
     # ------------------------------------------------------------------ fields
     def split(self, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Views ``(R, S)`` of an interleaved state."""
+        """``(R, S)`` of a state (``R`` a view; ``S = S_ref + s`` a new array), or of states
+        in the rows of ``y``."""
         n = self.n
-        return y[0:2 * n:2], y[1:2 * n:2]
+        return y[..., 0:2 * n:2], y[..., 1:2 * n:2] + self.S_ref
 
     def pack(self, R: np.ndarray, S: np.ndarray, Q=(0.0, 0.0, 0.0)) -> np.ndarray:
         """The state of fields ``R``, ``S`` and cumulative masses ``Q = (inflow, outflow,
         source)``."""
         y = np.empty(self.size)
         n = self.n
-        y[0:2 * n:2], y[1:2 * n:2] = R, S
+        y[0:2 * n:2], y[1:2 * n:2] = R, np.asarray(S) - self.S_ref
         y[2 * n + Q_IN], y[2 * n + Q_OUT], y[2 * n + Q_SRC] = Q
         return y
 

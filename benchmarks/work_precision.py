@@ -216,9 +216,8 @@ def _config(overrides: dict):
 
 
 def _state(problem, result):
-    n = problem.system.n
-    y = result.y[-1]
-    return y[0:2 * n:2].copy(), y[1:2 * n:2].copy()
+    R, S = problem.system.split(result.y[-1])
+    return R.copy(), S
 
 
 def run_mol(overrides: dict):

@@ -133,14 +133,22 @@ class GhostCells:
 
 
 @jit
+def fill_ghosts(out, n, g, dst, src, w, const):
+    """Compiled :meth:`GhostCells.extend` on an extended array ``out`` (length ``n + 2 g``)
+    whose interior ``out[g:g+n]`` is filled: the ghosts by the rules of
+    :meth:`GhostCells.rules`."""
+    for r in range(dst.shape[0]):
+        acc = const[r]
+        for t in range(src.shape[1]):
+            acc += w[r, t] * out[g + src[r, t]]
+        out[dst[r]] = acc
+
+
+@jit
 def extend_strided(y, stride, offset, n, g, dst, src, w, const, out):
     """Compiled :meth:`GhostCells.extend` of the field ``u_i = y[offset + stride i]`` of an
     interleaved state into ``out`` (length ``n + 2 g``), with the rules of
     :meth:`GhostCells.rules`."""
     for i in range(n):
         out[g + i] = y[offset + stride * i]
-    for r in range(dst.shape[0]):
-        acc = const[r]
-        for t in range(src.shape[1]):
-            acc += w[r, t] * y[offset + stride * src[r, t]]
-        out[dst[r]] = acc
+    fill_ghosts(out, n, g, dst, src, w, const)

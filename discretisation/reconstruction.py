@@ -18,9 +18,12 @@ Smooth limiter: ``vanalbada``, van Albada's slope with a threshold ``eps``::
 a rational function with a positive denominator, so it is differentiable everywhere.
 Where ``a^2, b^2 >> eps`` it limits like a TVD limiter (``sigma -> 0`` beside a jump);
 where ``a^2, b^2 << eps`` it is the unlimited centred slope ``(a + b) / 2``.  With
-``eps = (K dx)^3`` (Venkatakrishnan's scaling) smooth extrema, whose one-sided
-differences are ``O(dx^2)``, are not clipped (second order, no kink), while jumps
-(``O(1)`` differences) are limited on every grid.
+``eps = (K dx)^2`` smooth extrema, whose one-sided differences are ``O(dx^2)``, are not
+clipped (second order, no kink), slopes below ``K`` are left alone on every grid, and
+jumps (``O(1)`` differences) are limited on every grid.  (Venkatakrishnan's ``(K dx)^3``
+limits ever more of a smooth profile as the grid is refined: measured, Newton's
+iteration of the implicit integrator then fails where the bump moves many cells per
+step, 1326 steps instead of 440 at ``10^5`` cells.)
 
 ``central``: both states at face ``j+1/2`` are the mean ``(u_j + u_{j+1}) / 2``, so the
 upwind choice is void and the flux difference is the central ``D0`` of a constant-speed
