@@ -37,11 +37,13 @@ import scipy.sparse as sp
 LINEAR_SOLVERS = ("band", "sparse", "gmres")
 
 #: BDF orders the automatic cap steps through, highest first
-BDF_ORDERS = (5, 3, 2)
+BDF_ORDERS = (5, 3)
 #: largest ``h * oscillation_rate`` at which each BDF order keeps a smooth advection run
-#: stable (measured on the default example and its grid and tolerance ladders: BDF5
-#: loses it beyond ~1, BDF3 beyond ~8; BDF1-2 are A-stable)
-STABLE_OSCILLATION = {5: 2.0, 4: 3.0, 3: 8.0, 2: float("inf"), 1: float("inf")}
+#: stable (measured on the default example over its grid and tolerance ladders, 10^3 to
+#: 10^6 cells: BDF5 loses it beyond ~2, BDF3 not at all: its unstable lobe next to the
+#: imaginary axis is small, ``|h lambda| < 1.94`` and ``Re h lambda > -0.083``, where the
+#: slow advection modes are resolved anyway; BDF1-2 are A-stable)
+STABLE_OSCILLATION = {5: 2.0, 4: 3.0, 3: float("inf"), 2: float("inf"), 1: float("inf")}
 #: steps between two evaluations of the oscillation rate
 RATE_EVERY = 20
 

@@ -248,3 +248,30 @@ def test_simulate_with_a_monitor_raises_with_the_interrupted_dataset():
     ds = info.value.dataset
     assert ds.attrs["status"] == "interrupted"
     assert 0.3 < float(ds.t[-1]) < 1.0 and float(ds.t[-2]) == 0.25
+
+
+def test_sigterm_during_a_sweep_writes_the_members_so_far(tmp_path):
+    """A batch scheduler's SIGTERM during ``bcre-mol sweep``: the sweep file is written
+    (the unfinished member ``not-run``, for ``--resume``), exit 143, one line."""
+    import psutil                                  # a dependency of distributed
+
+    cfg = tmp_path / "long.toml"
+    cfg.write_text(LONG)
+    out = tmp_path / "sweep.nc"
+    proc = subprocess.Popen(_command() + ["sweep", str(cfg), "--vary", "time.t_end=0.5,1000",
+                                          "--workers", "1", "-o", str(out), "--quiet"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    parent = psutil.Process(proc.pid)
+    _wait_for(lambda: len(parent.children(recursive=True)) > 0, proc, "a worker process")
+    time.sleep(5.0)           # the worker imports and starts a member (the long one runs minutes)
+    proc.send_signal(signal.SIGTERM)
+    code, err = _finish(proc)
+    assert code == 143, err
+    assert "Traceback" not in "\n".join(err)
+    assert "SIGTERM" in err[-1] and str(out) in err[-1] and "--resume" in err[-1], err
+    import xarray as xr
+    summary = xr.load_dataset(out)
+    status = dict(zip(summary["time.t_end"].values.tolist(), summary.status.values.tolist()))
+    assert status[1000.0] == "not-run" and status[0.5] in ("ok", "not-run"), status
+    assert summary.attrs["members_not_run"] == list(status.values()).count("not-run")
+    assert _temporaries(tmp_path) == []

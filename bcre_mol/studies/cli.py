@@ -8,11 +8,14 @@ of cores) or ``--scheduler tcp://host:port`` (an existing cluster), ``--set KEY=
 (as ``bcre-mol run``) and ``--quiet``.  Every argument is checked, and every member's
 config validated, before a cluster starts: a bad one is one line on stderr and exit
 status 2.  Exit status 1 if a member did not finish ``ok`` (the others are written).
+``SIGINT`` or ``SIGTERM`` (a batch scheduler's time limit) during a sweep writes the
+members finished so far (the others ``not-run``, for ``--resume``) and exits 130 / 143.
 """
 from __future__ import annotations
 
 import argparse
 import re
+import signal
 import sys
 import time
 from pathlib import Path
@@ -112,16 +115,28 @@ def cmd_sweep(args) -> int:
         scalars = Functionals(names)
     out = Path(args.output) if args.output else Path(f"{slug(cfg['title'])}-sweep.nc")
     start = time.perf_counter()
+    received = []
+
+    def terminate(signum, frame):      # SIGTERM stops a sweep as Ctrl-C does
+        received.append(signum)
+        signal.signal(signum, previous)  # a second SIGTERM: the default (end at once)
+        raise KeyboardInterrupt
+
+    previous = signal.signal(signal.SIGTERM, terminate)
     try:
         tree = sweep(cfg, vary, zip=args.zip, output=out, resume=args.resume,
                      workers=args.workers, scheduler=args.scheduler, scalars=scalars,
                      progress=_progress(args), log=_log(args))
     except SweepInterrupted as stop:
+        from ..runcontrol import exit_status, signal_name
+        signum = received[0] if received else signal.SIGINT
         a = stop.tree.ds.attrs
-        print(f"bcre-mol: interrupted: {a['members'] - a['members_not_run']} of "
-              f"{a['members']} members written to {out}; --resume runs the others",
-              file=sys.stderr)
-        return 130
+        print(f"bcre-mol: interrupted by {signal_name(signum)}: "
+              f"{a['members'] - a['members_not_run']} of {a['members']} members written "
+              f"to {out}; --resume runs the others", file=sys.stderr)
+        return exit_status(signum)
+    finally:
+        signal.signal(signal.SIGTERM, previous)
     summary = tree.ds
     status = np.asarray(summary["status"].values).ravel()
     message = np.asarray(summary["message"].values).ravel()
