@@ -57,7 +57,7 @@ Exact solutions (domain ``[0, 1]``, ``t`` in ``[0, t_end]``):
   on ``open``.
 
 Schemes: ``first`` = ``upwind1`` advection + ``upwind`` slope (formal order 1),
-``second`` = ``muscl`` (van Leer) + ``central`` slope (formal order 2).  Initial state
+``second`` = ``muscl`` (the default limiter) + ``central`` slope (formal order 2).  Initial state
 and sources are evaluated at the cell centres and compared with the exact solution
 there: point values for cell averages, an ``O(dx^2)`` difference consistent with both.
 """

@@ -54,6 +54,11 @@ class Report:
     timings: dict[str, float]
 
 
+def _default_limiter() -> str:
+    """The MUSCL limiter a config gets when it names none (the manufactured runs')."""
+    from bcre_mol import load_config
+    return load_config(None)["numerics"]["limiter"]
+
 def _mark(ok: bool) -> str:
     return "pass" if ok else "**FAIL**"
 
@@ -136,7 +141,8 @@ def _manufactured(out: pathlib.Path, quick: bool, log: Callable) -> tuple[str, l
         "`thermodynamic`; velocities `constant`, `gradient`).\n",
         f"Parameters: {', '.join(f'{k} = {v:g}' for k, v in p.items())}; "
         f"`diffusion = {float(DIFFUSION):g}` with `rolling = bcre`. Schemes: `first` = "
-        "`upwind1` + `upwind` slope (formal order 1), `second` = `muscl` (van Leer) + "
+        "`upwind1` + `upwind` slope (formal order 1), `second` = `muscl` (limiter "
+        f"`{_default_limiter()}`, the default) + "
         f"`central` slope (formal order 2). Grids {', '.join(map(str, CELLS))} cells, "
         f"`t_end = {T_END:g}`, `rtol = {RTOL:g}`, `atol = {ATOL:g}` (section 2 shows the "
         "time error is negligible). Errors at the cell centres at `t_end`: "
