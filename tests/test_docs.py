@@ -202,9 +202,8 @@ FORBIDDEN = {
                                      r"(?<!scope=\")\bsessions?\b(?![- ]scope)|"
                                      r"\bbriefs?\b|\bworktrees?\b|\bscratch\s+scripts?\b"),
 }
-# this file, which names what it looks for, and two notes about performance, rewritten
-# separately
-EXCEPTIONS = {"tests/test_docs.py", "benchmarks/README.md", "benchmarks/profile.md"}
+# this file, which names what it looks for
+EXCEPTIONS = {"tests/test_docs.py"}
 
 
 def _findings(path: Path) -> list[str]:
