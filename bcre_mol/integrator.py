@@ -37,14 +37,26 @@ import scipy.sparse as sp
 LINEAR_SOLVERS = ("band", "sparse", "gmres")
 
 #: BDF orders the automatic cap steps through, highest first
-BDF_ORDERS = (5, 3)
+BDF_ORDERS = (5, 3, 2)
 #: largest ``h * oscillation_rate`` at which each BDF order keeps a smooth advection run
 #: stable (measured on the default example over its grid and tolerance ladders, 10^3 to
-#: 10^6 cells: BDF5 loses it beyond ~2, BDF3 not at all: its unstable lobe next to the
-#: imaginary axis is small, ``|h lambda| < 1.94`` and ``Re h lambda > -0.083``, where the
-#: slow advection modes are resolved anyway; BDF1-2 are A-stable)
+#: 10^6 cells): BDF5 loses it beyond ~2; BDF3's unstable lobe next to the imaginary axis
+#: is small (``|h lambda| < 1.94``, ``Re h lambda > -0.083``), so large steps leave it
+#: (but see :data:`TRAPPED`); BDF1-2 are A-stable
 STABLE_OSCILLATION = {5: 2.0, 4: 3.0, 3: float("inf"), 2: float("inf"), 1: float("inf")}
-#: steps between two evaluations of the oscillation rate
+#: BDF3 trapped in its lobe: weakly damped modes of a few cells' wavelength grow slowly
+#: there, the error test cuts the step, which puts more modes into the lobe (the default
+#: example at 2 x 10^4 cells from t ~ 2 on: the step falls from 4.4e-3 to ~4e-4).  The
+#: cap goes from 3 to 2 when the mean step of a window of RATE_EVERY steps is below
+#: ``TRAPPED[3]`` in ``h * rate`` *and* below ``TRAP_FALL`` times the best window
+#: at that order since it settled.  TRAP_FALL is about the ratio of BDF2's step to
+#: BDF3's at the same tolerance (1.4e-3 / 4.4e-3 on the default example, ``rtol^(1/12)``:
+#: nearly independent of it), so the cap drops only when BDF2 takes larger steps
+#: (at 10^4 cells the fall is to 0.23 of the best, at 4 x 10^3 cells to 0.41: kept)
+TRAPPED = {3: 2.0}
+TRAP_FALL = 1.0 / 3.0
+#: steps between two evaluations of the oscillation rate (a window of the trap test),
+#: and the steps a restarted solver takes before its windows count
 RATE_EVERY = 20
 
 
@@ -63,6 +75,13 @@ def order_cap(h_rate: float, cap: int) -> int:
         if q <= cap and h_rate <= STABLE_OSCILLATION[q]:
             return q
     return BDF_ORDERS[-1]
+
+
+def trapped(mean_h_rate: float, fall: float, cap: int) -> bool:
+    """Whether order ``cap`` is trapped (:data:`TRAPPED`): its mean step over a window,
+    ``mean_h_rate`` in ``h * rate``, has fallen to ``fall`` times the best window since
+    the order settled."""
+    return cap in TRAPPED and mean_h_rate < TRAPPED[cap] and fall < TRAP_FALL
 #: CVODE's linear multistep methods: config name -> scikit-sundae's name
 METHODS = {"bdf": "BDF", "adams": "Adams"}
 
@@ -274,7 +293,8 @@ def integrate(rhs: Callable, y0: np.ndarray, t_out: np.ndarray, *,
     start = _time.perf_counter()
     solver = new_solver(float(t_out[0]), y0)
     caps = [cap] if cap is not None else []
-    rate, rate_at = 0.0, -1
+    rate, rate_at, rate_t = 0.0, -1, 0.0
+    restarted_at, best_h = 0, 0.0        # the trap test's windows (see TRAPPED)
     # outputs written into one preallocated array (no list + concatenation at the end)
     Y = np.empty((t_out.size, y0.size))
     Y[0] = y0
@@ -323,15 +343,23 @@ def integrate(rhs: Callable, y0: np.ndarray, t_out: np.ndarray, *,
                 h = float(res.t) - t_now
                 t_now, y_now = float(res.t), res.y
                 if adaptive and cap > BDF_ORDERS[-1]:
+                    lower = cap
                     if steps - rate_at >= RATE_EVERY or rate_at < 0:
-                        rate, rate_at = float(oscillation_rate(t_now, y_now)), steps
-                    lower = order_cap(h * rate, cap)
+                        if rate_at >= restarted_at + RATE_EVERY:   # a settled window
+                            mean_h = (t_now - rate_t) / (steps - rate_at)
+                            best_h = max(best_h, mean_h)
+                            if trapped(mean_h * rate, mean_h / best_h, cap):
+                                lower = BDF_ORDERS[BDF_ORDERS.index(cap) + 1]
+                        rate, rate_at, rate_t = (float(oscillation_rate(t_now, y_now)),
+                                                 steps, t_now)
+                    lower = min(lower, order_cap(h * rate, cap))
                     if lower < cap:                 # restart below the stability limit
                         cap = lower
                         caps.append(cap)
                         opts["max_order"] = cap
                         solver = None           # free it first: one solver's memory at a time
                         solver = new_solver(t_now, y_now, first_step=0.1 * h)
+                        restarted_at, best_h = steps, 0.0
                 if progress is not None:
                     progress(t_now, steps)
                 if monitor is not None and monitor(t_now, steps, snapshot):

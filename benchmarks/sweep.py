@@ -71,7 +71,7 @@ def _serial(cfg, vary_key, values):
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--members", type=int, default=16)
-    ap.add_argument("--cells", type=int, default=4000)
+    ap.add_argument("--cells", type=int, default=8000)
     ap.add_argument("--t-end", type=float, default=2.0)      # ~1 s of CPU per member
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--tiny", type=int, default=200)

@@ -2,7 +2,9 @@
 import numpy as np
 import pytest
 
-from bcre_mol.integrator import _Unconstrained, constraint_options, integrate
+from bcre_mol.integrator import (BDF_ORDERS, STABLE_OSCILLATION, TRAP_FALL, TRAPPED,
+                                 _Unconstrained, constraint_options, integrate, order_cap,
+                                 trapped)
 
 
 def test_constraint_options_list_every_index():
@@ -118,3 +120,46 @@ def test_keyboard_interrupt_in_a_callback_propagates():
 
     with pytest.raises(KeyboardInterrupt):
         integrate(rhs, np.ones(1), [0.0, 1.0], linear_solver="band", bandwidth=(0, 0))
+
+
+def test_order_cap_follows_the_stability_limits():
+    """Order 5 up to its limit of ``h * rate``, then 3, which has no limit; order 3 is
+    trapped only when its mean step is small against the rate *and* has fallen well
+    below its best (a step set by accuracy, however small, is not a trap)."""
+    assert BDF_ORDERS == (5, 3, 2)
+    limit5, trap3 = STABLE_OSCILLATION[5], TRAPPED[3]
+    assert order_cap(0.5 * limit5, 5) == 5
+    assert order_cap(1.01 * limit5, 5) == 3 and order_cap(1e6, 5) == 3
+    assert order_cap(1e6, 3) == 3 and order_cap(1e6, 2) == 2
+    assert trapped(0.5 * trap3, 0.5 * TRAP_FALL, 3)
+    assert not trapped(0.5 * trap3, 2.0 * TRAP_FALL, 3)     # fell, but not below BDF2's
+    assert not trapped(2.0 * trap3, 0.5 * TRAP_FALL, 3)     # fell, but out of the lobe
+    assert not trapped(0.5 * trap3, 0.5 * TRAP_FALL, 5)     # BDF5 is capped by its limit
+    assert not trapped(0.5 * trap3, 0.5 * TRAP_FALL, 2)     # A-stable: the last order
+
+
+def test_automatic_order_restarts_at_each_lower_cap():
+    """A fake oscillation rate, large until t = 2: the driver goes from order 5 to 3
+    (its limit crossed).  From t = 3 a fast forcing holds the step far below what it was
+    and below ``TRAPPED[3] / rate``: trapped, on to order 2.  A user's cap is kept."""
+    def rhs(t, y, yp):
+        yp[:] = -y + (np.sin(50.0 * (t - 3.0)) if t > 3.0 else 0.0)
+
+    def rate(t, y):
+        return 1e4 if t < 2.0 else 1e3
+    t_out = np.linspace(0.0, 4.0, 5)
+    res = integrate(rhs, np.ones(3), t_out, linear_solver="band", bandwidth=(0, 0),
+                    rtol=1e-8, atol=1e-12, oscillation_rate=rate)
+    assert res.success and res.order_caps == (5, 3, 2)
+    # up to t = 3 the solution is exp(-t); rtol 1e-8 per step, 1e-5 leaves room for the
+    # accumulation over the steps and the restarts
+    np.testing.assert_allclose(res.y[:4, 0], np.exp(-t_out[:4]), rtol=1e-5)
+    fixed = integrate(rhs, np.ones(3), t_out, linear_solver="band", bandwidth=(0, 0),
+                      rtol=1e-8, atol=1e-12, oscillation_rate=rate, max_order=4)
+    assert fixed.order_caps == (4,)
+    tau, w = 1.0, 50.0                   # the exact solution at t = 4
+    exact = (np.exp(-3.0 - tau)
+             + (np.sin(w * tau) - w * np.cos(w * tau) + w * np.exp(-tau)) / (1 + w * w))
+    # rtol 1e-8 per step; 1e-6 leaves room for thousands of steps through the forcing
+    np.testing.assert_allclose(res.y[-1], exact, atol=1e-6)
+    np.testing.assert_allclose(fixed.y[-1], exact, atol=1e-6)
