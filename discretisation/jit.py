@@ -11,8 +11,8 @@ Cache freshness.  numba checks a cached function against its *own* source file o
 so a kernel would survive an edit of a law it calls (in another file).  Here every
 cached function is stamped with one hash over all the source files listed in
 :data:`KERNEL_SOURCES`: an edit of any of them recompiles every kernel.  The cache lives
-in the packages' ``__pycache__`` folders (or numba's user-wide cache folder when those
-are not writable).
+in ``NUMBA_CACHE_DIR`` when that is set, else in the packages' ``__pycache__`` folders
+(or numba's user-wide cache folder when those are not writable).
 
 :func:`announce_compilation` prints one line on stderr before the first compilation of
 an installation ("compiling ... once"), decided by a marker file next to the cache.
@@ -76,12 +76,15 @@ def _install_locators() -> bool:
     except ImportError:  # pragma: no cover - a numba without the caching module
         return False
     impl = getattr(caching, "CacheImpl", None) or getattr(caching, "_CacheImpl", None)
+    provided = [getattr(caching, name, None) for name in
+                ("UserProvidedCacheLocator", "_UserProvidedCacheLocator")]
     bases = [getattr(caching, name, None) for name in
              ("InTreeCacheLocator", "_InTreeCacheLocator")]
     wide = [getattr(caching, name, None) for name in
             ("UserWideCacheLocator", "_UserWideCacheLocator")]
     in_tree = next((b for b in bases if b is not None), None)
     user_wide = next((b for b in wide if b is not None), None)
+    user_dir = next((b for b in provided if b is not None), None)
     if impl is None or in_tree is None or user_wide is None:  # pragma: no cover
         return False
 
@@ -101,7 +104,10 @@ def _install_locators() -> bool:
 
     classes = impl._locator_classes
     if not any(getattr(c, "__name__", "").startswith("BcreMol") for c in classes):
-        impl._locator_classes = [stamped(in_tree), stamped(user_wide)] + list(classes)
+        ours = [stamped(in_tree), stamped(user_wide)]
+        if user_dir is not None:        # NUMBA_CACHE_DIR, when set, comes first
+            ours.insert(0, stamped(user_dir))
+        impl._locator_classes = ours + list(classes)
     return True
 
 
@@ -123,8 +129,11 @@ def jit(fn=None, **options):
 
 
 def _marker() -> Path | None:
-    for folder in (_HERE / "__pycache__",
-                   Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "bcre-mol"):
+    folders = [_HERE / "__pycache__",
+               Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "bcre-mol"]
+    if numba.config.CACHE_DIR:          # NUMBA_CACHE_DIR: the cache and its marker there
+        folders.insert(0, Path(numba.config.CACHE_DIR) / "bcre-mol")
+    for folder in folders:
         try:
             folder.mkdir(parents=True, exist_ok=True)
             if os.access(folder, os.W_OK):

@@ -118,3 +118,23 @@ def test_rhs_allocates_nothing_per_call():
     peak = tracemalloc.get_traced_memory()[1]
     tracemalloc.stop()
     assert peak < 1e4, peak          # bytes: a state is 320 kB
+
+
+def test_first_run_with_an_empty_cache_compiles_once_and_says_so(tmp_path):
+    """With ``NUMBA_CACHE_DIR`` a new folder, a run compiles into it and says so in one
+    line on stderr; the next process finds the kernels there and says nothing."""
+    cache = tmp_path / "numba-cache"
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(cache)}
+    env.pop("NUMBA_DISABLE_JIT", None)
+    lines = []
+    for k in range(2):
+        p = subprocess.run([sys.executable, "-m", "bcre_mol", "run", "--quiet",
+                            "--set", "grid.cells=40", "--set", "time.t_end=0.1",
+                            "-o", str(tmp_path / f"run{k}.nc")],
+                           capture_output=True, text=True, env=env, cwd=tmp_path,
+                           timeout=600)
+        assert p.returncode == 0, p.stderr
+        lines.append([line for line in p.stderr.splitlines() if line.strip()])
+    assert len(lines[0]) == 1 and "compiling" in lines[0][0], lines[0]
+    assert lines[1] == []
+    assert list(cache.rglob("*.nbi")) and list(cache.rglob("*.nbc"))
