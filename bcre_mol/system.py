@@ -59,6 +59,10 @@ LIMITER_THRESHOLD = 5.0
 #: noise level of the smooth limiters' positivity cap (the default absolute tolerance)
 POSITIVITY_FLOOR = 1e-9
 
+#: half-bandwidths by structure (variant, stencil reach, ghost kinds): read off a
+#: 16-cell copy once per process (~1 ms, a fifth of a 400-cell run)
+_BANDWIDTHS: dict = {}
+
 _LEFT = {"wall": K.LEFT_WALL, "inflow": K.LEFT_INFLOW, "periodic": K.LEFT_PERIODIC}
 _RIGHT = {"outflow": K.RIGHT_OUTFLOW, "wall": K.RIGHT_WALL, "periodic": K.RIGHT_PERIODIC}
 _SLOPE = {"upwind": K.SLOPE_UPWIND, "central": K.SLOPE_CENTRAL}
@@ -324,13 +328,19 @@ class SemiDiscreteSystem:
                 or self.ghost_R.left == "periodic" or self.ghost_S.left == "periodic"):
             a = self.assembler
             return a.lower, a.upper
-        kw = dict(self._init_kwargs)
-        g = self.grid
-        kw.update(grid=UniformGrid(g.x_min, g.x_max, small_n),
-                  ghost_R=replace(self.ghost_R, n=small_n),
-                  ghost_S=replace(self.ghost_S, n=small_n), source_R=None, source_S=None)
-        a = SemiDiscreteSystem(**kw).assembler
-        return a.lower, a.upper
+        used, qout = self._structure
+        key = (self.variant, frozenset(used), tuple((b, frozenset(m)) for b, m in
+                                                     sorted(qout.items())),
+               replace(self.ghost_R, n=small_n), replace(self.ghost_S, n=small_n))
+        band = _BANDWIDTHS.get(key)
+        if band is None:
+            kw = dict(self._init_kwargs)
+            g = self.grid
+            kw.update(grid=UniformGrid(g.x_min, g.x_max, small_n), ghost_R=key[3],
+                      ghost_S=key[4], source_R=None, source_S=None)
+            a = SemiDiscreteSystem(**kw).assembler
+            band = _BANDWIDTHS[key] = (a.lower, a.upper)
+        return band
 
     def jacobian(self, t: float, y: np.ndarray, JJ: np.ndarray) -> None:
         """Write the analytic Jacobian ``df/dy`` into ``JJ`` (CSC data of :meth:`pattern`)."""
