@@ -71,10 +71,18 @@ def _config(example: str | None, overrides: dict):
 class _CvodeProbe:
     """CVODE's own counters (error-test, convergence and constraint failures, order),
     which scikit-sundae does not expose, read through ctypes from the solver memory.
-    Diagnostics only: validated against the driver's step count, else dropped."""
+    Diagnostics only: validated against the driver's step count, else dropped.  The
+    driver restarts CVODE when it lowers the BDF order: the counters of every solver
+    are summed, and only the current one is kept alive (holding the earlier ones would
+    add their memory to the peak RSS that the table reports)."""
+
+    COUNTERS = ("NumSteps", "NumErrTestFails", "NumNonlinSolvIters",
+                "NumNonlinSolvConvFails", "NumLinSolvSetups", "NumJacEvals",
+                "NumConstraintFails")
 
     def __init__(self):
         self.solvers = []
+        self.done = {}                  # counters of the solvers already replaced
         try:
             import ctypes
             import glob
@@ -88,6 +96,10 @@ class _CvodeProbe:
             original = cv.CVODE
 
             def factory(*args, **kwargs):
+                if self.solvers:        # a restart: keep its counts, let it go
+                    for name, value in self._read(self.solvers.pop()).items():
+                        if name != "LastOrder":
+                            self.done[name] = self.done.get(name, 0) + value
                 solver = original(*args, **kwargs)
                 self.solvers.append(solver)
                 return solver
@@ -96,23 +108,27 @@ class _CvodeProbe:
         except Exception:  # pragma: no cover - diagnostics are optional
             self.lib = None
 
+    def _read(self, solver) -> dict:
+        ct = self.ctypes
+        inner = solver._CVODE__CVODE
+        mem = ct.c_void_p(ct.c_void_p.from_address(id(inner) + 24).value)
+        out = {}
+        for name in self.COUNTERS:
+            v = ct.c_long(0)
+            if getattr(self.lib, "CVodeGet" + name)(mem, ct.byref(v)) == 0:
+                out[name] = v.value
+        q = ct.c_int(0)
+        self.lib.CVodeGetLastOrder(mem, ct.byref(q))
+        out["LastOrder"] = q.value
+        return out
+
     def stats(self, steps: int) -> dict:
         if self.lib is None or not self.solvers:
             return {}
         try:
-            ct = self.ctypes
-            inner = self.solvers[-1]._CVODE__CVODE
-            mem = ct.c_void_p(ct.c_void_p.from_address(id(inner) + 24).value)
-            out = {}
-            for name in ("NumSteps", "NumErrTestFails", "NumNonlinSolvIters",
-                         "NumNonlinSolvConvFails", "NumLinSolvSetups", "NumJacEvals",
-                         "NumConstraintFails"):
-                v = ct.c_long(0)
-                if getattr(self.lib, "CVodeGet" + name)(mem, ct.byref(v)) == 0:
-                    out[name] = v.value
-            q = ct.c_int(0)
-            self.lib.CVodeGetLastOrder(mem, ct.byref(q))
-            out["LastOrder"] = q.value
+            out = self._read(self.solvers[-1])
+            for name, value in self.done.items():
+                out[name] = out.get(name, 0) + value
             if out.get("NumSteps") != steps:
                 return {}
             return out
