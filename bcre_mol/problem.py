@@ -167,4 +167,5 @@ def build_problem(cfg: Config) -> Problem:
         if source is not None:
             source(t0)
     system.set_reference(S)          # the state holds the change of S from here
+    system.warm_up()
     return Problem(cfg, grid, params, system, system.pack(R, S), t_out)

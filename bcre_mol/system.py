@@ -151,7 +151,6 @@ class SemiDiscreteSystem:
         for name, fn in (("R", source_R), ("S", source_S)):
             if fn is not None:
                 self._source_view(name)[:] = fn(0.0)
-        self._warm_up()
 
     # ------------------------------------------------------------- packing
     def _pack(self):
@@ -245,8 +244,11 @@ class SemiDiscreteSystem:
                     qslot.append(-1)
         return slot, qslot, nused
 
-    def _warm_up(self) -> None:
-        """Load (or, on a first run, compile) the right-hand side before the clock starts."""
+    def warm_up(self) -> None:
+        """Load (or, on a first run, compile) the right-hand side and the diagnostics
+        before the clock starts.  Not done on construction: the small structural copies
+        (bandwidths, memory estimates) never run, and a copy without sources is another
+        compiled variant."""
         announce_compilation()
         y = self.pack(np.zeros(self.n), np.zeros(self.n))
         self.diagnostics(y)
