@@ -104,20 +104,33 @@ def test_kernel_stamp_follows_every_source(tmp_path, monkeypatch):
 
 def test_rhs_allocates_nothing_per_call():
     """The compiled right-hand side writes in place: repeated calls allocate no array of
-    the state's size (tracemalloc sees numpy's allocations)."""
+    the state's size (tracemalloc sees numpy's allocations).
+
+    tracemalloc counts every thread of the process, and the test session's dask cluster
+    (the ``dask_client`` fixture) keeps an event loop and worker watchers running here,
+    which allocate tens of kB now and then.  The bound is therefore a sixteenth of the
+    state (200 kB at 2 x 10^5 cells): a temporary of one field (1.6 MB) fails it, that
+    background noise (46 kB seen) does not.  The collector runs before and is off during
+    the count, so that no finaliser of an earlier test runs inside it."""
+    import gc
     import tracemalloc
 
-    pb = build_problem(bcre_mol.load_config(None).with_overrides({"grid.cells": 20000}))
+    pb = build_problem(bcre_mol.load_config(None).with_overrides({"grid.cells": 200_000}))
     f = pb.system.rhs_function()
     y = pb.y0.copy()
     ydot = np.empty_like(y)
     f(0.0, y, ydot)
-    tracemalloc.start()
-    for _ in range(5):
-        f(0.0, y, ydot)
-    peak = tracemalloc.get_traced_memory()[1]
-    tracemalloc.stop()
-    assert peak < 1e4, peak          # bytes: a state is 320 kB
+    gc.collect()
+    gc.disable()
+    try:
+        tracemalloc.start()
+        for _ in range(5):
+            f(0.0, y, ydot)
+        peak = tracemalloc.get_traced_memory()[1]
+        tracemalloc.stop()
+    finally:
+        gc.enable()
+    assert peak < y.nbytes / 16, (peak, y.nbytes)
 
 
 def test_first_run_with_an_empty_cache_compiles_once_and_says_so(tmp_path):
