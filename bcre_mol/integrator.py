@@ -118,7 +118,7 @@ class IntegrationResult:
             raise ValueError(f"status {self.status!r}: must be one of {STATUSES}")
 
 
-class _Unconstrained(float):
+class _Unconstrained(int):
     """The constraint type 0 ("no constraint"), in a form scikit-sundae accepts.
 
     scikit-sundae 1.2 allocates CVODE's constraints vector with ``N_VNew_Serial``
@@ -126,16 +126,19 @@ class _Unconstrained(float):
     holds whatever was in memory: random constraints on ``S`` and the mass states,
     or CVODE's "illegal values in constraints vector" (seen here, run to run).  So
     every index must be listed; but its validator admits only -2, -1, 1, 2.  This
-    float equals 1 for that membership test and is stored as 0.0.
+    integer is 1 for that membership test (compared in C, with no Python-level
+    ``__eq__``: the test runs once per unknown on every solver created) and converts
+    to 0.0 when scikit-sundae stores it into the vector.
     """
 
     def __new__(cls):
-        return super().__new__(cls, 0.0)
+        return super().__new__(cls, 1)
 
-    def __eq__(self, other):
-        return other == 1 or float.__eq__(self, other)
+    def __float__(self) -> float:
+        return 0.0
 
-    __hash__ = float.__hash__
+    def __repr__(self) -> str:
+        return "_UNCONSTRAINED"
 
 
 _UNCONSTRAINED = _Unconstrained()
