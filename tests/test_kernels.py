@@ -106,12 +106,13 @@ def test_rhs_allocates_nothing_per_call():
     """The compiled right-hand side writes in place: repeated calls allocate no array of
     the state's size (tracemalloc sees numpy's allocations).
 
-    tracemalloc counts every thread of the process, and the test session's dask cluster
-    (the ``dask_client`` fixture) keeps an event loop and worker watchers running here,
-    which allocate tens of kB now and then.  The bound is therefore a sixteenth of the
-    state (200 kB at 2 x 10^5 cells): a temporary of one field (1.6 MB) fails it, that
-    background noise (46 kB seen) does not.  The collector runs before and is off during
-    the count, so that no finaliser of an earlier test runs inside it."""
+    tracemalloc counts every thread of the process, and the dask cluster that the
+    ``dask_client`` fixture keeps for the whole test run has an event loop and worker
+    watchers running here, which allocate tens of kB now and then.  The bound is
+    therefore a sixteenth of the state (200 kB at 2 x 10^5 cells): a temporary of one
+    field (1.6 MB) fails it, that background noise (46 kB seen) does not.  The
+    collector runs before and is off during the count, so that no finaliser of an
+    earlier test runs inside it."""
     import gc
     import tracemalloc
 
