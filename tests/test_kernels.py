@@ -102,36 +102,40 @@ def test_kernel_stamp_follows_every_source(tmp_path, monkeypatch):
     assert jitmod.kernel_stamp() != before
 
 
+_ALLOCATION_PROBE = """
+import json, tracemalloc
+import numpy as np
+import bcre_mol
+from bcre_mol.problem import build_problem
+pb = build_problem(bcre_mol.load_config(None).with_overrides({"grid.cells": 100_000}))
+f = pb.system.rhs_function()
+y = pb.y0.copy()
+ydot = np.empty_like(y)
+f(0.0, y, ydot)
+tracemalloc.start()
+for _ in range(5):
+    f(0.0, y, ydot)
+peak = tracemalloc.get_traced_memory()[1]
+tracemalloc.stop()
+print(json.dumps({"peak": peak, "state": y.nbytes}))
+"""
+
+
 def test_rhs_allocates_nothing_per_call():
     """The compiled right-hand side writes in place: repeated calls allocate no array of
     the state's size (tracemalloc sees numpy's allocations).
 
-    tracemalloc counts every thread of the process, and the dask cluster that the
-    ``dask_client`` fixture keeps for the whole test run has an event loop and worker
-    watchers running here, which allocate tens of kB now and then.  The bound is
-    therefore a sixteenth of the state (200 kB at 2 x 10^5 cells): a temporary of one
-    field (1.6 MB) fails it, that background noise (46 kB seen) does not.  The
-    collector runs before and is off during the count, so that no finaliser of an
-    earlier test runs inside it."""
-    import gc
-    import tracemalloc
-
-    pb = build_problem(bcre_mol.load_config(None).with_overrides({"grid.cells": 200_000}))
-    f = pb.system.rhs_function()
-    y = pb.y0.copy()
-    ydot = np.empty_like(y)
-    f(0.0, y, ydot)
-    gc.collect()
-    gc.disable()
-    try:
-        tracemalloc.start()
-        for _ in range(5):
-            f(0.0, y, ydot)
-        peak = tracemalloc.get_traced_memory()[1]
-        tracemalloc.stop()
-    finally:
-        gc.enable()
-    assert peak < y.nbytes / 16, (peak, y.nbytes)
+    Measured in a fresh process: tracemalloc counts every thread of its process, and
+    the dask cluster that the ``dask_client`` fixture keeps for the whole test run has
+    an event loop and worker watchers in this one, which allocate tens to hundreds of
+    kB at times (46 and 290 kB seen).  The bound, a sixteenth of the state (100 kB at
+    10^5 cells), fails on any temporary of one field (800 kB)."""
+    out = subprocess.run([sys.executable, "-c", _ALLOCATION_PROBE], capture_output=True,
+                         text=True, timeout=300, cwd=ROOT)
+    assert out.returncode == 0, out.stderr[-2000:]
+    got = json.loads(out.stdout.strip().splitlines()[-1])
+    assert got["state"] == 16 * 100_000 + 8 * 3
+    assert got["peak"] < got["state"] / 16, got
 
 
 def test_first_run_with_an_empty_cache_compiles_once_and_says_so(tmp_path):
