@@ -98,3 +98,23 @@ def test_tiny_ladder_error_falls_under_refinement_and_unknown_schemes_are_skippe
     assert errors[0] > errors[1] > errors[2]
     assert errors[0] / errors[2] > 2.0
     assert errors[2] > 2 * ref["half_grid_error"]   # the reference is finer than the runs
+
+
+def _solver_setup():
+    spec = importlib.util.spec_from_file_location(
+        "solver_setup", os.path.join(HERE, "..", "benchmarks", "solver_setup.py"))
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_solver_setup_measures_both_solvers_and_refuses_bad_sizes(capsys):
+    ss = _solver_setup()
+    m = ss.measure(16, repeats=1, run=True)
+    assert m["cells"] == 16 and set(m) == {"cells", "driver_s", "plain_s", "run_s"}
+    assert all(m[k] > 0 for k in ("driver_s", "plain_s", "run_s"))
+    assert "run_s" not in ss.measure(16, repeats=1, run=False)
+    assert ss.main(["--sizes", "16,x"]) == 2
+    assert ss.main(["--sizes", "2"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 2 and all(line.startswith("--sizes") for line in err), err
