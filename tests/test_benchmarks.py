@@ -11,10 +11,18 @@ import numpy as np
 import pytest
 
 HERE = os.path.dirname(os.path.abspath(__file__))
-_spec = importlib.util.spec_from_file_location(
-    "work_precision", os.path.join(HERE, "..", "benchmarks", "work_precision.py"))
-wp = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(wp)
+
+
+def _benchmark(name: str):
+    """A script of ``benchmarks/`` (not a package) imported as a module."""
+    spec = importlib.util.spec_from_file_location(
+        name, os.path.join(HERE, "..", "benchmarks", f"{name}.py"))
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+wp = _benchmark("work_precision")
 
 
 def _pt(wall, error, method="a", family="bcre-mol", cells=100, tol=1e-6):
@@ -100,16 +108,8 @@ def test_tiny_ladder_error_falls_under_refinement_and_unknown_schemes_are_skippe
     assert errors[2] > 2 * ref["half_grid_error"]   # the reference is finer than the runs
 
 
-def _solver_setup():
-    spec = importlib.util.spec_from_file_location(
-        "solver_setup", os.path.join(HERE, "..", "benchmarks", "solver_setup.py"))
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
-
-
 def test_solver_setup_measures_both_solvers_and_refuses_bad_sizes(capsys):
-    ss = _solver_setup()
+    ss = _benchmark("solver_setup")
     m = ss.measure(16, repeats=1, run=True)
     assert m["cells"] == 16 and set(m) == {"cells", "driver_s", "plain_s", "run_s"}
     assert all(m[k] > 0 for k in ("driver_s", "plain_s", "run_s"))
