@@ -3,21 +3,58 @@
 A rolling layer ``R`` flows over a static pile ``S`` (Bouchaud, Cates, Ravi &
 Edwards 1994; Alamino & Prado).  The equations are discretised by finite volumes
 (:mod:`discretisation`) and integrated by SUNDIALS CVODE (BDF) through
-scikit-sundae.  Start with :func:`simulate`; read results with :func:`open_dataset`.
+scikit-sundae.  Start with :func:`run` (a config to a Dataset, or to a file with
+checkpoints and interrupts) or :func:`simulate` (a config to a Dataset); read results
+with :func:`open_dataset`.
 
 The model, its discretisation and the output are described in the repository's
 ``docs/model.md``, every config key in ``docs/config.md``.
+
+The names below are imported when first used (PEP 562), so that ``import bcre_mol``
+and the command line's ``--help`` do not load the solver, xarray or the compiled
+kernels.
 """
-from .config import Config, load_config
-from .errors import ConfigError
-from .output import open_dataset
-from .simulation import IntegrationError, simulate
+from __future__ import annotations
 
-try:  # pragma: no cover - metadata is there once installed
-    from importlib.metadata import version as _version
-    __version__ = _version("bcre-mol")
-except Exception:  # pragma: no cover
-    __version__ = "0.0.0+unknown"
+import importlib
+from typing import TYPE_CHECKING, Any
 
-__all__ = ["simulate", "load_config", "Config", "ConfigError", "IntegrationError",
-           "open_dataset", "__version__"]
+#: public name -> the module that defines it
+_EXPORTS = {
+    "run": "pipeline",
+    "simulate": "pipeline",
+    "IntegrationError": "pipeline",
+    "RunResult": "pipeline",
+    "load_config": "config",
+    "Config": "config",
+    "ConfigError": "errors",
+    "open_dataset": "output",
+}
+
+__all__ = [*_EXPORTS, "__version__"]
+
+if TYPE_CHECKING:  # pragma: no cover - for type checkers and editors
+    from .config import Config, load_config
+    from .errors import ConfigError
+    from .output import open_dataset
+    from .pipeline import IntegrationError, RunResult, run, simulate
+
+
+def __getattr__(name: str) -> Any:
+    if name in _EXPORTS:
+        value = getattr(importlib.import_module(f".{_EXPORTS[name]}", __name__), name)
+        globals()[name] = value
+        return value
+    if name == "__version__":
+        from importlib.metadata import PackageNotFoundError, version
+        try:
+            value = version("bcre-mol")
+        except PackageNotFoundError:  # pragma: no cover - a source tree, not installed
+            value = "0.0.0+unknown"
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(__all__))

@@ -28,15 +28,17 @@ from __future__ import annotations
 
 import argparse
 import math
-import os
-import re
 import shlex
 import sys
 from importlib.metadata import entry_points
 from pathlib import Path
 
-from .errors import ConfigError
+from . import examples
+from .config import parse_set_option, slug
+from .errors import ConfigError, one_line
 from .runcontrol import DEFAULT_CHECKPOINT_EVERY
+
+DEFAULT_EXAMPLE = examples.DEFAULT
 
 PROG = "bcre-mol"
 
@@ -49,27 +51,9 @@ class _Parser(argparse.ArgumentParser):
         raise SystemExit(2)
 
 
-def slug(text: str) -> str:
-    """``text`` as a file name without spaces: every run of characters other than ASCII
-    letters, digits, ``.``, ``_`` and ``-`` becomes one ``-``; ``bcre-mol`` if nothing is
-    left. ``slug("avalanche on a heap")`` is ``"avalanche-on-a-heap"``."""
-    name = re.sub(r"[^A-Za-z0-9._-]+", "-", text).strip("-.")
-    return name or PROG
-
-
-def _default_output(source) -> Path:
-    """``<name>.nc`` in the current folder for the config ``source`` (see module doc)."""
-    return Path(f"{slug(Path(source).stem)}.nc")
-
-
-def _resolve_config(arg: str | None):
-    """A config file path, or the name of a bundled example, or the default example."""
-    from . import examples
-    if arg is None:
-        return examples.example_path(examples.DEFAULT)
-    if not os.path.exists(arg) and arg in examples.list_examples():
-        return examples.example_path(arg)
-    return Path(arg)
+def _default_output(config: str | None) -> Path:
+    """``<name>.nc`` in the current folder for a config argument (see module doc)."""
+    return Path(f"{slug(Path(config or DEFAULT_EXAMPLE).stem)}.nc")
 
 
 def _command_line(args) -> str:
@@ -77,135 +61,65 @@ def _command_line(args) -> str:
     return shlex.join([PROG, *getattr(args, "argv", [])])
 
 
-class _Progress:
-    """tqdm bar over simulated time, with the solver's step count."""
-
-    def __init__(self, t0: float, t_end: float, enabled: bool):
-        self.bar = None
-        if enabled:
-            from tqdm import tqdm
-            self.bar = tqdm(total=t_end - t0, unit="t", file=sys.stderr, dynamic_ncols=True,
-                            bar_format="{l_bar}{bar}| t={n:.4g}/{total:.4g} [{elapsed}<{remaining}]{postfix}")
-        self.t0 = t0
-        self.last = t0
-
-    def __call__(self, t: float, steps: int) -> None:
-        if self.bar is not None:
-            self.bar.update(t - self.last)
-            self.last = t
-            if steps % 20 == 0:
-                self.bar.set_postfix_str(f"steps={steps}", refresh=False)
-
-    def close(self):
-        if self.bar is not None:
-            self.bar.close()
+def _say(line: str) -> None:
+    print(f"{PROG}: {line}", file=sys.stderr, flush=True)
 
 
 def cmd_run(args) -> int:
-    from .config import load_config, parse_set_option
-    from .problem import build_problem
-    from .resources import check_memory, check_writable
-    from .runcontrol import Aborted, RunControl, exit_status, signal_name, write_result
-    from .simulation import solve
+    """``bcre-mol run``: the arguments to :func:`bcre_mol.pipeline.run`, its outcome to
+    the terminal and the exit status."""
+    from .pipeline import IntegrationError, Interrupted, OutputError, run
+    from .plotting import animate_dataset, check_animation_path, plot_dataset
+    from .resources import check_output_path, check_writable
+    from .runcontrol import Aborted
 
-    source = _resolve_config(args.config)
-    cfg = load_config(source)
-    if args.set:
-        cfg = cfg.with_overrides(dict(parse_set_option(item) for item in args.set))
-    out = Path(args.output) if args.output else _default_output(source)
+    out = Path(args.output) if args.output else _default_output(args.config)
     every = args.checkpoint_every
     if not (math.isfinite(every) and every >= 0):
         raise ConfigError(f"--checkpoint-every {every:g}: must be a number of seconds >= 0 "
                           f"(0: no checkpoints)")
-    check_writable(out, "-o")                         # before any work: refused, not lost
-    if args.plot:
-        check_writable(args.plot, "--plot")
-    if args.animate:
-        from .plotting import check_animation_path
-        check_animation_path(args.animate, "--animate")
-    check_memory(cfg)                                 # grid.cells / time.outputs too big
-    problem = build_problem(cfg)                      # every input error surfaces here
-    quiet = args.quiet or not sys.stderr.isatty()
-    bar = _Progress(float(problem.t_out[0]), float(problem.t_out[-1]), not quiet)
-
-    history = _command_line(args)
-
-    def checkpoint(res):
-        write_result(problem, res, out, history=history, extra_attrs={"message": (
-            f"checkpoint at t = {float(res.t[-1]):.6g} after {res.steps} steps; the run "
-            f"was still going (continue it with initial.from)")})
-
-    def checkpoint_failed(exc):
-        print(f"{PROG}: warning: checkpoint to {out} failed ({type(exc).__name__}: "
-              f"{' '.join(str(exc).split())}); the run goes on", file=sys.stderr)
-
-    control = RunControl(checkpoint, every=every, on_error=checkpoint_failed)
+    check_output_path(out, "-o")                      # before any work: refused, not lost
+    pictures = [(path, "--" + kind) for path, kind in ((args.plot, "plot"),
+                                                       (args.animate, "animate")) if path]
+    for path, option in pictures:
+        (check_writable if option == "--plot" else check_animation_path)(path, option)
     try:
-        with control:
-            try:
-                result = solve(problem, bar, control.monitor)
-            finally:
-                bar.close()
-            if control.signal is not None:
-                print(f"{PROG}: {signal_name(control.signal)}: writing the result so far "
-                      f"to {out} (send it again to abort)", file=sys.stderr, flush=True)
-            try:
-                ds, note = write_result(problem, result, out, history=history)
-            except Exception as exc:
-                kept = (f"the last checkpoint (t = {control.checkpoint_t:.6g}) is in {out}"
-                        if control.checkpoints else "nothing was written")
-                print(f"{PROG}: error: cannot write the result to {out} "
-                      f"({type(exc).__name__}: {' '.join(str(exc).split())}); {kept}",
-                      file=sys.stderr)
-                return 1
-    except Aborted as exc:
-        kept = (f"{out} holds the last checkpoint (t = {control.checkpoint_t:.6g})"
-                if control.checkpoints else f"{out} was not written")
-        print(f"{PROG}: {exc}: stopped at once; {kept}", file=sys.stderr)
+        ds = run(args.config or DEFAULT_EXAMPLE, output=out,
+                 overrides=dict(parse_set_option(item) for item in args.set),
+                 progress=not (args.quiet or not sys.stderr.isatty()),
+                 checkpoint_every=every, history=_command_line(args), notify=_say)
+    except Interrupted as exc:
+        _say(str(exc))
         return exc.exit_status
-    note = f"; {note}" if note else ""
-    t_last = float(ds.t[-1])
-    if control.signal is not None:       # (a signal after the last step: all is there)
-        what = "the whole result" if result.success else "the result so far"
-        print(f"{PROG}: interrupted by {signal_name(control.signal)}: {what} "
-              f"(t <= {t_last:.6g}, status '{ds.attrs['status']}') written to {out}{note}; "
-              f"continue with --set \"initial.from='{out}'\"", file=sys.stderr)
-        return exit_status(control.signal)
-    if args.plot:
-        from .plotting import plot_dataset
-        try:
-            plot_dataset(ds, args.plot)
-        except Exception as exc:
-            print(f"{PROG}: error: plot to {args.plot} failed ({type(exc).__name__}: "
-                  f"{' '.join(str(exc).split())}); the result is in {out}", file=sys.stderr)
-            return 1
-    if args.animate:
-        from .plotting import animate_dataset
-        try:
-            animate_dataset(ds, args.animate)
-        except Exception as exc:
-            print(f"{PROG}: error: animation to {args.animate} failed "
-                  f"({type(exc).__name__}: {' '.join(str(exc).split())}); the result is in "
-                  f"{out}", file=sys.stderr)
-            return 1
-    a = ds.attrs
-    if not result.success:
-        print(f"{PROG}: integration failed: {result.message}; partial result "
-              f"(t <= {t_last:.6g}) written to {out}{note}", file=sys.stderr)
+    except IntegrationError as exc:
+        _say(f"error: {exc}" if exc.reached_end else str(exc))
         return 1
-    if note:
-        print(f"{PROG}: error: the run reached t_end but {note[2:]} ({out})", file=sys.stderr)
+    except OutputError as exc:
+        _say(f"error: {exc}")
         return 1
+    except Aborted as exc:
+        _say(f"{exc}: stopped at once; {exc.kept}")
+        return exc.exit_status
+    written = [str(out)]
+    for path, option in pictures:
+        try:
+            (plot_dataset if option == "--plot" else animate_dataset)(ds, path)
+        except Exception as exc:
+            what = "plot" if option == "--plot" else "animation"
+            _say(f"error: {what} to {path} failed ({one_line(exc)}); the result is in {out}")
+            return 1
+        written.append(str(path))
     if not args.quiet:
-        print(f"wrote {out}: {int(ds.sizes['t'])} times x {int(ds.sizes['x'])} cells, "
-              f"{a['steps']} steps, {a['rhs_evals']} RHS, {a['jac_evals']} Jacobians, "
-              f"{a['wall_time_s']:.3g} s ({a['linear_solver']}), "
-              f"max |mass_error| = {float(abs(ds.mass_error).max()):.3g}")
+        a = ds.attrs
+        print(f"wrote {', '.join(written)}: {int(ds.sizes['t'])} times x "
+              f"{int(ds.sizes['x'])} cells, {a['steps']} steps, {a['rhs_evals']} RHS "
+              f"evaluations, {a['jac_evals']} Jacobians ({a['linear_solver']}), "
+              f"{a['wall_time_s']:.3g} s, max |mass_error| = "
+              f"{float(abs(ds.mass_error).max()):.3g}")
     return 0
 
 
 def cmd_examples(args) -> int:
-    from . import examples
     for name in examples.list_examples():
         first = next((ln.lstrip("# ").strip() for ln in examples.example_text(name).splitlines()
                       if ln.startswith("#")), "")
@@ -214,7 +128,6 @@ def cmd_examples(args) -> int:
 
 
 def cmd_example(args) -> int:
-    from . import examples
     sys.stdout.write(examples.example_text(args.name))
     return 0
 

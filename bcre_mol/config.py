@@ -16,12 +16,14 @@ from __future__ import annotations
 import copy
 import math
 import os
+import re
 import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 from types import MappingProxyType
 from typing import Any, Mapping
 
+from bcre_mol import examples
 from bcre_mol.errors import ConfigError
 from bcre_mol.expressions import compile_expression
 
@@ -660,6 +662,28 @@ class Config:
             return MappingProxyType(copy.deepcopy(value))
         return value
 
+    def __getattr__(self, name: str):
+        """A section as an object with attributes (``cfg.grid.cells``); ``initial.from``
+        is ``cfg.initial.restart``."""
+        data = object.__getattribute__(self, "data")
+        if name not in data:
+            raise AttributeError(name)
+        value = data[name]
+        if not isinstance(value, dict):
+            return value
+        values = dict(value)
+        if name == "initial":
+            values = {k: values.get(k) for k in ("S", "h", "R", "r")} | {
+                "restart": values.get("from")}
+        if name == "source":
+            values = {k: values.get(k) for k in ("R", "S")}
+        if name == "solver":
+            values.setdefault("max_order", None)
+        if name == "time" and isinstance(values["outputs"], list):
+            values["outputs"] = tuple(values["outputs"])
+        from types import SimpleNamespace
+        return SimpleNamespace(**values)
+
     def get(self, dotted: str, default: Any = None) -> Any:
         """The value at a dotted key such as ``"parameters.gamma"``, or ``default``."""
         value: Any = self.data
@@ -748,7 +772,11 @@ def _load_file(path: str | os.PathLike) -> Config:
     try:
         text = Path(path).read_text(encoding="utf-8")
     except FileNotFoundError:
-        raise ConfigError(f"config file '{shown}' not found") from None
+        names = examples.list_examples()
+        if shown in names:
+            return _load_file(examples.example_path(shown))
+        raise ConfigError(f"config file '{shown}' not found, nor a bundled example of that "
+                          f"name (examples: {', '.join(names)})") from None
     except IsADirectoryError:
         raise ConfigError(f"config file '{shown}' is a directory") from None
     except UnicodeDecodeError as exc:
@@ -804,3 +832,10 @@ def parse_set_option(item: str) -> tuple[str, Any]:
     if list(parsed) != ["v"]:  # the value smuggled in more TOML: take it literally
         return key, text.strip()
     return key, parsed["v"]
+
+
+def slug(text: str) -> str:
+    """``text`` as a file name without spaces: every run of characters other than ASCII
+    letters, digits, ``.``, ``_`` and ``-`` becomes one ``-``; ``bcre-mol`` if nothing is
+    left. ``slug("avalanche on a heap")`` is ``"avalanche-on-a-heap"``."""
+    return re.sub(r"[^A-Za-z0-9._-]+", "-", text).strip("-.") or "bcre-mol"

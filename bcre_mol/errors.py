@@ -1,4 +1,4 @@
-"""The one exception type for bad user input."""
+"""The exceptions of a run, and the one-line form of any exception for messages."""
 
 
 class ConfigError(ValueError):
@@ -11,3 +11,9 @@ class ConfigError(ValueError):
 
     def __init__(self, message: str):
         super().__init__(" ".join(str(message).split()))
+
+
+def one_line(exc: BaseException) -> str:
+    """``"TypeName: message"`` on one line (``"TypeName"`` when there is no message)."""
+    text = " ".join(str(exc).split())
+    return f"{type(exc).__name__}: {text}" if text else type(exc).__name__

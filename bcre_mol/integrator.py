@@ -27,6 +27,7 @@ stops a run and what is saved when is the caller's business (signals, checkpoint
 from __future__ import annotations
 
 import time as _time
+import warnings
 from dataclasses import dataclass, field
 from collections.abc import Sequence
 from typing import Callable
@@ -221,6 +222,112 @@ class _Preconditioner:
         zvec[:] = self.lu.solve(np.asarray(rvec))
 
 
+def cvode_options(size: int, counted: _Counted, *, linear_solver: str,
+                  pattern: sp.spmatrix | None, bandwidth: tuple[int, int] | None,
+                  rtol: float, atol: float | np.ndarray, nonnegative, max_steps: int,
+                  method: str, max_order: int | None, **extra) -> dict:
+    """The keyword arguments of ``sksundae.cvode.CVODE`` for one run: tolerances, the
+    method and its order cap, the constraints and the linear solver (module doc).  With
+    ``band`` neither ``jacfn`` nor ``sparsity`` is passed (scikit-sundae would allocate
+    an ``N x N`` array); ``gmres`` is preconditioned when ``counted`` has a Jacobian and
+    ``pattern`` is given."""
+    if method not in METHODS:
+        raise ValueError(f"unknown method {method!r}; allowed {tuple(METHODS)}")
+    opts = dict(method=METHODS[method], rtol=rtol, atol=atol,
+                max_num_steps=max(int(max_steps), 1))
+    if max_order is not None:
+        opts["max_order"] = int(max_order)
+    if nonnegative is not None and len(nonnegative):
+        opts.update(constraint_options(size, nonnegative))
+    if linear_solver == "band":
+        if bandwidth is None:
+            raise ValueError("the band solver needs the bandwidths")
+        opts.update(linsolver="band", lband=int(bandwidth[0]), uband=int(bandwidth[1]))
+    elif linear_solver == "sparse":
+        if pattern is None:
+            raise ValueError("the sparse solver needs the sparsity pattern")
+        opts.update(linsolver="sparse", sparsity=sp.csc_matrix(pattern))
+        if counted.jac_fn is not None:
+            opts["jacfn"] = counted.jac
+    elif linear_solver == "gmres":
+        opts.update(linsolver="gmres", krylov_dim=extra.pop("krylov_dim", 20))
+        if counted.jac_fn is not None and pattern is not None:
+            from sksundae.cvode import CVODEPrecond
+            pre = _Preconditioner(counted, pattern)
+            opts["precond"] = CVODEPrecond(pre.setup, pre.solve, side="left")
+    else:
+        raise ValueError(f"unknown linear solver {linear_solver!r}; allowed {LINEAR_SOLVERS}")
+    opts.update(extra)
+    return opts
+
+
+class OrderControl:
+    """The automatic BDF order cap of a run (:func:`order_cap`, :func:`trapped`).
+
+    ``cap`` is the current cap (``None``: CVODE's own maximum, never changed),
+    ``caps`` every cap used, in order.  :meth:`after_step` is told of every step and
+    returns the lower cap to restart CVODE with, or ``None`` to go on.  With
+    ``oscillation_rate`` ``None`` (or a fixed cap) it never lowers the cap.
+    """
+
+    def __init__(self, cap: int | None, oscillation_rate: Callable | None):
+        self.adaptive = cap is None and oscillation_rate is not None
+        self.cap = BDF_ORDERS[0] if self.adaptive else cap
+        self.caps = [self.cap] if self.cap is not None else []
+        self.oscillation_rate = oscillation_rate
+        self.rate, self.rate_at, self.rate_t = 0.0, -1, 0.0
+        self.restarted_at, self.best_h = 0, 0.0     # the trap test's windows
+
+    def after_step(self, t: float, h: float, y: np.ndarray, steps: int) -> int | None:
+        if not self.adaptive or self.cap <= BDF_ORDERS[-1]:
+            return None
+        cap = lower = self.cap
+        if steps - self.rate_at >= RATE_EVERY or self.rate_at < 0:
+            if self.rate_at >= self.restarted_at + RATE_EVERY:     # a settled window
+                mean_h = (t - self.rate_t) / (steps - self.rate_at)
+                self.best_h = max(self.best_h, mean_h)
+                if trapped(mean_h * self.rate, mean_h / self.best_h, cap):
+                    lower = BDF_ORDERS[BDF_ORDERS.index(cap) + 1]
+            self.rate, self.rate_at, self.rate_t = (float(self.oscillation_rate(t, y)),
+                                                    steps, t)
+        lower = min(lower, order_cap(h * self.rate, cap))
+        if lower >= cap:
+            return None
+        self.cap = lower
+        self.caps.append(lower)
+        self.restarted_at, self.best_h = steps, 0.0
+        return lower
+
+
+class _Outputs:
+    """Every output time reached, in one preallocated array (no list + concatenation),
+    and the current state."""
+
+    def __init__(self, t_out: np.ndarray, y0: np.ndarray):
+        self.Y = np.empty((t_out.size, y0.size))
+        self.Y[0] = y0
+        self.ts = [float(t_out[0])]
+        self.t_now, self.y_now = float(t_out[0]), y0
+
+    def reached(self, t: float) -> None:
+        self.Y[len(self.ts)] = self.y_now
+        self.ts.append(float(t))
+
+    def arrays(self, complete: bool) -> tuple[np.ndarray, np.ndarray]:
+        """``(t, y)``: the outputs reached plus, unless ``complete`` or not later, the
+        current state.  No copy: the current state goes into the row of the next output
+        time (overwritten when the run goes on), so ``y`` is a read-only view."""
+        k = len(self.ts)
+        if not complete and self.t_now > self.ts[-1]:
+            self.Y[k] = self.y_now
+            t, y = np.append(np.asarray(self.ts), self.t_now), self.Y[:k + 1]
+        else:
+            t, y = np.asarray(self.ts), self.Y[:k]
+        y = y.view()
+        y.flags.writeable = False
+        return t, y
+
+
 def integrate(rhs: Callable, y0: np.ndarray, t_out: np.ndarray, *,
               jac: Callable | None = None, pattern: sp.spmatrix | None = None,
               bandwidth: tuple[int, int] | None = None, linear_solver: str = "sparse",
@@ -230,7 +337,7 @@ def integrate(rhs: Callable, y0: np.ndarray, t_out: np.ndarray, *,
               monitor: Callable[[float, int, Callable[[], IntegrationResult]], bool]
               | None = None, method: str = "bdf", max_order: int | None = None,
               oscillation_rate: Callable[[float, np.ndarray], float] | None = None,
-              **cvode_options) -> IntegrationResult:
+              **cvode_extra) -> IntegrationResult:
     """Integrate ``dy/dt = rhs(t, y)`` from ``t_out[0]`` through every ``t_out``.
 
     ``rhs(t, y, ydot)`` and ``jac(t, y, JJ)`` write in place.  ``nonnegative``
@@ -248,43 +355,22 @@ def integrate(rhs: Callable, y0: np.ndarray, t_out: np.ndarray, *,
     ``method``: ``"bdf"`` or ``"adams"``; ``max_order`` caps the method's order.  With
     BDF and no ``max_order``, ``oscillation_rate(t, y)`` (an estimate of the largest
     imaginary part of the Jacobian's eigenvalues, ``|v| / dx`` for advection) lets the
-    driver choose the cap: see :func:`order_cap`.
+    driver choose the cap (:class:`OrderControl`).
+
+    ``jac_evals`` counts the Jacobians the linear solver used: CVODE's own count for
+    ``band`` (its difference quotients) and ``sparse``, the analytic evaluations for
+    the preconditioner of ``gmres``.
     """
-    from sksundae.cvode import CVODE, CVODEPrecond
+    from sksundae.cvode import CVODE
 
     t_out = np.asarray(t_out, float)
     y0 = np.asarray(y0, float)
     counted = _Counted(rhs, jac)
-    if method not in METHODS:
-        raise ValueError(f"unknown method {method!r}; allowed {METHODS}")
-    opts = dict(method=METHODS[method], rtol=rtol, atol=atol,
-                max_num_steps=max(int(max_steps), 1))
-    adaptive = method == "bdf" and max_order is None and oscillation_rate is not None
-    cap = BDF_ORDERS[0] if adaptive else max_order
-    if cap is not None:
-        opts["max_order"] = int(cap)
-    if nonnegative is not None and len(nonnegative):
-        opts.update(constraint_options(y0.size, nonnegative))
-    if linear_solver == "band":
-        if bandwidth is None:
-            raise ValueError("the band solver needs the bandwidths")
-        opts.update(linsolver="band", lband=int(bandwidth[0]), uband=int(bandwidth[1]))
-    elif linear_solver == "sparse":
-        if pattern is None:
-            raise ValueError("the sparse solver needs the sparsity pattern")
-        opts.update(linsolver="sparse", sparsity=sp.csc_matrix(pattern))
-        if jac is not None:
-            opts["jacfn"] = counted.jac
-    elif linear_solver == "gmres":
-        opts.update(linsolver="gmres", krylov_dim=cvode_options.pop("krylov_dim", 20))
-        if jac is not None and pattern is not None:
-            pre = _Preconditioner(counted, pattern)
-            opts["precond"] = CVODEPrecond(pre.setup, pre.solve, side="left")
-    else:
-        raise ValueError(f"unknown linear solver {linear_solver!r}; allowed {LINEAR_SOLVERS}")
-    opts.update(cvode_options)
-
-    import warnings
+    order = OrderControl(max_order, oscillation_rate if method == "bdf" else None)
+    opts = cvode_options(y0.size, counted, linear_solver=linear_solver, pattern=pattern,
+                         bandwidth=bandwidth, rtol=rtol, atol=atol, nonnegative=nonnegative,
+                         max_steps=max_steps, method=method, max_order=order.cap,
+                         **cvode_extra)
 
     def new_solver(t0: float, y_start: np.ndarray, **extra):
         with warnings.catch_warnings():
@@ -295,36 +381,22 @@ def integrate(rhs: Callable, y0: np.ndarray, t_out: np.ndarray, *,
 
     start = _time.perf_counter()
     solver = new_solver(float(t_out[0]), y0)
-    caps = [cap] if cap is not None else []
-    rate, rate_at, rate_t = 0.0, -1, 0.0
-    restarted_at, best_h = 0, 0.0        # the trap test's windows (see TRAPPED)
-    # outputs written into one preallocated array (no list + concatenation at the end)
-    Y = np.empty((t_out.size, y0.size))
-    Y[0] = y0
-    ts = [float(t_out[0])]
+    out = _Outputs(t_out, y0)
     steps, status, message = 0, "ok", "reached the final time"
-    t_now, y_now = float(t_out[0]), y0
+    cvode_jacs = [0, 0]      # Jacobians of the solvers before the current one, and of it
 
     def result(status: str, message: str) -> IntegrationResult:
-        """Every output reached plus, if later, the current state.  No copy: the
-        current state goes into the row of the next output time (overwritten when the
-        run goes on), so ``y`` is a read-only view of the output array."""
-        k = len(ts)
-        if status != "ok" and t_now > ts[-1]:
-            Y[k] = y_now
-            t, y = np.append(np.asarray(ts), t_now), Y[:k + 1]
-        else:
-            t, y = np.asarray(ts), Y[:k]
-        y = y.view()
-        y.flags.writeable = False
+        t, y = out.arrays(complete=status == "ok")
+        njac = counted.njac if linear_solver == "gmres" else sum(cvode_jacs)
         return IntegrationResult(
             t=t, y=y, success=status == "ok", status=status, message=message,
-            steps=steps, rhs_evals=counted.nrhs, jac_evals=counted.njac,
+            steps=steps, rhs_evals=counted.nrhs, jac_evals=njac,
             linear_setups=counted.nsetup, wall_time_s=_time.perf_counter() - start,
-            linear_solver=linear_solver, order_caps=tuple(caps))
+            linear_solver=linear_solver, order_caps=tuple(order.caps))
 
     def stopped() -> str:
-        return f"stopped at t = {t_now:.6g} after {steps} steps, before t_end = {t_out[-1]:.6g}"
+        return (f"stopped at t = {out.t_now:.6g} after {steps} steps, before t_end = "
+                f"{t_out[-1]:.6g}")
 
     def snapshot() -> IntegrationResult:
         # valid until the monitor returns: its last row is the live current state
@@ -332,50 +404,40 @@ def integrate(rhs: Callable, y0: np.ndarray, t_out: np.ndarray, *,
 
     try:
         for t_next in t_out[1:]:
-            while t_now < t_next:
+            while out.t_now < t_next:
                 if steps >= max_steps:
                     status = "failed"
-                    message = (f"reached solver.max_steps = {max_steps} at t = {t_now:.6g} "
-                               f"before t_end = {t_out[-1]:.6g}")
+                    message = (f"reached solver.max_steps = {max_steps} at t = "
+                               f"{out.t_now:.6g} before t_end = {t_out[-1]:.6g}")
                     break
                 res = solver.step(float(t_next), method="onestep", tstop=float(t_next))
                 if not res.success:
-                    status, message = "failed", f"CVODE failed at t = {t_now:.6g}: {res.message}"
+                    status = "failed"
+                    message = f"CVODE failed at t = {out.t_now:.6g}: {res.message}"
                     break
                 steps += 1
-                h = float(res.t) - t_now
-                t_now, y_now = float(res.t), res.y
-                if adaptive and cap > BDF_ORDERS[-1]:
-                    lower = cap
-                    if steps - rate_at >= RATE_EVERY or rate_at < 0:
-                        if rate_at >= restarted_at + RATE_EVERY:   # a settled window
-                            mean_h = (t_now - rate_t) / (steps - rate_at)
-                            best_h = max(best_h, mean_h)
-                            if trapped(mean_h * rate, mean_h / best_h, cap):
-                                lower = BDF_ORDERS[BDF_ORDERS.index(cap) + 1]
-                        rate, rate_at, rate_t = (float(oscillation_rate(t_now, y_now)),
-                                                 steps, t_now)
-                    lower = min(lower, order_cap(h * rate, cap))
-                    if lower < cap:                 # restart below the stability limit
-                        cap = lower
-                        caps.append(cap)
-                        opts["max_order"] = cap
-                        solver = None           # free it first: one solver's memory at a time
-                        solver = new_solver(t_now, y_now, first_step=0.1 * h)
-                        restarted_at, best_h = steps, 0.0
+                cvode_jacs[1] = int(res.njev)
+                h = float(res.t) - out.t_now
+                out.t_now, out.y_now = float(res.t), res.y
+                cap = order.after_step(out.t_now, h, out.y_now, steps)
+                if cap is not None:                 # restart below the stability limit
+                    opts["max_order"] = cap
+                    cvode_jacs[0] += cvode_jacs[1]
+                    cvode_jacs[1] = 0
+                    solver = None           # free it first: one solver's memory at a time
+                    solver = new_solver(out.t_now, out.y_now, first_step=0.1 * h)
                 if progress is not None:
-                    progress(t_now, steps)
-                if monitor is not None and monitor(t_now, steps, snapshot):
+                    progress(out.t_now, steps)
+                if monitor is not None and monitor(out.t_now, steps, snapshot):
                     status, message = "interrupted", stopped()
                     break
             if status != "ok":
                 break
-            Y[len(ts)] = y_now
-            ts.append(float(t_next))
+            out.reached(t_next)
     except Exception as exc:       # a callback raised: keep what was computed
         text = " ".join(str(exc).split()) or type(exc).__name__
         status = "failed"
-        message = f"stopped at t = {t_now:.6g} by {type(exc).__name__}: {text}"
+        message = f"stopped at t = {out.t_now:.6g} by {type(exc).__name__}: {text}"
     except BaseException:          # KeyboardInterrupt, an abort: on to the caller
         if linear_solver == "sparse" and steps == 0:
             _set_up_before_free(solver, counted, y0.size)

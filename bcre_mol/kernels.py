@@ -37,6 +37,9 @@ from .parameters import Parameters
 from .velocity import velocity
 
 G = 2                      # ghost cells per side (MUSCL and face_second read two)
+#: fields per cell in the state, ``y[NF * i + k]`` field ``k`` of cell ``i`` (the order of
+#: :data:`bcre_mol.system.FIELDS`), then the scalar states ``Q_out, Q_in, Q_src``
+NF = 2
 
 # --- layout of the int work array ``iw`` -------------------------------------------------
 I_N, I_NRULE, I_RWIDTH = 0, 1, 2            # cells, ghost rules per field, terms per rule
@@ -80,8 +83,8 @@ def _extend_fields(y, fw, iw):
     Se = fw[iw[I_O_SE]:iw[I_O_SE] + m]
     S_ref = fw[iw[I_O_SREF]:iw[I_O_SREF] + n]
     for i in range(n):
-        Re[G + i] = y[2 * i]
-        Se[G + i] = S_ref[i] + y[2 * i + 1]
+        Re[G + i] = y[NF * i]
+        Se[G + i] = S_ref[i] + y[NF * i + 1]
     for field in range(2):
         oi = iw[I_O_RULES_R] if field == 0 else iw[I_O_RULES_S]
         of = iw[I_O_WR] if field == 0 else iw[I_O_WS]
@@ -232,12 +235,12 @@ def rhs_kernel(variant: Variant):
                 if HAS_SS:
                     dS += sS[i]
                     total += sS[i]
-                ydot[2 * i] = dR
-                ydot[2 * i + 1] = dS
+                ydot[NF * i] = dR
+                ydot[NF * i + 1] = dS
             F_prev = F
-        ydot[2 * n] = F_prev if RIGHT == RIGHT_OUTFLOW else 0.0       # Q_out
-        ydot[2 * n + 1] = F_left if LEFT == LEFT_INFLOW else 0.0      # Q_in
-        ydot[2 * n + 2] = total * dx                                  # Q_src
+        ydot[NF * n] = F_prev if RIGHT == RIGHT_OUTFLOW else 0.0       # Q_out
+        ydot[NF * n + 1] = F_left if LEFT == LEFT_INFLOW else 0.0      # Q_in
+        ydot[NF * n + 2] = total * dx                                  # Q_src
 
     return rhs
 

@@ -28,6 +28,7 @@ import datetime
 import importlib.metadata
 import os
 import pathlib
+import signal
 import tempfile
 from collections.abc import Iterator, Mapping
 from typing import Any
@@ -177,6 +178,24 @@ def build_dataset(
     return ds
 
 
+#: the signals that stop a run (held back while a temporary file is named)
+_SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+
+@contextlib.contextmanager
+def deferred_signals():
+    """Hold ``SIGINT`` and ``SIGTERM`` back for the duration of a few statements (such as
+    creating a temporary file and remembering its name); they are delivered after."""
+    if not hasattr(signal, "pthread_sigmask"):   # pragma: no cover - not on POSIX
+        yield
+        return
+    old = signal.pthread_sigmask(signal.SIG_BLOCK, _SIGNALS)
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, old)
+
+
 def _umask() -> int:
     mask = os.umask(0o022)
     os.umask(mask)
@@ -193,8 +212,6 @@ def atomic_path(path: str | os.PathLike, suffix: str) -> Iterator[pathlib.Path]:
     back while the temporary file is created and named, so that an abort by a signal
     (:class:`bcre_mol.runcontrol.Aborted`) never leaves one behind.
     """
-    from .runcontrol import deferred_signals
-
     target = pathlib.Path(path)
     target.parent.mkdir(parents=True, exist_ok=True)
     tmp = None

@@ -36,20 +36,19 @@ class Problem:
 
 def ghost_cells(cfg: Config, n: int) -> tuple[GhostCells, GhostCells]:
     """Ghost-cell builders ``(rolling, static)`` for the ``[boundary]`` of ``cfg``."""
-    b = cfg["boundary"]
-    gR = GhostCells(n, GHOSTS, ROLLING_GHOSTS[b["left"]], ROLLING_GHOSTS[b["right"]])
-    if b["left"] == "periodic":
+    b = cfg.boundary
+    gR = GhostCells(n, GHOSTS, ROLLING_GHOSTS[b.left], ROLLING_GHOSTS[b.right])
+    if b.left == "periodic":
         gS = GhostCells(n, GHOSTS, "periodic", "periodic")
     else:
-        gS = GhostCells(n, GHOSTS, STATIC_GHOSTS[b["static_left"]],
-                        STATIC_GHOSTS[b["static_right"]],
-                        float(b["static_left_value"]), float(b["static_right_value"]))
+        gS = GhostCells(n, GHOSTS, STATIC_GHOSTS[b.static_left], STATIC_GHOSTS[b.static_right],
+                        b.static_left_value, b.static_right_value)
     return gR, gS
 
 
 def source_function(cfg: Config, name: str, x: np.ndarray):
     """``s(t) -> array`` at the cell centres ``x`` for ``source.<name>``, or ``None``."""
-    text = cfg["source"].get(name)
+    text = getattr(cfg.source, name)
     if text is None:
         return None
     expr = compile_expression(text, key=f"source.{name}", variables=("x", "t"))
@@ -68,9 +67,9 @@ def source_function(cfg: Config, name: str, x: np.ndarray):
 
 
 def _initial_field(cfg: Config, x: np.ndarray, mass: str, height: str, rho: float):
-    init = cfg["initial"]
-    key = mass if mass in init else height
-    expr = compile_expression(init[key], key=f"initial.{key}", variables=("x",))
+    init = cfg.initial
+    key = mass if getattr(init, mass) is not None else height
+    expr = compile_expression(getattr(init, key), key=f"initial.{key}", variables=("x",))
     val = np.broadcast_to(expr(x=x), x.shape).astype(float)
     if not np.all(np.isfinite(val)):
         bad = x[~np.isfinite(val)][0]
@@ -80,9 +79,8 @@ def _initial_field(cfg: Config, x: np.ndarray, mass: str, height: str, rho: floa
 
 def initial_state(cfg: Config, grid: UniformGrid, params: Parameters):
     """``(t0, R, S)``: from the expressions, or from the last time of ``initial.from``."""
-    init = cfg["initial"]
-    if "from" in init:
-        t0, R, S = last_state(init["from"], x_expected=grid.centres)
+    if cfg.initial.restart is not None:
+        t0, R, S = last_state(cfg.initial.restart, x_expected=grid.centres)
         key_R = "from"
     else:
         t0 = 0.0
@@ -98,11 +96,10 @@ def initial_state(cfg: Config, grid: UniformGrid, params: Parameters):
 def output_times(cfg: Config, t0: float) -> np.ndarray:
     """Output times from ``t0`` to ``time.t_end``: evenly spaced, or the given list
     (with ``t0`` and ``t_end`` added when missing)."""
-    t_end = float(cfg["time"]["t_end"])
-    outputs = cfg["time"]["outputs"]
+    t_end, outputs = cfg.time.t_end, cfg.time.outputs
     if t_end <= t0:
         raise ConfigError(f"time.t_end = {t_end:g}: must be after the start time t = {t0:g}"
-                          + (" of initial.from" if "from" in cfg["initial"] else ""))
+                          + (" of initial.from" if cfg.initial.restart is not None else ""))
     if isinstance(outputs, int):
         times = np.linspace(t0, t_end, outputs)
     else:
@@ -128,7 +125,7 @@ def _check_spacing(cfg: Config, times: np.ndarray) -> None:
     bad = np.flatnonzero(gaps < limit)
     if bad.size:
         k = int(bad[0])
-        outputs = cfg["time"]["outputs"]
+        outputs = cfg.time.outputs
         where = ("time.t_end" if isinstance(outputs, int) and outputs == 2 else
                  f"time.outputs = {outputs}" if isinstance(outputs, int) else "time.outputs")
         a, b = float(times[k]), float(times[k + 1])
@@ -137,19 +134,29 @@ def _check_spacing(cfg: Config, times: np.ndarray) -> None:
                           f"size and {MIN_GAP:g} apart)")
 
 
+def grid_of(cfg: Config) -> UniformGrid:
+    """The finite-volume grid of ``[grid]``."""
+    return UniformGrid(cfg.grid.x_min, cfg.grid.x_max, cfg.grid.cells)
+
+
+def parameters_of(cfg: Config) -> Parameters:
+    """The :class:`Parameters` of ``[parameters]`` (the laws' named tuple)."""
+    return Parameters(**{name: getattr(cfg.parameters, name) for name in Parameters._fields})
+
+
 def build_system(cfg: Config, grid: UniformGrid, *, sources: bool = True,
                  ) -> SemiDiscreteSystem:
     """The semi-discrete system of ``cfg`` on ``grid``.  A small copy (any grid,
     ``sources=False``: they add no Jacobian entry) tells the bandwidths and the density
     of the full system's Jacobian (:mod:`bcre_mol.resources`)."""
-    params = Parameters.from_mapping(cfg["parameters"])
+    params = parameters_of(cfg)
     gR, gS = ghost_cells(cfg, grid.cells)
-    b, m, num = cfg["boundary"], cfg["model"], cfg["numerics"]
+    b, m, num = cfg.boundary, cfg.model, cfg.numerics
     return SemiDiscreteSystem(
-        grid=grid, params=params, rolling=m["rolling"], exchange=m["exchange"],
-        velocity=m["velocity"], advection=num["advection"], limiter=num["limiter"],
-        slope=num["slope"], ghost_R=gR, ghost_S=gS,
-        boundaries=Boundaries(b["left"], b["right"], float(b["inflow_flux"])),
+        grid=grid, params=params, rolling=m.rolling, exchange=m.exchange,
+        velocity=m.velocity, advection=num.advection, limiter=num.limiter,
+        slope=num.slope, ghost_R=gR, ghost_S=gS,
+        boundaries=Boundaries(b.left, b.right, b.inflow_flux),
         source_R=source_function(cfg, "R", grid.centres) if sources else None,
         source_S=source_function(cfg, "S", grid.centres) if sources else None,
     )
@@ -157,8 +164,7 @@ def build_system(cfg: Config, grid: UniformGrid, *, sources: bool = True,
 
 def build_problem(cfg: Config) -> Problem:
     """Everything :func:`bcre_mol.simulate` integrates, built from a validated config."""
-    g = cfg["grid"]
-    grid = UniformGrid(float(g["x_min"]), float(g["x_max"]), int(g["cells"]))
+    grid = grid_of(cfg)
     system = build_system(cfg, grid)
     params = system.p
     t0, R, S = initial_state(cfg, grid, params)
@@ -169,3 +175,32 @@ def build_problem(cfg: Config) -> Problem:
     system.set_reference(S)          # the state holds the change of S from here
     system.warm_up()
     return Problem(cfg, grid, params, system, system.pack(R, S), t_out)
+
+
+def choose_linear_solver(cfg: Config, requested: str | None = None) -> str:
+    """Resolve ``solver.linear_solver`` (or ``requested``) for a config.
+
+    ``auto``: ``band`` (SUNDIALS' banded difference quotients, no Jacobian
+    assembly, ``O(N)`` memory) unless the boundaries are periodic, whose
+    wrap-around makes the band as wide as the grid; then ``gmres`` preconditioned
+    by the sparse LU of ``I - gamma J`` with the analytic Jacobian.  Measured
+    (default example, t_end = 1): band 0.77 s vs sparse 2.1 s vs gmres 1.7 s at
+    4000 cells; periodic MUSCL advection at 400 cells, rtol 1e-10: gmres 3.4 s vs
+    sparse (SuperLU_MT) 11.3 s.  ``benchmarks/run.py`` re-measures the choice.
+    """
+    requested = cfg.solver.linear_solver if requested is None else requested
+    periodic = cfg.boundary.left == "periodic"
+    if requested == "auto":
+        return "gmres" if periodic else "band"
+    if requested == "band" and periodic:
+        raise ConfigError("solver.linear_solver = 'band': not with periodic boundaries "
+                          "(the wrap-around couples the first and last cells, so the band "
+                          "would be as wide as the grid); use sparse, gmres or auto")
+    return requested
+
+
+def choose_max_order(cfg: Config) -> int | None:
+    """``solver.max_order``, or ``None`` when it is absent: then the driver chooses the BDF
+    order cap from the advection frequency of the system (:class:`bcre_mol.integrator.
+    OrderControl`), and Adams runs up to its own maximum."""
+    return cfg.solver.max_order

@@ -48,11 +48,14 @@ import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from discretisation import UniformGrid
+
 from .config import Config
 from .errors import ConfigError
+from .problem import build_system, choose_linear_solver
 
-__all__ = ["MEMORY_FRACTION", "MemoryEstimate", "available_memory", "check_memory",
-           "check_writable", "estimate_memory"]
+__all__ = ["MEMORY_FRACTION", "MemoryEstimate", "NETCDF_SUFFIXES", "available_memory",
+           "check_memory", "check_output_path", "check_writable", "estimate_memory"]
 
 #: a run is refused when its estimate exceeds this fraction of the available memory
 MEMORY_FRACTION = 0.9
@@ -101,7 +104,7 @@ class MemoryEstimate:
 
 
 def _output_count(cfg: Config) -> int:
-    outputs = cfg["time"]["outputs"]
+    outputs = cfg.time.outputs
     # a list gets the start time and t_end added when missing (problem.output_times)
     return int(outputs) if isinstance(outputs, int) else len(outputs) + 2
 
@@ -111,13 +114,9 @@ def _small_system_shape(cfg: Config) -> tuple[tuple[int, int], float]:
     system on 16 and 32 cells: the band of a non-periodic system does not depend on the
     number of cells, and its non-zeros grow linearly with it (the slope between the two
     copies leaves out the ends)."""
-    from discretisation import UniformGrid
-
-    from .problem import build_system
-    g = cfg["grid"]
     shapes = []
     for cells in (_SMALL_CELLS, 2 * _SMALL_CELLS):
-        grid = UniformGrid(float(g["x_min"]), float(g["x_max"]), cells)
+        grid = UniformGrid(cfg.grid.x_min, cfg.grid.x_max, cells)
         system = build_system(cfg, grid, sources=False)
         a = system.assembler
         shapes.append(((int(a.lower), int(a.upper)), a.nnz, system.size))
@@ -127,12 +126,10 @@ def _small_system_shape(cfg: Config) -> tuple[tuple[int, int], float]:
 
 def estimate_memory(cfg: Config) -> MemoryEstimate:
     """The peak memory of running ``cfg``, estimated without building it (module doc)."""
-    from .simulation import choose_linear_solver
-
-    n = int(cfg["grid"]["cells"])
+    n = cfg.grid.cells
     m = _output_count(cfg)
     states = 2 * n + 3
-    solver = choose_linear_solver(cfg, cfg["solver"]["linear_solver"])
+    solver = choose_linear_solver(cfg)
     (lower, upper), density = _small_system_shape(cfg)
     nnz = int(density * states) + 1
     vector = states * _FLOAT
@@ -250,7 +247,7 @@ def check_memory(cfg: Config, available: tuple[int, str] | None = None) -> Memor
     if available is None or est.total <= MEMORY_FRACTION * available[0]:
         return est
     avail, source = available
-    outputs = cfg["time"]["outputs"]
+    outputs = cfg.time.outputs
     shown_outputs = outputs if isinstance(outputs, int) else f"a list of {len(outputs)} times"
     if est.total_with_outputs(2) <= MEMORY_FRACTION * avail:   # the outputs are too many
         head = f"time.outputs = {shown_outputs} (with grid.cells = {est.cells})"
@@ -291,3 +288,22 @@ def check_writable(path: str | os.PathLike, option: str) -> None:
         raise ConfigError(f"{option} {target}: cannot create this file ({reason})") from None
     os.close(fd)
     os.unlink(probe)
+
+
+#: file suffixes of a netCDF output (``-o``): another suffix is refused, not written
+#: silently as netCDF under a misleading name
+NETCDF_SUFFIXES = (".nc", ".nc4", ".cdf", ".netcdf")
+
+
+def check_output_path(path: str | os.PathLike, option: str) -> None:
+    """Refuse (ConfigError naming ``option``) an output path that does not end in a
+    netCDF suffix (:data:`NETCDF_SUFFIXES`, any case) or cannot be written
+    (:func:`check_writable`)."""
+    target = Path(path)
+    if target.is_dir():
+        check_writable(target, option)             # says it is a folder
+    if target.suffix.lower() not in NETCDF_SUFFIXES:
+        raise ConfigError(f"{option} {target}: the result is a netCDF file; give a name "
+                          f"ending in {', '.join(NETCDF_SUFFIXES)} (e.g. "
+                          f"{target.with_suffix('.nc').name})")
+    check_writable(target, option)

@@ -20,17 +20,18 @@ This lives in its own module, not in the command line, so that every way of runn
 """
 from __future__ import annotations
 
-import contextlib
 import math
 import signal
+import sys
 import threading
 import time
-from typing import Callable
+from typing import TYPE_CHECKING, Callable
 
-from .integrator import IntegrationResult
+if TYPE_CHECKING:  # only named in annotations: no solver import for the command line
+    from .integrator import IntegrationResult
 
-__all__ = ["Aborted", "DEFAULT_CHECKPOINT_EVERY", "RunControl", "deferred_signals",
-           "exit_status", "signal_name", "write_result"]
+__all__ = ["Aborted", "DEFAULT_CHECKPOINT_EVERY", "ProgressBar", "RunControl", "exit_status",
+           "signal_name"]
 
 #: seconds of wall time between two checkpoints of ``bcre-mol run`` (``0``: none)
 DEFAULT_CHECKPOINT_EVERY = 60.0
@@ -50,6 +51,27 @@ def exit_status(signum: int) -> int:
     return 128 + int(signum)
 
 
+class ProgressBar:
+    """A tqdm bar on stderr over simulated time, with the solver's step count: a
+    ``progress(t, steps)`` callback for :func:`bcre_mol.integrator.integrate`."""
+
+    def __init__(self, t0: float, t_end: float):
+        from tqdm import tqdm     # only when a bar is shown
+        self.bar = tqdm(total=t_end - t0, unit="t", file=sys.stderr, dynamic_ncols=True,
+                        bar_format="{l_bar}{bar}| t={n:.4g}/{total:.4g} "
+                                   "[{elapsed}<{remaining}]{postfix}")
+        self.last = t0
+
+    def __call__(self, t: float, steps: int) -> None:
+        self.bar.update(t - self.last)
+        self.last = t
+        if steps % 20 == 0:
+            self.bar.set_postfix_str(f"steps={steps}", refresh=False)
+
+    def close(self) -> None:
+        self.bar.close()
+
+
 class Aborted(BaseException):
     """A second signal: stop at once.  Not an :class:`Exception`, so that it passes
     through every ``except Exception`` (the driver's included) up to the caller."""
@@ -58,20 +80,7 @@ class Aborted(BaseException):
         super().__init__(f"aborted by a second {signal_name(signum)}")
         self.signum = signum
         self.exit_status = exit_status(signum)
-
-
-@contextlib.contextmanager
-def deferred_signals():
-    """Hold ``SIGINT`` and ``SIGTERM`` back for the duration of a few statements (such as
-    creating a temporary file and remembering its name); they are delivered after."""
-    if not hasattr(signal, "pthread_sigmask"):   # pragma: no cover - not on POSIX
-        yield
-        return
-    old = signal.pthread_sigmask(signal.SIG_BLOCK, _SIGNALS)
-    try:
-        yield
-    finally:
-        signal.pthread_sigmask(signal.SIG_SETMASK, old)
+        self.kept = ""          # what the run left behind (set by bcre_mol.pipeline.run)
 
 
 class RunControl:
@@ -81,6 +90,7 @@ class RunControl:
     signal that interrupted the run).
 
     ``checkpoint(result)`` saves an :class:`IntegrationResult` (``None``: no checkpoints);
+    ``also(t, steps, snapshot)`` is another monitor, asked after every step;
     ``every`` seconds between two (``0``: none); ``on_error(exc)`` is told of a checkpoint
     that failed; ``clock`` is the wall clock (monotonic seconds).
     """
@@ -88,11 +98,14 @@ class RunControl:
     def __init__(self, checkpoint: Callable[[IntegrationResult], None] | None = None, *,
                  every: float = DEFAULT_CHECKPOINT_EVERY,
                  on_error: Callable[[Exception], None] | None = None,
-                 clock: Callable[[], float] = time.monotonic):
+                 clock: Callable[[], float] = time.monotonic,
+                 also: Callable[[float, int, Callable[[], IntegrationResult]], bool]
+                 | None = None):
         every = float(every)
         if not (math.isfinite(every) and every >= 0.0):
             raise ValueError(f"every = {every!r}: must be a finite number of seconds >= 0")
         self.checkpoint, self.every, self.on_error, self.clock = checkpoint, every, on_error, clock
+        self.also = also
         self.signal: int | None = None
         self.checkpoints = 0                  # how many were written
         self.checkpoint_t: float | None = None   # the simulated time of the last one
@@ -126,8 +139,11 @@ class RunControl:
     # ------------------------------------------------------------------ monitor
     def monitor(self, t: float, steps: int,
                 snapshot: Callable[[], IntegrationResult]) -> bool:
-        """Stop (True) once a signal arrived; checkpoint when one is due."""
+        """Stop (True) once a signal arrived or the caller's monitor (``also``) says so;
+        checkpoint when one is due."""
         if self.signal is not None:
+            return True
+        if self.also is not None and self.also(t, steps, snapshot):
             return True
         if self.clock() >= self._due:
             start = self.clock()
@@ -144,44 +160,3 @@ class RunControl:
         return self.signal is not None
 
     __call__ = monitor
-
-
-def _one_line(exc: BaseException) -> str:
-    return f"{type(exc).__name__}: {' '.join(str(exc).split())}".rstrip(": ")
-
-
-def write_result(problem, result: IntegrationResult, path, *, extra_attrs: dict | None = None,
-                 history: str | None = None):
-    """Build the Dataset of ``result`` and write it atomically to ``path``; return
-    ``(dataset, note)``.
-
-    If building or writing the whole result fails (no memory for the Dataset, a full
-    disk), the last state alone is written instead, enough to continue the run with
-    ``initial.from``, and ``note`` says why in one line (``""`` when all went well).  If
-    that fails too, :class:`OSError` or the original exception propagates.  ``history``:
-    the command or call that made the file (the Dataset's ``history`` attribute).
-    """
-    from .output import write_netcdf
-    from .simulation import to_dataset
-
-    try:
-        ds = to_dataset(problem, result, extra_attrs=extra_attrs, history=history)
-        write_netcdf(ds, path)
-        return ds, ""
-    except Exception as exc:
-        first = exc
-    note = (f"only the last state (t = {float(result.t[-1]):.6g}) was kept: writing the "
-            f"whole result failed ({_one_line(first)})")
-    last = IntegrationResult(
-        t=result.t[-1:], y=result.y[-1:], success=False,
-        status="failed" if result.status == "ok" else result.status,
-        message=f"{result.message}; {note}", steps=result.steps,
-        rhs_evals=result.rhs_evals, jac_evals=result.jac_evals,
-        linear_setups=result.linear_setups, wall_time_s=result.wall_time_s,
-        linear_solver=result.linear_solver)
-    try:
-        ds = to_dataset(problem, last, extra_attrs=extra_attrs, history=history)
-        write_netcdf(ds, path)
-    except Exception:
-        raise first from None
-    return ds, note

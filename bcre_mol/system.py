@@ -36,7 +36,7 @@ from typing import Callable
 import numpy as np
 import scipy.sparse as sp
 
-from discretisation import GhostCells, JacobianAssembler, UniformGrid
+from discretisation import GhostCells, JacobianAssembler, StateLayout, UniformGrid
 from discretisation.jit import announce_compilation, mark_compiled
 from discretisation.reconstruction import LIMITERS_SMOOTH, limiter_index, scheme_index
 from discretisation.sparsity import Block
@@ -47,10 +47,14 @@ from .parameters import Parameters
 from .rolling import rolling_law
 from .velocity import VELOCITY_LAWS
 
-RFIELD, SFIELD = 0, 1
+#: the fields of a cell, in the order of the state (the compiled kernels read them so:
+#: field ``k`` of cell ``i`` at ``y[NF * i + k]``), and the scalar states after the cells
+FIELDS = ("R", "s")
+EXTRAS = ("Q_out", "Q_in", "Q_src")
+NONNEGATIVE = ("R",)            # kept >= 0 by CVODE's constraints
+RFIELD, SFIELD = FIELDS.index("R"), FIELDS.index("s")
+assert len(FIELDS) == K.NF and EXTRAS[0] == "Q_out", "the kernels' state layout"
 GHOSTS = K.G
-EXTRA = 3  # Q_out, Q_in, Q_src (in this order after the cells)
-Q_OUT, Q_IN, Q_SRC = 0, 1, 2
 
 #: the smooth limiters' threshold is ``eps = (LIMITER_THRESHOLD * dx)^2``: one-sided
 #: differences below ``LIMITER_THRESHOLD * dx`` (slopes below it) are smooth data, whatever
@@ -131,7 +135,8 @@ class SemiDiscreteSystem:
         self.ghost_R, self.ghost_S = ghost_R, ghost_S
         self.bc = boundaries
         self.source_R, self.source_S = source_R, source_S
-        self.size = 2 * n + EXTRA
+        self.layout = StateLayout(FIELDS, n, EXTRAS)
+        self.size = self.layout.size
         thr = LIMITER_THRESHOLD if limiter_threshold is None else float(limiter_threshold)
         self.eps = (thr * dx) ** 2 if limiter in LIMITERS_SMOOTH else 0.0
         self.floor = float(positivity_floor)
@@ -260,22 +265,25 @@ class SemiDiscreteSystem:
     def split(self, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``(R, S)`` of a state (``R`` a view; ``S = S_ref + s`` a new array), or of states
         in the rows of ``y``."""
-        n = self.n
-        return y[..., 0:2 * n:2], y[..., 1:2 * n:2] + self.S_ref
+        return self.layout.field(y, "R"), self.layout.field(y, "s") + self.S_ref
 
     def pack(self, R: np.ndarray, S: np.ndarray, Q=(0.0, 0.0, 0.0)) -> np.ndarray:
         """The state of fields ``R``, ``S`` and cumulative masses ``Q = (inflow, outflow,
         source)``."""
         y = np.empty(self.size)
-        n = self.n
-        y[0:2 * n:2], y[1:2 * n:2] = R, np.asarray(S) - self.S_ref
-        y[2 * n + Q_IN], y[2 * n + Q_OUT], y[2 * n + Q_SRC] = Q
+        lay = self.layout
+        lay.field(y, "R")[:], lay.field(y, "s")[:] = R, np.asarray(S) - self.S_ref
+        for name, value in zip(("Q_in", "Q_out", "Q_src"), Q):
+            y[lay.extra_index(name)] = value
         return y
+
+    def nonnegative(self) -> np.ndarray:
+        """The state indices kept ``>= 0`` (the rolling phase)."""
+        return np.concatenate([self.layout.indices(name) for name in NONNEGATIVE])
 
     def mass_states(self, Y: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``(inflow, outflow, source)`` of a state, or of states in the rows of ``Y``."""
-        o = 2 * self.n
-        return Y[..., o + Q_IN], Y[..., o + Q_OUT], Y[..., o + Q_SRC]
+        return tuple(self.layout.extra(Y, name) for name in ("Q_in", "Q_out", "Q_src"))
 
     # ----------------------------------------------------------------- rhs
     def rhs(self, t: float, y: np.ndarray, ydot: np.ndarray) -> None:
@@ -309,13 +317,14 @@ class SemiDiscreteSystem:
             used, qout = self._structure
             n = self.n
             i = np.arange(n)
-            blocks = [Block(rows=2 * i + a, field=b, j=i + k)
+            lay = self.layout
+            blocks = [Block(rows=lay.rows(FIELDS[a], i), field=b, j=i + k)
                       for (a, b, k) in K.CELL_BLOCKS if (a, b, k) in used]
-            row = np.array([2 * n + Q_OUT])
+            row = np.array([lay.extra_index("Q_out")])
             blocks += [Block(rows=row, field=b, j=np.array([n - 1 + m]))
                        for b in (RFIELD, SFIELD) for m in range(-1, 3) if m in qout[b]]
-            self._assembler = JacobianAssembler(n, 2, [self.ghost_R, self.ghost_S], blocks,
-                                                size=self.size)
+            self._assembler = JacobianAssembler(n, lay.nfields, [self.ghost_R, self.ghost_S],
+                                                blocks, size=self.size)
         return self._assembler
 
     def bandwidths(self) -> tuple[int, int]:

@@ -139,7 +139,7 @@ class _CvodeProbe:
 def _warm_up(example: str | None, overrides: dict) -> float:
     """One short run of the same config on 64 cells (compilation, first-call caches)."""
     from bcre_mol.problem import build_problem
-    from bcre_mol.simulation import solve
+    from bcre_mol.pipeline import solve
 
     cfg = _config(example, overrides)
     t0 = time.perf_counter()
@@ -154,7 +154,7 @@ def job_mol(spec: dict) -> dict:
     warm = _warm_up(spec.get("example"), spec.get("overrides", {}))
     probe = _CvodeProbe()
     from bcre_mol.problem import build_problem
-    from bcre_mol.simulation import solve
+    from bcre_mol.pipeline import solve
 
     rss0 = _rss_kb()
     cfg = _config(spec.get("example"), spec.get("overrides", {}))
@@ -185,7 +185,7 @@ def job_scipy(spec: dict) -> dict:
     from scipy.integrate import solve_ivp
 
     from bcre_mol.problem import build_problem
-    from bcre_mol.simulation import solve
+    from bcre_mol.pipeline import solve
 
     cells = spec["cells"]
     over = {**spec.get("overrides", {}), "grid.cells": cells, "time.t_end": T_END,

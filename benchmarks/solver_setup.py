@@ -43,7 +43,7 @@ def measure(cells: int, repeats: int, run: bool) -> dict:
     import bcre_mol
     from bcre_mol.integrator import constraint_options
     from bcre_mol.problem import build_problem
-    from bcre_mol.simulation import solve
+    from bcre_mol.pipeline import solve
 
     cfg = bcre_mol.load_config(None).with_overrides(
         {"grid.cells": cells, "time.t_end": 1.0, "time.outputs": 2})

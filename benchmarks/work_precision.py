@@ -223,7 +223,7 @@ def _state(problem, result):
 def run_mol(overrides: dict):
     """One bcre-mol run from a config: ``(seconds, R, S, result)``."""
     from bcre_mol.problem import build_problem
-    from bcre_mol.simulation import solve
+    from bcre_mol.pipeline import solve
 
     cfg = _config(overrides)
     t0 = time.perf_counter()

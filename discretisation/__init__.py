@@ -8,13 +8,14 @@ splitting reference.
 """
 from .ghost import GhostCells, KINDS as GHOST_KINDS, extend_strided, fill_ghosts
 from .grid import UniformGrid
+from .layout import StateLayout
 from .reconstruction import (LIMITER_NAMES, LIMITERS, LIMITERS_SMOOTH, LIMITERS_TVD, SCHEMES,
                              face_states_array)
 from .sparsity import Block, JacobianAssembler, cell_blocks
 from . import stencils
 
 __all__ = [
-    "UniformGrid", "GhostCells", "GHOST_KINDS", "extend_strided", "fill_ghosts", "face_states_array",
+    "UniformGrid", "StateLayout", "GhostCells", "GHOST_KINDS", "extend_strided", "fill_ghosts", "face_states_array",
     "LIMITERS", "LIMITER_NAMES", "LIMITERS_TVD", "LIMITERS_SMOOTH", "SCHEMES",
     "Block", "JacobianAssembler", "cell_blocks", "stencils",
 ]

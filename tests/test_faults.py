@@ -33,7 +33,7 @@ def test_a_source_that_turns_bad_during_the_run_keeps_the_partial_result(tmp_pat
 
 def test_when_the_whole_result_cannot_be_built_the_last_state_is_kept(tmp_path, capsys,
                                                                       monkeypatch):
-    import bcre_mol.simulation as simulation
+    import bcre_mol.pipeline as simulation
     build = simulation.to_dataset
 
     def no_memory_for_many_rows(problem, result, **kw):

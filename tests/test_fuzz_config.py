@@ -22,7 +22,7 @@ from bcre_mol.config import _SCHEMA, _SECTIONS, _toml_string, load_config
 from bcre_mol.errors import ConfigError
 from bcre_mol.expressions import ALLOWED_FUNCTIONS
 from bcre_mol.output import open_dataset, write_netcdf
-from bcre_mol.simulation import IntegrationError
+from bcre_mol.pipeline import IntegrationError
 
 EXAMPLES = int(os.environ.get("BCRE_MOL_FUZZ_EXAMPLES", "60"))
 STATUSES = ("ok", "failed", "interrupted")

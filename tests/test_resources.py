@@ -13,8 +13,9 @@ from bcre_mol.errors import ConfigError
 from bcre_mol.problem import build_problem
 from bcre_mol.resources import (MEMORY_FRACTION, available_memory, check_memory,
                                 check_writable, estimate_memory)
-from bcre_mol.runcontrol import RunControl, write_result
-from bcre_mol.simulation import solve
+from bcre_mol.runcontrol import RunControl
+from bcre_mol.pipeline import write_result
+from bcre_mol.pipeline import solve
 
 
 def _config(cells, outputs, linear_solver, periodic=False):
@@ -64,9 +65,10 @@ _RSS = """\
 import itertools, sys, pathlib
 import bcre_mol, sksundae.cvode, scipy.sparse.linalg
 from bcre_mol.problem import build_problem
-from bcre_mol.simulation import solve
+from bcre_mol.pipeline import solve
 from bcre_mol.resources import estimate_memory
-from bcre_mol.runcontrol import RunControl, write_result
+from bcre_mol.runcontrol import RunControl
+from bcre_mol.pipeline import write_result
 def status(key):
     for line in open("/proc/self/status"):
         if line.startswith(key):

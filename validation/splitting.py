@@ -177,7 +177,7 @@ from bcre_mol.exchange import positive_part_array as positive_part, shielding_ar
 from bcre_mol.integrator import IntegrationResult
 from bcre_mol.parameters import Parameters
 from bcre_mol.problem import Problem, build_problem, ghost_cells
-from bcre_mol.simulation import IntegrationError, to_dataset
+from bcre_mol.pipeline import IntegrationError, to_dataset
 from bcre_mol.system import GHOSTS as G
 from bcre_mol.velocity import VELOCITY_LAWS
 from discretisation import GhostCells, stencils

@@ -96,21 +96,10 @@ def load_example(name: str):
     return load_config(example_text(name))
 
 
-def run_comparison(name: str, *, cells: int | None = None,
-                   t_end: float | None = None) -> dict:
-    """Run every variant of the example ``name``: ``{label: Dataset}`` in the order of
-    :data:`EXAMPLE_VARIANTS` (the example file first). ``cells`` and ``t_end`` override the
-    grid and the end time of every variant. An example without variants gives one entry,
-    labelled with its title.
-    """
-    from bcre_mol.simulation import simulate
-
-    base = load_example(name)
-    variants = EXAMPLE_VARIANTS.get(name, {base["title"]: {}})
-    common: dict[str, Any] = {}
-    if cells is not None:
-        common["grid.cells"] = cells
-    if t_end is not None:
-        common["time.t_end"] = t_end
-    return {label: simulate(base.with_overrides({**overrides, **common}))
-            for label, overrides in variants.items()}
+def __getattr__(name: str):
+    """:func:`run_comparison` is loaded when first used: it needs the solver, which the
+    listing and printing of examples (``bcre-mol examples``) must not import."""
+    if name == "run_comparison":
+        from .comparisons import run_comparison
+        return run_comparison
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -14,20 +14,17 @@ members finished so far (the others ``not-run``, for ``--resume``) and exits 130
 from __future__ import annotations
 
 import argparse
-import re
 import signal
 import sys
 import time
 from pathlib import Path
 
+from ..config import load_config, parse_set_option, slug
 from ..errors import ConfigError
+from ..examples import DEFAULT as DEFAULT_EXAMPLE
+from ..runcontrol import exit_status, signal_name
 
 __all__ = ["register", "add_study_options", "study_config", "parse_list", "slug"]
-
-
-def slug(title: str) -> str:
-    """A file-name stem from a title: runs of anything but ``A-Za-z0-9._-`` become ``-``."""
-    return re.sub(r"[^A-Za-z0-9._-]+", "-", title).strip("-.") or "bcre-mol"
 
 
 def _workers(text: str) -> int:
@@ -58,9 +55,7 @@ def add_study_options(p: argparse.ArgumentParser) -> None:
 
 def study_config(args):
     """The config of a study command: file or example, with its ``--set`` overrides."""
-    from ..cli import _resolve_config
-    from ..config import load_config, parse_set_option
-    cfg = load_config(_resolve_config(args.config))
+    cfg = load_config(args.config or DEFAULT_EXAMPLE)
     if args.set:
         cfg = cfg.with_overrides(dict(parse_set_option(item) for item in args.set))
     return cfg
@@ -128,7 +123,6 @@ def cmd_sweep(args) -> int:
                      workers=args.workers, scheduler=args.scheduler, scalars=scalars,
                      progress=_progress(args), log=_log(args))
     except SweepInterrupted as stop:
-        from ..runcontrol import exit_status, signal_name
         signum = received[0] if received else signal.SIGINT
         a = stop.tree.ds.attrs
         print(f"bcre-mol: interrupted by {signal_name(signum)}: "

@@ -25,7 +25,7 @@ import xarray as xr
 
 from ..config import load_config
 from ..errors import ConfigError
-from ..simulation import IntegrationError, simulate
+from ..pipeline import IntegrationError, simulate
 
 __all__ = ["CONNECT_TIMEOUT", "Outcome", "call_member", "client_for", "cluster", "run_member",
            "run_tasks"]

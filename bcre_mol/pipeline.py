@@ -1,0 +1,319 @@
+"""The one way through a run: config -> problem -> semi-discrete system -> CVODE ->
+Dataset (-> netCDF file).
+
+:func:`run` is the single pipeline.  :func:`simulate`, the command line (``bcre-mol
+run``), the members of a study and the cross-checks all call it, so a feature of a run
+(the memory check, checkpoints, interrupts, progress, history) exists once:
+
+1. the config is read and validated (a path, TOML text, a mapping, a
+   :class:`~bcre_mol.config.Config` or the name of a bundled example), overrides applied;
+2. a run that cannot fit in memory, or an output path that cannot be written, is
+   refused before anything is built (:class:`ConfigError`);
+3. the problem is built (grid, ghost cells, semi-discrete system, initial state,
+   output times) and integrated by CVODE under a :class:`~bcre_mol.runcontrol.RunControl`:
+   the first SIGINT / SIGTERM stops after the current step, checkpoints rewrite the
+   output every ``checkpoint_every`` seconds;
+4. the result becomes the output Dataset (``docs/model.md``, "Output"), written
+   atomically when an ``output`` path is given.
+
+How a run ends: it returns the Dataset (``status = "ok"``), or raises
+:class:`IntegrationError` (the integrator stopped; ``.dataset`` is the partial result,
+also written), :class:`Interrupted` (a signal; ``.dataset`` and the file hold the result
+so far), :class:`OutputError` (the result could not be written at all), or
+:class:`~bcre_mol.runcontrol.Aborted` (a second signal: stopped at once).
+"""
+from __future__ import annotations
+
+import math
+import os
+import sys
+from collections.abc import Callable, Mapping
+from pathlib import Path
+
+import numpy as np
+import xarray as xr
+
+from .config import Config, load_config
+from .errors import ConfigError, one_line
+from .integrator import IntegrationResult, integrate
+from .output import build_dataset, history_line, write_netcdf
+from .problem import Problem, build_problem, choose_linear_solver, choose_max_order
+from .resources import check_memory, check_output_path
+from .runcontrol import (DEFAULT_CHECKPOINT_EVERY, Aborted, ProgressBar, RunControl,
+                         exit_status, signal_name)
+
+__all__ = ["IntegrationError", "Interrupted", "OutputError", "run", "simulate", "solve",
+           "to_dataset", "write_result"]
+
+Monitor = Callable[[float, int, Callable[[], IntegrationResult]], bool]
+Progress = Callable[[float, int], None]
+
+
+class IntegrationError(RuntimeError):
+    """The integrator stopped before ``t_end``; ``.dataset`` holds what was computed
+    (``status = "failed"``), ``.path`` the file it was written to (or ``None``)."""
+
+    def __init__(self, message: str, dataset: xr.Dataset, path: Path | None = None, *,
+                 reached_end: bool = False):
+        super().__init__(message)
+        self.dataset = dataset
+        self.path = path
+        #: the run reached ``t_end`` but only its last state could be written
+        self.reached_end = reached_end
+
+
+class Interrupted(IntegrationError):
+    """SIGINT or SIGTERM stopped the run after a step; ``.dataset`` (and the file at
+    ``.path``) hold every output reached plus the state it stopped at, ``status =
+    "interrupted"`` (``"ok"`` when the signal came after the last step).  ``.signum``
+    is the signal, ``.exit_status`` the shell's code for it (130, 143)."""
+
+    def __init__(self, message: str, dataset: xr.Dataset, path: Path | None, signum: int):
+        super().__init__(message, dataset, path)
+        self.signum = signum
+        self.exit_status = exit_status(signum)
+
+
+class OutputError(RuntimeError):
+    """The result could not be written at all (the message says what is left: the
+    last checkpoint, or nothing)."""
+
+
+# ------------------------------------------------------------------------- the parts
+def solve(problem: Problem, progress: Progress | None = None,
+          monitor: Monitor | None = None) -> IntegrationResult:
+    """Integrate a built problem with the solver settings of its config.
+
+    ``progress`` and ``monitor`` go to :func:`bcre_mol.integrator.integrate` (a monitor
+    may stop the run or checkpoint it: :mod:`bcre_mol.runcontrol`)."""
+    s = problem.config.solver
+    system = problem.system
+    linsolver = choose_linear_solver(problem.config, s.linear_solver)
+    band = linsolver == "band"    # the band only: no full-size pattern (memory at 10^6 cells)
+    return integrate(
+        system.rhs_function(), problem.y0, problem.t_out,
+        jac=system.jacobian if (s.jacobian == "analytic" and not band) else None,
+        pattern=None if band else system.assembler.pattern(),
+        bandwidth=system.bandwidths() if band else None, linear_solver=linsolver,
+        rtol=s.rtol, atol=s.atol, nonnegative=system.nonnegative(),
+        max_steps=s.max_steps, progress=progress, monitor=monitor, method=s.method,
+        max_order=choose_max_order(problem.config), oscillation_rate=system.oscillation_rate,
+    )
+
+
+def to_dataset(problem: Problem, result: IntegrationResult, *, method: str = "mol-cvode-bdf",
+               extra_attrs: dict | None = None, history: str | None = None) -> xr.Dataset:
+    """The output Dataset (layout in ``docs/model.md``, "Output") of one integration.
+    ``history`` is the command or call that made it (default: the Python call
+    ``bcre_mol.run(<config 'title'>)``); a time stamp is put in front."""
+    system, grid, p = problem.system, problem.grid, problem.params
+    Y = result.y
+    R, S = system.split(Y)
+    v, exchange = np.empty((Y.shape[0], system.n)), np.empty((Y.shape[0], system.n))
+    for k, y in enumerate(Y):          # filled row by row: no list of per-row arrays
+        v[k], exchange[k] = system.diagnostics(y)
+    cfg = problem.config
+    attrs = {
+        "title": cfg.title,
+        "history": history_line(history or default_history(cfg)),
+        "config": cfg.to_toml(),
+        "status": result.status, "message": result.message,
+        "method": method, "linear_solver": result.linear_solver,
+        "steps": result.steps, "rhs_evals": result.rhs_evals, "jac_evals": result.jac_evals,
+        "linear_setups": result.linear_setups, "wall_time_s": result.wall_time_s,
+        "max_order": ",".join(str(q) for q in result.order_caps),
+        **(extra_attrs or {}),
+    }
+    return build_dataset(
+        x=grid.centres, x_edges=grid.edges, t=result.t, R=R, S=S,
+        v=v, exchange=exchange,
+        **dict(zip(("inflow", "outflow", "source"), system.mass_states(Y))),
+        rho_s=p.rho_s, rho_r=p.rho_r, dx=grid.dx, attrs=attrs,
+    )
+
+
+def default_history(cfg: Config) -> str:
+    """The ``history`` of a result made from Python: the call, with the config's title."""
+    return f"bcre_mol.run(<config {cfg.title!r}>)"
+
+
+def write_result(problem: Problem, result: IntegrationResult, path, *,
+                 extra_attrs: dict | None = None, history: str | None = None):
+    """Build the Dataset of ``result`` and write it atomically to ``path``; return
+    ``(dataset, note)``.
+
+    If building or writing the whole result fails (no memory for the Dataset, a full
+    disk), the last state alone is written instead, enough to continue the run with
+    ``initial.from``, and ``note`` says why in one line (``""`` when all went well).  If
+    that fails too, the original exception propagates.  ``history``: the command or call
+    that made the file (the Dataset's ``history`` attribute).
+    """
+    try:
+        ds = to_dataset(problem, result, extra_attrs=extra_attrs, history=history)
+        write_netcdf(ds, path)
+        return ds, ""
+    except Exception as exc:
+        first = exc
+    note = (f"only the last state (t = {float(result.t[-1]):.6g}) was kept: writing the "
+            f"whole result failed ({one_line(first)})")
+    last = IntegrationResult(
+        t=result.t[-1:], y=result.y[-1:], success=False,
+        status="failed" if result.status == "ok" else result.status,
+        message=f"{result.message}; {note}", steps=result.steps,
+        rhs_evals=result.rhs_evals, jac_evals=result.jac_evals,
+        linear_setups=result.linear_setups, wall_time_s=result.wall_time_s,
+        linear_solver=result.linear_solver, order_caps=result.order_caps)
+    try:
+        ds = to_dataset(problem, last, extra_attrs=extra_attrs, history=history)
+        write_netcdf(ds, path)
+    except Exception:
+        raise first from None
+    return ds, note
+
+
+def _stderr(line: str) -> None:
+    print(f"bcre-mol: {line}", file=sys.stderr, flush=True)
+
+
+def _check_every(every: float) -> float:
+    every = float(every)
+    if not (math.isfinite(every) and every >= 0):
+        raise ConfigError(f"checkpoint_every = {every:g}: must be a number of seconds >= 0 "
+                          f"(0: no checkpoints)")
+    return every
+
+
+# ------------------------------------------------------------------------- the run
+def run(config: str | os.PathLike | Mapping | Config | None = None, *,
+        output: str | os.PathLike | None = None,
+        overrides: Mapping[str, object] | None = None,
+        progress: bool | Progress = False,
+        checkpoint_every: float | None = None,
+        monitor: Monitor | None = None,
+        history: str | None = None,
+        notify: Callable[[str], None] | None = _stderr,
+        check_memory_first: bool = True) -> xr.Dataset:
+    """Run a config to its result Dataset, and to a netCDF file when ``output`` is given.
+
+    ``config``: a path, TOML text, a mapping, a :class:`Config`, the name of a bundled
+    example, or ``None`` (the default example); ``overrides``: dotted keys replaced
+    (``{"grid.cells": 800}``, as ``--set``).  ``output``: the file the result is written
+    to, atomically; while the run goes on it is rewritten with the result so far every
+    ``checkpoint_every`` seconds of wall time (default 60, ``0``: never; at most a tenth
+    of the run's time goes into checkpoints).  ``progress``: ``True`` for a progress bar
+    on stderr (simulated time and steps), or a callable ``progress(t, steps)`` called
+    after every step.  ``monitor(t, steps, snapshot)``: called after every step, may stop
+    the run by returning True (:func:`bcre_mol.integrator.integrate`).  ``history``: the
+    command or call recorded in the output (default ``bcre_mol.run(<config 'title'>)``).
+    ``notify(line)``: told in one line when a signal is being handled or a checkpoint
+    failed (default: printed to stderr; ``None``: silent).
+
+    In the main thread, the first SIGINT (Ctrl-C) or SIGTERM stops the run after the
+    current step and :class:`Interrupted` is raised, carrying the result so far (written
+    to ``output`` first); a second one raises :class:`~bcre_mol.runcontrol.Aborted` at
+    once, leaving the last checkpoint.  Bad input (including a run too big for the
+    memory, an output that cannot be written) raises :class:`ConfigError` before anything
+    is computed or written; an integrator failure :class:`IntegrationError` with the
+    partial result.  ``check_memory_first = False`` skips the memory check (for callers
+    that have checked the same grid already).
+    """
+    cfg = load_config(config)
+    if overrides:
+        cfg = cfg.with_overrides(overrides)
+    path = Path(output) if output is not None else None
+    every = _check_every(DEFAULT_CHECKPOINT_EVERY if checkpoint_every is None
+                         else checkpoint_every)
+    if path is not None:
+        check_output_path(path, "output")          # before any work: refused, not lost
+    if check_memory_first:
+        check_memory(cfg)                          # grid.cells / time.outputs too big
+    problem = build_problem(cfg)                   # every input error surfaces here
+    history = history or default_history(cfg)
+    bar = (ProgressBar(float(problem.t_out[0]), float(problem.t_out[-1]))
+           if progress is True else None)
+    step_hook = bar if bar is not None else (progress or None)
+    control = _control(problem, path, every, history, notify, monitor)
+    try:
+        with control:
+            try:
+                result = solve(problem, step_hook, control.monitor)
+            finally:
+                if bar is not None:
+                    bar.close()
+            if control.signal is not None and path is not None and notify is not None:
+                notify(f"{signal_name(control.signal)}: writing the result so far to "
+                       f"{path} (send it again to abort)")
+            ds, note = _finish(problem, result, path, history, control)
+    except Aborted as exc:
+        exc.kept = (f"{path} holds the last checkpoint (t = {control.checkpoint_t:.6g})"
+                    if control.checkpoints else
+                    f"{path} was not written" if path is not None else "nothing was kept")
+        raise
+    return _outcome(ds, result, note, path, control)
+
+
+def _control(problem: Problem, path: Path | None, every: float, history: str,
+             notify: Callable[[str], None] | None, monitor: Monitor | None) -> RunControl:
+    """The run's monitor: signals, checkpoints to ``path``, and a caller's monitor."""
+    def checkpoint(res: IntegrationResult) -> None:
+        write_result(problem, res, path, history=history, extra_attrs={"message": (
+            f"checkpoint at t = {float(res.t[-1]):.6g} after {res.steps} steps; the run "
+            f"was still going (continue it with initial.from)")})
+
+    def checkpoint_failed(exc: Exception) -> None:
+        if notify is not None:
+            notify(f"warning: checkpoint to {path} failed ({one_line(exc)}); the run goes on")
+
+    return RunControl(checkpoint if path is not None else None, every=every,
+                      on_error=checkpoint_failed, also=monitor)
+
+
+def _finish(problem: Problem, result: IntegrationResult, path: Path | None, history: str,
+            control: RunControl) -> tuple[xr.Dataset, str]:
+    """The Dataset of ``result``, written to ``path`` if given: ``(dataset, note)``."""
+    if path is None:
+        return to_dataset(problem, result, history=history), ""
+    try:
+        return write_result(problem, result, path, history=history)
+    except Exception as exc:
+        kept = (f"the last checkpoint (t = {control.checkpoint_t:.6g}) is in {path}"
+                if control.checkpoints else "nothing was written")
+        raise OutputError(f"cannot write the result to {path} ({one_line(exc)}); "
+                          f"{kept}") from exc
+
+
+def _outcome(ds: xr.Dataset, result: IntegrationResult, note: str, path: Path | None,
+             control: RunControl) -> xr.Dataset:
+    """Return ``ds``, or raise what says how the run ended (module doc)."""
+    where = f" written to {path}" if path is not None else ""
+    noted = f"; {note}" if note else ""
+    t_last = float(ds.t[-1])
+    if control.signal is not None:       # (a signal after the last step: all is there)
+        what = "the whole result" if result.success else "the result so far"
+        again = (f"; continue with --set \"initial.from='{path}'\"" if path is not None
+                 else "")
+        raise Interrupted(f"interrupted by {signal_name(control.signal)}: {what} "
+                          f"(t <= {t_last:.6g}, status '{ds.attrs['status']}'){where}"
+                          f"{noted}{again}", ds, path, control.signal)
+    if not result.success:
+        raise IntegrationError(f"integration failed: {result.message}; partial result "
+                               f"(t <= {t_last:.6g}){where}{noted}", ds, path)
+    if note:
+        raise IntegrationError(f"the run reached t_end but {note}"
+                               + (f" ({path})" if path is not None else ""), ds, path,
+                               reached_end=True)
+    return ds
+
+
+def simulate(config: str | os.PathLike | Mapping | Config | None = None, *,
+             progress: bool | Progress | None = None,
+             monitor: Monitor | None = None) -> xr.Dataset:
+    """Run one simulation and return its Dataset: :func:`run` without an output file.
+
+    ``config`` is a path, a TOML string, a dict, a :class:`Config` or the name of a
+    bundled example (``None``: the default example).  Raises :class:`ConfigError` for
+    bad input (including a run too big for the available memory) and
+    :class:`IntegrationError` (carrying the partial Dataset, whose ``status`` is
+    ``"failed"`` or ``"interrupted"``) if the run stopped before ``t_end``.
+    """
+    return run(config, progress=progress or False, monitor=monitor)
