@@ -24,7 +24,7 @@ _EXPORTS = {
     "run": "pipeline",
     "simulate": "pipeline",
     "IntegrationError": "pipeline",
-    "RunResult": "pipeline",
+    "Interrupted": "pipeline",
     "load_config": "config",
     "Config": "config",
     "ConfigError": "errors",
@@ -37,7 +37,7 @@ if TYPE_CHECKING:  # pragma: no cover - for type checkers and editors
     from .config import Config, load_config
     from .errors import ConfigError
     from .output import open_dataset
-    from .pipeline import IntegrationError, RunResult, run, simulate
+    from .pipeline import IntegrationError, Interrupted, run, simulate
 
 
 def __getattr__(name: str) -> Any:

@@ -37,6 +37,7 @@ from . import examples
 from .config import parse_set_option, slug
 from .errors import ConfigError, one_line
 from .runcontrol import DEFAULT_CHECKPOINT_EVERY
+from .studies.cli import register as register_studies
 
 DEFAULT_EXAMPLE = examples.DEFAULT
 
@@ -210,7 +211,6 @@ def build_parser() -> argparse.ArgumentParser:
     an.add_argument("--frames", type=int, metavar="N", help="at most N frames, evenly "
                     "spread over the output times (default: every output time, at most 300)")
     an.set_defaults(func=cmd_animate)
-    from .studies.cli import register as register_studies
     register_studies(sub)                       # sweep, converge (Dask)
     for ep in entry_points(group="bcre_mol.commands"):
         try:

@@ -34,7 +34,7 @@ ANIMATION_SIZE = (8.0, 4.5)       # inches: 800 x 450 pixels at ANIMATION_DPI
 MAX_FRAMES = 300                  # default cap on the number of frames
 
 
-def _figure(width: float, height: float):
+def new_figure(width: float, height: float):
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
@@ -43,7 +43,7 @@ def _figure(width: float, height: float):
     return fig
 
 
-def _save(fig, path: str | os.PathLike) -> pathlib.Path:
+def save_figure(fig, path: str | os.PathLike) -> pathlib.Path:
     target = pathlib.Path(path)
     try:
         with atomic_path(target, ".png.tmp") as tmp:
@@ -105,7 +105,7 @@ def plot_dataset(ds: xr.Dataset, path: str | os.PathLike, *, times: int = 4) -> 
         raise ValueError("plot_dataset: the dataset holds no output times")
     from matplotlib import colormaps
 
-    fig = _figure(11.0, 8.0)
+    fig = new_figure(11.0, 8.0)
     grid = fig.add_gridspec(2, 2, height_ratios=[1.1, 1.0])
     ax_prof = fig.add_subplot(grid[0, :])
     ax_map = fig.add_subplot(grid[1, 0])
@@ -152,7 +152,7 @@ def plot_dataset(ds: xr.Dataset, path: str | os.PathLike, *, times: int = 4) -> 
     ax_mass.tick_params(axis="y", colors="tab:red")
 
     fig.suptitle(_title(ds))
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def plot_comparison(
@@ -177,7 +177,7 @@ def plot_comparison(
 
     ncols = min(len(shown), 3)
     nrows = math.ceil(len(shown) / ncols)
-    fig = _figure(4.2 * ncols, 3.4 * nrows)
+    fig = new_figure(4.2 * ncols, 3.4 * nrows)
     axes = fig.subplots(nrows, ncols, sharex=True, sharey=True, squeeze=False).ravel()
     for ax, (label, snap), (h, r) in zip(axes, shown.items(), surfaces):
         x = np.asarray(snap["x"].values, dtype=float)
@@ -193,7 +193,7 @@ def plot_comparison(
     axes[0].set_xlim(min(x[0] for x in xs), max(x[-1] for x in xs))
     if title:
         fig.suptitle(title)
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 # --------------------------------------------------------------------------------------
@@ -252,7 +252,7 @@ def _animation(ds: xr.Dataset, frames: int | None, fps: float):
     lo, hi = _vertical_range([(h[picks], r[picks])])
     title = _title(ds)
 
-    fig = _figure(*ANIMATION_SIZE)
+    fig = new_figure(*ANIMATION_SIZE)
     ax = fig.add_subplot()
 
     def draw(i: int):

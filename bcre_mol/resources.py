@@ -300,9 +300,8 @@ def check_output_path(path: str | os.PathLike, option: str) -> None:
     netCDF suffix (:data:`NETCDF_SUFFIXES`, any case) or cannot be written
     (:func:`check_writable`)."""
     target = Path(path)
-    if target.is_dir():
-        check_writable(target, option)             # says it is a folder
     if target.suffix.lower() not in NETCDF_SUFFIXES:
+        check_writable(target, option)             # a folder or an unusable name first
         raise ConfigError(f"{option} {target}: the result is a netCDF file; give a name "
                           f"ending in {', '.join(NETCDF_SUFFIXES)} (e.g. "
                           f"{target.with_suffix('.nc').name})")

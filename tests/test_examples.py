@@ -13,7 +13,8 @@ import pytest
 import bcre_mol
 from bcre_mol import ConfigError, load_config, simulate
 from bcre_mol.examples import (DEFAULT, EXAMPLE_VARIANTS, example_path, example_text,
-                               list_examples, load_example, run_comparison)
+                               list_examples, load_example)
+from bcre_mol.examples.comparisons import run_comparison
 
 EXPECTED = ["avalanche", "fig3-diffusion", "fig4-front", "fig5-barrier", "open-table"]
 TEST_CELLS = 150  # figure examples; their default is 300

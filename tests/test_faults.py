@@ -33,15 +33,15 @@ def test_a_source_that_turns_bad_during_the_run_keeps_the_partial_result(tmp_pat
 
 def test_when_the_whole_result_cannot_be_built_the_last_state_is_kept(tmp_path, capsys,
                                                                       monkeypatch):
-    import bcre_mol.pipeline as simulation
-    build = simulation.to_dataset
+    import bcre_mol.pipeline as pipeline
+    build = pipeline.to_dataset
 
     def no_memory_for_many_rows(problem, result, **kw):
         if result.t.size > 1:
             raise MemoryError("Unable to allocate 3.1 TiB")
         return build(problem, result, **kw)
 
-    monkeypatch.setattr(simulation, "to_dataset", no_memory_for_many_rows)
+    monkeypatch.setattr(pipeline, "to_dataset", no_memory_for_many_rows)
     out = tmp_path / "m.nc"
     code = main(["run", "-o", str(out), "--quiet", *FAST])
     line = _one_line(capsys)
@@ -50,7 +50,7 @@ def test_when_the_whole_result_cannot_be_built_the_last_state_is_kept(tmp_path, 
     assert ds.sizes["t"] == 1 and float(ds.t[0]) == 0.5
     assert ds.attrs["status"] == "failed" and "MemoryError" in ds.attrs["message"]
     # enough to go on: a restart from it
-    monkeypatch.setattr(simulation, "to_dataset", build)
+    monkeypatch.setattr(pipeline, "to_dataset", build)
     more = bcre_mol.load_config(ds.attrs["config"]).with_overrides(
         {"initial.from": str(out), "time.t_end": 0.6, "time.outputs": 2})
     res = bcre_mol.simulate(more)
@@ -58,12 +58,12 @@ def test_when_the_whole_result_cannot_be_built_the_last_state_is_kept(tmp_path, 
 
 
 def test_when_nothing_can_be_written_it_says_so_in_one_line(tmp_path, capsys, monkeypatch):
-    import bcre_mol.output as output
+    import bcre_mol.pipeline as pipeline
 
     def full_disk(ds, path):
         raise OSError(28, "No space left on device")
 
-    monkeypatch.setattr(output, "write_netcdf", full_disk)
+    monkeypatch.setattr(pipeline, "write_netcdf", full_disk)
     code = main(["run", "-o", str(tmp_path / "d.nc"), "--quiet", *FAST])
     line = _one_line(capsys)
     assert code == 1 and "No space left on device" in line and "nothing was written" in line

@@ -72,6 +72,8 @@ import numpy as np
 import sympy as sp
 from sympy.printing.str import StrPrinter
 
+from bcre_mol.expressions import compile_expression
+
 __all__ = [
     "EXCHANGES", "VELOCITIES", "ROLLINGS", "SCHEMES", "BOUNDARIES", "PARAMETERS",
     "ManufacturedCase", "manufactured_case", "all_cases", "quick_cases", "to_expression",
@@ -238,7 +240,6 @@ def check_expression(expr, text: str, variables=("x", "t"), *, samples=None,
     ``lambdify`` at ``samples`` (``{name: array}``, default a grid on the validation
     domain); raise ``AssertionError`` unless they agree to ``rtol`` (relative to the
     largest value); return the largest difference."""
-    from bcre_mol.expressions import compile_expression
 
     if samples is None:
         xs, ts = np.meshgrid(np.linspace(X_MIN, X_MAX, 41), np.linspace(0.0, T_END, 7))

@@ -15,6 +15,7 @@ Log-log plots, the mass plot and the figure panels are PNGs next to ``report.md`
 """
 from __future__ import annotations
 
+import copy
 import csv
 import datetime as _dt
 import itertools
@@ -25,6 +26,17 @@ from dataclasses import dataclass, field
 from typing import Callable
 
 import numpy as np
+
+import bcre_mol
+from bcre_mol import examples, load_config
+from bcre_mol.examples.comparisons import run_comparison
+from bcre_mol.plotting import plot_comparison
+
+from .convergence import FIELDS, convergence, tolerance_sweep
+from .crosscheck import cross_check
+from .manufactured import (ATOL, BOUNDARIES, CELLS, DIFFUSION, EXCHANGES, PARAMETERS, RTOL,
+                           SCHEMES, T_END, VELOCITIES, all_cases, manufactured_case,
+                           quick_cases)
 
 __all__ = ["SECTIONS", "Row", "Report", "build_report", "PASS_MARGIN"]
 
@@ -56,8 +68,7 @@ class Report:
 
 def _default_limiter() -> str:
     """The MUSCL limiter a config gets when it names none (the manufactured runs')."""
-    from bcre_mol import load_config
-    return load_config(None)["numerics"]["limiter"]
+    return load_config(None).numerics.limiter
 
 def _mark(ok: bool) -> str:
     return "pass" if ok else "**FAIL**"
@@ -84,10 +95,6 @@ def _save(fig, path: pathlib.Path) -> pathlib.Path:
 
 # ------------------------------------------------------------------ 1. manufactured
 def _manufactured(out: pathlib.Path, quick: bool, log: Callable) -> tuple[str, list, list]:
-    from .convergence import FIELDS, convergence
-    from .manufactured import (ATOL, CELLS, PARAMETERS, DIFFUSION, RTOL, T_END, all_cases,
-                               quick_cases)
-
     cases = quick_cases() if quick else all_cases()
     rows, results = [], []
     for k, case in enumerate(cases, 1):
@@ -192,8 +199,6 @@ def _write_csv(path: pathlib.Path, results) -> pathlib.Path:
 def _convergence_plots(out: pathlib.Path, results) -> list[pathlib.Path]:
     """One PNG per (boundary, scheme): rows R and S, one column per exchange law; a line
     per velocity (colour) and rolling (style); dashed reference slope = formal order."""
-    from .manufactured import BOUNDARIES, EXCHANGES, SCHEMES, VELOCITIES
-
     colours = dict(zip(VELOCITIES, ("tab:blue", "tab:orange", "tab:green", "tab:red")))
     styles = {"conservative": "-", "bcre": "--"}
     files = []
@@ -253,9 +258,6 @@ def _dx_ticks(ax, ds) -> None:
 
 # -------------------------------------------------------------------- 2. tolerance
 def _tolerance(out: pathlib.Path, quick: bool, log: Callable) -> tuple[str, list, list]:
-    from .convergence import tolerance_sweep
-    from .manufactured import RTOL, manufactured_case
-
     studies = [("boutreux", "gradient", "bcre", "inflow-outflow")]
     if not quick:
         studies.append(("bcre", "constant", "conservative", "periodic"))
@@ -324,10 +326,6 @@ MASS_CONFIG = {
 
 
 def _mass(out: pathlib.Path, quick: bool, log: Callable) -> tuple[str, list, list]:
-    import copy
-
-    import bcre_mol
-
     runs = {}
     for rolling in ("conservative", "bcre"):
         cfg = copy.deepcopy(MASS_CONFIG)
@@ -389,10 +387,6 @@ def _mass(out: pathlib.Path, quick: bool, log: Callable) -> tuple[str, list, lis
 # -------------------------------------------------------------------- 4. cross-check
 def _cross_check(out: pathlib.Path, quick: bool, log: Callable) -> tuple[str, list, list]:
     head = "## 4. Cross-check against the operator-splitting reference\n"
-    try:
-        from validation.crosscheck import cross_check
-    except ImportError as exc:
-        return head + f"\ncross-check: not available ({exc}).\n", [], []
     report = cross_check(out, quick=quick)
     files = [pathlib.Path(f) for f in getattr(report, "files", [])]
     row = Row("cross-check", "cross-check (validation.crosscheck)", bool(report.passed))
@@ -411,17 +405,12 @@ def _cross_check(out: pathlib.Path, quick: bool, log: Callable) -> tuple[str, li
 # ------------------------------------------------------------------------ 5. figures
 def _figures(out: pathlib.Path, quick: bool, log: Callable) -> tuple[str, list, list]:
     head = "## 5. The paper's figures 3-5 (bundled examples)\n"
-    try:
-        from bcre_mol import examples
-        from bcre_mol.plotting import plot_comparison
-        run_comparison, variants = examples.run_comparison, examples.EXAMPLE_VARIANTS
-        available = examples.list_examples()
-    except (ImportError, AttributeError) as exc:
-        return head + f"\npaper figures: not available ({exc}).\n", [], []
+    variants = examples.EXAMPLE_VARIANTS
+    available = examples.list_examples()
     text, files = [head], []
     text.append("Each panel: static phase `h` grey, rolling phase `h + r` on top, at the last "
                 "output time (`bcre_mol.plotting.plot_comparison` of "
-                "`bcre_mol.examples.run_comparison(name)`). The properties are asserted by "
+                "`bcre_mol.examples.comparisons.run_comparison(name)`). The properties are asserted by "
                 "the examples' tests.\n")
     for name in PAPER_FIGURES:
         if name not in variants or name not in available:
@@ -443,8 +432,6 @@ _BUILDERS = {"manufactured": _manufactured, "tolerance": _tolerance, "mass": _ma
 def build_report(outdir, *, quick: bool = False, sections=SECTIONS,
                  log: Callable[[str], None] | None = None, command: str | None = None) -> Report:
     """Run the ``sections`` and write ``outdir/report.md`` (and its PNGs, CSV)."""
-    import bcre_mol
-
     log = log or (lambda message: None)
     out = pathlib.Path(outdir)
     out.mkdir(parents=True, exist_ok=True)

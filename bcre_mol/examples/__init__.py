@@ -14,7 +14,8 @@ as it is:
 
 The figure examples (and ``open-table``) are comparisons: the file is the first variant and
 :data:`EXAMPLE_VARIANTS` lists the others as dotted-key overrides;
-:func:`run_comparison` runs them all.
+:func:`bcre_mol.examples.comparisons.run_comparison` runs them all.  This module only reads
+the files (``bcre-mol examples`` imports no solver).
 """
 
 from __future__ import annotations
@@ -26,7 +27,7 @@ from typing import Any
 from bcre_mol.errors import ConfigError
 
 __all__ = ["DEFAULT", "EXAMPLE_VARIANTS", "example_path", "example_text", "list_examples",
-           "load_example", "run_comparison"]
+           "load_example"]
 
 DEFAULT = "avalanche"
 """The example run when no config is given (it equals the built-in defaults)."""
@@ -94,12 +95,3 @@ def load_example(name: str):
     from bcre_mol.config import load_config
 
     return load_config(example_text(name))
-
-
-def __getattr__(name: str):
-    """:func:`run_comparison` is loaded when first used: it needs the solver, which the
-    listing and printing of examples (``bcre-mol examples``) must not import."""
-    if name == "run_comparison":
-        from .comparisons import run_comparison
-        return run_comparison
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -36,7 +36,9 @@ import xarray as xr
 
 from ..config import load_config
 from ..errors import ConfigError
-from ..output import atomic_path, write_netcdf
+from ..output import atomic_path, last_state, write_netcdf
+from ..plotting import new_figure, save_figure
+from ..problem import output_times
 from .functionals import DEFAULT_FUNCTIONALS, FUNCTIONALS, cell_width, check_functionals
 from .sweeps import member, sweep
 
@@ -157,9 +159,8 @@ def _time_index(ds: xr.Dataset, time: float) -> int | None:
 
 
 def _output_times(cfg) -> np.ndarray:
-    from ..output import last_state
-    from ..problem import output_times
-    t0 = last_state(cfg["initial"]["from"])[0] if "from" in cfg["initial"] else 0.0
+    restart = cfg.initial.restart
+    t0 = last_state(restart)[0] if restart is not None else 0.0
     return output_times(cfg, t0)
 
 
@@ -197,8 +198,7 @@ def converge(config, *, cells: Sequence[int] | None = None,
         vary, zipped = {"grid.cells": ladder}, False
     else:
         ladder, axis = _check_rtols(rtols), "rtol"
-        s = cfg["solver"]
-        scale = float(s["atol"]) / float(s["rtol"])
+        scale = cfg.solver.atol / cfg.solver.rtol
         vary = {"solver.rtol": ladder, "solver.atol": [scale * r for r in ladder]}
         zipped = True
     tree = sweep(cfg, vary, zip=zipped, client=client, workers=workers,
@@ -220,7 +220,7 @@ def converge(config, *, cells: Sequence[int] | None = None,
         ds[name] = (axis, np.asarray(summary[name].values).ravel(), summary[name].attrs)
     if axis == "rtol":
         ds["atol"] = ("rtol", np.asarray(vary["solver.atol"]), {"long_name": "solver.atol"})
-    ds.attrs.update(time=time, config=cfg.to_toml(), title=f"convergence of {cfg['title']}",
+    ds.attrs.update(time=time, config=cfg.to_toml(), title=f"convergence of {cfg.title}",
                     kind="grid" if axis == "cells" else "tolerance",
                     reference=f"{ladder[-1]} cells" if axis == "cells"
                     else f"rtol = {ladder[-1]:g}",
@@ -230,8 +230,7 @@ def converge(config, *, cells: Sequence[int] | None = None,
 
 def _analyse(ladder, axis, snaps, fields, functionals, cfg) -> xr.Dataset:
     L = len(ladder)
-    g = cfg["grid"]
-    length = float(g["x_max"]) - float(g["x_min"])
+    length = cfg.grid.x_max - cfg.grid.x_min
     if axis == "cells":
         h = np.array([length / n for n in ladder])
     else:
@@ -387,11 +386,10 @@ def plot_convergence(ds: xr.Dataset, path) -> pathlib.Path:
     (dashed) of each field in the L2 and Linf norms, with order-1 and order-2 guides."""
     from matplotlib.ticker import NullFormatter
 
-    from ..plotting import _figure, _save
 
     axis = "cells" if "cells" in ds.dims else "rtol"
     h = ds.dx.values if axis == "cells" else ds.rtol.values
-    fig = _figure(6.4, 4.6)
+    fig = new_figure(6.4, 4.6)
     ax = fig.add_subplot()
     styles = {"L2": "o", "Linf": "s"}
     for i, f in enumerate(ds.field.values):
@@ -421,7 +419,7 @@ def plot_convergence(ds: xr.Dataset, path) -> pathlib.Path:
                  fontsize="medium")
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize="x-small", ncol=2)
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def write_outputs(ds: xr.Dataset, outdir, stem: str = "convergence") -> list[pathlib.Path]:

@@ -23,9 +23,8 @@ from typing import Any
 
 import xarray as xr
 
-from ..config import load_config
 from ..errors import ConfigError
-from ..pipeline import IntegrationError, simulate
+from ..pipeline import IntegrationError, run
 
 __all__ = ["CONNECT_TIMEOUT", "Outcome", "call_member", "client_for", "cluster", "run_member",
            "run_tasks"]
@@ -89,13 +88,13 @@ def call_member(solver: Callable[..., xr.Dataset], *args) -> Outcome:
 
 
 def run_member(config_toml: str) -> Outcome:
-    """One member in a worker: :func:`bcre_mol.simulate` of the config text, exactly the
-    run ``bcre-mol run`` makes of it (see :func:`call_member`)."""
+    """One member in a worker: :func:`bcre_mol.run` of the config text, exactly the run
+    ``bcre-mol run`` makes of it, without a file (see :func:`call_member`)."""
     return call_member(_simulate_text, config_toml)
 
 
 def _simulate_text(config_toml: str) -> xr.Dataset:
-    return simulate(load_config(config_toml))
+    return run(config_toml, notify=None)
 
 
 def _check_workers(workers: int | None) -> int:

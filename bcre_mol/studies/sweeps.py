@@ -279,7 +279,7 @@ def _summary(plan: SweepPlan, outcomes: Mapping[int, Outcome],
         ds[key].attrs["long_name"] = f"config key {key}"
     statuses = text["status"]
     ds.attrs = {
-        "title": f"sweep of {plan.base['title']}",
+        "title": f"sweep of {plan.base.title}",
         "description": "summary of a bcre-mol sweep: one dimension per varied key; the "
                        "members' own Datasets are the groups under members/",
         "config": plan.base.to_toml(),
