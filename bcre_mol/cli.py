@@ -66,6 +66,10 @@ def _say(line: str) -> None:
     print(f"{PROG}: {line}", file=sys.stderr, flush=True)
 
 
+def _noted(exc) -> str:
+    return f"; {exc.note}" if exc.note else ""
+
+
 def cmd_run(args) -> int:
     """``bcre-mol run``: the arguments to :func:`bcre_mol.pipeline.run`, its outcome to
     the terminal and the exit status."""
@@ -90,10 +94,17 @@ def cmd_run(args) -> int:
                  progress=not (args.quiet or not sys.stderr.isatty()),
                  checkpoint_every=every, history=_command_line(args), notify=_say)
     except Interrupted as exc:
-        _say(str(exc))
+        what = "the whole result" if exc.complete else "the result so far"
+        _say(f"{exc}: {what} (t <= {float(exc.dataset.t[-1]):.6g}, status "
+             f"'{exc.dataset.attrs['status']}') written to {out}{_noted(exc)}; continue "
+             f"with --set \"initial.from='{out}'\"")
         return exc.exit_status
     except IntegrationError as exc:
-        _say(f"error: {exc}" if exc.reached_end else str(exc))
+        if exc.reached_end:
+            _say(f"error: the run reached t_end but {exc.note} ({out})")
+        else:
+            _say(f"integration failed: {exc}; partial result (t <= "
+                 f"{float(exc.dataset.t[-1]):.6g}) written to {out}{_noted(exc)}")
         return 1
     except OutputError as exc:
         _say(f"error: {exc}")

@@ -50,28 +50,34 @@ Progress = Callable[[float, int], None]
 
 
 class IntegrationError(RuntimeError):
-    """The integrator stopped before ``t_end``; ``.dataset`` holds what was computed
-    (``status = "failed"``), ``.path`` the file it was written to (or ``None``)."""
+    """The integrator stopped before ``t_end``; the message is the solver's.
+
+    ``.dataset`` holds what was computed (``status = "failed"``), ``.path`` the file it
+    was written to (or ``None``), ``.note`` why only the last state was written (``""``
+    when all was), ``.reached_end`` whether the run did reach ``t_end`` (then only the
+    writing fell short)."""
 
     def __init__(self, message: str, dataset: xr.Dataset, path: Path | None = None, *,
-                 reached_end: bool = False):
+                 note: str = "", reached_end: bool = False):
         super().__init__(message)
         self.dataset = dataset
         self.path = path
-        #: the run reached ``t_end`` but only its last state could be written
+        self.note = note
         self.reached_end = reached_end
 
 
 class Interrupted(IntegrationError):
     """SIGINT or SIGTERM stopped the run after a step; ``.dataset`` (and the file at
     ``.path``) hold every output reached plus the state it stopped at, ``status =
-    "interrupted"`` (``"ok"`` when the signal came after the last step).  ``.signum``
-    is the signal, ``.exit_status`` the shell's code for it (130, 143)."""
+    "interrupted"`` (``"ok"`` when the signal came after the last step: ``.complete``).
+    ``.signum`` is the signal, ``.exit_status`` the shell's code for it (130, 143)."""
 
-    def __init__(self, message: str, dataset: xr.Dataset, path: Path | None, signum: int):
-        super().__init__(message, dataset, path)
+    def __init__(self, message: str, dataset: xr.Dataset, path: Path | None, signum: int, *,
+                 note: str = "", complete: bool = False):
+        super().__init__(message, dataset, path, note=note)
         self.signum = signum
         self.exit_status = exit_status(signum)
+        self.complete = complete
 
 
 class OutputError(RuntimeError):
@@ -285,23 +291,13 @@ def _finish(problem: Problem, result: IntegrationResult, path: Path | None, hist
 def _outcome(ds: xr.Dataset, result: IntegrationResult, note: str, path: Path | None,
              control: RunControl) -> xr.Dataset:
     """Return ``ds``, or raise what says how the run ended (module doc)."""
-    where = f" written to {path}" if path is not None else ""
-    noted = f"; {note}" if note else ""
-    t_last = float(ds.t[-1])
     if control.signal is not None:       # (a signal after the last step: all is there)
-        what = "the whole result" if result.success else "the result so far"
-        again = (f"; continue with --set \"initial.from='{path}'\"" if path is not None
-                 else "")
-        raise Interrupted(f"interrupted by {signal_name(control.signal)}: {what} "
-                          f"(t <= {t_last:.6g}, status '{ds.attrs['status']}'){where}"
-                          f"{noted}{again}", ds, path, control.signal)
+        raise Interrupted(f"interrupted by {signal_name(control.signal)}", ds, path,
+                          control.signal, note=note, complete=result.success)
     if not result.success:
-        raise IntegrationError(f"integration failed: {result.message}; partial result "
-                               f"(t <= {t_last:.6g}){where}{noted}", ds, path)
+        raise IntegrationError(result.message, ds, path, note=note)
     if note:
-        raise IntegrationError(f"the run reached t_end but {note}"
-                               + (f" ({path})" if path is not None else ""), ds, path,
-                               reached_end=True)
+        raise IntegrationError(note, ds, path, note=note, reached_end=True)
     return ds
 
 
@@ -316,4 +312,6 @@ def simulate(config: str | os.PathLike | Mapping | Config | None = None, *,
     :class:`IntegrationError` (carrying the partial Dataset, whose ``status`` is
     ``"failed"`` or ``"interrupted"``) if the run stopped before ``t_end``.
     """
-    return run(config, progress=progress or False, monitor=monitor)
+    cfg = load_config(config)
+    return run(cfg, progress=progress or False, monitor=monitor,
+               history=f"bcre_mol.simulate(<config {cfg.title!r}>)")

@@ -1,4 +1,9 @@
-"""Uniform one-dimensional finite-volume grid."""
+"""Uniform finite-volume grids, as a tuple of axes.
+
+An :class:`Axis` is one coordinate direction cut into equal cells; a grid is the product
+of its axes (:attr:`UniformGrid.axes`, one axis ``x`` for a line).  The stencils act
+along one axis at a time, so a grid of more axes applies them along each.
+"""
 from __future__ import annotations
 
 from dataclasses import dataclass, field
@@ -7,30 +12,72 @@ import numpy as np
 
 
 @dataclass(frozen=True)
-class UniformGrid:
-    """``cells`` equal cells on ``[x_min, x_max]``.
+class Axis:
+    """``cells`` equal cells on ``[lo, hi]`` along the coordinate ``name``.
 
-    ``centres[i] = x_min + (i + 1/2) dx`` and ``edges[f] = x_min + f dx`` for
-    ``f = 0 .. cells``; face ``f`` separates cells ``f - 1`` and ``f``.
+    ``centres[i] = lo + (i + 1/2) dx`` and ``edges[f] = lo + f dx`` for ``f = 0 ..
+    cells``; face ``f`` separates cells ``f - 1`` and ``f``.
     """
 
-    x_min: float
-    x_max: float
+    name: str
+    lo: float
+    hi: float
     cells: int
     dx: float = field(init=False)
     centres: np.ndarray = field(init=False, repr=False)
     edges: np.ndarray = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
-        if self.cells < 1 or not self.x_max > self.x_min:
-            raise ValueError("need cells >= 1 and x_max > x_min")
-        dx = (self.x_max - self.x_min) / self.cells
-        edges = self.x_min + dx * np.arange(self.cells + 1)
-        edges[-1] = self.x_max
+        if self.cells < 1 or not self.hi > self.lo:
+            raise ValueError(f"axis {self.name}: need cells >= 1 and hi > lo")
+        dx = (self.hi - self.lo) / self.cells
+        edges = self.lo + dx * np.arange(self.cells + 1)
+        edges[-1] = self.hi
         object.__setattr__(self, "dx", dx)
         object.__setattr__(self, "edges", edges)
         object.__setattr__(self, "centres", 0.5 * (edges[:-1] + edges[1:]))
 
     @property
     def length(self) -> float:
-        return self.x_max - self.x_min
+        return self.hi - self.lo
+
+
+@dataclass(frozen=True)
+class UniformGrid:
+    """``cells`` equal cells on ``[x_min, x_max]``: a grid of the one axis ``x``
+    (``centres``, ``edges`` and ``dx`` are that axis')."""
+
+    x_min: float
+    x_max: float
+    cells: int
+    axes: tuple[Axis, ...] = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        if self.cells < 1 or not self.x_max > self.x_min:
+            raise ValueError("need cells >= 1 and x_max > x_min")
+        object.__setattr__(self, "axes", (Axis("x", self.x_min, self.x_max, self.cells),))
+
+    @property
+    def ndim(self) -> int:
+        return len(self.axes)
+
+    @property
+    def shape(self) -> tuple[int, ...]:
+        """Cells along each axis (the shape of a field's array)."""
+        return tuple(axis.cells for axis in self.axes)
+
+    @property
+    def dx(self) -> float:
+        return self.axes[0].dx
+
+    @property
+    def centres(self) -> np.ndarray:
+        return self.axes[0].centres
+
+    @property
+    def edges(self) -> np.ndarray:
+        return self.axes[0].edges
+
+    @property
+    def length(self) -> float:
+        return self.axes[0].length

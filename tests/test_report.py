@@ -70,7 +70,13 @@ def test_failing_row_gives_exit_status_1(tmp_path, monkeypatch):
     assert "FAIL" in text and "forced" in text
 
 
-def test_cross_check_missing_is_reported(tmp_path, monkeypatch):
+def test_a_broken_installation_is_one_line_and_no_report(tmp_path, monkeypatch, capsys):
+    """Every section of the report is part of the validation package: if one of its
+    modules cannot be imported (a broken installation), ``validate`` says so in one line,
+    exit status 1, and writes no report rather than a partial one."""
+    monkeypatch.delitem(sys.modules, "validation.report", raising=False)
     monkeypatch.setitem(sys.modules, "validation.crosscheck", None)    # import fails
-    assert main(["validate", "--cross-check", "--quiet", "-o", str(tmp_path)]) == 0
-    assert "cross-check: not available" in (tmp_path / "report.md").read_text()
+    assert main(["validate", "--cross-check", "--quiet", "-o", str(tmp_path)]) == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "validation.crosscheck" in err[0], err
+    assert not (tmp_path / "report.md").exists()

@@ -508,7 +508,7 @@ def same_semidiscretisation(cfg: Config) -> tuple[bool, str]:
         if c < 0.0:
             return False, (f"boundary.left = 'inflow' with speed {c:g} < 0: the split "
                            f"cannot impose the inflow")
-        if c == 0.0 and b["inflow_flux"] != 0.0:
+        if c == 0.0 and b.inflow_flux != 0.0:
             return False, ("boundary.left = 'inflow' with speed 0: the split cannot "
                            "impose an inflow that nothing carries")
         if c > 0.0 and D != 0.0:
