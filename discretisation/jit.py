@@ -43,6 +43,8 @@ KERNEL_SOURCES = (
     "bcre_mol/exchange.py",
     "bcre_mol/velocity.py",
     "bcre_mol/kernels.py",
+    "bcre_mol/capture.py",
+    "bcre_mol/mixture_kernels.py",
 )
 
 _STAMP: str | None = None

@@ -1,0 +1,350 @@
+"""The semi-discrete two-species system ``dy/dt = f(t, y)`` and its analytic Jacobian.
+
+State, ordered cell by cell through :class:`discretisation.StateLayout`::
+
+    y = [R1_0, R2_0, s1_0, s2_0, phi_0, R1_1, ..., Q_out1, Q_out2, Q_in1, Q_in2,
+         Q_src1, Q_src2]
+
+``s_a = S_a - S_a(0)`` the change of species ``a``'s static phase (for the reason given in
+:mod:`bcre_mol.system`), ``phi`` the fraction of species 1 in the static surface layer,
+and the cumulative masses of each species through the left and right faces and from
+the sources (each species' mass balance, integrated as ODE states).
+
+The equations are those of :mod:`bcre_mol.mixture_kernels`: the rolling form
+``conservative`` (eq. MC for each species with the one velocity of the mixture) or
+``makse`` (eq. Mak), the capture exchange of :mod:`bcre_mol.capture`.  This class packs a
+run's settings into the kernels' work arrays, derives the Jacobian's structure from the
+stencils' reach, and folds the blocks through the ghost cells into CSC order
+(:class:`discretisation.JacobianAssembler`), as :class:`bcre_mol.system.SemiDiscreteSystem`
+does for one species.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+import scipy.sparse as sp
+
+from discretisation import GhostCells, JacobianAssembler, StateLayout, UniformGrid
+from discretisation.jit import announce_compilation, mark_compiled
+from discretisation.reconstruction import LIMITERS_SMOOTH, limiter_index, scheme_index
+from discretisation.sparsity import Block
+
+from . import mixture_kernels as K
+from .capture import MixtureParameters
+from .kernels import (LEFT_INFLOW, LEFT_PERIODIC, LEFT_WALL, RIGHT_OUTFLOW,
+                      RIGHT_PERIODIC, RIGHT_WALL, SLOPE_CENTRAL, SLOPE_UPWIND)
+from .parameters import Parameters
+from .system import GHOSTS, LIMITER_THRESHOLD, POSITIVITY_FLOOR
+from .velocity import VELOCITY_LAWS
+
+FIELDS = ("R1", "R2", "s1", "s2", "phi")
+EXTRAS = ("Q_out1", "Q_out2", "Q_in1", "Q_in2", "Q_src1", "Q_src2")
+NONNEGATIVE = ("R1", "R2")
+assert len(FIELDS) == K.NF and len(EXTRAS) == K.NEXTRA, "the kernels' state layout"
+assert [FIELDS.index(f) for f in ("R1", "R2", "s1", "s2", "phi")] == [K.R1, K.R2, K.S1,
+                                                                         K.S2, K.PHI]
+ROLLING_FORMS = ("conservative", "makse")
+
+_LEFT = {"wall": LEFT_WALL, "inflow": LEFT_INFLOW, "periodic": LEFT_PERIODIC}
+_RIGHT = {"outflow": RIGHT_OUTFLOW, "wall": RIGHT_WALL, "periodic": RIGHT_PERIODIC}
+_SLOPE = {"upwind": SLOPE_UPWIND, "central": SLOPE_CENTRAL}
+
+
+@dataclass(frozen=True)
+class MixtureBoundaries:
+    """Flux boundaries of the rolling phase and the inflow's composition."""
+
+    left: str
+    right: str
+    inflow_flux: float = 0.0
+    inflow_fraction: float = 0.5
+
+
+def _structure(rolling: str, velocity_needs: tuple[str, ...], advection: str, slope: str,
+               kappa: float, right: str):
+    """The Jacobian blocks that can be non-zero: ``(cell blocks {(a, b, k)}, Q_out
+    blocks {(a, b, m)})`` (numbering of :mod:`bcre_mol.mixture_kernels`)."""
+    own = {"upwind1": {0, 1}, "central": {0, 1}, "muscl": {-1, 0, 1, 2}}[advection]
+    cross: set[int] = set()            # face offsets m (cell f - 1 + m) through v
+    fs: set[int] = set()
+    if rolling == "conservative":
+        if "R" in velocity_needs or "dRdx" in velocity_needs:
+            cross = {0, 1}
+        if "dhdx" in velocity_needs or "absdS" in velocity_needs:
+            fs |= {0, 1}
+        if "d2S" in velocity_needs:
+            fs |= {-1, 0, 1, 2}
+    es = {0, 1} if slope == "upwind" else {-1, 1}
+    if kappa != 0.0:
+        es |= {-1, 0, 1}
+
+    def cells(face):                       # face offsets -> cell offsets of both faces
+        return {m - 1 for m in face} | set(face)
+
+    used = set()
+    rows_e = (K.S1, K.S2, K.PHI)
+    for row in (K.R1, K.R2) + rows_e:
+        for b in (K.R1, K.R2, K.PHI):
+            used.add((row, b, 0))
+        for b in (K.S1, K.S2):
+            used |= {(row, b, k) for k in es}
+    for a in (K.R1, K.R2):
+        other = K.R2 if a == K.R1 else K.R1
+        used |= {(a, a, k) for k in cells(own | cross)}
+        used |= {(a, other, k) for k in cells(cross)}
+        used |= {(a, b, k) for b in (K.S1, K.S2) for k in cells(fs)}
+    qout = set()
+    if right == "outflow":
+        for a in (0, 1):
+            field = (K.R1, K.R2)[a]
+            other = K.R2 if a == 0 else K.R1
+            qout |= {(a, field, m + 1) for m in own | cross}
+            qout |= {(a, other, m + 1) for m in cross}
+            qout |= {(a, b, m + 1) for b in (K.S1, K.S2) for m in fs}
+    return used, qout
+
+
+class MixtureSystem:
+    """``dy/dt`` and its Jacobian for a two-species run on one grid (module doc)."""
+
+    species = 2
+
+    def __init__(self, *, grid: UniformGrid, params: Parameters,
+                 mixture: MixtureParameters, rolling: str, velocity: str, advection: str,
+                 limiter: str, slope: str, ghost_R: GhostCells, ghost_S: GhostCells,
+                 boundaries: MixtureBoundaries,
+                 source_R1: Callable[[float], np.ndarray] | None = None,
+                 source_R2: Callable[[float], np.ndarray] | None = None,
+                 limiter_threshold: float | None = None,
+                 positivity_floor: float = POSITIVITY_FLOOR) -> None:
+        if rolling not in ROLLING_FORMS:
+            raise ValueError(f"unknown rolling form {rolling!r}; allowed {ROLLING_FORMS}")
+        self.grid = grid
+        self.p = Parameters(*map(float, params))
+        self.m = MixtureParameters(*map(float, mixture))
+        self.n = n = grid.cells
+        self.dx = dx = grid.dx
+        self.rolling = rolling
+        self.velocity_law = VELOCITY_LAWS[velocity]
+        self.advection, self.limiter, self.slope = advection, limiter, slope
+        self.ghost_R, self.ghost_S = ghost_R, ghost_S
+        # phi is read at its own cell only: its ghosts are never used
+        self.ghost_phi = GhostCells(n, GHOSTS, "constant", "constant")
+        self.bc = boundaries
+        self.source_R1, self.source_R2 = source_R1, source_R2
+        self.layout = StateLayout(FIELDS, n, EXTRAS)
+        self.size = self.layout.size
+        thr = LIMITER_THRESHOLD if limiter_threshold is None else float(limiter_threshold)
+        self.eps = (thr * dx) ** 2 if limiter in LIMITERS_SMOOTH else 0.0
+        self.floor = float(positivity_floor)
+        self._structure = _structure(rolling, self.velocity_law.needs, advection, slope,
+                                     self.p.kappa, boundaries.right)
+        self._assembler: JacobianAssembler | None = None
+        self.variant = K.Variant(
+            velocity=self.velocity_law.kind, scheme=scheme_index(advection),
+            limiter=limiter_index(limiter), slope=_SLOPE[slope],
+            left=_LEFT[boundaries.left], right=_RIGHT[boundaries.right],
+            makse=rolling == "makse", source_1=source_R1 is not None,
+            source_2=source_R2 is not None)
+        self._fw, self._iw = self._pack()
+        self._rhs_k = K.rhs_kernel(self.variant)
+        self._dynamic = [(k, fn) for k, fn in ((1, source_R1), (2, source_R2))
+                         if fn is not None and not getattr(fn, "constant", False)]
+        for k, fn in ((1, source_R1), (2, source_R2)):
+            if fn is not None:
+                self._source_view(k)[:] = fn(0.0)
+
+    # ------------------------------------------------------------- packing
+    def _pack(self):
+        n = self.n
+        rules = [gh.rules() for gh in (self.ghost_R, self.ghost_S)]
+        nr = rules[0][0].size
+        if rules[1][0].size != nr:
+            raise ValueError("both phases need the same number of ghost cells")
+        width = max(r[1].shape[1] for r in rules)
+        iw: list[int] = [0] * K.I_HEADER
+        fw: list[float] = list(self.p) + list(self.m) + [0.0] * 5
+        iw[K.I_N], iw[K.I_NRULE], iw[K.I_RWIDTH] = n, nr, width
+        fw[K.F_DX], fw[K.F_EPS], fw[K.F_FLOOR] = self.dx, self.eps, self.floor
+        fw[K.F_INFLOW] = self.bc.inflow_flux
+        fw[K.F_FRACTION] = self.bc.inflow_fraction
+        for field, (dst, src, w, const) in enumerate(rules):
+            pad = np.zeros((nr, width), dtype=np.int64)
+            pad[:, :src.shape[1]] = src
+            wpad = np.zeros((nr, width))
+            wpad[:, :w.shape[1]] = w
+            iw[K.I_O_RULES_R + field] = len(iw)
+            iw += [int(d) for d in dst] + [int(s) for s in pad.ravel()]
+            iw[K.I_O_WR + field] = len(fw)
+            fw += [float(x) for x in wpad.ravel()] + [float(c) for c in const]
+        used, qout = self._structure
+        slot, nused = [], 0
+        for key in K.CELL_BLOCKS:
+            slot.append(nused if key in used else -1)
+            nused += key in used
+        qslot, nq = [], 0
+        for key in K.QOUT_BLOCKS:
+            qslot.append(nq if key in qout else -1)
+            nq += key in qout
+        iw[K.I_O_SLOT] = len(iw)
+        iw += slot
+        iw[K.I_O_QSLOT] = len(iw)
+        iw += qslot
+        iw[K.I_NUSED] = nused
+        iw[K.I_VARIANT:K.I_VARIANT + len(self.variant)] = [int(x) for x in self.variant]
+        m = n + 2 * GHOSTS
+        head = len(fw)
+        offsets = {}
+        pos = head
+        for key, length in ((K.I_O_R1E, m), (K.I_O_R2E, m), (K.I_O_SE, m), (K.I_O_SR1, n),
+                            (K.I_O_SR2, n), (K.I_O_REF1, n), (K.I_O_REF2, n),
+                            (K.I_O_JL, K.NF * K.NF * 5)):
+            offsets[key] = pos
+            pos += length
+        for key, o in offsets.items():
+            iw[key] = o
+        fw_arr = np.zeros(pos)
+        fw_arr[:head] = fw
+        return fw_arr, np.array(iw, dtype=np.int64)
+
+    def _view(self, key: int) -> np.ndarray:
+        o = self._iw[key]
+        return self._fw[o:o + self.n]
+
+    def _source_view(self, species: int) -> np.ndarray:
+        return self._view(K.I_O_SR1 if species == 1 else K.I_O_SR2)
+
+    @property
+    def S_ref(self) -> tuple[np.ndarray, np.ndarray]:
+        """The static references ``(S_1(0), S_2(0))``: the state holds the changes."""
+        return self._view(K.I_O_REF1), self._view(K.I_O_REF2)
+
+    def set_reference(self, S1_ref: np.ndarray, S2_ref: np.ndarray) -> None:
+        """Make ``S1_ref``, ``S2_ref`` the references of the state's ``s1``, ``s2``."""
+        a, b = self.S_ref
+        a[:], b[:] = S1_ref, S2_ref
+
+    def warm_up(self) -> None:
+        """Load (or, on a first run, compile) the kernels before the clock starts."""
+        announce_compilation()
+        z = np.zeros(self.n)
+        y = self.pack(z, z, *self.S_ref, np.full(self.n, 0.5))
+        self.diagnostics(y)
+        y.flags.writeable = False
+        self._rhs_k(0.0, y, np.empty(self.size), self._fw, self._iw)
+        mark_compiled()
+
+    # ------------------------------------------------------------------ fields
+    def split(self, y: np.ndarray) -> dict[str, np.ndarray]:
+        """``{R1, R2, S1, S2, phi}`` of a state, or of states in the rows of ``y``
+        (``S_a = S_a(0) + s_a``)."""
+        lay = self.layout
+        ref1, ref2 = self.S_ref
+        return {"R1": lay.field(y, "R1"), "R2": lay.field(y, "R2"),
+                "S1": lay.field(y, "s1") + ref1, "S2": lay.field(y, "s2") + ref2,
+                "phi": lay.field(y, "phi")}
+
+    def pack(self, R1, R2, S1, S2, phi, Q=None) -> np.ndarray:
+        """The state of the fields and of the cumulative masses ``Q`` (a mapping of
+        :data:`EXTRAS` names, default zero)."""
+        y = np.zeros(self.size)
+        lay = self.layout
+        ref1, ref2 = self.S_ref
+        lay.field(y, "R1")[:], lay.field(y, "R2")[:] = R1, R2
+        lay.field(y, "s1")[:] = np.asarray(S1) - ref1
+        lay.field(y, "s2")[:] = np.asarray(S2) - ref2
+        lay.field(y, "phi")[:] = phi
+        for name, value in (Q or {}).items():
+            y[lay.extra_index(name)] = value
+        return y
+
+    def nonnegative(self) -> np.ndarray:
+        """The state indices kept ``>= 0`` (the rolling masses)."""
+        return np.concatenate([self.layout.indices(name) for name in NONNEGATIVE])
+
+    def mass_states(self, Y: np.ndarray) -> dict[str, np.ndarray]:
+        """The cumulative masses ``{Q_out1, ..., Q_src2}`` of a state or of states."""
+        return {name: self.layout.extra(Y, name) for name in EXTRAS}
+
+    # ----------------------------------------------------------------- rhs
+    def rhs(self, t: float, y: np.ndarray, ydot: np.ndarray) -> None:
+        """Write ``f(t, y)`` into ``ydot`` (one compiled pass, no allocation)."""
+        for k, fn in self._dynamic:
+            self._source_view(k)[:] = fn(t)
+        self._rhs_k(float(t), y, ydot, self._fw, self._iw)
+
+    def rhs_function(self) -> Callable[[float, np.ndarray, np.ndarray], None]:
+        """:meth:`rhs` as a bare function (the cheapest callback for CVODE)."""
+        if self._dynamic:
+            return self.rhs
+        kernel, fw, iw = self._rhs_k, self._fw, self._iw
+
+        def rhs(t, y, ydot):
+            kernel(t, y, ydot, fw, iw)
+
+        return rhs
+
+    def __call__(self, t, y):
+        y = np.ascontiguousarray(y, dtype=float)
+        out = np.empty_like(y)
+        self.rhs(t, y, out)
+        return out
+
+    # ------------------------------------------------------------ jacobian
+    @property
+    def assembler(self) -> JacobianAssembler:
+        """The fixed sparsity pattern, built once from the stencils' reach."""
+        if self._assembler is None:
+            used, qout = self._structure
+            n, lay = self.n, self.layout
+            i = np.arange(n)
+            blocks = [Block(rows=lay.rows(FIELDS[a], i), field=b, j=i + k)
+                      for (a, b, k) in K.CELL_BLOCKS if (a, b, k) in used]
+            for (a, b, m) in K.QOUT_BLOCKS:
+                if (a, b, m) in qout:
+                    row = np.array([lay.extra_index(EXTRAS[a])])
+                    blocks.append(Block(rows=row, field=b, j=np.array([n - 2 + m])))
+            ghosts = [self.ghost_R, self.ghost_R, self.ghost_S, self.ghost_S,
+                      self.ghost_phi]
+            self._assembler = JacobianAssembler(n, lay.nfields, ghosts, blocks,
+                                                size=self.size)
+        return self._assembler
+
+    def bandwidths(self) -> tuple[int, int]:
+        """``(lower, upper)`` half-bandwidths of :meth:`pattern`."""
+        a = self.assembler
+        return a.lower, a.upper
+
+    def jacobian(self, t: float, y: np.ndarray, JJ: np.ndarray) -> None:
+        """Write the analytic Jacobian into ``JJ`` (CSC data of :meth:`pattern`)."""
+        asm = self.assembler
+        K.jacobian_blocks(float(t), y, asm.flat_values, self._fw, self._iw)
+        asm.assemble(out=JJ)
+
+    def jacobian_matrix(self, t: float, y: np.ndarray):
+        """The analytic Jacobian as a scipy CSC matrix (tests)."""
+        a = self.assembler
+        data = np.empty(a.nnz)
+        self.jacobian(t, np.ascontiguousarray(y, dtype=float), data)
+        return sp.csc_matrix((data, a.indices, a.indptr), shape=(self.size, self.size))
+
+    def pattern(self):
+        return self.assembler.pattern()
+
+    # --------------------------------------------------------- diagnostics
+    def oscillation_rate(self, t: float, y: np.ndarray) -> float:
+        """``max |v| / dx`` (the driver's BDF order cap, as for one species)."""
+        if self.rolling == "makse":
+            return max(abs(self.m.v_1), abs(self.m.v_2)) / self.dx
+        if not self.velocity_law.needs:
+            return abs(self.p.v) / self.dx
+        v, _, _ = self.diagnostics(y)
+        return float(np.max(np.abs(v), initial=0.0)) / self.dx
+
+    def diagnostics(self, y: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Velocity at the cell centres and the exchanges ``E_1``, ``E_2``."""
+        v, E1, E2 = np.empty(self.n), np.empty(self.n), np.empty(self.n)
+        K.diagnostics(np.ascontiguousarray(y, dtype=float), v, E1, E2, self._fw, self._iw)
+        return v, E1, E2
