@@ -65,12 +65,17 @@ _SCHEMA: dict[str, dict[str, _Field]] = {
         "cells": _Field("int", 400, lower=3, doc="number of finite-volume cells"),
     },
     "model": {
-        "rolling": _choice("conservative", "conservative", "bcre",
-                           doc="rolling equation: mass-conserving (eq. MC) or the original "
-                               "BCRE one (eq. B1)"),
+        "species": _Field("int", 1, lower=1, upper=2,
+                          doc="kinds of grain: 1, or 2 for a mixture (R1, R2, S1, S2, phi; "
+                              "docs/model.md, Mixtures)"),
+        "rolling": _choice("conservative", "conservative", "bcre", "makse",
+                           doc="rolling equation: mass-conserving (eq. MC), the original "
+                               "BCRE one (eq. B1), or for a mixture eq. Mak (makse: a "
+                               "constant speed per species)"),
         "exchange": _choice("alamino-prado", "bcre", "boutreux", "alamino-prado",
-                            "thermodynamic",
-                            doc="exchange law dS/dt (eqs. EE, MV2, FV, EE2)"),
+                            "thermodynamic", "capture",
+                            doc="exchange law dS/dt (eqs. EE, MV2, FV, EE2); capture: the "
+                                "two-species law, the default with species = 2"),
         "velocity": _choice("constant", "constant", "gradient", "slope", "equivalent",
                             doc="velocity law of the rolling phase (constant, eq. IS1, "
                                 "eq. velo, the equivalent velocity of section 5)"),
@@ -105,6 +110,22 @@ _SCHEMA: dict[str, dict[str, _Field]] = {
         "beta_e": _float(1.0, **_NONNEGATIVE, doc="thermodynamic exchange coefficient: "
                                                    "dS/dt = -beta_e v R (> 0 with the "
                                                    "equivalent velocity)"),
+        **{f"repose_{a}{b}": _float(None, lower=0.0, lower_open=True, upper=90.0,
+                                    upper_open=True,
+                                    doc=f"species = 2: repose angle (degrees) of rolling "
+                                        f"species {a} on static species {b}; default the "
+                                        f"angle of tan_theta_r")
+           for a in (1, 2) for b in (1, 2)},
+        "active_layer": _float(None, **_POSITIVE,
+                               doc="species = 2: mass per length L_a of the static surface "
+                                   "layer whose composition is phi (default 0.01)"),
+        "switch_width": _float(None, **_POSITIVE,
+                               doc="species = 2: slope width eps of the smoothed switch "
+                                   "p(z) = (z + sqrt(z^2 + eps^2)) / 2 (default 0.001)"),
+        "v_1": _float(None, doc="species = 2, rolling = 'makse': speed of species 1 "
+                                "(default v)"),
+        "v_2": _float(None, doc="species = 2, rolling = 'makse': speed of species 2 "
+                                "(default v)"),
     },
     "boundary": {
         "left": _choice("wall", "wall", "inflow", "periodic",
@@ -115,6 +136,9 @@ _SCHEMA: dict[str, dict[str, _Field]] = {
                              "periodic"),
         "inflow_flux": _float(0.0, **_NONNEGATIVE,
                               doc="mass flux entering at x_min (boundary.left = 'inflow')"),
+        "inflow_fraction": _float(None, lower=0.0, upper=1.0,
+                                  doc="species = 2: fraction of species 1 in the inflow "
+                                      "(default 0.5)"),
         "static_left": _choice("free", "free", "fixed",
                                doc="static phase at x_min: zero curvature, or the face "
                                    "value held at static_left_value"),
@@ -172,6 +196,18 @@ _INITIAL_DEFAULTS = {"S": "0.55 * (10 - x)", "R": "0.3 * exp(-((x - 2) / 0.3)**2
 _INITIAL_KEYS = ("S", "h", "R", "r", "from")
 # [source]: optional expressions of x and t
 _SOURCE_KEYS = ("R", "S")
+# a mixture (model.species = 2): its [initial] and [source] keys, and the defaults of its
+# optional [parameters] / [boundary] keys (None: derived, see _resolve_mixture)
+_MIXTURE_INITIAL_KEYS = ("R1", "R2", "S1", "S2", "S", "phi")
+_MIXTURE_INITIAL_DEFAULTS = {"R1": "0.15 * exp(-((x - 2) / 0.3)**2)",
+                             "R2": "0.15 * exp(-((x - 2) / 0.3)**2)",
+                             "S": "0.55 * (10 - x)", "phi": "0.5"}
+_MIXTURE_SOURCE_KEYS = ("R1", "R2")
+_MIXTURE_DEFAULTS = {"parameters": {"active_layer": 0.01, "switch_width": 1e-3},
+                     "boundary": {"inflow_fraction": 0.5}}
+_MIXTURE_ONLY = {"parameters": ("repose_11", "repose_12", "repose_21", "repose_22",
+                                "active_layer", "switch_width", "v_1", "v_2"),
+                 "boundary": ("inflow_fraction",)}
 
 # the order of the top level, as written by to_toml
 _SECTIONS = ("title", "grid", "model", "parameters", "boundary", "initial", "source",
@@ -194,6 +230,21 @@ _OTHER_KEYS: dict[str, tuple[str, str, str]] = {
                  "(per length and time)"),
     "source.S": ("string", "expression of x and t", "mass source of the static phase "
                  "(per length and time)"),
+    "initial.R1": ("string", "expression of x, >= 0", "species = 2: initial rolling mass "
+                   "of species 1 (default half the default R)"),
+    "initial.R2": ("string", "expression of x, >= 0", "species = 2: initial rolling mass "
+                   "of species 2 (default half the default R)"),
+    "initial.S1": ("string", "expression of x", "species = 2: initial static mass of "
+                   "species 1 (with S2; or give S and phi)"),
+    "initial.S2": ("string", "expression of x", "species = 2: initial static mass of "
+                   "species 2 (with S1)"),
+    "initial.phi": ("string", "expression of x in [0, 1]", "species = 2: fraction of "
+                    "species 1 in the static surface layer; with S alone also of the whole "
+                    "static phase (default 0.5)"),
+    "source.R1": ("string", "expression of x and t", "species = 2: mass source of rolling "
+                  "species 1"),
+    "source.R2": ("string", "expression of x and t", "species = 2: mass source of rolling "
+                  "species 2"),
 }
 
 
@@ -362,6 +413,9 @@ def _check_int(name: str, value: Any, field: _Field) -> int:
                           f"not {_kind_of(value)}")
     if field.lower is not None and value < field.lower:
         raise ConfigError(f"{name} = {value}: must be an integer >= {field.lower:g}")
+    if field.upper is not None and value > field.upper:
+        raise ConfigError(f"{name} = {value}: must be an integer in "
+                          f"[{field.lower:g}, {field.upper:g}]")
     return value
 
 
@@ -448,13 +502,17 @@ def _validate(raw: Mapping, base_dir: str | os.PathLike | None = None) -> dict:
     data: dict[str, Any] = {"title": _validate_title(raw.get("title", _TITLE_DEFAULT))}
     for section in _SECTIONS[1:]:
         table = _section_table(raw, section)
+        mixture = data.get("model", {}).get("species") == 2
         if section == "initial":
-            data[section] = _validate_initial(table, base_dir)
+            data[section] = (_validate_mixture_initial(table) if mixture
+                             else _validate_initial(table, base_dir))
         elif section == "source":
-            data[section] = _validate_source(table)
+            data[section] = (_validate_mixture_source(table) if mixture
+                             else _validate_source(table))
         else:
             data[section] = _validate_section(section, table)
     _check_consistency(data, raw)
+    _resolve_mixture(data, raw)
     return data
 
 
@@ -495,7 +553,15 @@ def _validate_expression(name: str, value: Any, variables: tuple[str, ...]) -> s
     return expression.text
 
 
+def _only_for_mixtures(section: str, table: Mapping, keys: tuple[str, ...]) -> None:
+    for key in table:
+        if key in keys:
+            raise ConfigError(f"{section}.{key}: only with model.species = 2 (a mixture; "
+                              f"model.species is 1)")
+
+
 def _validate_initial(table: Mapping, base_dir) -> dict:
+    _only_for_mixtures("initial", table, ("R1", "R2", "S1", "S2", "phi"))
     _check_known("initial", table, _INITIAL_KEYS)
     if "from" in table:
         for key in ("S", "h", "R", "r"):
@@ -522,6 +588,7 @@ def _validate_initial(table: Mapping, base_dir) -> dict:
 
 
 def _validate_source(table: Mapping) -> dict:
+    _only_for_mixtures("source", table, _MIXTURE_SOURCE_KEYS)
     _check_known("source", table, _SOURCE_KEYS)
     return {key: _validate_expression(f"source.{key}", table[key], ("x", "t"))
             for key in _SOURCE_KEYS if key in table}
@@ -539,6 +606,13 @@ _RULES = (
     "`time.outputs` as a list: its last time <= `time.t_end`; the start time and `t_end` "
     "are added when missing.",
     "`time.t_end` after the start time (0, or the last time of `initial.from`).",
+    "`model.species = 2` (a mixture): `model.exchange = \"capture\"` (its default there), "
+    "`model.rolling` `conservative` or `makse` (`makse` with `velocity = \"constant\"`), "
+    "`[initial]` `R1`, `R2` and `S1`, `S2` or `S`, and `phi`; `[source]` `R1`, `R2`; "
+    "`parameters.v_1`, `v_2` only with `makse`. The mixture's keys (`repose_11` ... "
+    "`repose_22`, `active_layer`, `switch_width`, `v_1`, `v_2`, `inflow_fraction`, "
+    "`makse`, `capture`) are refused with `species = 1`, the single-species `[initial]` "
+    "and `[source]` keys with `species = 2`.",
 )
 
 
@@ -578,6 +652,83 @@ def _check_consistency(data: dict, raw: Mapping) -> None:
     if isinstance(outputs, list) and outputs[-1] > time["t_end"]:
         raise ConfigError(f"time.outputs: output time {outputs[-1]!r} is after "
                           f"time.t_end = {time['t_end']!r}")
+
+
+def _validate_mixture_initial(table: Mapping) -> dict:
+    """``[initial]`` of a mixture: ``R1``, ``R2``, then ``S1`` and ``S2`` or ``S``, and
+    ``phi`` (defaults :data:`_MIXTURE_INITIAL_DEFAULTS`)."""
+    for key in table:
+        if key in _INITIAL_KEYS and key not in _MIXTURE_INITIAL_KEYS:
+            raise ConfigError(f"initial.{key}: not with model.species = 2 (a mixture "
+                              f"starts from initial.R1, R2, S1, S2 or S, phi)")
+    _check_known("initial", table, _MIXTURE_INITIAL_KEYS)
+    if ("S1" in table) != ("S2" in table):
+        raise ConfigError("initial.S1 and initial.S2: give both (or initial.S and phi)")
+    if "S1" in table and "S" in table:
+        raise ConfigError("initial.S with initial.S1, S2: give S1 and S2, or S and phi")
+    keys = ["R1", "R2"] + (["S1", "S2"] if "S1" in table else ["S"]) + ["phi"]
+    return {key: _validate_expression(f"initial.{key}",
+                                      table.get(key, _MIXTURE_INITIAL_DEFAULTS.get(key)),
+                                      ("x",))
+            for key in keys}
+
+
+def _validate_mixture_source(table: Mapping) -> dict:
+    for key in table:
+        if key in _SOURCE_KEYS:
+            raise ConfigError(f"source.{key}: not with model.species = 2 (a mixture has "
+                              f"the sources source.R1, source.R2)")
+    _check_known("source", table, _MIXTURE_SOURCE_KEYS)
+    return {key: _validate_expression(f"source.{key}", table[key], ("x", "t"))
+            for key in _MIXTURE_SOURCE_KEYS if key in table}
+
+
+def _resolve_mixture(data: dict, raw: Mapping) -> None:
+    """The rules of a mixture (``model.species = 2``) and its defaults: the keys of a
+    mixture are refused with one species and the single-species ones with two; the
+    exchange defaults to ``capture``, the angles to the repose angle of
+    ``tan_theta_r``, ``v_1``, ``v_2`` to ``v``."""
+    model, parameters, boundary = data["model"], data["parameters"], data["boundary"]
+    given_model = _section_table(raw, "model")
+    if model["species"] == 1:
+        for section, keys in _MIXTURE_ONLY.items():
+            for key in keys:
+                if key in data[section]:
+                    raise ConfigError(f"{section}.{key}: only with model.species = 2 (a "
+                                      f"mixture; model.species is 1)")
+        for key, value in (("rolling", "makse"), ("exchange", "capture")):
+            if model[key] == value:
+                raise ConfigError(f"model.{key} = '{value}': only with model.species = 2 "
+                                  f"(a mixture; model.species is 1)")
+        return
+    if "exchange" not in given_model:
+        model["exchange"] = "capture"
+    if model["exchange"] != "capture":
+        raise ConfigError(f"model.exchange = '{model['exchange']}': model.species = 2 "
+                          f"needs 'capture' (the two-species law)")
+    if model["rolling"] == "bcre":
+        raise ConfigError("model.rolling = 'bcre': not with model.species = 2 (use "
+                          "'conservative' or 'makse')")
+    if model["rolling"] != "makse":
+        for key in ("v_1", "v_2"):
+            if key in parameters:
+                raise ConfigError(f"parameters.{key}: only with model.rolling = 'makse' "
+                                  f"(model.rolling is '{model['rolling']}'; the "
+                                  f"conservative mixture has one velocity)")
+    elif model["velocity"] != "constant":
+        raise ConfigError(f"model.velocity = '{model['velocity']}': model.rolling = "
+                          f"'makse' has constant speeds v_1, v_2 (eq. Mak); use velocity "
+                          f"= 'constant'")
+    for section, defaults in _MIXTURE_DEFAULTS.items():
+        for key, value in defaults.items():
+            data[section].setdefault(key, value)
+    angle = math.degrees(math.atan(parameters["tan_theta_r"]))
+    for a in (1, 2):
+        for b in (1, 2):
+            parameters.setdefault(f"repose_{a}{b}", angle)
+    if model["rolling"] == "makse":
+        parameters.setdefault("v_1", parameters["v"])
+        parameters.setdefault("v_2", parameters["v"])
 
 
 #: cell widths the stencils can use: ``1 / dx**2`` finite and non-zero, and cells that
@@ -673,10 +824,16 @@ class Config:
             return value
         values = dict(value)
         if name == "initial":
-            values = {k: values.get(k) for k in ("S", "h", "R", "r")} | {
+            values = {k: values.get(k) for k in ("S", "h", "R", "r", "R1", "R2", "S1",
+                                                 "S2", "phi")} | {
                 "restart": values.get("from")}
         if name == "source":
-            values = {k: values.get(k) for k in ("R", "S")}
+            values = {k: values.get(k) for k in ("R", "S", "R1", "R2")}
+        if name == "parameters":
+            for key in _MIXTURE_ONLY["parameters"]:
+                values.setdefault(key, None)
+        if name == "boundary":
+            values.setdefault("inflow_fraction", None)
         if name == "solver":
             values.setdefault("max_order", None)
         if name == "time" and isinstance(values["outputs"], list):
@@ -745,7 +902,9 @@ class Config:
 _REPLACES: dict[tuple[str, str], tuple[str, ...]] = {
     ("parameters", "repose_angle_deg"): ("tan_theta_r",),
     ("parameters", "tan_theta_r"): ("repose_angle_deg",),
-    ("initial", "S"): ("h", "from"),
+    ("initial", "S"): ("h", "from", "S1", "S2"),
+    ("initial", "S1"): ("S",),
+    ("initial", "S2"): ("S",),
     ("initial", "h"): ("S", "from"),
     ("initial", "R"): ("r", "from"),
     ("initial", "r"): ("R", "from"),

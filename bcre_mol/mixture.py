@@ -67,11 +67,13 @@ def _structure(rolling: str, velocity_needs: tuple[str, ...], advection: str, sl
     """The Jacobian blocks that can be non-zero: ``(cell blocks {(a, b, k)}, Q_out
     blocks {(a, b, m)})`` (numbering of :mod:`bcre_mol.mixture_kernels`)."""
     own = {"upwind1": {0, 1}, "central": {0, 1}, "muscl": {-1, 0, 1, 2}}[advection]
-    cross: set[int] = set()            # face offsets m (cell f - 1 + m) through v
+    # face offsets m (cell f - 1 + m) of the other species: its share in the slopes of
+    # muscl (bcre_mol.mixture_kernels.species_slope), the velocity of the total
+    cross: set[int] = {0, 1} if advection == "muscl" else set()
     fs: set[int] = set()
     if rolling == "conservative":
         if "R" in velocity_needs or "dRdx" in velocity_needs:
-            cross = {0, 1}
+            cross |= {0, 1}
         if "dhdx" in velocity_needs or "absdS" in velocity_needs:
             fs |= {0, 1}
         if "d2S" in velocity_needs:

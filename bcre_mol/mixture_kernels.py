@@ -32,7 +32,7 @@ from typing import NamedTuple
 
 from discretisation.ghost import fill_ghosts
 from discretisation.jit import jit
-from discretisation.reconstruction import cell_slope, face_states
+from discretisation.reconstruction import MUSCL, cell_slope, face_states
 from discretisation.stencils import (central, face_difference, face_mean, face_second,
                                      forward, second)
 
@@ -125,11 +125,47 @@ def extend_fields(y, fw, iw):
 
 
 @jit(inline="always")
-def _upwind(v, st):
-    uL, uR, dL, dR = st
+def species_slope(scheme, lim, eps, floor, ue, oe, e):
+    """The MUSCL slope of a species (extended array ``ue``; the other species ``oe``) at
+    extended cell ``e``, with the limiter's threshold and the positivity cap's floor
+    taken relative to the species' share ``w = u / (u + o)`` of the rolling phase there:
+    ``w sigma(u / w)``, which is ``sigma(u)`` for the (1-homogeneous) TVD limiters and
+    makes van Albada's ``eps`` and the cap's floor scale with the share, so that where
+    the composition is uniform a species' slope is its share of the total's slope (a
+    passive tracer stays one: no spurious banding).  Returns ``(sigma, d/du_{e-1},
+    d/du_e, d/du_{e+1}, d/do_e)``; zero unless ``muscl``."""
+    if scheme != MUSCL:
+        return 0.0, 0.0, 0.0, 0.0, 0.0
+    um, u0, up = ue[e - 1], ue[e], ue[e + 1]
+    o0 = oe[e]
+    if u0 <= 0.0:                    # no share: the slope of an empty cell, unscaled
+        s, dm, d0, dp = cell_slope(scheme, lim, eps, floor, um, u0, up)
+        return s, dm, d0, dp, 0.0
+    b = o0 if o0 > 0.0 else 0.0
+    ib = 1.0 if o0 > 0.0 else 0.0
+    tot = u0 + b
+    w = u0 / tot
+    iw = tot / u0
+    s, dm, d0, dp = cell_slope(scheme, lim, eps, floor, um * iw, u0 * iw, up * iw)
+    sw = s - (dm * um + d0 * u0 + dp * up) * iw        # d(w sigma(u / w))/dw
+    t2 = 1.0 / (tot * tot)
+    return w * s, dm, d0 + sw * b * t2, dp, -sw * u0 * t2 * ib
+
+
+@jit(inline="always")
+def _four(sl):
+    return (sl[0], sl[1], sl[2], sl[3])
+
+
+@jit(inline="always")
+def _species_state(v, scheme, u0, u1, sl, sr):
+    """The upwind face state of a species by the sign of ``v``, its partials by its own
+    cells ``f-2 .. f+1`` and by the other species' cells (through the share in
+    :func:`species_slope`)."""
+    uL, uR, dL, dR = face_states(scheme, u0, u1, _four(sl), _four(sr))
     if v >= 0.0:
-        return uL, dL
-    return uR, dR
+        return uL, dL, (0.0, 0.5 * sl[4], 0.0, 0.0)
+    return uR, dR, (0.0, 0.0, -0.5 * sr[4], 0.0)
 
 
 @jit(inline="always")
@@ -152,13 +188,13 @@ def mixture_face(f, R1e, R2e, Se, p, sl1, sr1, sl2, sr2, v_kind, scheme, makse, 
     e = f + G - 1                               # extended index of cell f - 1
     a1, a2 = R1e[e], R1e[e + 1]
     b1, b2 = R2e[e], R2e[e + 1]
-    st1 = face_states(scheme, a1, a2, sl1, sr1)
-    st2 = face_states(scheme, b1, b2, sl2, sr2)
     if makse:
-        Rs1, q1 = _upwind(v1, st1)
-        Rs2, q2 = _upwind(v2, st2)
-        return (v1 * Rs1, v2 * Rs2, (v1 * q1[0], v1 * q1[1], v1 * q1[2], v1 * q1[3]), z4,
-                z4, z4, (v2 * q2[0], v2 * q2[1], v2 * q2[2], v2 * q2[3]), z4)
+        Rs1, q1, x1 = _species_state(v1, scheme, a1, a2, sl1, sr1)
+        Rs2, q2, x2 = _species_state(v2, scheme, b1, b2, sl2, sr2)
+        return (v1 * Rs1, v2 * Rs2, (v1 * q1[0], v1 * q1[1], v1 * q1[2], v1 * q1[3]),
+                (v1 * x1[0], v1 * x1[1], v1 * x1[2], v1 * x1[3]), z4,
+                (v2 * x2[0], v2 * x2[1], v2 * x2[2], v2 * x2[3]),
+                (v2 * q2[0], v2 * q2[1], v2 * q2[2], v2 * q2[3]), z4)
     t0 = R1e[e - 1] + R2e[e - 1]
     t1 = a1 + b1
     t2 = a2 + b2
@@ -173,14 +209,16 @@ def mixture_face(f, R1e, R2e, Se, p, sl1, sr1, sl2, sr2, v_kind, scheme, makse, 
     vR = (0.0, dv[0] * mR1 + dv[1] * gR1, dv[0] * mR2 + dv[1] * gR2, 0.0)
     hS = dv[2] / p.rho_s + dv[3] * sgn
     vS = (dv[4] * c0, hS * gS1 + dv[4] * c1, hS * gS2 + dv[4] * c2, dv[4] * c3)
-    Rs1, q1 = _upwind(v, st1)
-    Rs2, q2 = _upwind(v, st2)
+    Rs1, q1, x1 = _species_state(v, scheme, a1, a2, sl1, sr1)
+    Rs2, q2, x2 = _species_state(v, scheme, b1, b2, sl2, sr2)
     return (v * Rs1, v * Rs2,
             (Rs1 * vR[0] + v * q1[0], Rs1 * vR[1] + v * q1[1], Rs1 * vR[2] + v * q1[2],
              Rs1 * vR[3] + v * q1[3]),
-            (Rs1 * vR[0], Rs1 * vR[1], Rs1 * vR[2], Rs1 * vR[3]),
+            (Rs1 * vR[0] + v * x1[0], Rs1 * vR[1] + v * x1[1], Rs1 * vR[2] + v * x1[2],
+             Rs1 * vR[3] + v * x1[3]),
             (Rs1 * vS[0], Rs1 * vS[1], Rs1 * vS[2], Rs1 * vS[3]),
-            (Rs2 * vR[0], Rs2 * vR[1], Rs2 * vR[2], Rs2 * vR[3]),
+            (Rs2 * vR[0] + v * x2[0], Rs2 * vR[1] + v * x2[1], Rs2 * vR[2] + v * x2[2],
+             Rs2 * vR[3] + v * x2[3]),
             (Rs2 * vR[0] + v * q2[0], Rs2 * vR[1] + v * q2[1], Rs2 * vR[2] + v * q2[2],
              Rs2 * vR[3] + v * q2[3]),
             (Rs2 * vS[0], Rs2 * vS[1], Rs2 * vS[2], Rs2 * vS[3]))
@@ -211,11 +249,6 @@ def mixture_cell(i, y, R1e, R2e, Se, p, m, slope, dx):
     return (E1, E2, P, (d1[0], d1[1], d1[2]), (d2[0], d2[1], d2[2]), pl, e1, e2, pS)
 
 
-@jit(inline="always")
-def _slopes(scheme, lim, eps, floor, ue, e):
-    return cell_slope(scheme, lim, eps, floor, ue[e - 1], ue[e], ue[e + 1])
-
-
 @functools.lru_cache(maxsize=None)
 def rhs_kernel(variant: Variant):
     """The right-hand side compiled for one :class:`Variant` (its choices are constants
@@ -236,12 +269,12 @@ def rhs_kernel(variant: Variant):
         inv_dx = 1.0 / dx
         tot1 = tot2 = 0.0
         F1_left = F2_left = F1_prev = F2_prev = 0.0
-        sl1 = _slopes(SCH, LIM, eps, floor, R1e, G - 1)                 # cell -1
-        sl2 = _slopes(SCH, LIM, eps, floor, R2e, G - 1)
+        sl1 = species_slope(SCH, LIM, eps, floor, R1e, R2e, G - 1)   # cell -1
+        sl2 = species_slope(SCH, LIM, eps, floor, R2e, R1e, G - 1)
         for f in range(n + 1):
             e = G + f
-            sr1 = _slopes(SCH, LIM, eps, floor, R1e, e)
-            sr2 = _slopes(SCH, LIM, eps, floor, R2e, e)
+            sr1 = species_slope(SCH, LIM, eps, floor, R1e, R2e, e)
+            sr2 = species_slope(SCH, LIM, eps, floor, R2e, R1e, e)
             fl = mixture_face(f, R1e, R2e, Se, p, sl1, sr1, sl2, sr2, VEL, SCH, MAKSE,
                               LEFT, RIGHT, n, dx, inflow, frac, m.v_1, m.v_2)
             F1, F2 = fl[0], fl[1]
@@ -322,14 +355,14 @@ def jacobian_blocks(t, y, values, fw, iw):
     slot = iw[iw[I_O_SLOT]:iw[I_O_SLOT] + NF * NF * 5]
     qslot = iw[iw[I_O_QSLOT]:iw[I_O_QSLOT] + 2 * NF * 4]
     J = fw[iw[I_O_JL]:iw[I_O_JL] + NF * NF * 5].reshape((NF, NF, 5))
-    sl1 = _slopes(SCH, LIM, eps, floor, R1e, G - 1)
-    sl2 = _slopes(SCH, LIM, eps, floor, R2e, G - 1)
+    sl1 = species_slope(SCH, LIM, eps, floor, R1e, R2e, G - 1)
+    sl2 = species_slope(SCH, LIM, eps, floor, R2e, R1e, G - 1)
     prev = mixture_face(0, R1e, R2e, Se, p, sl1, sl1, sl2, sl2, VEL, SCH, MAKSE, LEFT,
                         RIGHT, n, dx, inflow, frac, m.v_1, m.v_2)
     for f in range(n + 1):
         e = G + f
-        sr1 = _slopes(SCH, LIM, eps, floor, R1e, e)
-        sr2 = _slopes(SCH, LIM, eps, floor, R2e, e)
+        sr1 = species_slope(SCH, LIM, eps, floor, R1e, R2e, e)
+        sr2 = species_slope(SCH, LIM, eps, floor, R2e, R1e, e)
         fl = mixture_face(f, R1e, R2e, Se, p, sl1, sr1, sl2, sr2, VEL, SCH, MAKSE, LEFT,
                           RIGHT, n, dx, inflow, frac, m.v_1, m.v_2)
         sl1, sl2 = sr1, sr2

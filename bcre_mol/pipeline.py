@@ -37,7 +37,8 @@ from .config import Config, load_config
 from .errors import ConfigError, one_line
 from .integrator import IntegrationResult, integrate
 from .output import build_dataset, history_line, write_netcdf
-from .problem import Problem, build_problem, choose_linear_solver, choose_max_order
+from .mixture_problem import is_mixture, mixture_dataset, problem_of
+from .problem import Problem, choose_linear_solver, choose_max_order
 from .resources import check_memory, check_output_path
 from .runcontrol import (DEFAULT_CHECKPOINT_EVERY, Aborted, ProgressBar, RunControl,
                          exit_status, signal_name)
@@ -114,10 +115,6 @@ def to_dataset(problem: Problem, result: IntegrationResult, *, method: str = "mo
     ``bcre_mol.run(<config 'title'>)``); a time stamp is put in front."""
     system, grid, p = problem.system, problem.grid, problem.params
     Y = result.y
-    R, S = system.split(Y)
-    v, exchange = np.empty((Y.shape[0], system.n)), np.empty((Y.shape[0], system.n))
-    for k, y in enumerate(Y):          # filled row by row: no list of per-row arrays
-        v[k], exchange[k] = system.diagnostics(y)
     cfg = problem.config
     attrs = {
         "title": cfg.title,
@@ -130,6 +127,12 @@ def to_dataset(problem: Problem, result: IntegrationResult, *, method: str = "mo
         "max_order": ",".join(str(q) for q in result.order_caps),
         **(extra_attrs or {}),
     }
+    if is_mixture(cfg):
+        return mixture_dataset(problem, Y, result.t, attrs)
+    R, S = system.split(Y)
+    v, exchange = np.empty((Y.shape[0], system.n)), np.empty((Y.shape[0], system.n))
+    for k, y in enumerate(Y):          # filled row by row: no list of per-row arrays
+        v[k], exchange[k] = system.diagnostics(y)
     return build_dataset(
         x=grid.centres, x_edges=grid.edges, t=result.t, R=R, S=S,
         v=v, exchange=exchange,
@@ -233,7 +236,7 @@ def run(config: str | os.PathLike | Mapping | Config | None = None, *,
         check_output_path(path, "output")          # before any work: refused, not lost
     if check_memory_first:
         check_memory(cfg)                          # grid.cells / time.outputs too big
-    problem = build_problem(cfg)                   # every input error surfaces here
+    problem = problem_of(cfg)                      # every input error surfaces here
     history = history or default_history(cfg)
     bar = (ProgressBar(float(problem.t_out[0]), float(problem.t_out[-1]))
            if progress is True else None)

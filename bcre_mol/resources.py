@@ -52,7 +52,8 @@ from discretisation import UniformGrid
 
 from .config import Config
 from .errors import ConfigError
-from .problem import build_system, choose_linear_solver
+from .mixture_problem import system_of
+from .problem import choose_linear_solver
 
 __all__ = ["MEMORY_FRACTION", "MemoryEstimate", "NETCDF_SUFFIXES", "available_memory",
            "check_memory", "check_output_path", "check_writable", "estimate_memory"]
@@ -117,7 +118,7 @@ def _small_system_shape(cfg: Config) -> tuple[tuple[int, int], float]:
     shapes = []
     for cells in (_SMALL_CELLS, 2 * _SMALL_CELLS):
         grid = UniformGrid(cfg.grid.x_min, cfg.grid.x_max, cells)
-        system = build_system(cfg, grid, sources=False)
+        system = system_of(cfg, grid, sources=False)
         a = system.assembler
         shapes.append(((int(a.lower), int(a.upper)), a.nnz, system.size))
     (band, nnz0, size0), (_, nnz1, size1) = shapes
@@ -128,7 +129,7 @@ def estimate_memory(cfg: Config) -> MemoryEstimate:
     """The peak memory of running ``cfg``, estimated without building it (module doc)."""
     n = cfg.grid.cells
     m = _output_count(cfg)
-    states = 2 * n + 3
+    states = (5 * n + 6) if cfg.model.species == 2 else (2 * n + 3)
     solver = choose_linear_solver(cfg)
     (lower, upper), density = _small_system_shape(cfg)
     nnz = int(density * states) + 1

@@ -1,0 +1,196 @@
+"""A mixture (``model.species = 2``) from config to problem, and its result to a Dataset.
+
+:func:`problem_of` and :func:`system_of` are the dispatch on ``cfg.model.species`` that
+the pipeline and the memory estimate use: one species goes to
+:func:`bcre_mol.problem.build_problem` / :func:`~bcre_mol.problem.build_system`
+unchanged, two to :func:`build_mixture_problem` / :func:`build_mixture_system`.
+
+The mixture's Dataset (:func:`mixture_dataset`) holds everything a single-species result
+holds, for the totals ``R = R_1 + R_2``, ``S = S_1 + S_2`` (so plots, sweeps and
+convergence studies read it as they read one species), plus ``R1, R2, S1, S2, phi``,
+``deposit_fraction`` on ``(t, x)`` and each species' mass balance on ``t``.
+"""
+from __future__ import annotations
+
+import numpy as np
+import xarray as xr
+
+from discretisation import UniformGrid
+
+from .capture import MixtureParameters, repose_slopes
+from .config import Config
+from .errors import ConfigError
+from .expressions import compile_expression
+from .mixture import MixtureBoundaries, MixtureSystem
+from .output import build_dataset
+from .problem import (Problem, build_problem, build_system, ghost_cells, grid_of,
+                      output_times, parameters_of, source_function)
+
+__all__ = ["build_mixture_problem", "build_mixture_system", "deposit_fraction",
+           "mixture_dataset", "mixture_parameters", "problem_of", "system_of",
+           "DEPOSIT_THRESHOLD"]
+
+#: ``deposit_fraction`` is left undefined (NaN) where a cell's deposit over an output
+#: interval is below this fraction of the interval's largest deposit: a layer that thin
+#: is not drawn, and its composition would be the solver's noise
+DEPOSIT_THRESHOLD = 1e-4
+
+
+def is_mixture(cfg: Config) -> bool:
+    return cfg.model.species == 2
+
+
+def mixture_parameters(cfg: Config) -> MixtureParameters:
+    """The :class:`MixtureParameters` of ``[parameters]`` (angles as repose slopes)."""
+    p = cfg.parameters
+    slopes = repose_slopes((p.repose_11, p.repose_12, p.repose_21, p.repose_22), p.rho_s)
+    v1 = p.v_1 if p.v_1 is not None else p.v
+    v2 = p.v_2 if p.v_2 is not None else p.v
+    return MixtureParameters(*slopes, p.active_layer, p.switch_width, v1, v2)
+
+
+def build_mixture_system(cfg: Config, grid: UniformGrid, *, sources: bool = True,
+                         ) -> MixtureSystem:
+    """The two-species system of ``cfg`` on ``grid`` (``sources=False``: a structural
+    copy, as :func:`bcre_mol.problem.build_system`)."""
+    gR, gS = ghost_cells(cfg, grid.cells)
+    b, m, num = cfg.boundary, cfg.model, cfg.numerics
+    return MixtureSystem(
+        grid=grid, params=parameters_of(cfg), mixture=mixture_parameters(cfg),
+        rolling=m.rolling, velocity=m.velocity, advection=num.advection,
+        limiter=num.limiter, slope=num.slope, ghost_R=gR, ghost_S=gS,
+        boundaries=MixtureBoundaries(b.left, b.right, b.inflow_flux, b.inflow_fraction),
+        source_R1=source_function(cfg, "R1", grid.centres) if sources else None,
+        source_R2=source_function(cfg, "R2", grid.centres) if sources else None)
+
+
+def _field(cfg: Config, key: str, x: np.ndarray) -> np.ndarray:
+    expr = compile_expression(getattr(cfg.initial, key), key=f"initial.{key}",
+                              variables=("x",))
+    val = np.broadcast_to(expr(x=x), x.shape).astype(float)
+    if not np.all(np.isfinite(val)):
+        bad = x[~np.isfinite(val)][0]
+        raise ConfigError(f"initial.{key}: not finite at x = {bad:.6g} (NaN or inf)")
+    return val
+
+
+def initial_mixture(cfg: Config, grid: UniformGrid):
+    """``(R1, R2, S1, S2, phi)`` of ``[initial]``: ``S1``, ``S2`` given, or ``S`` split
+    by ``phi`` (``S_1 = phi S``)."""
+    x = grid.centres
+    R1, R2, phi = (_field(cfg, key, x) for key in ("R1", "R2", "phi"))
+    for key, R in (("R1", R1), ("R2", R2)):
+        if np.any(R < 0):
+            bad = x[np.argmax(R < 0)]
+            raise ConfigError(f"initial.{key}: the rolling phase must be >= 0, but is "
+                              f"{R.min():.3g} at x = {bad:.6g}")
+    if np.any((phi < 0) | (phi > 1)):
+        bad = x[np.argmax((phi < 0) | (phi > 1))]
+        raise ConfigError(f"initial.phi: a fraction must be in [0, 1], but is "
+                          f"{phi[np.argmax((phi < 0) | (phi > 1))]:.3g} at x = {bad:.6g}")
+    if cfg.initial.S1 is not None:
+        S1, S2 = _field(cfg, "S1", x), _field(cfg, "S2", x)
+    else:
+        S = _field(cfg, "S", x)
+        S1, S2 = phi * S, (1.0 - phi) * S
+    return R1, R2, S1, S2, phi
+
+
+def build_mixture_problem(cfg: Config) -> Problem:
+    """Everything a mixture run integrates, from a validated config."""
+    grid = grid_of(cfg)
+    system = build_mixture_system(cfg, grid)
+    R1, R2, S1, S2, phi = initial_mixture(cfg, grid)
+    t_out = output_times(cfg, 0.0)
+    for source in (system.source_R1, system.source_R2):
+        if source is not None:
+            source(0.0)
+    system.set_reference(S1, S2)
+    system.warm_up()
+    return Problem(cfg, grid, system.p, system, system.pack(R1, R2, S1, S2, phi), t_out)
+
+
+def problem_of(cfg: Config) -> Problem:
+    """The problem of ``cfg``: one species or a mixture (``model.species``)."""
+    return build_mixture_problem(cfg) if is_mixture(cfg) else build_problem(cfg)
+
+
+def system_of(cfg: Config, grid: UniformGrid, *, sources: bool = True):
+    """The semi-discrete system of ``cfg`` on ``grid``, one species or a mixture."""
+    if is_mixture(cfg):
+        return build_mixture_system(cfg, grid, sources=sources)
+    return build_system(cfg, grid, sources=sources)
+
+
+# ------------------------------------------------------------------------- output
+def deposit_fraction(S1: np.ndarray, S2: np.ndarray,
+                     threshold: float = DEPOSIT_THRESHOLD) -> np.ndarray:
+    """The fraction of species 1 in what was deposited in each cell over each output
+    interval: ``d_1 / (d_1 + d_2)`` with ``d_a = max(S_a(t_k) - S_a(t_{k-1}), 0)``; NaN
+    at the first time and where ``d_1 + d_2`` is below ``threshold`` times the largest
+    deposit of the interval (:data:`DEPOSIT_THRESHOLD`)."""
+    S1, S2 = np.asarray(S1, float), np.asarray(S2, float)
+    out = np.full(S1.shape, np.nan)
+    if S1.shape[0] < 2:
+        return out
+    d1 = np.maximum(np.diff(S1, axis=0), 0.0)
+    d2 = np.maximum(np.diff(S2, axis=0), 0.0)
+    total = d1 + d2
+    largest = total.max(axis=1, keepdims=True)
+    keep = (total > threshold * largest) & (total > 0.0)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        out[1:] = np.where(keep, d1 / np.where(keep, total, 1.0), np.nan)
+    return out
+
+
+def _attrs(long_name: str, description: str = "") -> dict:
+    a = {"units": "1", "long_name": long_name}
+    if description:
+        a["description"] = description
+    return a
+
+
+def mixture_dataset(problem: Problem, Y: np.ndarray, t: np.ndarray, attrs: dict,
+                    ) -> xr.Dataset:
+    """The Dataset of a mixture run (module doc) from the states ``Y`` at times ``t``."""
+    system, grid, p = problem.system, problem.grid, problem.params
+    f = system.split(Y)
+    n = system.n
+    v = np.empty((Y.shape[0], n))
+    E = np.empty((Y.shape[0], n))
+    for k, y in enumerate(Y):
+        v[k], E1, E2 = system.diagnostics(y)
+        E[k] = E1 + E2
+    Q = system.mass_states(Y)
+    ds = build_dataset(
+        x=grid.centres, x_edges=grid.edges, t=t, R=f["R1"] + f["R2"], S=f["S1"] + f["S2"],
+        v=v, exchange=E, inflow=Q["Q_in1"] + Q["Q_in2"],
+        outflow=Q["Q_out1"] + Q["Q_out2"], source=Q["Q_src1"] + Q["Q_src2"],
+        rho_s=p.rho_s, rho_r=p.rho_r, dx=grid.dx, attrs=attrs)
+    tx = ("t", "x")
+    for a in (1, 2):
+        ds[f"R{a}"] = (tx, np.array(f[f"R{a}"]), _attrs(
+            f"rolling mass per unit length of species {a}"))
+        ds[f"S{a}"] = (tx, np.array(f[f"S{a}"]), _attrs(
+            f"static mass per unit length of species {a}"))
+    ds["phi"] = (tx, np.array(f["phi"]), _attrs(
+        "fraction of species 1 in the static surface layer"))
+    ds["deposit_fraction"] = (tx, deposit_fraction(f["S1"], f["S2"]), _attrs(
+        "fraction of species 1 in the deposit of the output interval",
+        f"d1 / (d1 + d2), d_a = max(S_a(t_k) - S_a(t_(k-1)), 0); NaN at the first time and "
+        f"where the deposit is below {DEPOSIT_THRESHOLD:g} of the interval's largest"))
+    for a in (1, 2):
+        mass = np.sum(f[f"R{a}"] + f[f"S{a}"], axis=1) * grid.dx
+        qi, qo, qs = Q[f"Q_in{a}"], Q[f"Q_out{a}"], Q[f"Q_src{a}"]
+        ds[f"mass_{a}"] = ("t", mass, _attrs(f"mass of species {a}",
+                                             f"sum_i (R{a}_i + S{a}_i) dx"))
+        ds[f"inflow_{a}"] = ("t", np.array(qi), _attrs(
+            f"cumulative mass of species {a} in through the left face"))
+        ds[f"outflow_{a}"] = ("t", np.array(qo), _attrs(
+            f"cumulative mass of species {a} out through the right face"))
+        ds[f"source_{a}"] = ("t", np.array(qs), _attrs(
+            f"cumulative mass of species {a} added by sources"))
+        ds[f"mass_error_{a}"] = ("t", mass - mass[0] - qi + qo - qs, _attrs(
+            f"mass balance error of species {a}",
+            f"mass_{a}(t) - mass_{a}(t0) - inflow_{a}(t) + outflow_{a}(t) - source_{a}(t)"))
+    return ds
