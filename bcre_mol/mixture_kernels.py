@@ -124,6 +124,11 @@ def extend_fields(y, fw, iw):
     return R1e, R2e, Se
 
 
+#: a species' mass below which it has no share in :func:`species_slope` (its inverse
+#: share would overflow)
+TINY = 1e-100
+
+
 @jit(inline="always")
 def species_slope(scheme, lim, eps, floor, ue, oe, e):
     """The MUSCL slope of a species (extended array ``ue``; the other species ``oe``) at
@@ -138,7 +143,7 @@ def species_slope(scheme, lim, eps, floor, ue, oe, e):
         return 0.0, 0.0, 0.0, 0.0, 0.0
     um, u0, up = ue[e - 1], ue[e], ue[e + 1]
     o0 = oe[e]
-    if u0 <= 0.0:                    # no share: the slope of an empty cell, unscaled
+    if u0 <= TINY:                   # no share: the slope of an empty cell, unscaled
         s, dm, d0, dp = cell_slope(scheme, lim, eps, floor, um, u0, up)
         return s, dm, d0, dp, 0.0
     b = o0 if o0 > 0.0 else 0.0

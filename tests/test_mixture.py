@@ -1,0 +1,345 @@
+"""Mixtures of two species (``model.species = 2``, docs/model.md "Mixtures"): the
+Jacobian, the reductions to one species, the paper's point about one velocity, the
+per-species mass balances, the steady silo, segregation and bad input.
+
+Tolerances, and why:
+
+* the analytic Jacobian against central differences with ``h = 1e-7``: 1e-6 of the
+  largest entry (as tests/test_jacobian.py: the differences are good to ~1e-8 away from
+  the kinks of the upwind switches);
+* reductions (runs at ``rtol = 1e-9``, ``atol = 1e-12``): 1e-6 on ``R`` and ``S``; the two
+  runs integrate the same semi-discrete equations (the reduction is exact in the
+  discrete system, see bcre_mol/capture.py and species_slope), so they differ only by
+  the solver's error control, which steps the two systems differently (measured:
+  2e-9 on ``R``, 3e-8 on ``S``);
+* mass balances: 1e-9 of the mass (round-off of the sums and the Newton iteration's
+  residual, which is exactly conservative only as far as the Newton iteration converged:
+  with the analytic sparse Jacobian measured 8e-10 absolute, 5e-11 of the mass; with the
+  band solver's difference quotients the same run has 8e-7, and so has one species,
+  1.3e-7, so the test uses the sparse solver);
+* the steady silo: ``dS/dt = Q / L`` to 1e-6 (the transient is over: measured 1e-12)
+  and ``R`` to one cell's share of the flux, ``Q dx / (v L)`` (the cell average of the
+  upwinded profile sits half a cell from the exact linear profile; measured 0.8 of it).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+import bcre_mol
+from bcre_mol import ConfigError, load_config
+from bcre_mol.mixture_problem import (build_mixture_problem, deposit_fraction,
+                                      mixture_parameters)
+
+TIGHT = {"rtol": 1e-9, "atol": 1e-12}
+
+
+def _run(cfg):
+    return bcre_mol.run(cfg, notify=None)
+
+
+# ------------------------------------------------------------------------ the Jacobian
+def _jacobian_config(**over):
+    model = {"species": 2, "rolling": over.pop("rolling", "conservative"),
+             "velocity": over.pop("velocity", "constant")}
+    left, right = over.pop("left", "wall"), over.pop("right", "outflow")
+    boundary = {"left": left, "right": right,
+                **({"inflow_flux": 0.2, "inflow_fraction": 0.3} if left == "inflow" else {})}
+    if left != "periodic":
+        static = over.pop("static", "free")
+        boundary.update(static_left=static, static_right=static, static_right_value=0.4)
+    parameters = {"kappa": over.pop("kappa", 0.3), "alpha": -0.2, "beta": 0.4,
+                  "repose_11": 27.0, "repose_12": 29.0, "repose_21": 31.0,
+                  "repose_22": 33.0, "switch_width": 0.05, "active_layer": 0.05}
+    if model["rolling"] == "makse":
+        parameters.update(v_1=1.0, v_2=0.7)
+    return load_config({
+        "grid": {"cells": 12}, "model": model, "parameters": parameters,
+        "boundary": boundary, "source": {"R1": "0.1 + 0 * x"},
+        "numerics": {"advection": over.pop("advection", "muscl"),
+                     "slope": over.pop("slope", "upwind"),
+                     "limiter": over.pop("limiter", "vanalbada")}})
+
+
+def _check_jacobian(cfg):
+    pb = build_mixture_problem(cfg)
+    system = pb.system
+    x = pb.grid.centres
+    rng = np.random.default_rng(0)
+    R1 = 0.5 + 0.3 * np.sin(x) + 0.05 * rng.random(x.size)
+    R2 = 0.4 + 0.2 * np.cos(x) + 0.05 * rng.random(x.size)
+    S = 3 - 0.6 * x + 0.3 * np.sin(2 * x) + 0.05 * rng.random(x.size)
+    phi = 0.4 + 0.2 * np.sin(x)
+    y = system.pack(R1, R2, 0.45 * S, 0.55 * S, phi)
+    J = system.jacobian_matrix(0.0, y).toarray()
+    Jfd = np.empty_like(J)
+    for j in range(y.size):
+        h = 1e-7 * max(1.0, abs(y[j]))
+        up, dn = y.copy(), y.copy()
+        up[j] += h
+        dn[j] -= h
+        Jfd[:, j] = (system(0.0, up) - system(0.0, dn)) / (2 * h)
+    scale = max(1.0, np.abs(Jfd).max())
+    np.testing.assert_allclose(J, Jfd, atol=1e-6 * scale, rtol=0)
+    outside = system.pattern().toarray() == 0
+    assert np.abs(Jfd[outside]).max(initial=0.0) <= 1e-8 * scale   # the pattern covers it
+
+
+@pytest.mark.parametrize("over", [
+    {}, {"rolling": "makse"}, {"velocity": "gradient"}, {"velocity": "equivalent"},
+    {"advection": "upwind1"}, {"advection": "central"}, {"limiter": "vanleer"},
+    {"left": "inflow", "right": "wall"}, {"left": "periodic", "right": "periodic"},
+    {"slope": "central"}, {"static": "fixed", "kappa": 0.0},
+], ids=lambda d: ",".join(f"{k}={v}" for k, v in d.items()) or "default")
+def test_jacobian_matches_finite_differences(over):
+    _check_jacobian(_jacobian_config(**over))
+
+
+def test_cell_block_is_wider_but_banded():
+    """Five fields per cell: the half-bandwidth is 5 * 2 (MUSCL's reach) plus the offset
+    within a cell, not the grid."""
+    pb = build_mixture_problem(_jacobian_config())
+    lower, upper = pb.system.bandwidths()
+    assert lower <= 14 and upper <= 14
+
+
+# ---------------------------------------------------------------------- reductions
+def _silo(n=100, t_end=8.0, gamma=20.0, **sections):
+    cfg = {"grid": {"x_min": 0.0, "x_max": 1.0, "cells": n},
+           "parameters": {"gamma": gamma, "tan_theta_r": 0.5, "v": 1.0},
+           "boundary": {"left": "inflow", "right": "wall", "inflow_flux": 0.1},
+           "time": {"t_end": t_end, "outputs": 9}, "solver": dict(TIGHT)}
+    for key, value in sections.items():
+        cfg[key] = {**cfg.get(key, {}), **value}
+    return cfg
+
+
+def _single_bcre(n=100, t_end=8.0, gamma=20.0, tan=0.5):
+    return _run(_silo(n, t_end, gamma, model={"exchange": "bcre"},
+                      parameters={"tan_theta_r": tan},
+                      initial={"S": "0.1 * (1 - x)", "R": "0.02"}))
+
+
+def test_identical_species_are_the_single_species_bcre_run():
+    single = _single_bcre()
+    mix = _run(_silo(model={"species": 2},
+                     initial={"R1": "0.01", "R2": "0.01", "S": "0.1 * (1 - x)",
+                              "phi": "0.5"}))
+    np.testing.assert_allclose(mix.R, single.R, atol=1e-6, rtol=0)
+    np.testing.assert_allclose(mix.S, single.S, atol=1e-6, rtol=0)
+    np.testing.assert_allclose(mix.R1 + mix.R2, mix.R, rtol=1e-15)
+
+
+def test_an_inflow_of_one_species_is_the_single_species_run():
+    """Species 2 absent (no inflow of it, none in the pile): its angles do not matter,
+    species 1 rolls on its own grains at repose_11."""
+    angle = 30.0
+    single = _single_bcre(tan=math.tan(math.radians(angle)))
+    mix = _run(_silo(model={"species": 2},
+                     parameters={"repose_11": angle, "repose_12": 20.0, "repose_21": 40.0,
+                                 "repose_22": 45.0},
+                     boundary={"inflow_fraction": 1.0},
+                     initial={"R1": "0.02", "R2": "0", "S": "0.1 * (1 - x)", "phi": "1"}))
+    np.testing.assert_allclose(mix.R1, single.R, atol=1e-6, rtol=0)
+    np.testing.assert_allclose(mix.S1, single.S, atol=1e-6, rtol=0)
+    assert float(np.abs(mix.R2).max()) <= 1e-12 and float(np.abs(mix.S2).max()) <= 1e-12
+
+
+@pytest.mark.parametrize("advection", ["muscl", "upwind1"])
+def test_a_passive_tracer_makes_no_bands(advection):
+    """Identical angles and one composition f everywhere (inflow, pile, surface layer):
+    every deposit has the composition f, on the default smooth limiter too (its
+    threshold scales with a species' share, bcre_mol.mixture_kernels.species_slope)."""
+    f = 0.3
+    mix = _run(_silo(model={"species": 2}, boundary={"inflow_fraction": f},
+                     initial={"R1": "0", "R2": "0", "S": "0", "phi": str(f)},
+                     numerics={"advection": advection}))
+    frac = mix.deposit_fraction.values[1:]
+    assert np.isfinite(frac).sum() > frac.size // 2          # most of the pile was built
+    assert np.nanmax(np.abs(frac - f)) <= 1e-6
+    assert float(np.abs(mix.phi - f).max()) <= 1e-6
+
+
+# ------------------------------------------------------------------- the paper's point
+def _transport(rolling, n, v_1=None, v_2=None):
+    """Two species released together on a heap; they exchange with the pile."""
+    parameters = {"gamma": 0.5, "repose_11": 26.0, "repose_12": 27.0, "repose_21": 28.0,
+                  "repose_22": 29.0}
+    if rolling == "makse":
+        parameters.update(v_1=v_1, v_2=v_2)
+    return load_config({
+        "grid": {"x_min": 0.0, "x_max": 10.0, "cells": n},
+        "model": {"species": 2, "rolling": rolling}, "parameters": parameters,
+        "initial": {"R1": "0.2 * exp(-((x - 2) / 0.5)**2)",
+                    "R2": "0.2 * exp(-((x - 2) / 0.5)**2)", "S": "0.55 * (10 - x)",
+                    "phi": "0.5"},
+        "time": {"t_end": 3.0, "outputs": 4}, "solver": {"rtol": 1e-8, "atol": 1e-11}})
+
+
+def single_velocity_residual(cfg) -> float:
+    """How far the total rolling mass is from obeying eq. MC with one constant velocity:
+    at the last output, with ``q = dR/dt + dS/dt`` (``R``, ``S`` the totals; ``dR/dt``
+    and ``dS/dt`` the semi-discrete right-hand side), the least-squares velocity ``v*``
+    of ``q + v dR/dx = 0`` and the residual ``|q + v* dR/dx| / |q|``."""
+    ds = _run(cfg)
+    pb = build_mixture_problem(cfg)
+    last = [ds[k].values[-1] for k in ("R1", "R2", "S1", "S2", "phi")]
+    ydot = pb.system(float(ds.t[-1]), pb.system.pack(*last))
+    q = sum(pb.system.layout.field(ydot, k) for k in ("R1", "R2", "s1", "s2"))
+    Rx = np.gradient(last[0] + last[1], pb.grid.dx)
+    v = -float(q @ Rx) / float(Rx @ Rx)
+    return float(np.linalg.norm(q + v * Rx) / np.linalg.norm(q))
+
+
+def test_makse_with_two_speeds_has_no_single_velocity_and_conservative_does():
+    """The paper, after eq. Mak: applying eq. MC to the mixture makes ``v_1 = v_2`` an
+    imposition.  With ``makse`` and ``v_1 != v_2`` the best single velocity leaves a
+    residual that does not shrink with the grid; ``conservative`` obeys eq. MC with one
+    velocity up to the discretisation error, which shrinks."""
+    grids = (100, 200, 400)
+    makse = [single_velocity_residual(_transport("makse", n, 1.3, 0.7)) for n in grids]
+    cons = [single_velocity_residual(_transport("conservative", n)) for n in grids]
+    assert min(makse) > 0.2                        # O(1), on every grid
+    assert makse[-1] > 0.7 * makse[0]              # and not shrinking
+    assert cons[-1] < 0.5 * cons[0]                # shrinks with the grid
+    assert cons[-1] < 0.05 * makse[-1]
+
+
+def test_makse_with_one_speed_is_conservative():
+    a = _run(_transport("makse", 100, 1.0, 1.0))
+    b = _run(_transport("conservative", 100))
+    for name in ("R1", "R2", "S1", "S2", "phi"):
+        np.testing.assert_allclose(a[name], b[name], atol=1e-7, rtol=0)
+
+
+# ------------------------------------------------------------------------------ mass
+@pytest.mark.parametrize("rolling", ["conservative", "makse"])
+def test_each_species_balances_with_sources_inflow_and_outflow(rolling):
+    parameters = {"repose_11": 26.0, "repose_12": 28.0, "repose_21": 30.0,
+                  "repose_22": 32.0}
+    if rolling == "makse":
+        parameters.update(v_1=1.2, v_2=0.8)
+    ds = _run({"grid": {"cells": 120}, "model": {"species": 2, "rolling": rolling},
+               "parameters": parameters,
+               "boundary": {"left": "inflow", "right": "outflow", "inflow_flux": 0.3,
+                            "inflow_fraction": 0.7},
+               "source": {"R1": "0.05 * exp(-((x - 8) / 0.5)**2)",
+                          "R2": "0.02 * (1 + sin(t)) * exp(-((x - 7) / 0.5)**2)"},
+               "initial": {"S": "0.8 * (10 - x)", "phi": "0.4"},     # steeper than repose
+               "time": {"t_end": 4.0, "outputs": 9},
+               "solver": {"linear_solver": "sparse"}})
+    for a in (1, 2):
+        moved = float(ds[f"inflow_{a}"][-1] + ds[f"outflow_{a}"][-1] + ds[f"source_{a}"][-1])
+        assert float(ds[f"outflow_{a}"][-1]) > 0.01 and moved > 0.1
+        assert float(np.abs(ds[f"mass_error_{a}"]).max()) <= 1e-9 * max(
+            moved, float(ds[f"mass_{a}"][0]))
+    np.testing.assert_allclose(ds.mass_error, ds.mass_error_1 + ds.mass_error_2, atol=1e-12)
+
+
+# ------------------------------------------------------------------- the steady silo
+@pytest.mark.parametrize("species", [1, 2])
+def test_steady_silo_filling(species):
+    """A closed silo of length L fed with Q at the wall side: after the transient
+    ``dS/dt = Q / L`` everywhere and ``R = (Q / v)(1 - x / L)`` (the signed-slope laws:
+    ``bcre`` for one species, ``capture`` for a mixture of unequal grains)."""
+    Q, L, v, n = 0.1, 1.0, 1.0, 200
+    cfg = _silo(n, 30.0, 20.0, time={"outputs": [29.0]}, solver={"rtol": 1e-8})
+    if species == 1:
+        cfg.update(model={"exchange": "bcre"}, initial={"S": "0", "R": "0"})
+    else:
+        cfg.update(model={"species": 2}, initial={"R1": "0", "R2": "0", "S": "0",
+                                                  "phi": "0.5"})
+        cfg["parameters"].update(repose_11=26.0, repose_12=28.0, repose_21=30.0,
+                                 repose_22=32.0)
+    ds = _run(cfg)
+    x = ds.x.values
+    dSdt = (ds.S[-1] - ds.S[-2]).values / float(ds.t[-1] - ds.t[-2])
+    assert np.abs(dSdt - Q / L).max() <= 1e-6
+    assert np.abs(ds.R[-1].values - Q / v * (1 - x / L)).max() <= Q * (L / n) / (v * L)
+
+
+# -------------------------------------------------------------------- segregation
+def test_the_larger_angles_settle_first():
+    """Species 2's angles the larger: the deposit near the pouring point is richer in
+    species 2, the far end in species 1, and the profile of the last layer is monotone
+    (to 1e-3: the layer's composition is smooth, a rise above that would be a band)."""
+    ds = _run(_silo(200, 12.0, model={"species": 2},
+                    parameters={"repose_11": 28.0, "repose_12": 30.0, "repose_21": 32.0,
+                                "repose_22": 34.0},
+                    initial={"R1": "0", "R2": "0", "S": "0", "phi": "0.5"},
+                    boundary={"inflow_fraction": 0.5}, solver={"rtol": 1e-6}))
+    frac = ds.deposit_fraction.values[-1]
+    x = ds.x.values
+    assert np.all(np.isfinite(frac))
+    assert frac[x < 0.2].max() < 0.3 and frac[x > 0.8].min() > 0.7
+    assert np.diff(frac).min() >= -1e-3
+    total = ds.S1[-1] / (ds.S1[-1] + ds.S2[-1])
+    assert float(total[0]) < 0.5 < float(total[-1])
+
+
+def test_deposit_fraction_counts_what_was_laid_down():
+    S1 = np.array([[1.0, 1.0, 1.0], [1.3, 1.0, 0.5], [1.3, 1.2, 0.5]])
+    S2 = np.array([[1.0, 1.0, 1.0], [1.1, 1.0, 1.5], [1.3, 1.2, 1.5]])
+    f = deposit_fraction(S1, S2)
+    assert np.all(np.isnan(f[0]))
+    np.testing.assert_allclose(f[1], [0.75, np.nan, 0.0])
+    np.testing.assert_allclose(f[2], [0.0, 0.5, np.nan])
+
+
+# ---------------------------------------------------------------------- bad input
+@pytest.mark.parametrize("data,key", [
+    ({"model": {"species": 2}, "parameters": {"repose_12": 90.0}}, "parameters.repose_12"),
+    ({"model": {"species": 2}, "parameters": {"repose_21": 0.0}}, "parameters.repose_21"),
+    ({"model": {"species": 2}, "parameters": {"active_layer": 0.0}},
+     "parameters.active_layer"),
+    ({"model": {"species": 2}, "parameters": {"active_layer": -1.0}},
+     "parameters.active_layer"),
+    ({"model": {"species": 2}, "boundary": {"inflow_fraction": 1.2}},
+     "boundary.inflow_fraction"),
+    ({"model": {"species": 2}, "boundary": {"inflow_fraction": -0.1}},
+     "boundary.inflow_fraction"),
+    ({"parameters": {"repose_11": 30.0}}, "parameters.repose_11"),
+    ({"parameters": {"active_layer": 0.1}}, "parameters.active_layer"),
+    ({"boundary": {"inflow_fraction": 0.5}}, "boundary.inflow_fraction"),
+    ({"initial": {"R1": "0"}}, "initial.R1"),
+    ({"source": {"R2": "0"}}, "source.R2"),
+    ({"model": {"rolling": "makse"}}, "model.rolling"),
+    ({"model": {"exchange": "capture"}}, "model.exchange"),
+    ({"model": {"species": 2}, "initial": {"R": "0"}}, "initial.R"),
+    ({"model": {"species": 2}, "source": {"S": "0"}}, "source.S"),
+    ({"model": {"species": 2, "exchange": "alamino-prado"}}, "model.exchange"),
+    ({"model": {"species": 2, "rolling": "bcre"}}, "model.rolling"),
+    ({"model": {"species": 2}, "parameters": {"v_1": 1.0}}, "parameters.v_1"),
+    ({"model": {"species": 3}}, "model.species"),
+    ({"model": {"species": 2}, "initial": {"S1": "1"}}, "initial.S1"),
+])
+def test_bad_mixture_input_is_one_line_naming_the_key(data, key):
+    with pytest.raises(ConfigError) as err:
+        load_config(data)
+    message = str(err.value)
+    assert key in message and "\n" not in message
+
+
+def test_a_fraction_outside_zero_one_is_refused_before_the_run():
+    with pytest.raises(ConfigError, match="initial.phi"):
+        bcre_mol.run({"model": {"species": 2}, "initial": {"phi": "1.5"}}, notify=None)
+
+
+# ---------------------------------------------------------------------- the output
+def test_mixture_output_layout(tmp_path):
+    cfg = _silo(60, 2.0, model={"species": 2},
+                initial={"R1": "0", "R2": "0", "S": "0", "phi": "0.5"},
+                parameters={"repose_22": 33.0})
+    path = tmp_path / "mix.nc"
+    ds = bcre_mol.run(cfg, output=path, notify=None)
+    reread = bcre_mol.open_dataset(path)
+    for name in ("R", "S", "h", "R1", "R2", "S1", "S2", "phi", "deposit_fraction",
+                 "mass_1", "mass_2", "mass_error_1", "mass_error_2"):
+        assert name in reread and reread[name].attrs["units"] == "1"
+        assert reread[name].attrs["long_name"]
+    np.testing.assert_allclose(reread.S, reread.S1 + reread.S2)
+    assert load_config(ds.attrs["config"]).model.species == 2     # the file reruns
+    p = mixture_parameters(load_config(ds.attrs["config"]))
+    assert p.t22 == pytest.approx(math.tan(math.radians(33.0)))
