@@ -168,7 +168,7 @@ def test_messages_say_what_is_allowed():
     with pytest.raises(ConfigError, match=r"^unknown section 'gird' \(allowed: title, grid, "):
         load_config("[gird]\ncells = 10")
     with pytest.raises(ConfigError, match=r"^model.exchange = 'foo': must be one of bcre, "
-                                          r"boutreux, alamino-prado, thermodynamic$"):
+                                          r"boutreux, alamino-prado, thermodynamic, capture$"):
         load_config('[model]\nexchange = "foo"')
     with pytest.raises(ConfigError, match=r"^initial.R: name 'os' is not allowed"):
         load_config('[initial]\nR = "os"')

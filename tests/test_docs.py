@@ -58,7 +58,7 @@ def test_reference_shows_defaults_and_limits_of_the_schema():
     assert rows["parameters.repose_angle_deg"][1:3] == ["none (optional)", "[0, 90)"]
     assert rows["solver.rtol"][2] == "(0, 1)"
     assert rows["model.exchange"][2] == ("`bcre`, `boutreux`, `alamino-prado`, "
-                                         "`thermodynamic`")
+                                         "`thermodynamic`, `capture`")
     assert rows["initial.S"][1] == '`"0.55 * (10 - x)"`'
     for section, fields in config._SCHEMA.items():
         for key, field in fields.items():
