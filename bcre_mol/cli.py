@@ -6,6 +6,7 @@
 ``bcre-mol sweep`` | ``bcre-mol converge``: studies on Dask (:mod:`bcre_mol.studies.cli`)
 
 ``bcre-mol animate OUT.nc [-o OUT.gif|OUT.mp4|OUT.html] [--fps FPS] [--frames N]``
+``bcre-mol schema [-o FILE]``: the JSON Schema of a config file (:mod:`bcre_mol.configdoc`)
 
 Without ``-o``, ``run`` writes ``<name>.nc`` in the current folder: the example's name for a
 bundled example (``avalanche.nc`` for the default run), else the config file's name without
@@ -219,6 +220,22 @@ def cmd_example(args) -> int:
     return 0
 
 
+def cmd_schema(args) -> int:
+    import json
+
+    from .configdoc import json_schema
+    text = json.dumps(json_schema(), indent=2) + "\n"
+    if not args.output:
+        sys.stdout.write(text)
+        return 0
+    try:
+        Path(args.output).write_text(text, encoding="utf-8")
+    except OSError as exc:
+        raise ConfigError(f"-o {args.output}: cannot write it ({exc.strerror or exc})") from None
+    print(f"wrote {args.output}")
+    return 0
+
+
 def _read_result(path: str, command: str):
     """The bcre-mol result in ``path`` (:func:`bcre_mol.open_dataset`), or a one-line
     :class:`ConfigError` naming ``command``."""
@@ -297,6 +314,10 @@ def build_parser() -> argparse.ArgumentParser:
     an.add_argument("--frames", type=int, metavar="N", help="at most N frames, evenly "
                     "spread over the output times (default: every output time, at most 300)")
     an.set_defaults(func=cmd_animate)
+    sc = sub.add_parser("schema", help="print the JSON Schema of a config file (for editors: "
+                        "'#:schema ./bcre-mol.schema.json' as a config's first line)")
+    sc.add_argument("-o", "--output", help="file to write (default: standard output)")
+    sc.set_defaults(func=cmd_schema)
     from .studies.cli import register as register_studies
     register_studies(sub)                       # sweep, converge (Dask)
     for ep in entry_points(group="bcre_mol.commands"):

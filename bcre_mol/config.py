@@ -1,321 +1,93 @@
-"""The run configuration: schema with defaults, strict validation, TOML in and out.
+"""The run configuration: typed sections, one validator, TOML in and out.
 
-A config is a TOML file (read with :mod:`tomllib`) whose sections and keys are those of
-the schema below, listed with their types, defaults and allowed values in
-``docs/config.md`` (generated from the schema by :func:`reference_markdown`); every key has
-a default, so an empty file is a valid run. Validation is
-strict: unknown sections or keys, wrong types, out-of-range or non-finite numbers and
-bad expressions raise :class:`ConfigError` with one line naming the dotted key and what
-is allowed. The result, :class:`Config`, holds the fully resolved config (every default
-filled in, ``repose_angle_deg`` turned into ``tan_theta_r``, a relative restart path
-made absolute) and writes it back as TOML that loads to an equal config.
+A config is a TOML file (read with :mod:`tomllib`): a top-level ``title`` and the sections
+``[grid] [model] [parameters] [boundary] [initial] [source] [time] [numerics] [solver]``.
+Each section is a frozen dataclass below whose fields are its keys, each declared with a
+:class:`Field` (kind, default, limits, a one-line meaning). That table is the one source
+of the defaults, of the checks and their messages, and (through :mod:`bcre_mol.configdoc`)
+of ``docs/config.md`` and of the JSON Schema that editors use. Every key has a default, so
+an empty file is a valid run.
+
+A section is validated once, when it is built: unknown keys, wrong types, out-of-range or
+non-finite numbers and bad expressions raise :class:`ConfigError` with one line naming the
+dotted key and what is allowed. A :class:`Config` holds the resolved sections as
+attributes with values of their final type (``cfg.grid.cells`` is an int,
+``cfg.parameters.gamma`` a float, ``repose_angle_deg`` turned into ``tan_theta_r``, a
+relative ``initial.from`` made absolute as ``cfg.initial.restart``); it is immutable and
+hashable and writes itself back as TOML that loads to an equal config.
 """
 
 from __future__ import annotations
 
-import copy
+import dataclasses
+import functools
 import math
 import os
+import re
 import tomllib
 from dataclasses import dataclass
+from importlib import resources
 from pathlib import Path
 from types import MappingProxyType
-from typing import Any, Mapping
+from typing import Any, Callable, ClassVar, Mapping
 
 from bcre_mol.errors import ConfigError
 from bcre_mol.expressions import compile_expression
 
-__all__ = ["Config", "ConfigError", "DEFAULTS", "load_config", "parse_set_option",
-           "reference_markdown"]
+__all__ = ["Config", "ConfigError", "DEFAULTS", "FIELDS", "Field", "SECTIONS", "TITLE",
+           "Section", "GridSection", "ModelSection", "ParametersSection", "BoundarySection",
+           "InitialSection", "SourceSection", "TimeSection", "NumericsSection",
+           "SolverSection", "load_config", "parse_set_option", "toml_value"]
 
 
+# --------------------------------------------------------------------------------------
+# the description of one key
+# --------------------------------------------------------------------------------------
 @dataclass(frozen=True)
-class _Field:
-    """One config key: its kind, default (``None``: optional, no default), limits and a
-    one-line meaning (``doc``, shown in ``docs/config.md``)."""
+class Field:
+    """One config key: its ``kind``, ``default`` (``None``: optional, absent unless given),
+    limits and ``doc``, its meaning in one line (``docs/config.md``, the JSON Schema).
 
-    kind: str  # "float" | "int" | "choice" | "outputs"
+    Kinds: ``float`` (a finite number, kept as a float), ``int``, ``choice`` (one of
+    ``choices``), ``outputs`` (an integer >= 2 or increasing times), ``expression`` (text
+    in the variables ``variables``, or a number), ``path`` (a file path) and ``text`` (a
+    non-empty string). ``why`` is appended to the message of a value out of range.
+    """
+
+    kind: str
     default: Any = None
     choices: tuple[str, ...] = ()
     lower: float | None = None
     lower_open: bool = False  # lower bound excluded
     upper: float | None = None
     upper_open: bool = False  # upper bound excluded
-    why: str = ""  # appended to the range message
-    doc: str = ""  # what the key means, one line
+    why: str = ""
+    doc: str = ""
+    variables: tuple[str, ...] = ()
 
 
-def _float(default, **limits) -> _Field:
-    return _Field("float", default, **limits)
+def _key(kind: str, default: Any = None, doc: str = "", *, toml: str | None = None,
+         **spec) -> Any:
+    """A section's field of ``kind``; ``toml``: its TOML key when not the attribute name.
+    The dataclass default is ``None`` (not given): the section fills in ``default``."""
+    return dataclasses.field(default=None, metadata={
+        "field": Field(kind, default, doc=doc, **spec), "key": toml})
 
 
-def _choice(default: str, *choices: str, doc: str = "") -> _Field:
-    return _Field("choice", default, choices=choices, doc=doc)
+def _number(default, doc, **limits) -> Any:
+    return _key("float", default, doc, **limits)
+
+
+def _choice(default: str, choices: tuple[str, ...], doc: str) -> Any:
+    return _key("choice", default, doc, choices=choices)
 
 
 _NONNEGATIVE = {"lower": 0.0}
 _POSITIVE = {"lower": 0.0, "lower_open": True}
 
-_SCHEMA: dict[str, dict[str, _Field]] = {
-    "grid": {
-        "x_min": _float(0.0, doc="left end of the domain (the top of the pile)"),
-        "x_max": _float(10.0, doc="right end of the domain; the pile slopes down towards +x"),
-        "cells": _Field("int", 400, lower=3, doc="number of finite-volume cells"),
-    },
-    "model": {
-        "rolling": _choice("conservative", "conservative", "bcre",
-                           doc="rolling equation: mass-conserving (eq. MC) or the original "
-                               "BCRE one (eq. B1)"),
-        "exchange": _choice("alamino-prado", "bcre", "boutreux", "alamino-prado",
-                            "thermodynamic",
-                            doc="exchange law dS/dt (eqs. EE, MV2, FV, EE2)"),
-        "velocity": _choice("constant", "constant", "gradient", "slope", "equivalent",
-                            doc="velocity law of the rolling phase (constant, eq. IS1, "
-                                "eq. velo, the equivalent velocity of section 5)"),
-    },
-    "parameters": {
-        "gamma": _float(1.0, **_NONNEGATIVE, doc="exchange rate gamma"),
-        "kappa": _float(0.0, **_NONNEGATIVE, doc="curvature coefficient kappa of the "
-                                                  "exchange"),
-        "xi": _float(0.1, **_POSITIVE, doc="shielding thickness xi' of c(R) = R xi' / "
-                                            "(R + xi') (boutreux, alamino-prado, "
-                                            "equivalent)"),
-        "rho_s": _float(1.0, **_POSITIVE, doc="static density: h = S / rho_s (eq. Sfim)"),
-        "rho_r": _float(1.0, **_POSITIVE, doc="rolling density: r = R / rho_r (eq. Rfim)"),
-        "tan_theta_r": _float(0.5, **_NONNEGATIVE, doc="tangent of the angle of repose"),
-        "repose_angle_deg": _float(None, lower=0.0, upper=90.0, upper_open=True,
-                                   doc="angle of repose in degrees, instead of "
-                                       "tan_theta_r (give one of the two)"),
-        "diffusion": _float(0.0, **_NONNEGATIVE, doc="diffusion D of the rolling phase "
-                                                      "(model.rolling = 'bcre' only)"),
-        "v": _float(1.0, doc="velocity of the constant law (positive: downhill)"),
-        "alpha": _float(0.0, upper=0.0, why=(
-            " (with v = alpha dR/dx the rolling equation gets -alpha R d2R/dx2: "
-            "backward diffusion, ill-posed, for alpha > 0)"),
-            doc="gradient and slope laws: v = alpha dR/dx + beta R + delta; alpha > 0 "
-                "would be backward diffusion"),
-        "beta": _float(0.0, doc="gradient and slope laws: coefficient of R in v"),
-        "delta": _float(1.0, doc="gradient and slope laws: constant part of v"),
-        "v_s": _float(0.1, doc="slope law: velocity where dh/dx > 0 (up a barrier)"),
-        "slope_switch_width": _float(0.0, **_NONNEGATIVE,
-                                     doc="slope law: width in dh/dx of a smoothed switch "
-                                         "between the two branches (0: the sharp switch)"),
-        "beta_e": _float(1.0, **_NONNEGATIVE, doc="thermodynamic exchange coefficient: "
-                                                   "dS/dt = -beta_e v R (> 0 with the "
-                                                   "equivalent velocity)"),
-    },
-    "boundary": {
-        "left": _choice("wall", "wall", "inflow", "periodic",
-                        doc="rolling phase at x_min: no flux, a prescribed inflow, or "
-                            "periodic"),
-        "right": _choice("outflow", "outflow", "wall", "periodic",
-                         doc="rolling phase at x_max: grains leave freely, no flux, or "
-                             "periodic"),
-        "inflow_flux": _float(0.0, **_NONNEGATIVE,
-                              doc="mass flux entering at x_min (boundary.left = 'inflow')"),
-        "static_left": _choice("free", "free", "fixed",
-                               doc="static phase at x_min: zero curvature, or the face "
-                                   "value held at static_left_value"),
-        "static_right": _choice("free", "free", "fixed",
-                                doc="static phase at x_max: zero curvature, or the face "
-                                    "value held at static_right_value"),
-        "static_left_value": _float(0.0, doc="S at the left face when static_left = "
-                                             "'fixed'"),
-        "static_right_value": _float(0.0, doc="S at the right face when static_right = "
-                                              "'fixed' (0: the edge of a table)"),
-    },
-    "time": {
-        "t_end": _float(5.0, **_POSITIVE, doc="end time (absolute: with initial.from the "
-                                              "run starts at the file's last time)"),
-        "outputs": _Field("outputs", 51, doc="number of evenly spaced output times from "
-                                             "the start to t_end, or a list of times"),
-    },
-    "numerics": {
-        "advection": _choice("muscl", "upwind1", "muscl", "central",
-                             doc="face states of the rolling flux: first-order upwind, "
-                                 "limited linear reconstruction (second order) or the face "
-                                 "mean (central, second order, no upwinding)"),
-        "limiter": _choice("vanalbada", "minmod", "vanleer", "mc", "superbee", "vanalbada",
-                           doc="slope limiter of muscl: smooth (vanalbada: differentiable "
-                               "everywhere, positivity-capped) or TVD (minmod, vanleer, mc, "
-                               "superbee: kinks at extrema)"),
-        "slope": _choice("upwind", "upwind", "central",
-                         doc="dS/dx inside the exchange: upwind (Godunov form of |dS/dx|) "
-                             "or central"),
-    },
-    "solver": {
-        "rtol": _float(1e-6, lower=0.0, lower_open=True, upper=1.0, upper_open=True,
-                       doc="relative tolerance of CVODE"),
-        "atol": _float(1e-9, **_POSITIVE, doc="absolute tolerance of CVODE"),
-        "linear_solver": _choice("auto", "auto", "band", "sparse", "gmres",
-                                 doc="linear solver of the Newton iteration (auto: band, "
-                                     "or gmres for periodic grids)"),
-        "jacobian": _choice("analytic", "analytic", "fd",
-                            doc="analytic: the exact Jacobian for sparse and as gmres' "
-                                "preconditioner; fd: difference quotients (gmres without "
-                                "preconditioner); band always uses difference quotients"),
-        "max_steps": _Field("int", 1_000_000, lower=1, doc="most CVODE steps before the "
-                                                           "run is stopped as failed"),
-        "method": _choice("bdf", "bdf", "adams",
-                          doc="CVODE's linear multistep method: BDF (stiff) or Adams"),
-        "max_order": _Field("int", None, lower=1,
-                            doc="highest order of the method (BDF 1..5, Adams 1..12); "
-                                "chosen automatically when absent"),
-    },
-}
-_TITLE_DEFAULT = "avalanche on a heap"
-# [initial]: expressions of x, one of each pair, or a restart file
-_INITIAL_PAIRS = (("S", "h"), ("R", "r"))
-_INITIAL_DEFAULTS = {"S": "0.55 * (10 - x)", "R": "0.3 * exp(-((x - 2) / 0.3)**2)"}
-_INITIAL_KEYS = ("S", "h", "R", "r", "from")
-# [source]: optional expressions of x and t
-_SOURCE_KEYS = ("R", "S")
-
-# the order of the top level, as written by to_toml
-_SECTIONS = ("title", "grid", "model", "parameters", "boundary", "initial", "source",
-             "time", "numerics", "solver")
-
-# the keys outside _SCHEMA, for the reference: dotted key -> (type, allowed, meaning)
-_OTHER_KEYS: dict[str, tuple[str, str, str]] = {
-    "title": ("string", "non-empty", "name of the run, stored in the output"),
-    "initial.S": ("string", "expression of x", "initial static phase, mass per length "
-                  "(or give initial.h)"),
-    "initial.h": ("string", "expression of x", "initial static height, S = rho_s h"),
-    "initial.R": ("string", "expression of x, >= 0", "initial rolling phase, mass per "
-                  "length (or give initial.r)"),
-    "initial.r": ("string", "expression of x, >= 0", "initial rolling height, "
-                  "R = rho_r r"),
-    "initial.from": ("string", "a bcre-mol output file on the same grid",
-                     "restart: R, S and the start time from the file's last time, instead "
-                     "of the expressions; relative to the config file's folder"),
-    "source.R": ("string", "expression of x and t", "mass source of the rolling phase "
-                 "(per length and time)"),
-    "source.S": ("string", "expression of x and t", "mass source of the static phase "
-                 "(per length and time)"),
-}
-
-
-def _defaults() -> dict:
-    data: dict[str, Any] = {"title": _TITLE_DEFAULT}
-    for section in _SECTIONS[1:]:
-        if section == "initial":
-            data[section] = dict(_INITIAL_DEFAULTS)
-        elif section == "source":
-            data[section] = {}
-        else:
-            data[section] = {key: field.default for key, field in _SCHEMA[section].items()
-                             if field.default is not None}
-    return data
-
-
-DEFAULTS: dict = _defaults()
-"""The default config, fully resolved (a copy: changing it changes nothing)."""
-
 
 # --------------------------------------------------------------------------------------
-# the reference of every key (docs/config.md)
-# --------------------------------------------------------------------------------------
-_KIND_NAMES = {"float": "number", "int": "integer", "choice": "string",
-               "outputs": "integer or list"}
-
-
-def _allowed_text(field: _Field) -> str:
-    """What values a field admits, for the reference."""
-    if field.kind == "choice":
-        return ", ".join(f"`{choice}`" for choice in field.choices)
-    if field.kind == "outputs":
-        return "integer >= 2, or strictly increasing times <= t_end"
-    if field.lower is None and field.upper is None:
-        return f"any finite {_KIND_NAMES.get(field.kind, field.kind)}"
-    if field.lower is not None and field.upper is not None:
-        return (f"{'(' if field.lower_open else '['}{field.lower:g}, "
-                f"{field.upper:g}{')' if field.upper_open else ']'}")
-    return _range_text(field)
-
-
-def _default_text(field: _Field) -> str:
-    if field.default is None:
-        return "none (optional)"
-    return f"`{_toml_value(field.default)}`"
-
-
-def _cell(text: str) -> str:
-    """Text for one markdown table cell."""
-    return " ".join(str(text).split()).replace("|", "\\|")
-
-
-def reference_markdown(schema: Mapping[str, Mapping[str, _Field]] | None = None) -> str:
-    """The config reference, ``docs/config.md``: every key of every section with its type,
-    default, allowed values and meaning, from the schema of this module (``schema``, for
-    tests: the same layout as ``_SCHEMA``) and the special keys of ``[initial]``,
-    ``[source]`` and ``title``. Regenerate the file with
-    ``python -m bcre_mol.configdoc -o docs/config.md``."""
-    from bcre_mol.expressions import ALLOWED_CONSTANTS, ALLOWED_FUNCTIONS
-
-    schema = _SCHEMA if schema is None else schema
-    header = "| key | type | default | allowed | meaning |\n|---|---|---|---|---|"
-
-    def row(key, kind, default, allowed, meaning):
-        return "| " + " | ".join(_cell(c) for c in (f"`{key}`", kind, default, allowed,
-                                                     meaning)) + " |"
-
-    def other(prefix: str, defaults: Mapping[str, str]):
-        rows = []
-        for dotted, (kind, allowed, meaning) in _OTHER_KEYS.items():
-            if dotted == prefix or dotted.startswith(prefix + "."):
-                name = dotted.split(".")[-1]
-                default = (f"`{_toml_value(defaults[name])}`" if name in defaults
-                           else "none (optional)")
-                rows.append(row(dotted, kind, default, allowed, meaning))
-        return rows
-
-    lines = [
-        "# Config reference",
-        "",
-        "<!-- generated from the schema in bcre_mol/config.py by",
-        "     `python -m bcre_mol.configdoc -o docs/config.md`: edit the schema, not this file -->",
-        "",
-        "A run is described by a TOML file. Every key has a default, so an empty file is a "
-        "valid run (the `avalanche` example); unknown sections and keys are errors. A bad "
-        "value is refused with one line naming the dotted key and what is allowed. On the "
-        "command line `--set section.key=VALUE` overrides one key (the value read as TOML). "
-        "The equations behind the keys are in [the model](model.md).",
-        "",
-        "Expressions (`[initial]`, `[source]`) are text parsed against a whitelist, never "
-        "evaluated as code: numbers, the variables `x` (and `t` in sources), the constants "
-        f"{', '.join(f'`{c}`' for c in ALLOWED_CONSTANTS)}, arithmetic `+ - * / ** %`, "
-        "comparisons `< <= > >= == !=` (for `where`) and the functions "
-        f"{', '.join(f'`{f}`' for f in ALLOWED_FUNCTIONS)}.",
-        "",
-        "## title",
-        "",
-        header,
-        *other("title", {"title": _TITLE_DEFAULT}),
-    ]
-    for section in _SECTIONS[1:]:
-        lines += ["", f"## [{section}]", ""]
-        if section == "initial":
-            lines += ["One of `S` / `h` and one of `R` / `r`, or `from` alone.", ""]
-            lines += [header, *other("initial", _INITIAL_DEFAULTS)]
-            continue
-        if section == "source":
-            lines += ["Optional; absent keys mean no source.", ""]
-            lines += [header, *other("source", {})]
-            continue
-        lines.append(header)
-        for key, field in schema.get(section, {}).items():
-            lines.append(row(f"{section}.{key}", _KIND_NAMES.get(field.kind, field.kind),
-                             _default_text(field), _allowed_text(field), field.doc))
-    for section in schema:
-        if section not in _SECTIONS:
-            raise ValueError(f"reference_markdown: section [{section}] is not in _SECTIONS")
-    lines += ["", "## Rules between keys", ""]
-    lines += [f"- {rule}" for rule in _RULES]
-    return "\n".join(lines) + "\n"
-
-
-# --------------------------------------------------------------------------------------
-# validation
+# the checks of one value, by kind: the value as it is kept, or a one-line ConfigError
 # --------------------------------------------------------------------------------------
 def _show(value: Any) -> str:
     """A value as it would be written in TOML, for messages."""
@@ -327,7 +99,26 @@ def _show(value: Any) -> str:
     return text if len(text) <= 60 else text[:57] + "..."
 
 
-def _check_float(name: str, value: Any, field: _Field) -> float:
+def _kind_of(value: Any) -> str:
+    if isinstance(value, bool):
+        return "a boolean"
+    for types, name in ((str, "a string"), (int, "an integer"), (float, "a float"),
+                        ((list, tuple), "a list"), (Mapping, "a table")):
+        if isinstance(value, types):
+            return name
+    return type(value).__name__
+
+
+def _range_text(field: Field) -> str:
+    if field.lower is not None and field.upper is not None:
+        return (f"in {'(' if field.lower_open else '['}{field.lower:g}, "
+                f"{field.upper:g}{')' if field.upper_open else ']'}")
+    if field.lower is not None:
+        return f"{'>' if field.lower_open else '>='} {field.lower:g}"
+    return f"{'<' if field.upper_open else '<='} {field.upper:g}"
+
+
+def _check_float(name: str, value: Any, field: Field) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise ConfigError(f"{name} = {_show(value)}: must be a number, "
                           f"not {_kind_of(value)}")
@@ -344,17 +135,7 @@ def _check_float(name: str, value: Any, field: _Field) -> float:
     return value
 
 
-def _range_text(field: _Field) -> str:
-    if field.lower is not None and field.upper is not None:
-        left = "(" if field.lower_open else "["
-        right = ")" if field.upper_open else "]"
-        return f"in {left}{field.lower:g}, {field.upper:g}{right}"
-    if field.lower is not None:
-        return f"{'>' if field.lower_open else '>='} {field.lower:g}"
-    return f"{'<' if field.upper_open else '<='} {field.upper:g}"
-
-
-def _check_int(name: str, value: Any, field: _Field) -> int:
+def _check_int(name: str, value: Any, field: Field) -> int:
     if isinstance(value, bool) or not isinstance(value, int):
         raise ConfigError(f"{name} = {_show(value)}: must be an integer, "
                           f"not {_kind_of(value)}")
@@ -363,32 +144,31 @@ def _check_int(name: str, value: Any, field: _Field) -> int:
     return value
 
 
-def _check_choice(name: str, value: Any, field: _Field) -> str:
+def _check_choice(name: str, value: Any, field: Field) -> str:
     if not isinstance(value, str) or value not in field.choices:
         raise ConfigError(f"{name} = {_show(value)}: must be one of "
                           f"{', '.join(field.choices)}")
     return value
 
 
-def _check_outputs(name: str, value: Any, field: _Field) -> int | list[float]:
+def _check_outputs(name: str, value: Any, field: Field) -> int | tuple[float, ...]:
     if isinstance(value, int) and not isinstance(value, bool):
         if value < 2:
             raise ConfigError(f"{name} = {value}: must be an integer >= 2 (the number of "
                               f"output times) or a list of times")
         return value
-    if not isinstance(value, list):
+    if not isinstance(value, (list, tuple)):
         raise ConfigError(f"{name} = {_show(value)}: must be an integer >= 2 (the number "
                           f"of output times) or a list of times, not {_kind_of(value)}")
     if not value:
         raise ConfigError(f"{name} = []: the list of output times must not be empty")
-    times = []
     for item in value:
         if isinstance(item, bool) or not isinstance(item, (int, float)):
             raise ConfigError(f"{name}: output time {_show(item)} must be a number, "
                               f"not {_kind_of(item)}")
         if not math.isfinite(item):
             raise ConfigError(f"{name}: output time {_show(item)} must be finite")
-        times.append(float(item))
+    times = tuple(float(item) for item in value)
     for before, after in zip(times, times[1:]):
         if not after > before:
             raise ConfigError(f"{name}: the output times must be strictly increasing "
@@ -396,283 +176,467 @@ def _check_outputs(name: str, value: Any, field: _Field) -> int | list[float]:
     return times
 
 
-_CHECKERS = {"float": _check_float, "int": _check_int, "choice": _check_choice,
-             "outputs": _check_outputs}
+def _check_expression(name: str, value: Any, field: Field) -> str:
+    return compile_expression(value, key=name, variables=field.variables).text
 
 
-def _kind_of(value: Any) -> str:
-    if isinstance(value, bool):
-        return "a boolean"
-    if isinstance(value, str):
-        return "a string"
-    if isinstance(value, int):
-        return "an integer"
-    if isinstance(value, float):
-        return "a float"
-    if isinstance(value, list):
-        return "a list"
-    if isinstance(value, Mapping):
-        return "a table"
-    return type(value).__name__
+def _check_path(name: str, value: Any, field: Field) -> str:
+    """A non-empty path, made absolute against the current folder."""
+    if not isinstance(value, (str, os.PathLike)) or not os.fspath(value).strip():
+        raise ConfigError(f"{name} = {_show(value)}: must be a file path "
+                          f"(a non-empty string)")
+    return os.path.normpath(os.path.join(os.getcwd(),
+                                         os.path.expanduser(os.fspath(value))))
 
 
-def _section_table(raw: Mapping, section: str) -> Mapping:
-    table = raw.get(section, {})
-    if not isinstance(table, Mapping):
-        raise ConfigError(f"{section} = {_show(table)}: must be a table ([{section}]), "
-                          f"not {_kind_of(table)}")
-    return table
+def _check_text(name: str, value: Any, field: Field) -> str:
+    if not isinstance(value, str) or not value.strip():
+        raise ConfigError(f"{name} = {_show(value)}: must be a non-empty string")
+    if "\0" in value:   # a netCDF attribute would end there
+        raise ConfigError(f"{name} = {_show(value)}: must not contain NUL characters")
+    return value
 
 
-def _check_known(section: str, table: Mapping, allowed: tuple[str, ...]) -> None:
-    for key in table:
-        if key not in allowed:
-            raise ConfigError(f"unknown key '{section}.{key}' (allowed in [{section}]: "
-                              f"{', '.join(allowed)})")
+_CHECKERS: dict[str, Callable[[str, Any, Field], Any]] = {
+    "float": _check_float, "int": _check_int, "choice": _check_choice,
+    "outputs": _check_outputs, "expression": _check_expression, "path": _check_path,
+    "text": _check_text}
 
 
-def _validate(raw: Mapping, base_dir: str | os.PathLike | None = None) -> dict:
-    """Check ``raw`` (a parsed TOML document) and return the resolved config dict.
+# --------------------------------------------------------------------------------------
+# sections
+# --------------------------------------------------------------------------------------
+class Section:
+    """A config section: a frozen dataclass whose fields are declared with a :class:`Field`.
 
-    ``base_dir`` is where a relative ``initial.from`` path is taken from (the config
-    file's folder); ``None`` means the current directory.
+    Building one validates it: each value given is checked against its field and kept in
+    its final type (an integer given for a float becomes a float); a value not given
+    (``None``) takes the field's default unless a key it excludes was given; then the
+    section's rules between keys are checked. :meth:`from_table` builds one from a TOML
+    table (refusing unknown keys).
     """
-    if not isinstance(raw, Mapping):
-        raise ConfigError(f"config: must be a table of sections, not {_kind_of(raw)}")
-    for section in raw:
-        if section not in _SECTIONS:
-            raise ConfigError(f"unknown section '{section}' (allowed: "
-                              f"{', '.join(_SECTIONS)})")
-    data: dict[str, Any] = {"title": _validate_title(raw.get("title", _TITLE_DEFAULT))}
-    for section in _SECTIONS[1:]:
-        table = _section_table(raw, section)
-        if section == "initial":
-            data[section] = _validate_initial(table, base_dir)
-        elif section == "source":
-            data[section] = _validate_source(table)
-        else:
-            data[section] = _validate_section(section, table)
-    _check_consistency(data, raw)
-    return data
+
+    NAME: ClassVar[str]
+    #: pairs of TOML keys of which at most one may be given: ``(a, b, why)``
+    PAIRS: ClassVar[tuple[tuple[str, str, str], ...]] = ()
+    #: TOML keys given instead of a field and converted into it:
+    #: ``{key: (attribute, Field, conversion)}``, each listed after its attribute
+    INSTEAD: ClassVar[dict[str, tuple[str, Field, Callable[[float], float]]]] = {}
+    #: the rules of :meth:`check`, in words (``docs/config.md``)
+    RULES: ClassVar[tuple[str, ...]] = ()
+
+    @classmethod
+    def key_fields(cls) -> dict[str, Field]:
+        """``{TOML key: Field}`` of every key the section accepts, in order."""
+        keys = {}
+        for name, key, field in _layout(cls):
+            keys[key] = field
+            keys.update((other, field) for other, (attribute, field, _) in cls.INSTEAD.items()
+                        if attribute == name)
+        return keys
+
+    def __post_init__(self):
+        layout = _layout(type(self))
+        given = {key for name, key, _ in layout if getattr(self, name) is not None}
+        self._check_pairs(given)
+        for name, key, field in layout:
+            value = getattr(self, name)
+            if value is not None:
+                value = _CHECKERS[field.kind](f"{self.NAME}.{key}", value, field)
+            elif any(key in pair[:2] and not given.isdisjoint(pair[:2])
+                     for pair in self.PAIRS):
+                continue                    # the other key of its pair was given
+            else:
+                value = field.default       # (valid: a test checks every default)
+            object.__setattr__(self, name, value)
+        self.check()
+
+    @classmethod
+    def _check_pairs(cls, given) -> None:
+        for a, b, why in cls.PAIRS:
+            if a in given and b in given:
+                raise ConfigError(f"{cls.NAME}.{a} and {cls.NAME}.{b}: give at most one of "
+                                  f"the two ({why})")
+
+    def check(self) -> None:
+        """The rules between this section's keys (:attr:`RULES`); none by default."""
+
+    @classmethod
+    def from_table(cls, table: Mapping, base_dir: str | os.PathLike | None = None):
+        """The section of a TOML table; a relative path is taken from ``base_dir`` (the
+        config file's folder; ``None``: the current folder)."""
+        if not isinstance(table, Mapping):
+            raise ConfigError(f"{cls.NAME} = {_show(table)}: must be a table "
+                              f"([{cls.NAME}]), not {_kind_of(table)}")
+        fields = cls.key_fields()
+        for key in table:
+            if key not in fields:
+                raise ConfigError(f"unknown key '{cls.NAME}.{key}' (allowed in "
+                                  f"[{cls.NAME}]: {', '.join(fields)})")
+        cls._check_pairs(set(table))
+        names = {key: name for name, key, _ in _layout(cls)}
+        values = {}
+        for key, value in table.items():
+            field, dotted = fields[key], f"{cls.NAME}.{key}"
+            if value is None:           # not TOML, but a mapping may hold it: refused
+                _CHECKERS[field.kind](dotted, value, field)
+            if key in cls.INSTEAD:
+                name, _, convert = cls.INSTEAD[key]
+                values[name] = convert(_CHECKERS[field.kind](dotted, value, field))
+                continue
+            if field.kind == "path" and base_dir is not None and isinstance(
+                    value, (str, os.PathLike)) and os.fspath(value).strip():
+                value = os.path.join(os.fspath(base_dir), os.path.expanduser(value))
+            values[names[key]] = value
+        return cls(**values)
+
+    def to_dict(self) -> dict:
+        """``{TOML key: value}`` of the keys that have a value (lists for tuples)."""
+        out = {}
+        for name, key, _ in _layout(type(self)):
+            value = getattr(self, name)
+            if value is not None:
+                out[key] = list(value) if isinstance(value, tuple) else value
+        return out
 
 
-def _validate_title(title: Any) -> str:
-    if not isinstance(title, str) or not title.strip():
-        raise ConfigError(f"title = {_show(title)}: must be a non-empty string")
-    if "\0" in title:   # a netCDF attribute would end there
-        raise ConfigError(f"title = {_show(title)}: must not contain NUL characters")
-    return title
+@functools.cache
+def _layout(cls: type[Section]) -> tuple[tuple[str, str, Field], ...]:
+    """``(attribute, TOML key, Field)`` of each dataclass field of a section, in order."""
+    return tuple((f.name, f.metadata["key"] or f.name, f.metadata["field"])
+                 for f in dataclasses.fields(cls))
 
 
-def _validate_section(section: str, table: Mapping) -> dict:
-    schema = _SCHEMA[section]
-    _check_known(section, table, tuple(schema))
-    resolved = {}
-    for key, field in schema.items():
-        name = f"{section}.{key}"
-        if key in table:
-            resolved[key] = _CHECKERS[field.kind](name, table[key], field)
-        elif field.default is not None:
-            resolved[key] = field.default
-    if section == "parameters":
-        _resolve_repose_angle(resolved)
-    return resolved
+@dataclass(frozen=True)
+class GridSection(Section):
+    """``[grid]``: the uniform finite-volume grid of ``cells`` cells on ``[x_min, x_max]``."""
+
+    NAME: ClassVar[str] = "grid"
+    RULES: ClassVar[tuple[str, ...]] = (
+        "`grid.x_max` > `grid.x_min`, and cells of a width the stencils can use: in "
+        "[1e-100, 1e100] and at least 1e-12 times |x|.",)
+    #: cell widths the stencils can use: ``1 / dx**2`` finite and non-zero, and cells that
+    #: can be told apart from their position (``dx`` at least ``1e-12 |x|``)
+    DX_RANGE: ClassVar[tuple[float, float]] = (1e-100, 1e100)
+    DX_RELATIVE: ClassVar[float] = 1e-12
+
+    x_min: float = _number(0.0, "left end of the domain (the top of the pile)")
+    x_max: float = _number(10.0, "right end of the domain; the pile slopes down towards +x")
+    cells: int = _key("int", 400, "number of finite-volume cells", lower=3)
+
+    def check(self) -> None:
+        if not self.x_max > self.x_min:
+            raise ConfigError(f"grid.x_max = {self.x_max!r}: must be greater than "
+                              f"grid.x_min = {self.x_min!r}")
+        dx = (self.x_max - self.x_min) / self.cells     # inf when the width overflows
+        scale = max(abs(self.x_min), abs(self.x_max))
+        low, high = self.DX_RANGE
+        if not (low <= dx <= high and dx >= self.DX_RELATIVE * scale):
+            raise ConfigError(
+                f"grid.x_min = {self.x_min!r}, grid.x_max = {self.x_max!r}, grid.cells = "
+                f"{self.cells}: cells of width {dx:.3g}; the width must be in "
+                f"[{low:g}, {high:g}] and at least {self.DX_RELATIVE:g} times |x|")
 
 
-def _resolve_repose_angle(parameters: dict) -> None:
-    """Keep only ``tan_theta_r``: ``repose_angle_deg`` (degrees) is converted."""
-    if "repose_angle_deg" not in parameters:
-        return
-    # the default tan_theta_r was filled in only if the user did not give it
-    angle = parameters.pop("repose_angle_deg")
-    parameters["tan_theta_r"] = math.tan(math.radians(angle))
+@dataclass(frozen=True)
+class ModelSection(Section):
+    """``[model]``: which equations: the rolling equation, the exchange and velocity laws."""
+
+    NAME: ClassVar[str] = "model"
+
+    rolling: str = _choice("conservative", ("conservative", "bcre"),
+                           "rolling equation: mass-conserving (eq. MC) or the original "
+                           "BCRE one (eq. B1)")
+    exchange: str = _choice("alamino-prado",
+                            ("bcre", "boutreux", "alamino-prado", "thermodynamic"),
+                            "exchange law dS/dt (eqs. EE, MV2, FV, EE2)")
+    velocity: str = _choice("constant", ("constant", "gradient", "slope", "equivalent"),
+                            "velocity law of the rolling phase (constant, eq. IS1, eq. velo, "
+                            "the equivalent velocity of section 5)")
 
 
-def _validate_expression(name: str, value: Any, variables: tuple[str, ...]) -> str:
-    expression = compile_expression(value, key=name, variables=variables)
-    return expression.text
+def _tan_of_degrees(angle: float) -> float:
+    return math.tan(math.radians(angle))
 
 
-def _validate_initial(table: Mapping, base_dir) -> dict:
-    _check_known("initial", table, _INITIAL_KEYS)
-    if "from" in table:
-        for key in ("S", "h", "R", "r"):
-            if key in table:
-                raise ConfigError(f"initial.from cannot be combined with initial.{key}: "
-                                  f"a restart takes R and S from the file")
-        path = table["from"]
-        if not isinstance(path, (str, os.PathLike)) or not os.fspath(path).strip():
-            raise ConfigError(f"initial.from = {_show(path)}: must be a file path "
-                              f"(a non-empty string)")
-        path = os.fspath(path)
-        base = os.fspath(base_dir) if base_dir is not None else os.getcwd()
-        return {"from": os.path.normpath(os.path.join(base, os.path.expanduser(path)))}
-    resolved = {}
-    for pair in _INITIAL_PAIRS:
-        given = [key for key in pair if key in table]
-        if len(given) > 1:
-            raise ConfigError(f"initial.{pair[0]} and initial.{pair[1]}: give at most one "
-                              f"of the two (mass per length {pair[0]} or height {pair[1]})")
-        key = given[0] if given else pair[0]
-        value = table[key] if given else _INITIAL_DEFAULTS[key]
-        resolved[key] = _validate_expression(f"initial.{key}", value, ("x",))
-    return resolved
+@dataclass(frozen=True)
+class ParametersSection(Section):
+    """``[parameters]``: the physical parameters (the names of
+    :class:`bcre_mol.parameters.Parameters`); ``repose_angle_deg`` may be given instead of
+    ``tan_theta_r`` and is kept as its tangent."""
+
+    NAME: ClassVar[str] = "parameters"
+    PAIRS: ClassVar[tuple[tuple[str, str, str], ...]] = (
+        ("tan_theta_r", "repose_angle_deg", "the tangent of the angle of repose or the "
+                                             "angle in degrees"),)
+    INSTEAD: ClassVar[dict] = {"repose_angle_deg": ("tan_theta_r", Field(
+        "float", None, lower=0.0, upper=90.0, upper_open=True,
+        doc="angle of repose in degrees, instead of tan_theta_r (give one of the two)"),
+        _tan_of_degrees)}
+
+    gamma: float = _number(1.0, "exchange rate gamma", **_NONNEGATIVE)
+    kappa: float = _number(0.0, "curvature coefficient kappa of the exchange", **_NONNEGATIVE)
+    xi: float = _number(0.1, "shielding thickness xi' of c(R) = R xi' / (R + xi') "
+                             "(boutreux, alamino-prado, equivalent)", **_POSITIVE)
+    rho_s: float = _number(1.0, "static density: h = S / rho_s (eq. Sfim)", **_POSITIVE)
+    rho_r: float = _number(1.0, "rolling density: r = R / rho_r (eq. Rfim)", **_POSITIVE)
+    tan_theta_r: float = _number(0.5, "tangent of the angle of repose", **_NONNEGATIVE)
+    diffusion: float = _number(0.0, "diffusion D of the rolling phase (model.rolling = "
+                                    "'bcre' only)", **_NONNEGATIVE)
+    v: float = _number(1.0, "velocity of the constant law (positive: downhill)")
+    alpha: float = _number(0.0, "gradient and slope laws: v = alpha dR/dx + beta R + delta; "
+                                "alpha > 0 would be backward diffusion", upper=0.0, why=(
+                               " (with v = alpha dR/dx the rolling equation gets "
+                               "-alpha R d2R/dx2: backward diffusion, ill-posed, for "
+                               "alpha > 0)"))
+    beta: float = _number(0.0, "gradient and slope laws: coefficient of R in v")
+    delta: float = _number(1.0, "gradient and slope laws: constant part of v")
+    v_s: float = _number(0.1, "slope law: velocity where dh/dx > 0 (up a barrier)")
+    slope_switch_width: float = _number(0.0, "slope law: width in dh/dx of a smoothed switch "
+                                             "between the two branches (0: the sharp "
+                                             "switch)", **_NONNEGATIVE)
+    beta_e: float = _number(1.0, "thermodynamic exchange coefficient: dS/dt = -beta_e v R "
+                                 "(> 0 with the equivalent velocity)", **_NONNEGATIVE)
 
 
-def _validate_source(table: Mapping) -> dict:
-    _check_known("source", table, _SOURCE_KEYS)
-    return {key: _validate_expression(f"source.{key}", table[key], ("x", "t"))
-            for key in _SOURCE_KEYS if key in table}
+@dataclass(frozen=True)
+class BoundarySection(Section):
+    """``[boundary]``: the boundary conditions of the rolling and of the static phase."""
+
+    NAME: ClassVar[str] = "boundary"
+    RULES: ClassVar[tuple[str, ...]] = (
+        "`boundary.left = \"periodic\"` if and only if `boundary.right = \"periodic\"` "
+        "(then both phases are periodic and `static_*` are not used).",
+        "`boundary.inflow_flux` != 0 only with `boundary.left = \"inflow\"`.")
+
+    left: str = _choice("wall", ("wall", "inflow", "periodic"),
+                        "rolling phase at x_min: no flux, a prescribed inflow, or periodic")
+    right: str = _choice("outflow", ("outflow", "wall", "periodic"),
+                         "rolling phase at x_max: grains leave freely, no flux, or periodic")
+    inflow_flux: float = _number(0.0, "mass flux entering at x_min (boundary.left = "
+                                      "'inflow')", **_NONNEGATIVE)
+    static_left: str = _choice("free", ("free", "fixed"),
+                               "static phase at x_min: zero curvature, or the face value "
+                               "held at static_left_value")
+    static_right: str = _choice("free", ("free", "fixed"),
+                                "static phase at x_max: zero curvature, or the face value "
+                                "held at static_right_value")
+    static_left_value: float = _number(0.0, "S at the left face when static_left = 'fixed'")
+    static_right_value: float = _number(0.0, "S at the right face when static_right = "
+                                             "'fixed' (0: the edge of a table)")
+
+    def check(self) -> None:
+        if (self.left == "periodic") != (self.right == "periodic"):
+            raise ConfigError(f"boundary.left = '{self.left}', boundary.right = "
+                              f"'{self.right}': periodic on one side needs periodic on the "
+                              f"other (set both to 'periodic' or neither)")
+        if self.inflow_flux != 0.0 and self.left != "inflow":
+            raise ConfigError(f"boundary.inflow_flux = {self.inflow_flux!r}: only used with "
+                              f"boundary.left = 'inflow' (boundary.left is '{self.left}')")
 
 
-#: the rules of :func:`_check_consistency`, for the reference
-_RULES = (
-    "`parameters.tan_theta_r` and `parameters.repose_angle_deg`: one of the two, not both.",
-    "`grid.x_max` > `grid.x_min`.",
-    "`parameters.diffusion` != 0 only with `model.rolling = \"bcre\"`.",
-    "`parameters.beta_e` > 0 with `model.velocity = \"equivalent\"`.",
-    "`boundary.left = \"periodic\"` if and only if `boundary.right = \"periodic\"` "
-    "(then both phases are periodic and `static_*` are not used).",
-    "`boundary.inflow_flux` != 0 only with `boundary.left = \"inflow\"`.",
-    "`time.outputs` as a list: its last time <= `time.t_end`; the start time and `t_end` "
-    "are added when missing.",
-    "`time.t_end` after the start time (0, or the last time of `initial.from`).",
-)
+_RESTART = "a restart takes R and S from the file"
 
 
-def _check_consistency(data: dict, raw: Mapping) -> None:
-    """The rules that tie keys together."""
-    grid, model, parameters = data["grid"], data["model"], data["parameters"]
-    boundary, time = data["boundary"], data["time"]
-    given = _section_table(raw, "parameters")
-    if "tan_theta_r" in given and "repose_angle_deg" in given:
-        raise ConfigError("parameters.tan_theta_r and parameters.repose_angle_deg: give "
-                          "one of the two, not both")
-    if not grid["x_max"] > grid["x_min"]:
-        raise ConfigError(f"grid.x_max = {grid['x_max']!r}: must be greater than "
-                          f"grid.x_min = {grid['x_min']!r}")
-    _check_cell_width(grid)
-    if model["rolling"] != "bcre" and parameters["diffusion"] != 0.0:
-        raise ConfigError(f"parameters.diffusion = {parameters['diffusion']!r}: only used "
-                          f"by model.rolling = 'bcre' (model.rolling is "
-                          f"'{model['rolling']}'); set it to 0 or use rolling = 'bcre'")
-    if model["velocity"] == "equivalent" and parameters["beta_e"] == 0.0:
-        raise ConfigError("parameters.beta_e = 0.0: must be > 0 with model.velocity = "
-                          "'equivalent' (v = -(xi / beta_e) / (R + xi) [...])")
-    if (boundary["left"] == "periodic") != (boundary["right"] == "periodic"):
-        raise ConfigError(f"boundary.left = '{boundary['left']}', boundary.right = "
-                          f"'{boundary['right']}': periodic on one side needs periodic "
-                          f"on the other (set both to 'periodic' or neither)")
-    if boundary["inflow_flux"] != 0.0 and boundary["left"] != "inflow":
-        raise ConfigError(f"boundary.inflow_flux = {boundary['inflow_flux']!r}: only used "
-                          f"with boundary.left = 'inflow' (boundary.left is "
-                          f"'{boundary['left']}')")
-    solver = data["solver"]
-    top = 5 if solver["method"] == "bdf" else 12
-    if "max_order" in solver and solver["max_order"] > top:
-        raise ConfigError(f"solver.max_order = {solver['max_order']}: must be an integer in "
-                          f"[1, {top}] for solver.method = '{solver['method']}'")
-    outputs = time["outputs"]
-    if isinstance(outputs, list) and outputs[-1] > time["t_end"]:
-        raise ConfigError(f"time.outputs: output time {outputs[-1]!r} is after "
-                          f"time.t_end = {time['t_end']!r}")
+@dataclass(frozen=True)
+class InitialSection(Section):
+    """``[initial]``: the initial state, as expressions of ``x`` (one of ``S`` / ``h`` and
+    one of ``R`` / ``r``; a pair not given takes the default of its first), or a restart
+    from the last time of a result file (TOML key ``from``, attribute ``restart``)."""
+
+    NAME: ClassVar[str] = "initial"
+    PAIRS: ClassVar[tuple[tuple[str, str, str], ...]] = (
+        ("S", "h", "mass per length S or height h"),
+        ("R", "r", "mass per length R or height r"),
+        *(("from", key, _RESTART) for key in ("S", "h", "R", "r")))
+
+    S: str | None = _key("expression", "0.55 * (10 - x)", "initial static phase, mass per "
+                         "length (or give initial.h)", variables=("x",))
+    h: str | None = _key("expression", None, "initial static height, S = rho_s h",
+                         variables=("x",))
+    R: str | None = _key("expression", "0.3 * exp(-((x - 2) / 0.3)**2)", "initial rolling "
+                         "phase, mass per length, >= 0 (or give initial.r)", variables=("x",))
+    r: str | None = _key("expression", None, "initial rolling height, R = rho_r r, >= 0",
+                         variables=("x",))
+    restart: str | None = _key("path", None, "restart: R, S and the start time from the last "
+                               "time of a bcre-mol output file on the same grid, instead of "
+                               "the expressions; relative to the config file's folder",
+                               toml="from")
 
 
-#: cell widths the stencils can use: ``1 / dx**2`` finite and non-zero, and cells that
-#: can be told apart from their position (``dx`` at least ``1e-12 |x|``)
-_DX_RANGE, _DX_RELATIVE = (1e-100, 1e100), 1e-12
+@dataclass(frozen=True)
+class SourceSection(Section):
+    """``[source]``: optional mass sources, expressions of ``x`` and ``t``."""
+
+    NAME: ClassVar[str] = "source"
+
+    R: str | None = _key("expression", None, "mass source of the rolling phase (per length "
+                         "and time)", variables=("x", "t"))
+    S: str | None = _key("expression", None, "mass source of the static phase (per length "
+                         "and time)", variables=("x", "t"))
 
 
-def _check_cell_width(grid: dict) -> None:
-    x_min, x_max, cells = grid["x_min"], grid["x_max"], grid["cells"]
-    dx = (x_max - x_min) / cells     # inf when the width overflows
-    scale = max(abs(x_min), abs(x_max))
-    if not (_DX_RANGE[0] <= dx <= _DX_RANGE[1] and dx >= _DX_RELATIVE * scale):
-        raise ConfigError(
-            f"grid.x_min = {x_min!r}, grid.x_max = {x_max!r}, grid.cells = {cells}: cells "
-            f"of width {dx:.3g}; the width must be in [{_DX_RANGE[0]:g}, {_DX_RANGE[1]:g}] "
-            f"and at least {_DX_RELATIVE:g} times |x|")
+@dataclass(frozen=True)
+class TimeSection(Section):
+    """``[time]``: the end time and the output times."""
+
+    NAME: ClassVar[str] = "time"
+    RULES: ClassVar[tuple[str, ...]] = (
+        "`time.outputs` as a list: its last time <= `time.t_end`; the start time and "
+        "`t_end` are added when missing.",
+        "`time.t_end` after the start time (0, or the last time of `initial.from`).")
+
+    t_end: float = _number(5.0, "end time (absolute: with initial.from the run starts at the "
+                                "file's last time)", **_POSITIVE)
+    outputs: int | tuple[float, ...] = _key("outputs", 51, "number of evenly spaced output "
+                                            "times from the start to t_end, or a list of "
+                                            "times")
+
+    def check(self) -> None:
+        if isinstance(self.outputs, tuple) and self.outputs[-1] > self.t_end:
+            raise ConfigError(f"time.outputs: output time {self.outputs[-1]!r} is after "
+                              f"time.t_end = {self.t_end!r}")
 
 
-# --------------------------------------------------------------------------------------
-# TOML writing
-# --------------------------------------------------------------------------------------
-def _toml_string(text: str) -> str:
-    """A TOML basic string (double quotes, escapes for quotes, backslash, controls)."""
-    escapes = {'"': '\\"', "\\": "\\\\", "\b": "\\b", "\t": "\\t", "\n": "\\n",
-               "\f": "\\f", "\r": "\\r"}
-    out = []
-    for char in text:
-        if char in escapes:
-            out.append(escapes[char])
-        elif ord(char) < 0x20 or ord(char) == 0x7F:
-            out.append(f"\\u{ord(char):04X}")
-        else:
-            out.append(char)
-    return '"' + "".join(out) + '"'
+@dataclass(frozen=True)
+class NumericsSection(Section):
+    """``[numerics]``: the spatial discretisation of the rolling flux and the exchange."""
+
+    NAME: ClassVar[str] = "numerics"
+
+    advection: str = _choice("muscl", ("upwind1", "muscl", "central"),
+                             "face states of the rolling flux: first-order upwind, limited "
+                             "linear reconstruction (second order) or the face mean "
+                             "(central, second order, no upwinding)")
+    limiter: str = _choice("vanalbada", ("minmod", "vanleer", "mc", "superbee", "vanalbada"),
+                           "slope limiter of muscl: smooth (vanalbada: differentiable "
+                           "everywhere, positivity-capped) or TVD (minmod, vanleer, mc, "
+                           "superbee: kinks at extrema)")
+    slope: str = _choice("upwind", ("upwind", "central"),
+                         "dS/dx inside the exchange: upwind (Godunov form of |dS/dx|) or "
+                         "central")
 
 
-def _toml_value(value: Any) -> str:
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, int):
-        return str(value)
-    if isinstance(value, float):
-        return repr(value)  # finite (validated); repr round-trips exactly
-    if isinstance(value, str):
-        return _toml_string(value)
-    if isinstance(value, list):
-        return "[" + ", ".join(_toml_value(item) for item in value) + "]"
-    raise TypeError(f"cannot write {type(value).__name__} as TOML")
+@dataclass(frozen=True)
+class SolverSection(Section):
+    """``[solver]``: CVODE's tolerances, method and linear solver."""
+
+    NAME: ClassVar[str] = "solver"
+    RULES: ClassVar[tuple[str, ...]] = (
+        "`solver.max_order` <= 5 with `solver.method = \"bdf\"`, <= 12 with `\"adams\"`.",)
+    #: the highest order of each method
+    MAX_ORDERS: ClassVar[dict[str, int]] = {"bdf": 5, "adams": 12}
+
+    rtol: float = _number(1e-6, "relative tolerance of CVODE", lower=0.0, lower_open=True,
+                          upper=1.0, upper_open=True)
+    atol: float = _number(1e-9, "absolute tolerance of CVODE", **_POSITIVE)
+    linear_solver: str = _choice("auto", ("auto", "band", "sparse", "gmres"),
+                                 "linear solver of the Newton iteration (auto: band, or "
+                                 "gmres for periodic grids)")
+    jacobian: str = _choice("analytic", ("analytic", "fd"),
+                            "analytic: the exact Jacobian for sparse and as gmres' "
+                            "preconditioner; fd: difference quotients (gmres without "
+                            "preconditioner); band always uses difference quotients")
+    max_steps: int = _key("int", 1_000_000, "most CVODE steps before the run is stopped as "
+                          "failed", lower=1)
+    method: str = _choice("bdf", ("bdf", "adams"),
+                          "CVODE's linear multistep method: BDF (stiff) or Adams")
+    max_order: int | None = _key("int", None, "highest order of the method (BDF 1..5, Adams "
+                                 "1..12); chosen automatically when absent", lower=1)
+
+    def check(self) -> None:
+        top = self.MAX_ORDERS[self.method]
+        if self.max_order is not None and self.max_order > top:
+            raise ConfigError(f"solver.max_order = {self.max_order}: must be an integer in "
+                              f"[1, {top}] for solver.method = '{self.method}'")
 
 
-def _to_toml(data: Mapping) -> str:
-    lines = [f"title = {_toml_value(data['title'])}"]
-    for section in _SECTIONS[1:]:
-        lines += ["", f"[{section}]"]
-        lines += [f"{key} = {_toml_value(value)}" for key, value in data[section].items()]
-    return "\n".join(lines) + "\n"
+#: the sections in the order of a written config: ``{name: section class}``
+SECTIONS: Mapping[str, type[Section]] = MappingProxyType({cls.NAME: cls for cls in (
+    GridSection, ModelSection, ParametersSection, BoundarySection, InitialSection,
+    SourceSection, TimeSection, NumericsSection, SolverSection)})
+#: the top-level key ``title``
+TITLE = Field("text", "avalanche on a heap", doc="name of the run, stored in the output")
+#: every key of every section: ``{section: {TOML key: Field}}``
+FIELDS: Mapping[str, Mapping[str, Field]] = MappingProxyType(
+    {name: MappingProxyType(cls.key_fields()) for name, cls in SECTIONS.items()})
 
 
 # --------------------------------------------------------------------------------------
 # the Config object
 # --------------------------------------------------------------------------------------
-@dataclass(frozen=True)
+@dataclass(frozen=True, init=False)
 class Config:
-    """A validated, fully resolved config.
+    """A validated, fully resolved config: ``title`` and one attribute per section.
 
-    ``data`` is the nested dict ``{"title": str, "grid": {...}, ...}`` with every
-    default filled in. Constructing a ``Config`` validates ``data``; use
-    :func:`load_config` to read files or TOML text.
+    ``Config(data)`` validates ``data``, a mapping like a parsed TOML document (``{}``: the
+    defaults); a relative ``initial.from`` is taken from ``base_dir`` (default: the current
+    folder). Use :func:`load_config` to read files, TOML text or bundled examples.
+    ``cfg["grid"]`` is a read-only mapping of a section (TOML keys), ``cfg["title"]`` the
+    title.
     """
 
-    data: dict
+    title: str
+    grid: GridSection
+    model: ModelSection
+    parameters: ParametersSection
+    boundary: BoundarySection
+    initial: InitialSection
+    source: SourceSection
+    time: TimeSection
+    numerics: NumericsSection
+    solver: SolverSection
 
-    def __post_init__(self):
-        object.__setattr__(self, "data", _validate(self.data))
+    RULES: ClassVar[tuple[str, ...]] = (
+        "`parameters.diffusion` != 0 only with `model.rolling = \"bcre\"`.",
+        "`parameters.beta_e` > 0 with `model.velocity = \"equivalent\"`.")
+
+    def __init__(self, data: Mapping | None = None, base_dir: str | os.PathLike | None = None):
+        data = {} if data is None else data
+        if not isinstance(data, Mapping):
+            raise ConfigError(f"config: must be a table of sections, not {_kind_of(data)}")
+        for name in data:
+            if name != "title" and name not in SECTIONS:
+                raise ConfigError(f"unknown section '{name}' (allowed: title, "
+                                  f"{', '.join(SECTIONS)})")
+        object.__setattr__(self, "title", _check_text("title", data["title"], TITLE)
+                           if "title" in data else TITLE.default)
+        for name, cls in SECTIONS.items():
+            object.__setattr__(self, name, cls.from_table(data.get(name, {}), base_dir))
+        self.check()
+
+    def check(self) -> None:
+        """The rules between sections (:attr:`RULES`)."""
+        model, parameters = self.model, self.parameters
+        if model.rolling != "bcre" and parameters.diffusion != 0.0:
+            raise ConfigError(f"parameters.diffusion = {parameters.diffusion!r}: only used "
+                              f"by model.rolling = 'bcre' (model.rolling is "
+                              f"'{model.rolling}'); set it to 0 or use rolling = 'bcre'")
+        if model.velocity == "equivalent" and parameters.beta_e == 0.0:
+            raise ConfigError("parameters.beta_e = 0.0: must be > 0 with model.velocity = "
+                              "'equivalent' (v = -(xi / beta_e) / (R + xi) [...])")
 
     def __getitem__(self, section: str):
-        """A section as a read-only mapping (``"title"`` gives the string)."""
-        if section not in self.data:
+        """A section as a read-only mapping of its TOML keys (``"title"``: the string)."""
+        if section == "title":
+            return self.title
+        if section not in SECTIONS:
             raise KeyError(section)
-        value = self.data[section]
-        if isinstance(value, dict):
-            return MappingProxyType(copy.deepcopy(value))
-        return value
+        return MappingProxyType(getattr(self, section).to_dict())
 
     def get(self, dotted: str, default: Any = None) -> Any:
-        """The value at a dotted key such as ``"parameters.gamma"``, or ``default``."""
-        value: Any = self.data
+        """The value at a dotted TOML key such as ``"parameters.gamma"``, or ``default``."""
+        value: Any = self.to_dict()
         for part in dotted.split("."):
             if not isinstance(value, dict) or part not in value:
                 return default
             value = value[part]
-        return copy.deepcopy(value)
+        return value
 
     def with_overrides(self, overrides: Mapping[str, Any]) -> "Config":
         """A new config with dotted keys replaced, validated again.
 
-        Giving one key of an exclusive group replaces the others: ``repose_angle_deg``
+        Giving one key of an exclusive pair removes the other: ``repose_angle_deg``
         replaces ``tan_theta_r`` (and back), ``initial.h`` replaces ``initial.S``,
         ``initial.r`` replaces ``initial.R``, ``initial.from`` replaces the initial
         expressions and an expression replaces ``initial.from``.
@@ -686,18 +650,19 @@ class Config:
             if parts == ["title"]:
                 split[dotted] = ("title", None)
             elif len(parts) == 2 and all(parts):
-                if parts[0] not in _SECTIONS[1:]:
+                if parts[0] not in SECTIONS:
                     raise ConfigError(f"unknown section '{parts[0]}' in '{dotted}' "
-                                      f"(allowed: {', '.join(_SECTIONS)})")
+                                      f"(allowed: title, {', '.join(SECTIONS)})")
                 split[dotted] = (parts[0], parts[1])
             else:
                 raise ConfigError(f"unknown key '{dotted}': expected 'section.key' "
                                   f"or 'title'")
         given = set(split.values())
-        for section, key in given:
-            for other in _REPLACES.get((section, key), ()):
-                if (section, other) not in given:
-                    data[section].pop(other, None)
+        for section, key in given - {("title", None)}:
+            for pair in SECTIONS[section].PAIRS:
+                for other in pair[:2]:
+                    if key in pair[:2] and (section, other) not in given:
+                        data[section].pop(other, None)
         for dotted, (section, key) in split.items():
             if key is None:
                 data["title"] = overrides[dotted]
@@ -705,28 +670,49 @@ class Config:
                 data[section][key] = overrides[dotted]
         return Config(data)
 
+    def to_dict(self) -> dict:
+        """The resolved config as a new nested dict of TOML keys (what ``to_toml`` writes)."""
+        return {"title": self.title,
+                **{name: getattr(self, name).to_dict() for name in SECTIONS}}
+
     def to_toml(self) -> str:
         """TOML text that :func:`load_config` reads back to an equal ``Config``."""
-        return _to_toml(self.data)
-
-    def to_dict(self) -> dict:
-        """A deep copy of the resolved config."""
-        return copy.deepcopy(self.data)
-
-    def __hash__(self) -> int:
-        return hash(self.to_toml())
+        lines = [f"title = {toml_value(self.title)}"]
+        for name, table in self.to_dict().items():
+            if name != "title":
+                lines += ["", f"[{name}]", *(f"{key} = {toml_value(value)}"
+                                             for key, value in table.items())]
+        return "\n".join(lines) + "\n"
 
 
-# key -> the keys of its exclusive group that an override of it removes
-_REPLACES: dict[tuple[str, str], tuple[str, ...]] = {
-    ("parameters", "repose_angle_deg"): ("tan_theta_r",),
-    ("parameters", "tan_theta_r"): ("repose_angle_deg",),
-    ("initial", "S"): ("h", "from"),
-    ("initial", "h"): ("S", "from"),
-    ("initial", "R"): ("r", "from"),
-    ("initial", "r"): ("R", "from"),
-    ("initial", "from"): ("S", "h", "R", "r"),
-}
+DEFAULTS: dict = Config().to_dict()
+"""The default config, fully resolved (a copy: changing it changes nothing)."""
+
+
+# --------------------------------------------------------------------------------------
+# TOML writing
+# --------------------------------------------------------------------------------------
+_ESCAPES = {'"': '\\"', "\\": "\\\\", "\b": "\\b", "\t": "\\t", "\n": "\\n", "\f": "\\f",
+            "\r": "\\r"}
+
+
+def toml_value(value: Any) -> str:
+    """``value`` (a bool, int, finite float, str or a list of them) as TOML text that
+    :mod:`tomllib` reads back to an equal value; ``TypeError`` for anything else."""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, int):
+        return str(value)
+    if isinstance(value, float):
+        return repr(value)  # finite (validated); repr round-trips exactly
+    if isinstance(value, str):
+        return '"' + "".join(
+            _ESCAPES.get(char) or (f"\\u{ord(char):04X}" if ord(char) < 0x20
+                                   or ord(char) == 0x7F else char)
+            for char in value) + '"'
+    if isinstance(value, list):
+        return "[" + ", ".join(toml_value(item) for item in value) + "]"
+    raise TypeError(f"cannot write {type(value).__name__} as TOML")
 
 
 # --------------------------------------------------------------------------------------
@@ -743,11 +729,25 @@ def _parse_toml(text: str, where: str) -> dict:
         raise ConfigError(f"{where}: invalid TOML: {_one_line(exc)}") from None
 
 
+def _examples():
+    """The folder of the bundled example configs (``bcre_mol/examples``)."""
+    return resources.files(__package__) / "examples"
+
+
 def _load_file(path: str | os.PathLike) -> Config:
     shown = os.fspath(path)
     try:
         text = Path(path).read_text(encoding="utf-8")
     except FileNotFoundError:
+        if isinstance(path, str) and re.fullmatch(r"[\w-]+", path):
+            example = _examples() / f"{path}.toml"
+            if example.is_file():
+                return Config(_parse_toml(example.read_text(encoding="utf-8"),
+                                          f"example '{path}'"))
+            names = sorted(entry.name[:-5] for entry in _examples().iterdir()
+                           if entry.name.endswith(".toml"))
+            raise ConfigError(f"config file '{shown}' not found, nor a bundled example of "
+                              f"that name (examples: {', '.join(names)})") from None
         raise ConfigError(f"config file '{shown}' not found") from None
     except IsADirectoryError:
         raise ConfigError(f"config file '{shown}' is a directory") from None
@@ -757,8 +757,7 @@ def _load_file(path: str | os.PathLike) -> Config:
         raise ConfigError(f"config file '{shown}': cannot read it "
                           f"({exc.strerror or _one_line(exc)})") from None
     raw = _parse_toml(text, f"config file '{shown}'")
-    base_dir = os.path.dirname(os.path.abspath(shown))
-    return Config(_validate(raw, base_dir))
+    return Config(raw, base_dir=os.path.dirname(os.path.abspath(shown)))
 
 
 def load_config(source: str | os.PathLike | Mapping | Config | None = None) -> Config:
@@ -766,23 +765,25 @@ def load_config(source: str | os.PathLike | Mapping | Config | None = None) -> C
 
     ``None`` or ``""``: the defaults. A :class:`Config`: itself. A mapping: validated.
     An ``os.PathLike``: the file. A ``str``: TOML text if it contains a newline or
-    ``=``, else a file path. A relative ``initial.from`` is taken from the config
-    file's folder (from the current directory for text and mappings).
+    ``=``, else a file path, or when no such file exists the name of a bundled example
+    (``"avalanche"``, ``"fig4-front"``: ``bcre-mol examples``). A relative
+    ``initial.from`` is taken from the config file's folder (from the current folder for
+    text, mappings and examples).
     """
     if source is None:
-        return Config(_defaults())
+        return Config()
     if isinstance(source, Config):
         return source
     if isinstance(source, os.PathLike):
         return _load_file(source)
     if isinstance(source, str):
         if not source.strip():
-            return Config(_defaults())
+            return Config()
         if "\n" in source or "=" in source:
-            return Config(_validate(_parse_toml(source, "config")))
+            return Config(_parse_toml(source, "config"))
         return _load_file(source)
     if isinstance(source, Mapping):
-        return Config(_validate(source))
+        return Config(source)
     raise ConfigError(f"config: expected a file path, TOML text, a mapping or a Config, "
                       f"not {type(source).__name__}")
 

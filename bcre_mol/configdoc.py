@@ -1,17 +1,244 @@
-"""Regenerate the config reference: ``python -m bcre_mol.configdoc -o docs/config.md``.
+"""The config's documents, written from its schema (the sections of :mod:`bcre_mol.config`):
+the reference ``docs/config.md`` (:func:`reference_markdown`) and a JSON Schema (draft
+2020-12, :func:`json_schema`) that editors use to complete and check a TOML config.
 
-Without ``-o`` the markdown goes to standard output; ``--check FILE`` exits 1 when ``FILE``
-differs from what the schema gives (a stale reference).
+``python -m bcre_mol.configdoc -o docs/config.md`` regenerates the reference (without
+``-o`` it goes to standard output; ``--check FILE`` exits 1 when ``FILE`` differs from what
+the schema gives, a stale reference). ``bcre-mol schema -o bcre-mol.schema.json`` writes
+the JSON Schema.
 """
 from __future__ import annotations
 
 import argparse
+import re
 import sys
 from pathlib import Path
+from typing import Any, Mapping
 
-from bcre_mol.config import reference_markdown
+from bcre_mol.config import FIELDS, SECTIONS, TITLE, Config, Field, toml_value
+from bcre_mol.expressions import ALLOWED_CONSTANTS, ALLOWED_FUNCTIONS, MAX_LENGTH
+
+__all__ = ["json_schema", "reference_markdown", "main"]
+
+JSON_SCHEMA_DIALECT = "https://json-schema.org/draft/2020-12/schema"
 
 
+def _intro(section: str) -> str:
+    """The first paragraph of a section's docstring, as markdown, without its name."""
+    text = " ".join(SECTIONS[section].__doc__.split("\n\n")[0].split())
+    text = re.sub(r":\w+:`([^`]+)`", r"`\1`", text).replace("``", "`")
+    text = re.sub(r"^`\[\w+\]`: ", "", text)
+    return text[:1].upper() + text[1:]
+
+
+def _pairs(section: str) -> list[tuple[str, str, str]]:
+    return list(SECTIONS[section].PAIRS) if section in SECTIONS else []
+
+
+# --------------------------------------------------------------------------------------
+# the reference (docs/config.md)
+# --------------------------------------------------------------------------------------
+_KIND_NAMES = {"float": "number", "int": "integer", "choice": "string",
+               "outputs": "integer or list", "expression": "string", "path": "string",
+               "text": "string"}
+
+
+def _allowed_text(field: Field) -> str:
+    """What values a field admits, for the reference."""
+    if field.kind == "choice":
+        return ", ".join(f"`{choice}`" for choice in field.choices)
+    if field.kind == "outputs":
+        return "integer >= 2, or strictly increasing times <= t_end"
+    if field.kind == "expression":
+        return "expression of " + " and ".join(field.variables)
+    if field.kind == "path":
+        return "a file path"
+    if field.kind == "text":
+        return "non-empty"
+    if field.lower is None and field.upper is None:
+        return f"any finite {_KIND_NAMES.get(field.kind, field.kind)}"
+    if field.lower is not None and field.upper is not None:
+        return (f"{'(' if field.lower_open else '['}{field.lower:g}, "
+                f"{field.upper:g}{')' if field.upper_open else ']'}")
+    if field.lower is not None:
+        return f"{'>' if field.lower_open else '>='} {field.lower:g}"
+    return f"{'<' if field.upper_open else '<='} {field.upper:g}"
+
+
+def _cell(text: str) -> str:
+    """Text for one markdown table cell."""
+    return " ".join(str(text).split()).replace("|", "\\|")
+
+
+def _row(key: str, field: Field) -> str:
+    default = "none (optional)" if field.default is None else f"`{toml_value(field.default)}`"
+    cells = (f"`{key}`", _KIND_NAMES.get(field.kind, field.kind), default,
+             _allowed_text(field), field.doc)
+    return "| " + " | ".join(_cell(c) for c in cells) + " |"
+
+
+def reference_markdown(fields: Mapping[str, Mapping[str, Field]] | None = None) -> str:
+    """The config reference, ``docs/config.md``: every key of every section with its type,
+    default, allowed values and meaning, and the rules between keys, from
+    :data:`bcre_mol.config.FIELDS` (``fields``, for tests: the same layout)."""
+    fields = FIELDS if fields is None else fields
+    for section in fields:
+        if section not in SECTIONS:
+            raise ValueError(f"reference_markdown: section [{section}] is not a section of "
+                             f"the config")
+    header = "| key | type | default | allowed | meaning |\n|---|---|---|---|---|"
+    lines = [
+        "# Config reference",
+        "",
+        "<!-- generated from the schema in bcre_mol/config.py by",
+        "     `python -m bcre_mol.configdoc -o docs/config.md`: edit the schema, not this file -->",
+        "",
+        "A run is described by a TOML file. Every key has a default, so an empty file is a "
+        "valid run (the `avalanche` example); unknown sections and keys are errors. A bad "
+        "value is refused with one line naming the dotted key and what is allowed. On the "
+        "command line `--set section.key=VALUE` overrides one key (the value read as TOML). "
+        "The equations behind the keys are in [the model](model.md).",
+        "",
+        "Expressions (`[initial]`, `[source]`) are text parsed against a whitelist, never "
+        "evaluated as code: numbers, the variables `x` (and `t` in sources), the constants "
+        f"{', '.join(f'`{c}`' for c in ALLOWED_CONSTANTS)}, arithmetic `+ - * / ** %`, "
+        "comparisons `< <= > >= == !=` (for `where`) and the functions "
+        f"{', '.join(f'`{f}`' for f in ALLOWED_FUNCTIONS)}.",
+        "",
+        "`bcre-mol schema -o bcre-mol.schema.json` writes the same schema as a JSON Schema "
+        "(draft 2020-12); with `#:schema ./bcre-mol.schema.json` as the first line of a "
+        "config, editors with a TOML language server (Taplo, Even Better TOML) complete the "
+        "keys and check the values as you type. It holds the types, defaults, allowed "
+        "values, limits and most rules between keys; bcre-mol itself also checks what JSON "
+        "cannot say: finite numbers, whole integers (`cells = 10.0` is refused), the "
+        "expressions, and the rules marked (*) below.",
+        "",
+        "## title",
+        "",
+        header,
+        _row("title", TITLE),
+    ]
+    for section, cls in SECTIONS.items():
+        lines += ["", f"## [{section}]", "", _intro(section), "", header]
+        lines += [_row(f"{section}.{key}", field)
+                  for key, field in fields.get(section, {}).items()]
+    lines += ["", "## Rules between keys", ""]
+    for section, cls in SECTIONS.items():
+        excluded: dict[tuple[str, str], list[str]] = {}   # (key, why) -> the keys it excludes
+        for a, b, why in _pairs(section):
+            excluded.setdefault((a, why), []).append(f"`{section}.{b}`")
+        for (a, why), others in excluded.items():
+            lines.append(f"- `{section}.{a}` and {others[0]}: at most one of the two ({why})."
+                         if len(others) == 1 else
+                         f"- `{section}.{a}` with none of {', '.join(others)} ({why}).")
+        lines += [f"- {rule}" + ("" if section in _RULE_SCHEMAS else " (*)")
+                  for rule in cls.RULES]
+    lines += [f"- {rule}" for rule in Config.RULES]
+    lines += ["", "(*) checked by bcre-mol only: the JSON Schema cannot state it."]
+    return "\n".join(lines) + "\n"
+
+
+# --------------------------------------------------------------------------------------
+# the JSON Schema
+# --------------------------------------------------------------------------------------
+_NOT_BLANK = "\\S"      # a character other than white space
+
+
+def _property(field: Field) -> dict[str, Any]:
+    """The JSON Schema of one key."""
+    if field.kind == "float":
+        schema: dict[str, Any] = {"type": "number"}
+        if field.lower is not None:
+            schema["exclusiveMinimum" if field.lower_open else "minimum"] = field.lower
+        if field.upper is not None:
+            schema["exclusiveMaximum" if field.upper_open else "maximum"] = field.upper
+    elif field.kind == "int":
+        schema = {"type": "integer"}
+        if field.lower is not None:
+            schema["minimum"] = int(field.lower)
+    elif field.kind == "choice":
+        schema = {"type": "string", "enum": list(field.choices)}
+    elif field.kind == "outputs":
+        schema = {"oneOf": [{"type": "integer", "minimum": 2},
+                            {"type": "array", "items": {"type": "number"}, "minItems": 1,
+                             "uniqueItems": True}]}
+    elif field.kind == "expression":
+        schema = {"type": ["string", "number"], "pattern": _NOT_BLANK,
+                  "maxLength": MAX_LENGTH}
+    elif field.kind == "path":
+        schema = {"type": "string", "pattern": _NOT_BLANK}
+    elif field.kind == "text":
+        schema = {"type": "string", "pattern": _NOT_BLANK, "not": {"pattern": "\\u0000"}}
+    else:
+        raise ValueError(f"json_schema: no JSON Schema for fields of kind {field.kind!r}")
+    schema["description"] = field.doc
+    if field.default is not None:
+        schema["default"] = field.default
+    return schema
+
+
+def _given(key: str, value: Any) -> dict[str, Any]:
+    """A condition: ``key`` is given and equals ``value``."""
+    return {"properties": {key: {"const": value}}, "required": [key]}
+
+
+def _then(key: str, schema: dict[str, Any]) -> dict[str, Any]:
+    return {"properties": {key: schema}}
+
+
+#: the rules of the sections' ``check()`` methods, as JSON Schema (the sections missing
+#: here have rules JSON cannot state: they are marked in the reference)
+_RULE_SCHEMAS: dict[str, list[dict[str, Any]]] = {
+    "boundary": [
+        {"if": _given("left", "periodic"), "then": _given("right", "periodic")},
+        {"if": _given("right", "periodic"), "then": _given("left", "periodic")},
+        {"if": {"not": _given("left", "inflow")}, "then": _then("inflow_flux", {"const": 0})},
+    ],
+    "solver": [
+        {"if": _given("method", "adams"), "then": _then("max_order", {"maximum": 12}),
+         "else": _then("max_order", {"maximum": 5})},
+    ],
+}
+#: the rules of :meth:`Config.check` (between sections)
+_CONFIG_RULES: list[dict[str, Any]] = [
+    {"if": {"not": {"properties": {"model": _given("rolling", "bcre")},
+                    "required": ["model"]}},
+     "then": _then("parameters", _then("diffusion", {"const": 0}))},
+    {"if": {"properties": {"model": _given("velocity", "equivalent")}, "required": ["model"]},
+     "then": _then("parameters", _then("beta_e", {"exclusiveMinimum": 0}))},
+]
+
+
+def json_schema() -> dict[str, Any]:
+    """A JSON Schema (draft 2020-12) of a config file: every section and key with its type,
+    default, allowed values, limits and meaning, ``additionalProperties: false``
+    everywhere, the exclusive pairs (``not`` both ``required``) and the rules between keys
+    that JSON can state. A config that bcre-mol accepts is valid against it."""
+    properties: dict[str, Any] = {"title": _property(TITLE)}
+    for section, cls in SECTIONS.items():
+        rules = [{"not": {"required": [a, b]}} for a, b, _ in _pairs(section)]
+        properties[section] = {
+            "type": "object", "description": _intro(section),
+            "properties": {key: _property(field) for key, field in FIELDS[section].items()},
+            "additionalProperties": False,
+            **({"allOf": rules + _RULE_SCHEMAS.get(section, [])}
+               if rules or section in _RULE_SCHEMAS else {})}
+    return {
+        "$schema": JSON_SCHEMA_DIALECT,
+        "title": "bcre-mol config",
+        "description": "A bcre-mol run (TOML). Every key has a default; unknown keys are "
+                       "errors. Numbers must be finite. The full reference is "
+                       "docs/config.md of bcre-mol.",
+        "type": "object",
+        "properties": properties,
+        "additionalProperties": False,
+        "allOf": _CONFIG_RULES,
+    }
+
+
+# --------------------------------------------------------------------------------------
+# python -m bcre_mol.configdoc
+# --------------------------------------------------------------------------------------
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m bcre_mol.configdoc",
                                      description="write the config reference (markdown)")

@@ -10,8 +10,8 @@ from pathlib import Path
 
 import pytest
 
-from bcre_mol import config
-from bcre_mol.config import _Field, reference_markdown
+from bcre_mol.config import FIELDS, Field, toml_value
+from bcre_mol.configdoc import reference_markdown
 
 ROOT = Path(__file__).resolve().parents[1]
 REFERENCE = ROOT / "docs" / "config.md"
@@ -39,13 +39,13 @@ def _rows(text: str) -> dict[str, list[str]]:
 
 def test_every_key_is_documented_once_with_a_meaning():
     rows = _rows(reference_markdown())
-    expected = {f"{section}.{key}" for section, fields in config._SCHEMA.items()
-                for key in fields} | set(config._OTHER_KEYS)
+    expected = {f"{section}.{key}" for section, fields in FIELDS.items()
+                for key in fields} | {"title"}
     assert set(rows) == expected
     for key, cells in rows.items():
         assert len(cells) == 4, (key, cells)
         assert all(cells), f"{key}: an empty cell in {cells}"
-    for section, fields in config._SCHEMA.items():
+    for section, fields in FIELDS.items():
         for key, field in fields.items():
             assert field.doc.strip(), f"{section}.{key}: add doc= (one line) to its field"
 
@@ -60,20 +60,21 @@ def test_reference_shows_defaults_and_limits_of_the_schema():
     assert rows["model.exchange"][2] == ("`bcre`, `boutreux`, `alamino-prado`, "
                                          "`thermodynamic`")
     assert rows["initial.S"][1] == '`"0.55 * (10 - x)"`'
-    for section, fields in config._SCHEMA.items():
+    for section, fields in FIELDS.items():
         for key, field in fields.items():
             if field.default is not None:
-                assert rows[f"{section}.{key}"][1] == f"`{config._toml_value(field.default)}`"
+                assert rows[f"{section}.{key}"][1] == f"`{toml_value(field.default)}`"
 
 
 def test_renderer_takes_new_kinds_of_fields():
     """Fields still to come render without a change to the renderer: an optional integer
     with a range and no default, a choice, a field whose kind it does not know."""
-    schema = {name: dict(fields) for name, fields in config._SCHEMA.items()}
-    schema["solver"]["max_order"] = _Field("int", None, lower=1, upper=5,
-                                           doc="BDF order cap; automatic when absent")
-    schema["solver"]["method"] = config._choice("bdf", "bdf", "adams", doc="CVODE's method")
-    schema["numerics"]["flag"] = _Field("bool", False, doc="a switch | with a bar")
+    schema = {name: dict(fields) for name, fields in FIELDS.items()}
+    schema["solver"]["max_order"] = Field("int", None, lower=1, upper=5,
+                                          doc="BDF order cap; automatic when absent")
+    schema["solver"]["method"] = Field("choice", "bdf", choices=("bdf", "adams"),
+                                       doc="CVODE's method")
+    schema["numerics"]["flag"] = Field("bool", False, doc="a switch | with a bar")
     rows = _rows(reference_markdown(schema))
     assert rows["solver.max_order"] == ["integer", "none (optional)", "[1, 5]",
                                         "BDF order cap; automatic when absent"]

@@ -18,7 +18,7 @@ from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 
 import bcre_mol
-from bcre_mol.config import _SCHEMA, _SECTIONS, _toml_string, load_config
+from bcre_mol.config import FIELDS, SECTIONS, load_config, toml_value
 from bcre_mol.errors import ConfigError
 from bcre_mol.expressions import ALLOWED_FUNCTIONS
 from bcre_mol.output import open_dataset, write_netcdf
@@ -29,9 +29,11 @@ STATUSES = ("ok", "failed", "interrupted")
 MAX_CELLS, MAX_T_END, MAX_STEPS = 24, 0.5, 200
 
 # every name a refusal may point at
-KEYS = ({f"{section}.{key}" for section, fields in _SCHEMA.items() for key in fields}
-        | {f"initial.{k}" for k in ("S", "h", "R", "r", "from")}
-        | {f"source.{k}" for k in ("R", "S")} | set(_SECTIONS) | {"config"})
+KEYS = ({f"{section}.{key}" for section, fields in FIELDS.items() for key in fields}
+        | set(SECTIONS) | {"title", "config"})
+# the sections of plain values (expressions and the restart file are drawn separately)
+_PLAIN = {section: fields for section, fields in FIELDS.items()
+           if section not in ("initial", "source")}
 
 
 # ------------------------------------------------------------------ expressions
@@ -181,7 +183,7 @@ def configs(draw, restart_files):
     mode = draw(st.sampled_from(["valid"] * 10 + ["one bad"] * 7 + ["anything"] * 3))
     cfg = {}
     slots = []                               # (table, key, invalid strategy)
-    for section, fields in _SCHEMA.items():
+    for section, fields in _PLAIN.items():
         table = cfg.setdefault(section, {})
         for key, field in fields.items():
             valid, invalid = _values(section, key, field)
@@ -225,7 +227,7 @@ def configs(draw, restart_files):
         if draw(st.booleans()):
             cfg[draw(st.sampled_from(["gird", "Grid", "solvers"]))] = {}
         if draw(st.booleans()):
-            cfg[draw(st.sampled_from(list(_SCHEMA)))] = draw(_WRONG_TYPES)
+            cfg[draw(st.sampled_from(list(_PLAIN)))] = draw(_WRONG_TYPES)
     return cfg
 
 
@@ -298,15 +300,15 @@ def _toml(value) -> str:
         return "nan" if math.isnan(value) else ("inf" if value > 0 else "-inf") \
             if math.isinf(value) else repr(value)
     if isinstance(value, str):
-        return _toml_string(value)
+        return toml_value(value)
     if isinstance(value, list):
         return "[" + ", ".join(_toml(v) for v in value) + "]"
-    return "{" + ", ".join(f"{_toml_string(k)} = {_toml(v)}" for k, v in value.items()) + "}"
+    return "{" + ", ".join(f"{toml_value(k)} = {_toml(v)}" for k, v in value.items()) + "}"
 
 
 def _toml_document(raw: dict) -> str:
-    top = [f"{_toml_string(k)} = {_toml(v)}" for k, v in raw.items() if not isinstance(v, dict)]
-    tables = [f"[{_toml_string(k)}]\n" + "".join(f"{_toml_string(key)} = {_toml(val)}\n"
+    top = [f"{toml_value(k)} = {_toml(v)}" for k, v in raw.items() if not isinstance(v, dict)]
+    tables = [f"[{toml_value(k)}]\n" + "".join(f"{toml_value(key)} = {_toml(val)}\n"
                                                   for key, val in v.items())
               for k, v in raw.items() if isinstance(v, dict)]
     return "\n".join(top) + "\n" + "\n".join(tables)

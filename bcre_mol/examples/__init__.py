@@ -23,6 +23,7 @@ import pathlib
 from importlib import resources
 from typing import Any
 
+from bcre_mol.config import Config, load_config
 from bcre_mol.errors import ConfigError
 
 __all__ = ["DEFAULT", "EXAMPLE_VARIANTS", "example_path", "example_text", "list_examples",
@@ -89,10 +90,8 @@ def example_text(name: str) -> str:
     return (_folder() / f"{_check(name)}.toml").read_text(encoding="utf-8")
 
 
-def load_example(name: str):
+def load_example(name: str) -> Config:
     """The example ``name`` as a validated :class:`bcre_mol.Config`."""
-    from bcre_mol.config import load_config
-
     return load_config(example_text(name))
 
 
@@ -106,7 +105,7 @@ def run_comparison(name: str, *, cells: int | None = None,
     from bcre_mol.simulation import simulate
 
     base = load_example(name)
-    variants = EXAMPLE_VARIANTS.get(name, {base["title"]: {}})
+    variants = EXAMPLE_VARIANTS.get(name, {base.title: {}})
     common: dict[str, Any] = {}
     if cells is not None:
         common["grid.cells"] = cells

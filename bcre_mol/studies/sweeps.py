@@ -34,7 +34,7 @@ from typing import Any
 import numpy as np
 import xarray as xr
 
-from ..config import Config, _toml_value, load_config, parse_set_option
+from ..config import Config, load_config, parse_set_option, toml_value
 from ..errors import ConfigError
 from ..output import CONVENTIONS, atomic_path
 from .engine import Outcome, client_for, run_member, run_tasks
@@ -106,7 +106,7 @@ def _coordinate(values: list) -> np.ndarray:
 
 def _toml_text(value: Any) -> str:
     try:
-        return _toml_value(value)
+        return toml_value(value)
     except TypeError:
         return repr(value)
 
@@ -279,7 +279,7 @@ def _summary(plan: SweepPlan, outcomes: Mapping[int, Outcome],
         ds[key].attrs["long_name"] = f"config key {key}"
     statuses = text["status"]
     ds.attrs = {
-        "title": f"sweep of {plan.base['title']}",
+        "title": f"sweep of {plan.base.title}",
         "description": "summary of a bcre-mol sweep: one dimension per varied key; the "
                        "members' own Datasets are the groups under members/",
         "config": plan.base.to_toml(),
@@ -297,7 +297,7 @@ def _summary(plan: SweepPlan, outcomes: Mapping[int, Outcome],
 
 
 def _toml_list(values: list) -> str:
-    return _toml_value(list(values))
+    return toml_value(list(values))
 
 
 def _tree(plan: SweepPlan, outcomes: Mapping[int, Outcome],
