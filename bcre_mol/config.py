@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import inspect
 import math
 import os
 import re
@@ -226,25 +227,25 @@ class Section:
     RULES: ClassVar[tuple[str, ...]] = ()
 
     @classmethod
-    def key_fields(cls) -> dict[str, Field]:
+    @functools.cache
+    def key_fields(cls) -> Mapping[str, Field]:
         """``{TOML key: Field}`` of every key the section accepts, in order."""
         keys = {}
-        for name, key, field in _layout(cls):
+        for name, key, field, _ in _layout(cls):
             keys[key] = field
             keys.update((other, field) for other, (attribute, field, _) in cls.INSTEAD.items()
                         if attribute == name)
-        return keys
+        return MappingProxyType(keys)
 
     def __post_init__(self):
         layout = _layout(type(self))
-        given = {key for name, key, _ in layout if getattr(self, name) is not None}
+        given = {key for name, key, _, _ in layout if getattr(self, name) is not None}
         self._check_pairs(given)
-        for name, key, field in layout:
+        for name, key, field, excludes in layout:
             value = getattr(self, name)
             if value is not None:
                 value = _CHECKERS[field.kind](f"{self.NAME}.{key}", value, field)
-            elif any(key in pair[:2] and not given.isdisjoint(pair[:2])
-                     for pair in self.PAIRS):
+            elif excludes & given:
                 continue                    # the other key of its pair was given
             else:
                 value = field.default       # (valid: a test checks every default)
@@ -273,8 +274,10 @@ class Section:
             if key not in fields:
                 raise ConfigError(f"unknown key '{cls.NAME}.{key}' (allowed in "
                                   f"[{cls.NAME}]: {', '.join(fields)})")
+        if not table:
+            return _default(cls)
         cls._check_pairs(set(table))
-        names = {key: name for name, key, _ in _layout(cls)}
+        names = {key: name for name, key, _, _ in _layout(cls)}
         values = {}
         for key, value in table.items():
             field, dotted = fields[key], f"{cls.NAME}.{key}"
@@ -293,7 +296,7 @@ class Section:
     def to_dict(self) -> dict:
         """``{TOML key: value}`` of the keys that have a value (lists for tuples)."""
         out = {}
-        for name, key, _ in _layout(type(self)):
+        for name, key, _, _ in _layout(type(self)):
             value = getattr(self, name)
             if value is not None:
                 out[key] = list(value) if isinstance(value, tuple) else value
@@ -301,24 +304,34 @@ class Section:
 
 
 @functools.cache
-def _layout(cls: type[Section]) -> tuple[tuple[str, str, Field], ...]:
-    """``(attribute, TOML key, Field)`` of each dataclass field of a section, in order."""
-    return tuple((f.name, f.metadata["key"] or f.name, f.metadata["field"])
-                 for f in dataclasses.fields(cls))
+def _layout(cls: type[Section]) -> tuple[tuple[str, str, Field, frozenset[str]], ...]:
+    """``(attribute, TOML key, Field, the keys it excludes)`` of each dataclass field of a
+    section, in order."""
+    layout = []
+    for f in dataclasses.fields(cls):
+        key = f.metadata["key"] or f.name
+        pairs = [pair[:2] for pair in cls.PAIRS if key in pair[:2]]
+        layout.append((f.name, key, f.metadata["field"],
+                       frozenset(k for pair in pairs for k in pair) - {key}))
+    return tuple(layout)
+
+
+@functools.cache
+def _default(cls: type[Section]) -> Section:
+    """The section of an empty table (immutable, so one for all)."""
+    return cls()
 
 
 @dataclass(frozen=True)
 class GridSection(Section):
     """``[grid]``: the uniform finite-volume grid of ``cells`` cells on ``[x_min, x_max]``."""
 
-    NAME: ClassVar[str] = "grid"
-    RULES: ClassVar[tuple[str, ...]] = (
-        "`grid.x_max` > `grid.x_min`, and cells of a width the stencils can use: in "
-        "[1e-100, 1e100] and at least 1e-12 times |x|.",)
+    NAME = "grid"
     #: cell widths the stencils can use: ``1 / dx**2`` finite and non-zero, and cells that
-    #: can be told apart from their position (``dx`` at least ``1e-12 |x|``)
-    DX_RANGE: ClassVar[tuple[float, float]] = (1e-100, 1e100)
-    DX_RELATIVE: ClassVar[float] = 1e-12
+    #: can be told apart from their position (``dx`` at least ``DX_RELATIVE |x|``)
+    DX_RANGE, DX_RELATIVE = (1e-100, 1e100), 1e-12
+    RULES = (f"`grid.x_max` > `grid.x_min`, and cells of a width the stencils can use: in "
+             f"[{DX_RANGE[0]:g}, {DX_RANGE[1]:g}] and at least {DX_RELATIVE:g} times |x|.",)
 
     x_min: float = _number(0.0, "left end of the domain (the top of the pile)")
     x_max: float = _number(10.0, "right end of the domain; the pile slopes down towards +x")
@@ -329,8 +342,7 @@ class GridSection(Section):
             raise ConfigError(f"grid.x_max = {self.x_max!r}: must be greater than "
                               f"grid.x_min = {self.x_min!r}")
         dx = (self.x_max - self.x_min) / self.cells     # inf when the width overflows
-        scale = max(abs(self.x_min), abs(self.x_max))
-        low, high = self.DX_RANGE
+        (low, high), scale = self.DX_RANGE, max(abs(self.x_min), abs(self.x_max))
         if not (low <= dx <= high and dx >= self.DX_RELATIVE * scale):
             raise ConfigError(
                 f"grid.x_min = {self.x_min!r}, grid.x_max = {self.x_max!r}, grid.cells = "
@@ -342,21 +354,16 @@ class GridSection(Section):
 class ModelSection(Section):
     """``[model]``: which equations: the rolling equation, the exchange and velocity laws."""
 
-    NAME: ClassVar[str] = "model"
+    NAME = "model"
 
-    rolling: str = _choice("conservative", ("conservative", "bcre"),
-                           "rolling equation: mass-conserving (eq. MC) or the original "
-                           "BCRE one (eq. B1)")
-    exchange: str = _choice("alamino-prado",
-                            ("bcre", "boutreux", "alamino-prado", "thermodynamic"),
+    rolling: str = _choice("conservative", ("conservative", "bcre"), "rolling equation: "
+                           "mass-conserving (eq. MC) or the original BCRE one (eq. B1)")
+    exchange: str = _choice("alamino-prado", ("bcre", "boutreux", "alamino-prado",
+                                              "thermodynamic"),
                             "exchange law dS/dt (eqs. EE, MV2, FV, EE2)")
     velocity: str = _choice("constant", ("constant", "gradient", "slope", "equivalent"),
                             "velocity law of the rolling phase (constant, eq. IS1, eq. velo, "
                             "the equivalent velocity of section 5)")
-
-
-def _tan_of_degrees(angle: float) -> float:
-    return math.tan(math.radians(angle))
 
 
 @dataclass(frozen=True)
@@ -365,36 +372,34 @@ class ParametersSection(Section):
     :class:`bcre_mol.parameters.Parameters`); ``repose_angle_deg`` may be given instead of
     ``tan_theta_r`` and is kept as its tangent."""
 
-    NAME: ClassVar[str] = "parameters"
-    PAIRS: ClassVar[tuple[tuple[str, str, str], ...]] = (
-        ("tan_theta_r", "repose_angle_deg", "the tangent of the angle of repose or the "
-                                             "angle in degrees"),)
-    INSTEAD: ClassVar[dict] = {"repose_angle_deg": ("tan_theta_r", Field(
+    NAME = "parameters"
+    PAIRS = (("tan_theta_r", "repose_angle_deg",
+              "the tangent of the angle of repose or the angle in degrees"),)
+    INSTEAD = {"repose_angle_deg": ("tan_theta_r", Field(
         "float", None, lower=0.0, upper=90.0, upper_open=True,
         doc="angle of repose in degrees, instead of tan_theta_r (give one of the two)"),
-        _tan_of_degrees)}
+        lambda degrees: math.tan(math.radians(degrees)))}
 
     gamma: float = _number(1.0, "exchange rate gamma", **_NONNEGATIVE)
     kappa: float = _number(0.0, "curvature coefficient kappa of the exchange", **_NONNEGATIVE)
-    xi: float = _number(0.1, "shielding thickness xi' of c(R) = R xi' / (R + xi') "
-                             "(boutreux, alamino-prado, equivalent)", **_POSITIVE)
+    xi: float = _number(0.1, "shielding thickness xi' of c(R) = R xi' / (R + xi') (boutreux, "
+                             "alamino-prado, equivalent)", **_POSITIVE)
     rho_s: float = _number(1.0, "static density: h = S / rho_s (eq. Sfim)", **_POSITIVE)
     rho_r: float = _number(1.0, "rolling density: r = R / rho_r (eq. Rfim)", **_POSITIVE)
     tan_theta_r: float = _number(0.5, "tangent of the angle of repose", **_NONNEGATIVE)
-    diffusion: float = _number(0.0, "diffusion D of the rolling phase (model.rolling = "
-                                    "'bcre' only)", **_NONNEGATIVE)
+    diffusion: float = _number(0.0, "diffusion D of the rolling phase (model.rolling = 'bcre' "
+                                    "only)", **_NONNEGATIVE)
     v: float = _number(1.0, "velocity of the constant law (positive: downhill)")
     alpha: float = _number(0.0, "gradient and slope laws: v = alpha dR/dx + beta R + delta; "
-                                "alpha > 0 would be backward diffusion", upper=0.0, why=(
-                               " (with v = alpha dR/dx the rolling equation gets "
-                               "-alpha R d2R/dx2: backward diffusion, ill-posed, for "
-                               "alpha > 0)"))
+                                "alpha > 0 would be backward diffusion", upper=0.0,
+                           why=" (with v = alpha dR/dx the rolling equation gets -alpha R "
+                               "d2R/dx2: backward diffusion, ill-posed, for alpha > 0)")
     beta: float = _number(0.0, "gradient and slope laws: coefficient of R in v")
     delta: float = _number(1.0, "gradient and slope laws: constant part of v")
     v_s: float = _number(0.1, "slope law: velocity where dh/dx > 0 (up a barrier)")
     slope_switch_width: float = _number(0.0, "slope law: width in dh/dx of a smoothed switch "
-                                             "between the two branches (0: the sharp "
-                                             "switch)", **_NONNEGATIVE)
+                                             "between the two branches (0: the sharp switch)",
+                                        **_NONNEGATIVE)
     beta_e: float = _number(1.0, "thermodynamic exchange coefficient: dS/dt = -beta_e v R "
                                  "(> 0 with the equivalent velocity)", **_NONNEGATIVE)
 
@@ -403,27 +408,24 @@ class ParametersSection(Section):
 class BoundarySection(Section):
     """``[boundary]``: the boundary conditions of the rolling and of the static phase."""
 
-    NAME: ClassVar[str] = "boundary"
-    RULES: ClassVar[tuple[str, ...]] = (
-        "`boundary.left = \"periodic\"` if and only if `boundary.right = \"periodic\"` "
-        "(then both phases are periodic and `static_*` are not used).",
-        "`boundary.inflow_flux` != 0 only with `boundary.left = \"inflow\"`.")
+    NAME = "boundary"
+    RULES = ("`boundary.left = \"periodic\"` if and only if `boundary.right = \"periodic\"` "
+             "(then both phases are periodic and `static_*` are not used).",
+             "`boundary.inflow_flux` != 0 only with `boundary.left = \"inflow\"`.")
 
     left: str = _choice("wall", ("wall", "inflow", "periodic"),
                         "rolling phase at x_min: no flux, a prescribed inflow, or periodic")
     right: str = _choice("outflow", ("outflow", "wall", "periodic"),
                          "rolling phase at x_max: grains leave freely, no flux, or periodic")
-    inflow_flux: float = _number(0.0, "mass flux entering at x_min (boundary.left = "
-                                      "'inflow')", **_NONNEGATIVE)
-    static_left: str = _choice("free", ("free", "fixed"),
-                               "static phase at x_min: zero curvature, or the face value "
-                               "held at static_left_value")
-    static_right: str = _choice("free", ("free", "fixed"),
-                                "static phase at x_max: zero curvature, or the face value "
-                                "held at static_right_value")
+    inflow_flux: float = _number(0.0, "mass flux entering at x_min (boundary.left = 'inflow')",
+                                 **_NONNEGATIVE)
+    static_left: str = _choice("free", ("free", "fixed"), "static phase at x_min: zero "
+                               "curvature, or the face value held at static_left_value")
+    static_right: str = _choice("free", ("free", "fixed"), "static phase at x_max: zero "
+                                "curvature, or the face value held at static_right_value")
     static_left_value: float = _number(0.0, "S at the left face when static_left = 'fixed'")
-    static_right_value: float = _number(0.0, "S at the right face when static_right = "
-                                             "'fixed' (0: the edge of a table)")
+    static_right_value: float = _number(0.0, "S at the right face when static_right = 'fixed' "
+                                             "(0: the edge of a table)")
 
     def check(self) -> None:
         if (self.left == "periodic") != (self.right == "periodic"):
@@ -435,20 +437,16 @@ class BoundarySection(Section):
                               f"boundary.left = 'inflow' (boundary.left is '{self.left}')")
 
 
-_RESTART = "a restart takes R and S from the file"
-
-
 @dataclass(frozen=True)
 class InitialSection(Section):
     """``[initial]``: the initial state, as expressions of ``x`` (one of ``S`` / ``h`` and
     one of ``R`` / ``r``; a pair not given takes the default of its first), or a restart
     from the last time of a result file (TOML key ``from``, attribute ``restart``)."""
 
-    NAME: ClassVar[str] = "initial"
-    PAIRS: ClassVar[tuple[tuple[str, str, str], ...]] = (
-        ("S", "h", "mass per length S or height h"),
-        ("R", "r", "mass per length R or height r"),
-        *(("from", key, _RESTART) for key in ("S", "h", "R", "r")))
+    NAME = "initial"
+    PAIRS = (("S", "h", "mass per length S or height h"),
+             ("R", "r", "mass per length R or height r"),
+             *(("from", key, "a restart takes R and S from the file") for key in "ShRr"))
 
     S: str | None = _key("expression", "0.55 * (10 - x)", "initial static phase, mass per "
                          "length (or give initial.h)", variables=("x",))
@@ -468,7 +466,7 @@ class InitialSection(Section):
 class SourceSection(Section):
     """``[source]``: optional mass sources, expressions of ``x`` and ``t``."""
 
-    NAME: ClassVar[str] = "source"
+    NAME = "source"
 
     R: str | None = _key("expression", None, "mass source of the rolling phase (per length "
                          "and time)", variables=("x", "t"))
@@ -480,11 +478,10 @@ class SourceSection(Section):
 class TimeSection(Section):
     """``[time]``: the end time and the output times."""
 
-    NAME: ClassVar[str] = "time"
-    RULES: ClassVar[tuple[str, ...]] = (
-        "`time.outputs` as a list: its last time <= `time.t_end`; the start time and "
-        "`t_end` are added when missing.",
-        "`time.t_end` after the start time (0, or the last time of `initial.from`).")
+    NAME = "time"
+    RULES = ("`time.outputs` as a list: its last time <= `time.t_end`; the start time and "
+             "`t_end` are added when missing.",
+             "`time.t_end` after the start time (0, or the last time of `initial.from`).")
 
     t_end: float = _number(5.0, "end time (absolute: with initial.from the run starts at the "
                                 "file's last time)", **_POSITIVE)
@@ -502,41 +499,38 @@ class TimeSection(Section):
 class NumericsSection(Section):
     """``[numerics]``: the spatial discretisation of the rolling flux and the exchange."""
 
-    NAME: ClassVar[str] = "numerics"
+    NAME = "numerics"
 
-    advection: str = _choice("muscl", ("upwind1", "muscl", "central"),
-                             "face states of the rolling flux: first-order upwind, limited "
-                             "linear reconstruction (second order) or the face mean "
-                             "(central, second order, no upwinding)")
+    advection: str = _choice("muscl", ("upwind1", "muscl", "central"), "face states of the "
+                             "rolling flux: first-order upwind, limited linear reconstruction "
+                             "(second order) or the face mean (central, second order, no "
+                             "upwinding)")
     limiter: str = _choice("vanalbada", ("minmod", "vanleer", "mc", "superbee", "vanalbada"),
                            "slope limiter of muscl: smooth (vanalbada: differentiable "
                            "everywhere, positivity-capped) or TVD (minmod, vanleer, mc, "
                            "superbee: kinks at extrema)")
-    slope: str = _choice("upwind", ("upwind", "central"),
-                         "dS/dx inside the exchange: upwind (Godunov form of |dS/dx|) or "
-                         "central")
+    slope: str = _choice("upwind", ("upwind", "central"), "dS/dx inside the exchange: upwind "
+                         "(Godunov form of |dS/dx|) or central")
 
 
 @dataclass(frozen=True)
 class SolverSection(Section):
     """``[solver]``: CVODE's tolerances, method and linear solver."""
 
-    NAME: ClassVar[str] = "solver"
-    RULES: ClassVar[tuple[str, ...]] = (
-        "`solver.max_order` <= 5 with `solver.method = \"bdf\"`, <= 12 with `\"adams\"`.",)
-    #: the highest order of each method
-    MAX_ORDERS: ClassVar[dict[str, int]] = {"bdf": 5, "adams": 12}
+    NAME = "solver"
+    MAX_ORDERS = {"bdf": 5, "adams": 12}        # the highest order of each method
+    RULES = ("`solver.max_order` <= 5 with `solver.method = \"bdf\"`, <= 12 with `\"adams\"`.",)
 
     rtol: float = _number(1e-6, "relative tolerance of CVODE", lower=0.0, lower_open=True,
                           upper=1.0, upper_open=True)
     atol: float = _number(1e-9, "absolute tolerance of CVODE", **_POSITIVE)
-    linear_solver: str = _choice("auto", ("auto", "band", "sparse", "gmres"),
-                                 "linear solver of the Newton iteration (auto: band, or "
-                                 "gmres for periodic grids)")
-    jacobian: str = _choice("analytic", ("analytic", "fd"),
-                            "analytic: the exact Jacobian for sparse and as gmres' "
-                            "preconditioner; fd: difference quotients (gmres without "
-                            "preconditioner); band always uses difference quotients")
+    linear_solver: str = _choice("auto", ("auto", "band", "sparse", "gmres"), "linear solver "
+                                 "of the Newton iteration (auto: band, or gmres for periodic "
+                                 "grids)")
+    jacobian: str = _choice("analytic", ("analytic", "fd"), "analytic: the exact Jacobian for "
+                            "sparse and as gmres' preconditioner; fd: difference quotients "
+                            "(gmres without preconditioner); band always uses difference "
+                            "quotients")
     max_steps: int = _key("int", 1_000_000, "most CVODE steps before the run is stopped as "
                           "failed", lower=1)
     method: str = _choice("bdf", ("bdf", "adams"),
@@ -555,6 +549,18 @@ class SolverSection(Section):
 SECTIONS: Mapping[str, type[Section]] = MappingProxyType({cls.NAME: cls for cls in (
     GridSection, ModelSection, ParametersSection, BoundarySection, InitialSection,
     SourceSection, TimeSection, NumericsSection, SolverSection)})
+
+
+def _document(cls: type[Section]) -> None:
+    """Add each attribute and its meaning to a section's docstring (for ``help()``)."""
+    cls.__doc__ = inspect.cleandoc(cls.__doc__) + "\n\nAttributes:\n\n" + "\n".join(
+        f"- ``{name}``{'' if key == name else f' (TOML key ``{key}``)'}: {field.doc}"
+        for name, key, field, _ in _layout(cls))
+
+
+for _section in SECTIONS.values():
+    _document(_section)
+del _section
 #: the top-level key ``title``
 TITLE = Field("text", "avalanche on a heap", doc="name of the run, stored in the output")
 #: every key of every section: ``{section: {TOML key: Field}}``
@@ -641,33 +647,25 @@ class Config:
         ``initial.r`` replaces ``initial.R``, ``initial.from`` replaces the initial
         expressions and an expression replaces ``initial.from``.
         """
-        data = self.to_dict()
-        split = {}
+        data, keys = self.to_dict(), {}
         for dotted in overrides:
             if not isinstance(dotted, str):
                 raise ConfigError(f"override key {dotted!r}: must be a dotted string")
-            parts = dotted.split(".")
-            if parts == ["title"]:
-                split[dotted] = ("title", None)
-            elif len(parts) == 2 and all(parts):
-                if parts[0] not in SECTIONS:
-                    raise ConfigError(f"unknown section '{parts[0]}' in '{dotted}' "
-                                      f"(allowed: title, {', '.join(SECTIONS)})")
-                split[dotted] = (parts[0], parts[1])
-            else:
-                raise ConfigError(f"unknown key '{dotted}': expected 'section.key' "
-                                  f"or 'title'")
-        given = set(split.values())
-        for section, key in given - {("title", None)}:
-            for pair in SECTIONS[section].PAIRS:
-                for other in pair[:2]:
-                    if key in pair[:2] and (section, other) not in given:
+            section, *key = dotted.split(".")
+            keys[dotted] = (section, *key)
+            if keys[dotted] != ("title",) and not (len(key) == 1 and section and key[0]):
+                raise ConfigError(f"unknown key '{dotted}': expected 'section.key' or 'title'")
+            if key and section not in SECTIONS:
+                raise ConfigError(f"unknown section '{section}' in '{dotted}' (allowed: title, "
+                                  f"{', '.join(SECTIONS)})")
+        given = set(keys.values())
+        for section, *key in given:
+            for pair in SECTIONS[section].PAIRS if key else ():
+                for other in pair[:2] if key[0] in pair[:2] else ():
+                    if (section, other) not in given:
                         data[section].pop(other, None)
-        for dotted, (section, key) in split.items():
-            if key is None:
-                data["title"] = overrides[dotted]
-            else:
-                data[section][key] = overrides[dotted]
+        for dotted, (section, *key) in keys.items():
+            (data[section] if key else data)[key[0] if key else "title"] = overrides[dotted]
         return Config(data)
 
     def to_dict(self) -> dict:
@@ -729,9 +727,17 @@ def _parse_toml(text: str, where: str) -> dict:
         raise ConfigError(f"{where}: invalid TOML: {_one_line(exc)}") from None
 
 
-def _examples():
-    """The folder of the bundled example configs (``bcre_mol/examples``)."""
-    return resources.files(__package__) / "examples"
+def _load_example(name: str) -> Config:
+    """The bundled example ``name``: ``bcre_mol/examples/<name>.toml``, found through
+    :mod:`importlib.resources` (this module does not import :mod:`bcre_mol.examples`)."""
+    folder = resources.files(__package__) / "examples"
+    if not (folder / f"{name}.toml").is_file():
+        names = sorted(entry.name[:-5] for entry in folder.iterdir()
+                       if entry.name.endswith(".toml"))
+        raise ConfigError(f"config file '{name}' not found, nor a bundled example of that "
+                          f"name (examples: {', '.join(names)})")
+    text = (folder / f"{name}.toml").read_text(encoding="utf-8")
+    return Config(_parse_toml(text, f"example '{name}'"))
 
 
 def _load_file(path: str | os.PathLike) -> Config:
@@ -739,15 +745,6 @@ def _load_file(path: str | os.PathLike) -> Config:
     try:
         text = Path(path).read_text(encoding="utf-8")
     except FileNotFoundError:
-        if isinstance(path, str) and re.fullmatch(r"[\w-]+", path):
-            example = _examples() / f"{path}.toml"
-            if example.is_file():
-                return Config(_parse_toml(example.read_text(encoding="utf-8"),
-                                          f"example '{path}'"))
-            names = sorted(entry.name[:-5] for entry in _examples().iterdir()
-                           if entry.name.endswith(".toml"))
-            raise ConfigError(f"config file '{shown}' not found, nor a bundled example of "
-                              f"that name (examples: {', '.join(names)})") from None
         raise ConfigError(f"config file '{shown}' not found") from None
     except IsADirectoryError:
         raise ConfigError(f"config file '{shown}' is a directory") from None
@@ -781,6 +778,8 @@ def load_config(source: str | os.PathLike | Mapping | Config | None = None) -> C
             return Config()
         if "\n" in source or "=" in source:
             return Config(_parse_toml(source, "config"))
+        if re.fullmatch(r"[\w-]+", source) and not os.path.exists(source):
+            return _load_example(source)
         return _load_file(source)
     if isinstance(source, Mapping):
         return Config(source)
