@@ -144,7 +144,7 @@ def _warm_up(example: str | None, overrides: dict) -> float:
     cfg = _config(example, overrides)
     t0 = time.perf_counter()
     solve(build_problem(cfg.with_overrides({"grid.cells": 64, "time.outputs": 2,
-                                            "time.t_end": 0.01 * cfg["time"]["t_end"]})))
+                                            "time.t_end": 0.01 * cfg.time.t_end})))
     return time.perf_counter() - t0
 
 
@@ -197,13 +197,13 @@ def job_scipy(spec: dict) -> dict:
     res = solve(problem)
     w_mol = time.perf_counter() - w0
     system = problem.system
-    s = cfg["solver"]
+    s = cfg.solver
     pattern = system.pattern()
     system(problem.t_out[0], problem.y0.copy())      # its first call, outside the timing
     w0 = time.perf_counter()
     sol = solve_ivp(system, (problem.t_out[0], problem.t_out[-1]), problem.y0.copy(),
-                    method="BDF", jac_sparsity=pattern, rtol=float(s["rtol"]),
-                    atol=float(s["atol"]), t_eval=problem.t_out)
+                    method="BDF", jac_sparsity=pattern, rtol=s.rtol,
+                    atol=s.atol, t_eval=problem.t_out)
     w_sp = time.perf_counter() - w0
     n = system.n
     diff = float(np.abs(sol.y[:2 * n, -1] - res.y[-1][:2 * n]).mean())

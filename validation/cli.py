@@ -107,7 +107,7 @@ def run_crosscheck(args) -> int:
     cfg = study_config(args)
     dts = parse_list(args.dt, "--dt", float)
     splittings = [s.strip() for s in args.splitting.split(",") if s.strip()]
-    outdir = Path(args.output) if args.output else Path(f"{slug(cfg['title'])}-crosscheck")
+    outdir = Path(args.output) if args.output else Path(f"{slug(cfg.title)}-crosscheck")
     if outdir.exists() and not outdir.is_dir():
         raise ConfigError(f"-o {outdir}: exists and is not a folder")
     ds = crosscheck_config(cfg, dts, splittings=splittings, numerics=args.numerics,

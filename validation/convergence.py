@@ -160,5 +160,5 @@ def tolerance_sweep(config, rtols: Sequence[float], *,
         data["error"] = (("field", "norm", "rtol"), xerr)
     return xr.Dataset(data, coords={"field": list(FIELDS), "norm": list(NORMS), "rtol": rtols},
                       attrs={"reference_rtol": ref_rtol, "atol_ratio": atol_ratio,
-                             "cells": int(cfg["grid"]["cells"]), "time": float(ref.t),
+                             "cells": cfg.grid.cells, "time": float(ref.t),
                              "name": name})

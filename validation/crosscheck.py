@@ -194,7 +194,7 @@ def dt_study(cfg: Config, steps, splittings=split.SPLITTINGS, mol: xr.Dataset | 
     orders)`` with differences of shape ``(splitting, dt, field, norm)``."""
     if mol is None:
         mol = bcre_mol.simulate(cfg)
-    t_end = float(cfg["time"]["t_end"]) - float(mol.t.values[0])
+    t_end = cfg.time.t_end - float(mol.t.values[0])
     dx = float(mol.x.values[1] - mol.x.values[0])
     dts = np.array([t_end / m for m in steps])
     diff = np.empty((len(splittings), len(dts), len(FIELDS), len(NORMS)))
@@ -219,7 +219,7 @@ def grid_study(template: str, cells, steps_per_cell: int, fine_cells: int | None
         cfg = _case(template, n)
         mol = bcre_mol.simulate(cfg)
         mols[n] = mol
-        dt = (float(cfg["time"]["t_end"]) - float(mol.t.values[0])) / (steps_per_cell * n)
+        dt = (cfg.time.t_end - float(mol.t.values[0])) / (steps_per_cell * n)
         ds = split.simulate(cfg, dt, "strang")
         dx = float(mol.x.values[1] - mol.x.values[0])
         dts.append(dt)
@@ -463,11 +463,11 @@ CENTRAL = {"numerics.advection": "central", "numerics.slope": "central"}
 
 def _constant_speed(cfg: Config) -> float | None:
     """The rolling velocity if it is one constant, else ``None``."""
-    m, p = cfg["model"], cfg["parameters"]
-    if m["velocity"] == "constant":
-        return float(p["v"])
-    if m["velocity"] == "gradient" and p["alpha"] == 0.0 and p["beta"] == 0.0:
-        return float(p["delta"])
+    velocity, p = cfg.model.velocity, cfg.parameters
+    if velocity == "constant":
+        return p.v
+    if velocity == "gradient" and p.alpha == 0.0 and p.beta == 0.0:
+        return p.delta
     return None
 
 
@@ -488,15 +488,15 @@ def same_semidiscretisation(cfg: Config) -> tuple[bool, str]:
     """
     c = _constant_speed(cfg)
     if c is None:
-        return False, (f"model.velocity = '{cfg['model']['velocity']}' is not a constant "
+        return False, (f"model.velocity = '{cfg.model.velocity}' is not a constant "
                        f"speed: the split advects in the non-conservative form f(R) dR/dx "
                        f"(+ g d2R/dx2 + k (dR/dx)^2), the MOL as the divergence of face "
                        f"fluxes; they differ at O(dx^2)")
-    b = cfg["boundary"]
-    if b["left"] == "periodic":
+    b = cfg.boundary
+    if b.left == "periodic":
         return True, "periodic boundaries, constant speed"
-    D = float(cfg["parameters"]["diffusion"]) if cfg["model"]["rolling"] == "bcre" else 0.0
-    left, right = b["left"], b["right"]
+    D = cfg.parameters.diffusion if cfg.model.rolling == "bcre" else 0.0
+    left, right = b.left, b.right
     if left == "wall":
         if c < 0.0:
             return False, (f"boundary.left = 'wall' with speed {c:g} < 0: grains run into "
@@ -508,7 +508,7 @@ def same_semidiscretisation(cfg: Config) -> tuple[bool, str]:
         if c < 0.0:
             return False, (f"boundary.left = 'inflow' with speed {c:g} < 0: the split "
                            f"cannot impose the inflow")
-        if c == 0.0 and b["inflow_flux"] != 0.0:
+        if c == 0.0 and b.inflow_flux != 0.0:
             return False, ("boundary.left = 'inflow' with speed 0: the split cannot "
                            "impose an inflow that nothing carries")
         if c > 0.0 and D != 0.0:
@@ -606,11 +606,11 @@ def crosscheck_config(config, dt, *, splittings=split.SPLITTINGS, numerics: str 
     problem = build_problem(cfg)
     split.SplitScheme(problem, splittings[0])               # refuses what it cannot split
     central, same, reason = choose_mol_numerics(cfg, numerics, problem)
-    s = cfg["solver"]
-    rtol = float(mol_rtol) if mol_rtol is not None else min(float(s["rtol"]), 1e-9)
+    s = cfg.solver
+    rtol = float(mol_rtol) if mol_rtol is not None else min(s.rtol, 1e-9)
     if not (0.0 < rtol < 1.0):
         raise ConfigError(f"--mol-rtol {mol_rtol!r}: must be in (0, 1)")
-    atol = float(s["atol"]) * rtol / float(s["rtol"])
+    atol = s.atol * rtol / s.rtol
     # compared at t_end only: intermediate outputs would cap the split's step at the
     # output interval (and make a dt ladder above it meaningless)
     cfg = cfg.with_overrides({"time.outputs": 2})
@@ -645,7 +645,7 @@ def crosscheck_config(config, dt, *, splittings=split.SPLITTINGS, numerics: str 
     order = np.stack([observed_orders(used[j], diff[j]) for j in range(len(splittings))])
     dims = ("splitting", "dt", "field", "norm")
     t_end = (float(mol.dataset["t"].values[-1]) if mol.dataset is not None
-             else float(cfg["time"]["t_end"]))
+             else cfg.time.t_end)
     result = xr.Dataset(
         {
             "difference": (dims, diff, {"long_name": "norm of split - MOL at the last "
@@ -664,11 +664,11 @@ def crosscheck_config(config, dt, *, splittings=split.SPLITTINGS, numerics: str 
         coords={"splitting": list(splittings), "dt": np.asarray(dts),
                 "field": list(FIELDS), "norm": list(NORMS)},
         attrs={
-            "title": f"cross-check of {cfg['title']}", "time": t_end,
+            "title": f"cross-check of {cfg.title}", "time": t_end,
             "same_semidiscretisation": int(same), "reason": reason,
             "mol_numerics": "central advection and slope" if central else
-            "the config's (advection = {advection}, slope = {slope})".format(
-                **cfg["numerics"]),
+            f"the config's (advection = {cfg.numerics.advection}, slope = "
+            f"{cfg.numerics.slope})",
             "matched": int(central and same),
             "mol_rtol": rtol, "mol_atol": atol, "mol_status": mol.status,
             "mol_message": mol.message, "mol_steps": int(mol.dataset.attrs.get("steps", -1))

@@ -57,7 +57,7 @@ class Report:
 def _default_limiter() -> str:
     """The MUSCL limiter a config gets when it names none (the manufactured runs')."""
     from bcre_mol import load_config
-    return load_config(None)["numerics"]["limiter"]
+    return load_config(None).numerics.limiter
 
 def _mark(ok: bool) -> str:
     return "pass" if ok else "**FAIL**"

@@ -357,15 +357,14 @@ class SplitScheme:
 
     def __init__(self, problem: Problem, splitting: str = "lie") -> None:
         cfg = problem.config
-        m = cfg["model"]
-        b = cfg["boundary"]
+        m, b = cfg.model, cfg.boundary
         self.problem = problem
         self.p: Parameters = problem.params
         self.grid = problem.grid
         self.n, self.dx = self.grid.cells, self.grid.dx
         self.splitting = splitting
-        self.rolling, self.velocity = m["rolling"], m["velocity"]
-        exchange = m["exchange"]
+        self.rolling, self.velocity = m.rolling, m.velocity
+        exchange = m.exchange
         _check_expressible(self.velocity)
         # thermodynamic + equivalent is the alamino-prado law term for term (docs/model.md)
         if exchange == "thermodynamic" and self.velocity == "equivalent":
@@ -374,8 +373,8 @@ class SplitScheme:
         self.phi = 1.0 if self.rolling == "conservative" else 1.0 / self.p.rho_s
         self.D = self.p.diffusion if self.rolling == "bcre" else 0.0
         self.ghost_R, self.ghost_S = ghost_cells(cfg, self.n)
-        self.left, self.right = b["left"], b["right"]
-        self.inflow_flux = float(b["inflow_flux"])
+        self.left, self.right = b.left, b.right
+        self.inflow_flux = b.inflow_flux
         self.source_R = problem.system.source_R
         self.source_S = problem.system.source_S
         self.count = _Counters()
@@ -694,7 +693,7 @@ def simulate(config, dt: float, splitting: str = "lie") -> xr.Dataset:
     problem = replace(problem, config=cfg)
     scheme = SplitScheme(problem, splitting)
     result, h_used = scheme.run(dt)
-    call = (f"validation.splitting.simulate(<config {cfg['title']!r}>, dt={dt!r}, "
+    call = (f"validation.splitting.simulate(<config {cfg.title!r}>, dt={dt!r}, "
             f"splitting={splitting!r})")
     ds = to_dataset(problem, result, method="splitting", history=call, extra_attrs={
         "splitting": splitting, "dt": dt, "dt_used": h_used,

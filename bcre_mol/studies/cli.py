@@ -113,7 +113,7 @@ def cmd_sweep(args) -> int:
     if args.functionals:
         names = check_functionals([s.strip() for s in args.functionals.split(",")])
         scalars = Functionals(names)
-    out = Path(args.output) if args.output else Path(f"{slug(cfg['title'])}-sweep.nc")
+    out = Path(args.output) if args.output else Path(f"{slug(cfg.title)}-sweep.nc")
     start = time.perf_counter()
     received = []
 
@@ -168,7 +168,7 @@ def cmd_converge(args) -> int:
     fields = [s.strip() for s in args.fields.split(",") if s.strip()]
     functionals = check_functionals([s.strip() for s in args.functionals.split(",")
                                      if s.strip()])
-    outdir = Path(args.output) if args.output else Path(f"{slug(cfg['title'])}-convergence")
+    outdir = Path(args.output) if args.output else Path(f"{slug(cfg.title)}-convergence")
     if outdir.exists() and not outdir.is_dir():
         raise ConfigError(f"-o {outdir}: exists and is not a folder")
     ds = converge(cfg, cells=cells, rtols=rtols, fields=fields, functionals=functionals,

@@ -159,7 +159,7 @@ def _time_index(ds: xr.Dataset, time: float) -> int | None:
 def _output_times(cfg) -> np.ndarray:
     from ..output import last_state
     from ..problem import output_times
-    t0 = last_state(cfg["initial"]["from"])[0] if "from" in cfg["initial"] else 0.0
+    t0 = last_state(cfg.initial.restart)[0] if cfg.initial.restart else 0.0
     return output_times(cfg, t0)
 
 
@@ -197,8 +197,7 @@ def converge(config, *, cells: Sequence[int] | None = None,
         vary, zipped = {"grid.cells": ladder}, False
     else:
         ladder, axis = _check_rtols(rtols), "rtol"
-        s = cfg["solver"]
-        scale = float(s["atol"]) / float(s["rtol"])
+        scale = cfg.solver.atol / cfg.solver.rtol
         vary = {"solver.rtol": ladder, "solver.atol": [scale * r for r in ladder]}
         zipped = True
     tree = sweep(cfg, vary, zip=zipped, client=client, workers=workers,
@@ -220,7 +219,7 @@ def converge(config, *, cells: Sequence[int] | None = None,
         ds[name] = (axis, np.asarray(summary[name].values).ravel(), summary[name].attrs)
     if axis == "rtol":
         ds["atol"] = ("rtol", np.asarray(vary["solver.atol"]), {"long_name": "solver.atol"})
-    ds.attrs.update(time=time, config=cfg.to_toml(), title=f"convergence of {cfg['title']}",
+    ds.attrs.update(time=time, config=cfg.to_toml(), title=f"convergence of {cfg.title}",
                     kind="grid" if axis == "cells" else "tolerance",
                     reference=f"{ladder[-1]} cells" if axis == "cells"
                     else f"rtol = {ladder[-1]:g}",
@@ -230,8 +229,7 @@ def converge(config, *, cells: Sequence[int] | None = None,
 
 def _analyse(ladder, axis, snaps, fields, functionals, cfg) -> xr.Dataset:
     L = len(ladder)
-    g = cfg["grid"]
-    length = float(g["x_max"]) - float(g["x_min"])
+    length = cfg.grid.x_max - cfg.grid.x_min
     if axis == "cells":
         h = np.array([length / n for n in ladder])
     else:
