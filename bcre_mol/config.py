@@ -1,20 +1,16 @@
 """The run configuration: typed sections, one validator, TOML in and out.
 
-A config is a TOML file (read with :mod:`tomllib`): a top-level ``title`` and the sections
-``[grid] [model] [parameters] [boundary] [initial] [source] [time] [numerics] [solver]``.
-Each section is a frozen dataclass below whose fields are its keys, each declared with a
-:class:`Field` (kind, default, limits, a one-line meaning). That table is the one source
-of the defaults, of the checks and their messages, and (through :mod:`bcre_mol.configdoc`)
-of ``docs/config.md`` and of the JSON Schema that editors use. Every key has a default, so
-an empty file is a valid run.
-
-A section is validated once, when it is built: unknown keys, wrong types, out-of-range or
-non-finite numbers and bad expressions raise :class:`ConfigError` with one line naming the
-dotted key and what is allowed. A :class:`Config` holds the resolved sections as
-attributes with values of their final type (``cfg.grid.cells`` is an int,
-``cfg.parameters.gamma`` a float, ``repose_angle_deg`` turned into ``tan_theta_r``, a
-relative ``initial.from`` made absolute as ``cfg.initial.restart``); it is immutable and
-hashable and writes itself back as TOML that loads to an equal config.
+A config is a TOML file: a top-level ``title`` and the sections ``[grid] [model]
+[parameters] [boundary] [initial] [source] [time] [numerics] [solver]``, each a frozen
+dataclass below whose fields are its keys, declared with a :class:`Field` (kind, default,
+limits, meaning). That table is the one source of the defaults, the checks and their
+messages, ``docs/config.md`` and the JSON Schema (:mod:`bcre_mol.configdoc`). Every key has
+a default, so an empty file is a valid run. A section is validated once, when it is built:
+a bad key or value raises :class:`ConfigError`, one line naming the dotted key and what is
+allowed. A :class:`Config` holds the sections as attributes of their final type
+(``cfg.grid.cells`` an int, ``cfg.parameters.gamma`` a float, ``initial.from`` made
+absolute as ``cfg.initial.restart``), is immutable and hashable, and writes itself back as
+TOML that loads to an equal config.
 """
 
 from __future__ import annotations
@@ -153,14 +149,13 @@ def _check_choice(name: str, value: Any, field: Field) -> str:
 
 
 def _check_outputs(name: str, value: Any, field: Field) -> int | tuple[float, ...]:
+    allowed = "must be an integer >= 2 (the number of output times) or a list of times"
     if isinstance(value, int) and not isinstance(value, bool):
         if value < 2:
-            raise ConfigError(f"{name} = {value}: must be an integer >= 2 (the number of "
-                              f"output times) or a list of times")
+            raise ConfigError(f"{name} = {value}: {allowed}")
         return value
     if not isinstance(value, (list, tuple)):
-        raise ConfigError(f"{name} = {_show(value)}: must be an integer >= 2 (the number "
-                          f"of output times) or a list of times, not {_kind_of(value)}")
+        raise ConfigError(f"{name} = {_show(value)}: {allowed}, not {_kind_of(value)}")
     if not value:
         raise ConfigError(f"{name} = []: the list of output times must not be empty")
     for item in value:
@@ -210,11 +205,10 @@ _CHECKERS: dict[str, Callable[[str, Any, Field], Any]] = {
 class Section:
     """A config section: a frozen dataclass whose fields are declared with a :class:`Field`.
 
-    Building one validates it: each value given is checked against its field and kept in
-    its final type (an integer given for a float becomes a float); a value not given
-    (``None``) takes the field's default unless a key it excludes was given; then the
-    section's rules between keys are checked. :meth:`from_table` builds one from a TOML
-    table (refusing unknown keys).
+    Building one validates it: a value given is checked and kept in its final type (an
+    integer given for a number becomes a float), a value not given (``None``) takes its
+    default unless the other key of its pair was given, then :meth:`check` tests the rules
+    between keys. :meth:`from_table` builds one from a TOML table.
     """
 
     NAME: ClassVar[str]
@@ -286,11 +280,11 @@ class Section:
             if key in cls.INSTEAD:
                 name, _, convert = cls.INSTEAD[key]
                 values[name] = convert(_CHECKERS[field.kind](dotted, value, field))
-                continue
-            if field.kind == "path" and base_dir is not None and isinstance(
+            elif field.kind == "path" and base_dir is not None and isinstance(
                     value, (str, os.PathLike)) and os.fspath(value).strip():
-                value = os.path.join(os.fspath(base_dir), os.path.expanduser(value))
-            values[names[key]] = value
+                values[names[key]] = os.path.join(base_dir, os.path.expanduser(value))
+            else:
+                values[names[key]] = value
         return cls(**values)
 
     def to_dict(self) -> dict:
@@ -624,11 +618,10 @@ class Config:
 
     def __getitem__(self, section: str):
         """A section as a read-only mapping of its TOML keys (``"title"``: the string)."""
-        if section == "title":
-            return self.title
-        if section not in SECTIONS:
+        if section not in ("title", *SECTIONS):
             raise KeyError(section)
-        return MappingProxyType(getattr(self, section).to_dict())
+        return self.title if section == "title" else MappingProxyType(
+            getattr(self, section).to_dict())
 
     def get(self, dotted: str, default: Any = None) -> Any:
         """The value at a dotted TOML key such as ``"parameters.gamma"``, or ``default``."""
