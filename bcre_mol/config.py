@@ -227,7 +227,7 @@ class Section:
         keys = {}
         for name, key, field, _ in _layout(cls):
             keys[key] = field
-            keys.update((other, field) for other, (attribute, field, _) in cls.INSTEAD.items()
+            keys.update((other, spec) for other, (attribute, spec, _) in cls.INSTEAD.items()
                         if attribute == name)
         return MappingProxyType(keys)
 
@@ -555,11 +555,12 @@ def _document(cls: type[Section]) -> None:
 for _section in SECTIONS.values():
     _document(_section)
 del _section
+
 #: the top-level key ``title``
 TITLE = Field("text", "avalanche on a heap", doc="name of the run, stored in the output")
 #: every key of every section: ``{section: {TOML key: Field}}``
 FIELDS: Mapping[str, Mapping[str, Field]] = MappingProxyType(
-    {name: MappingProxyType(cls.key_fields()) for name, cls in SECTIONS.items()})
+    {name: cls.key_fields() for name, cls in SECTIONS.items()})
 
 
 # --------------------------------------------------------------------------------------
