@@ -463,10 +463,10 @@ CENTRAL = {"numerics.advection": "central", "numerics.slope": "central"}
 
 def _constant_speed(cfg: Config) -> float | None:
     """The rolling velocity if it is one constant, else ``None``."""
-    m, p = cfg.model, cfg.parameters
-    if m.velocity == "constant":
+    velocity, p = cfg.model.velocity, cfg.parameters
+    if velocity == "constant":
         return p.v
-    if m.velocity == "gradient" and p.alpha == 0.0 and p.beta == 0.0:
+    if velocity == "gradient" and p.alpha == 0.0 and p.beta == 0.0:
         return p.delta
     return None
 

@@ -24,6 +24,7 @@ import pathlib
 from importlib import resources
 from typing import Any
 
+from bcre_mol.config import Config, load_config
 from bcre_mol.errors import ConfigError
 
 __all__ = ["DEFAULT", "EXAMPLE_VARIANTS", "example_path", "example_text", "list_examples",
@@ -90,8 +91,6 @@ def example_text(name: str) -> str:
     return (_folder() / f"{_check(name)}.toml").read_text(encoding="utf-8")
 
 
-def load_example(name: str):
+def load_example(name: str) -> Config:
     """The example ``name`` as a validated :class:`bcre_mol.Config`."""
-    from bcre_mol.config import load_config
-
     return load_config(example_text(name))
