@@ -1,374 +1,91 @@
-"""The run configuration: schema with defaults, strict validation, TOML in and out.
+"""The run configuration: typed sections, one validator, TOML in and out.
 
-A config is a TOML file (read with :mod:`tomllib`) whose sections and keys are those of
-the schema below, listed with their types, defaults and allowed values in
-``docs/config.md`` (generated from the schema by :func:`reference_markdown`); every key has
-a default, so an empty file is a valid run. Validation is
-strict: unknown sections or keys, wrong types, out-of-range or non-finite numbers and
-bad expressions raise :class:`ConfigError` with one line naming the dotted key and what
-is allowed. The result, :class:`Config`, holds the fully resolved config (every default
-filled in, ``repose_angle_deg`` turned into ``tan_theta_r``, a relative restart path
-made absolute) and writes it back as TOML that loads to an equal config.
+A config is a TOML file: a top-level ``title`` and the sections ``[grid] [model]
+[parameters] [boundary] [initial] [source] [time] [numerics] [solver]``, each a frozen
+dataclass below whose fields are its keys, declared with a :class:`Field` (kind, default,
+limits, meaning). That table is the one source of the defaults, the checks and their
+messages, ``docs/config.md`` and the JSON Schema (:mod:`bcre_mol.configdoc`). Every key has
+a default, so an empty file is a valid run. A section is validated once, when it is built:
+a bad key or value raises :class:`ConfigError`, one line naming the dotted key and what is
+allowed. A :class:`Config` holds the sections as attributes of their final type
+(``cfg.grid.cells`` an int, ``cfg.parameters.gamma`` a float, ``initial.from`` made
+absolute as ``cfg.initial.restart``), is immutable and hashable, and writes itself back as
+TOML that loads to an equal config.
 """
 
 from __future__ import annotations
 
-import copy
+import dataclasses
+import functools
+import inspect
 import math
 import os
 import re
 import tomllib
 from dataclasses import dataclass
+from importlib import resources
 from pathlib import Path
 from types import MappingProxyType
-from typing import Any, Mapping
+from typing import Any, Callable, ClassVar, Mapping
 
-from bcre_mol import examples
 from bcre_mol.errors import ConfigError
 from bcre_mol.expressions import compile_expression
 
-__all__ = ["Config", "ConfigError", "DEFAULTS", "load_config", "parse_set_option",
-           "reference_markdown"]
+__all__ = ["Config", "ConfigError", "DEFAULTS", "FIELDS", "Field", "SECTIONS", "TITLE",
+           "Section", "GridSection", "ModelSection", "ParametersSection", "BoundarySection",
+           "InitialSection", "SourceSection", "TimeSection", "NumericsSection",
+           "SolverSection", "load_config", "parse_set_option", "slug", "toml_value"]
 
 
+# --------------------------------------------------------------------------------------
+# the description of one key
+# --------------------------------------------------------------------------------------
 @dataclass(frozen=True)
-class _Field:
-    """One config key: its kind, default (``None``: optional, no default), limits and a
-    one-line meaning (``doc``, shown in ``docs/config.md``)."""
+class Field:
+    """One config key: its ``kind``, ``default`` (``None``: optional, absent unless given),
+    limits and ``doc``, its meaning in one line (``docs/config.md``, the JSON Schema).
 
-    kind: str  # "float" | "int" | "choice" | "outputs"
+    Kinds: ``float`` (a finite number, kept as a float), ``int``, ``choice`` (one of
+    ``choices``), ``outputs`` (an integer >= 2 or increasing times), ``expression`` (text
+    in the variables ``variables``, or a number), ``path`` (a file path) and ``text`` (a
+    non-empty string). ``why`` is appended to the message of a value out of range.
+    """
+
+    kind: str
     default: Any = None
     choices: tuple[str, ...] = ()
     lower: float | None = None
     lower_open: bool = False  # lower bound excluded
     upper: float | None = None
     upper_open: bool = False  # upper bound excluded
-    why: str = ""  # appended to the range message
-    doc: str = ""  # what the key means, one line
+    why: str = ""
+    doc: str = ""
+    variables: tuple[str, ...] = ()
 
 
-def _float(default, **limits) -> _Field:
-    return _Field("float", default, **limits)
+def _key(kind: str, default: Any = None, doc: str = "", *, toml: str | None = None,
+         **spec) -> Any:
+    """A section's field of ``kind``; ``toml``: its TOML key when not the attribute name.
+    The dataclass default is ``None`` (not given): the section fills in ``default``."""
+    return dataclasses.field(default=None, metadata={
+        "field": Field(kind, default, doc=doc, **spec), "key": toml})
 
 
-def _choice(default: str, *choices: str, doc: str = "") -> _Field:
-    return _Field("choice", default, choices=choices, doc=doc)
+def _number(default, doc, **limits) -> Any:
+    return _key("float", default, doc, **limits)
+
+
+def _choice(default: str, choices: tuple[str, ...], doc: str) -> Any:
+    return _key("choice", default, doc, choices=choices)
 
 
 _NONNEGATIVE = {"lower": 0.0}
 _POSITIVE = {"lower": 0.0, "lower_open": True}
-
-_SCHEMA: dict[str, dict[str, _Field]] = {
-    "grid": {
-        "x_min": _float(0.0, doc="left end of the domain (the top of the pile)"),
-        "x_max": _float(10.0, doc="right end of the domain; the pile slopes down towards +x"),
-        "cells": _Field("int", 400, lower=3, doc="number of finite-volume cells"),
-    },
-    "model": {
-        "species": _Field("int", 1, lower=1, upper=2,
-                          doc="kinds of grain: 1, or 2 for a mixture (R1, R2, S1, S2, phi; "
-                              "docs/model.md, Mixtures)"),
-        "rolling": _choice("conservative", "conservative", "bcre", "makse",
-                           doc="rolling equation: mass-conserving (eq. MC), the original "
-                               "BCRE one (eq. B1), or for a mixture eq. Mak (makse: a "
-                               "constant speed per species)"),
-        "exchange": _choice("alamino-prado", "bcre", "boutreux", "alamino-prado",
-                            "thermodynamic", "capture",
-                            doc="exchange law dS/dt (eqs. EE, MV2, FV, EE2); capture: the "
-                                "two-species law, the default with species = 2"),
-        "velocity": _choice("constant", "constant", "gradient", "slope", "equivalent",
-                            doc="velocity law of the rolling phase (constant, eq. IS1, "
-                                "eq. velo, the equivalent velocity of section 5)"),
-    },
-    "parameters": {
-        "gamma": _float(1.0, **_NONNEGATIVE, doc="exchange rate gamma"),
-        "kappa": _float(0.0, **_NONNEGATIVE, doc="curvature coefficient kappa of the "
-                                                  "exchange"),
-        "xi": _float(0.1, **_POSITIVE, doc="shielding thickness xi' of c(R) = R xi' / "
-                                            "(R + xi') (boutreux, alamino-prado, "
-                                            "equivalent)"),
-        "rho_s": _float(1.0, **_POSITIVE, doc="static density: h = S / rho_s (eq. Sfim)"),
-        "rho_r": _float(1.0, **_POSITIVE, doc="rolling density: r = R / rho_r (eq. Rfim)"),
-        "tan_theta_r": _float(0.5, **_NONNEGATIVE, doc="tangent of the angle of repose"),
-        "repose_angle_deg": _float(None, lower=0.0, upper=90.0, upper_open=True,
-                                   doc="angle of repose in degrees, instead of "
-                                       "tan_theta_r (give one of the two)"),
-        "diffusion": _float(0.0, **_NONNEGATIVE, doc="diffusion D of the rolling phase "
-                                                      "(model.rolling = 'bcre' only)"),
-        "v": _float(1.0, doc="velocity of the constant law (positive: downhill)"),
-        "alpha": _float(0.0, upper=0.0, why=(
-            " (with v = alpha dR/dx the rolling equation gets -alpha R d2R/dx2: "
-            "backward diffusion, ill-posed, for alpha > 0)"),
-            doc="gradient and slope laws: v = alpha dR/dx + beta R + delta; alpha > 0 "
-                "would be backward diffusion"),
-        "beta": _float(0.0, doc="gradient and slope laws: coefficient of R in v"),
-        "delta": _float(1.0, doc="gradient and slope laws: constant part of v"),
-        "v_s": _float(0.1, doc="slope law: velocity where dh/dx > 0 (up a barrier)"),
-        "slope_switch_width": _float(0.0, **_NONNEGATIVE,
-                                     doc="slope law: width in dh/dx of a smoothed switch "
-                                         "between the two branches (0: the sharp switch)"),
-        "beta_e": _float(1.0, **_NONNEGATIVE, doc="thermodynamic exchange coefficient: "
-                                                   "dS/dt = -beta_e v R (> 0 with the "
-                                                   "equivalent velocity)"),
-        **{f"repose_{a}{b}": _float(None, lower=0.0, lower_open=True, upper=90.0,
-                                    upper_open=True,
-                                    doc=f"species = 2: repose angle (degrees) of rolling "
-                                        f"species {a} on static species {b}; default the "
-                                        f"angle of tan_theta_r")
-           for a in (1, 2) for b in (1, 2)},
-        "active_layer": _float(None, **_POSITIVE,
-                               doc="species = 2: mass per length L_a of the static surface "
-                                   "layer whose composition is phi (default 0.01)"),
-        "switch_width": _float(None, **_POSITIVE,
-                               doc="species = 2: slope width eps of the smoothed switch "
-                                   "p(z) = (z + sqrt(z^2 + eps^2)) / 2 (default 0.001)"),
-        "v_1": _float(None, doc="species = 2, rolling = 'makse': speed of species 1 "
-                                "(default v)"),
-        "v_2": _float(None, doc="species = 2, rolling = 'makse': speed of species 2 "
-                                "(default v)"),
-    },
-    "boundary": {
-        "left": _choice("wall", "wall", "inflow", "periodic",
-                        doc="rolling phase at x_min: no flux, a prescribed inflow, or "
-                            "periodic"),
-        "right": _choice("outflow", "outflow", "wall", "periodic",
-                         doc="rolling phase at x_max: grains leave freely, no flux, or "
-                             "periodic"),
-        "inflow_flux": _float(0.0, **_NONNEGATIVE,
-                              doc="mass flux entering at x_min (boundary.left = 'inflow')"),
-        "inflow_fraction": _float(None, lower=0.0, upper=1.0,
-                                  doc="species = 2: fraction of species 1 in the inflow "
-                                      "(default 0.5)"),
-        "static_left": _choice("free", "free", "fixed",
-                               doc="static phase at x_min: zero curvature, or the face "
-                                   "value held at static_left_value"),
-        "static_right": _choice("free", "free", "fixed",
-                                doc="static phase at x_max: zero curvature, or the face "
-                                    "value held at static_right_value"),
-        "static_left_value": _float(0.0, doc="S at the left face when static_left = "
-                                             "'fixed'"),
-        "static_right_value": _float(0.0, doc="S at the right face when static_right = "
-                                              "'fixed' (0: the edge of a table)"),
-    },
-    "time": {
-        "t_end": _float(5.0, **_POSITIVE, doc="end time (absolute: with initial.from the "
-                                              "run starts at the file's last time)"),
-        "outputs": _Field("outputs", 51, doc="number of evenly spaced output times from "
-                                             "the start to t_end, or a list of times"),
-    },
-    "numerics": {
-        "advection": _choice("muscl", "upwind1", "muscl", "central",
-                             doc="face states of the rolling flux: first-order upwind, "
-                                 "limited linear reconstruction (second order) or the face "
-                                 "mean (central, second order, no upwinding)"),
-        "limiter": _choice("vanalbada", "minmod", "vanleer", "mc", "superbee", "vanalbada",
-                           doc="slope limiter of muscl: smooth (vanalbada: differentiable "
-                               "everywhere, positivity-capped) or TVD (minmod, vanleer, mc, "
-                               "superbee: kinks at extrema)"),
-        "slope": _choice("upwind", "upwind", "central",
-                         doc="dS/dx inside the exchange: upwind (Godunov form of |dS/dx|) "
-                             "or central"),
-    },
-    "solver": {
-        "rtol": _float(1e-6, lower=0.0, lower_open=True, upper=1.0, upper_open=True,
-                       doc="relative tolerance of CVODE"),
-        "atol": _float(1e-9, **_POSITIVE, doc="absolute tolerance of CVODE"),
-        "linear_solver": _choice("auto", "auto", "band", "sparse", "gmres",
-                                 doc="linear solver of the Newton iteration (auto: band, "
-                                     "or gmres for periodic grids)"),
-        "jacobian": _choice("analytic", "analytic", "fd",
-                            doc="analytic: the exact Jacobian for sparse and as gmres' "
-                                "preconditioner; fd: difference quotients (gmres without "
-                                "preconditioner); band always uses difference quotients"),
-        "max_steps": _Field("int", 1_000_000, lower=1, doc="most CVODE steps before the "
-                                                           "run is stopped as failed"),
-        "method": _choice("bdf", "bdf", "adams",
-                          doc="CVODE's linear multistep method: BDF (stiff) or Adams"),
-        "max_order": _Field("int", None, lower=1,
-                            doc="highest order of the method (BDF 1..5, Adams 1..12); "
-                                "chosen automatically when absent"),
-    },
-}
-_TITLE_DEFAULT = "avalanche on a heap"
-# [initial]: expressions of x, one of each pair, or a restart file
-_INITIAL_PAIRS = (("S", "h"), ("R", "r"))
-_INITIAL_DEFAULTS = {"S": "0.55 * (10 - x)", "R": "0.3 * exp(-((x - 2) / 0.3)**2)"}
-_INITIAL_KEYS = ("S", "h", "R", "r", "from")
-# [source]: optional expressions of x and t
-_SOURCE_KEYS = ("R", "S")
-# a mixture (model.species = 2): its [initial] and [source] keys, and the defaults of its
-# optional [parameters] / [boundary] keys (None: derived, see _resolve_mixture)
-_MIXTURE_INITIAL_KEYS = ("R1", "R2", "S1", "S2", "S", "phi")
-_MIXTURE_INITIAL_DEFAULTS = {"R1": "0.15 * exp(-((x - 2) / 0.3)**2)",
-                             "R2": "0.15 * exp(-((x - 2) / 0.3)**2)",
-                             "S": "0.55 * (10 - x)", "phi": "0.5"}
-_MIXTURE_SOURCE_KEYS = ("R1", "R2")
-_MIXTURE_DEFAULTS = {"parameters": {"active_layer": 0.01, "switch_width": 1e-3},
-                     "boundary": {"inflow_fraction": 0.5}}
-_MIXTURE_ONLY = {"parameters": ("repose_11", "repose_12", "repose_21", "repose_22",
-                                "active_layer", "switch_width", "v_1", "v_2"),
-                 "boundary": ("inflow_fraction",)}
-
-# the order of the top level, as written by to_toml
-_SECTIONS = ("title", "grid", "model", "parameters", "boundary", "initial", "source",
-             "time", "numerics", "solver")
-
-# the keys outside _SCHEMA, for the reference: dotted key -> (type, allowed, meaning)
-_OTHER_KEYS: dict[str, tuple[str, str, str]] = {
-    "title": ("string", "non-empty", "name of the run, stored in the output"),
-    "initial.S": ("string", "expression of x", "initial static phase, mass per length "
-                  "(or give initial.h)"),
-    "initial.h": ("string", "expression of x", "initial static height, S = rho_s h"),
-    "initial.R": ("string", "expression of x, >= 0", "initial rolling phase, mass per "
-                  "length (or give initial.r)"),
-    "initial.r": ("string", "expression of x, >= 0", "initial rolling height, "
-                  "R = rho_r r"),
-    "initial.from": ("string", "a bcre-mol output file on the same grid",
-                     "restart: R, S and the start time from the file's last time, instead "
-                     "of the expressions; relative to the config file's folder"),
-    "source.R": ("string", "expression of x and t", "mass source of the rolling phase "
-                 "(per length and time)"),
-    "source.S": ("string", "expression of x and t", "mass source of the static phase "
-                 "(per length and time)"),
-    "initial.R1": ("string", "expression of x, >= 0", "species = 2: initial rolling mass "
-                   "of species 1 (default half the default R)"),
-    "initial.R2": ("string", "expression of x, >= 0", "species = 2: initial rolling mass "
-                   "of species 2 (default half the default R)"),
-    "initial.S1": ("string", "expression of x", "species = 2: initial static mass of "
-                   "species 1 (with S2; or give S and phi)"),
-    "initial.S2": ("string", "expression of x", "species = 2: initial static mass of "
-                   "species 2 (with S1)"),
-    "initial.phi": ("string", "expression of x in [0, 1]", "species = 2: fraction of "
-                    "species 1 in the static surface layer; with S alone also of the whole "
-                    "static phase (default 0.5)"),
-    "source.R1": ("string", "expression of x and t", "species = 2: mass source of rolling "
-                  "species 1"),
-    "source.R2": ("string", "expression of x and t", "species = 2: mass source of rolling "
-                  "species 2"),
-}
-
-
-def _defaults() -> dict:
-    data: dict[str, Any] = {"title": _TITLE_DEFAULT}
-    for section in _SECTIONS[1:]:
-        if section == "initial":
-            data[section] = dict(_INITIAL_DEFAULTS)
-        elif section == "source":
-            data[section] = {}
-        else:
-            data[section] = {key: field.default for key, field in _SCHEMA[section].items()
-                             if field.default is not None}
-    return data
-
-
-DEFAULTS: dict = _defaults()
-"""The default config, fully resolved (a copy: changing it changes nothing)."""
+_ANGLE = {"lower": 0.0, "lower_open": True, "upper": 90.0, "upper_open": True}
 
 
 # --------------------------------------------------------------------------------------
-# the reference of every key (docs/config.md)
-# --------------------------------------------------------------------------------------
-_KIND_NAMES = {"float": "number", "int": "integer", "choice": "string",
-               "outputs": "integer or list"}
-
-
-def _allowed_text(field: _Field) -> str:
-    """What values a field admits, for the reference."""
-    if field.kind == "choice":
-        return ", ".join(f"`{choice}`" for choice in field.choices)
-    if field.kind == "outputs":
-        return "integer >= 2, or strictly increasing times <= t_end"
-    if field.lower is None and field.upper is None:
-        return f"any finite {_KIND_NAMES.get(field.kind, field.kind)}"
-    if field.lower is not None and field.upper is not None:
-        return (f"{'(' if field.lower_open else '['}{field.lower:g}, "
-                f"{field.upper:g}{')' if field.upper_open else ']'}")
-    return _range_text(field)
-
-
-def _default_text(field: _Field) -> str:
-    if field.default is None:
-        return "none (optional)"
-    return f"`{_toml_value(field.default)}`"
-
-
-def _cell(text: str) -> str:
-    """Text for one markdown table cell."""
-    return " ".join(str(text).split()).replace("|", "\\|")
-
-
-def reference_markdown(schema: Mapping[str, Mapping[str, _Field]] | None = None) -> str:
-    """The config reference, ``docs/config.md``: every key of every section with its type,
-    default, allowed values and meaning, from the schema of this module (``schema``, for
-    tests: the same layout as ``_SCHEMA``) and the special keys of ``[initial]``,
-    ``[source]`` and ``title``. Regenerate the file with
-    ``python -m bcre_mol.configdoc -o docs/config.md``."""
-    from bcre_mol.expressions import ALLOWED_CONSTANTS, ALLOWED_FUNCTIONS
-
-    schema = _SCHEMA if schema is None else schema
-    header = "| key | type | default | allowed | meaning |\n|---|---|---|---|---|"
-
-    def row(key, kind, default, allowed, meaning):
-        return "| " + " | ".join(_cell(c) for c in (f"`{key}`", kind, default, allowed,
-                                                     meaning)) + " |"
-
-    def other(prefix: str, defaults: Mapping[str, str]):
-        rows = []
-        for dotted, (kind, allowed, meaning) in _OTHER_KEYS.items():
-            if dotted == prefix or dotted.startswith(prefix + "."):
-                name = dotted.split(".")[-1]
-                default = (f"`{_toml_value(defaults[name])}`" if name in defaults
-                           else "none (optional)")
-                rows.append(row(dotted, kind, default, allowed, meaning))
-        return rows
-
-    lines = [
-        "# Config reference",
-        "",
-        "<!-- generated from the schema in bcre_mol/config.py by",
-        "     `python -m bcre_mol.configdoc -o docs/config.md`: edit the schema, not this file -->",
-        "",
-        "A run is described by a TOML file. Every key has a default, so an empty file is a "
-        "valid run (the `avalanche` example); unknown sections and keys are errors. A bad "
-        "value is refused with one line naming the dotted key and what is allowed. On the "
-        "command line `--set section.key=VALUE` overrides one key (the value read as TOML). "
-        "The equations behind the keys are in [the model](model.md).",
-        "",
-        "Expressions (`[initial]`, `[source]`) are text parsed against a whitelist, never "
-        "evaluated as code: numbers, the variables `x` (and `t` in sources), the constants "
-        f"{', '.join(f'`{c}`' for c in ALLOWED_CONSTANTS)}, arithmetic `+ - * / ** %`, "
-        "comparisons `< <= > >= == !=` (for `where`) and the functions "
-        f"{', '.join(f'`{f}`' for f in ALLOWED_FUNCTIONS)}.",
-        "",
-        "## title",
-        "",
-        header,
-        *other("title", {"title": _TITLE_DEFAULT}),
-    ]
-    for section in _SECTIONS[1:]:
-        lines += ["", f"## [{section}]", ""]
-        if section == "initial":
-            lines += ["One of `S` / `h` and one of `R` / `r`, or `from` alone.", ""]
-            lines += [header, *other("initial", _INITIAL_DEFAULTS)]
-            continue
-        if section == "source":
-            lines += ["Optional; absent keys mean no source.", ""]
-            lines += [header, *other("source", {})]
-            continue
-        lines.append(header)
-        for key, field in schema.get(section, {}).items():
-            lines.append(row(f"{section}.{key}", _KIND_NAMES.get(field.kind, field.kind),
-                             _default_text(field), _allowed_text(field), field.doc))
-    for section in schema:
-        if section not in _SECTIONS:
-            raise ValueError(f"reference_markdown: section [{section}] is not in _SECTIONS")
-    lines += ["", "## Rules between keys", ""]
-    lines += [f"- {rule}" for rule in _RULES]
-    return "\n".join(lines) + "\n"
-
-
-# --------------------------------------------------------------------------------------
-# validation
+# the checks of one value, by kind: the value as it is kept, or a one-line ConfigError
 # --------------------------------------------------------------------------------------
 def _show(value: Any) -> str:
     """A value as it would be written in TOML, for messages."""
@@ -380,7 +97,26 @@ def _show(value: Any) -> str:
     return text if len(text) <= 60 else text[:57] + "..."
 
 
-def _check_float(name: str, value: Any, field: _Field) -> float:
+def _kind_of(value: Any) -> str:
+    if isinstance(value, bool):
+        return "a boolean"
+    for types, name in ((str, "a string"), (int, "an integer"), (float, "a float"),
+                        ((list, tuple), "a list"), (Mapping, "a table")):
+        if isinstance(value, types):
+            return name
+    return type(value).__name__
+
+
+def _range_text(field: Field) -> str:
+    if field.lower is not None and field.upper is not None:
+        return (f"in {'(' if field.lower_open else '['}{field.lower:g}, "
+                f"{field.upper:g}{')' if field.upper_open else ']'}")
+    if field.lower is not None:
+        return f"{'>' if field.lower_open else '>='} {field.lower:g}"
+    return f"{'<' if field.upper_open else '<='} {field.upper:g}"
+
+
+def _check_float(name: str, value: Any, field: Field) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise ConfigError(f"{name} = {_show(value)}: must be a number, "
                           f"not {_kind_of(value)}")
@@ -397,17 +133,7 @@ def _check_float(name: str, value: Any, field: _Field) -> float:
     return value
 
 
-def _range_text(field: _Field) -> str:
-    if field.lower is not None and field.upper is not None:
-        left = "(" if field.lower_open else "["
-        right = ")" if field.upper_open else "]"
-        return f"in {left}{field.lower:g}, {field.upper:g}{right}"
-    if field.lower is not None:
-        return f"{'>' if field.lower_open else '>='} {field.lower:g}"
-    return f"{'<' if field.upper_open else '<='} {field.upper:g}"
-
-
-def _check_int(name: str, value: Any, field: _Field) -> int:
+def _check_int(name: str, value: Any, field: Field) -> int:
     if isinstance(value, bool) or not isinstance(value, int):
         raise ConfigError(f"{name} = {_show(value)}: must be an integer, "
                           f"not {_kind_of(value)}")
@@ -419,32 +145,30 @@ def _check_int(name: str, value: Any, field: _Field) -> int:
     return value
 
 
-def _check_choice(name: str, value: Any, field: _Field) -> str:
+def _check_choice(name: str, value: Any, field: Field) -> str:
     if not isinstance(value, str) or value not in field.choices:
         raise ConfigError(f"{name} = {_show(value)}: must be one of "
                           f"{', '.join(field.choices)}")
     return value
 
 
-def _check_outputs(name: str, value: Any, field: _Field) -> int | list[float]:
+def _check_outputs(name: str, value: Any, field: Field) -> int | tuple[float, ...]:
+    allowed = "must be an integer >= 2 (the number of output times) or a list of times"
     if isinstance(value, int) and not isinstance(value, bool):
         if value < 2:
-            raise ConfigError(f"{name} = {value}: must be an integer >= 2 (the number of "
-                              f"output times) or a list of times")
+            raise ConfigError(f"{name} = {value}: {allowed}")
         return value
-    if not isinstance(value, list):
-        raise ConfigError(f"{name} = {_show(value)}: must be an integer >= 2 (the number "
-                          f"of output times) or a list of times, not {_kind_of(value)}")
+    if not isinstance(value, (list, tuple)):
+        raise ConfigError(f"{name} = {_show(value)}: {allowed}, not {_kind_of(value)}")
     if not value:
         raise ConfigError(f"{name} = []: the list of output times must not be empty")
-    times = []
     for item in value:
         if isinstance(item, bool) or not isinstance(item, (int, float)):
             raise ConfigError(f"{name}: output time {_show(item)} must be a number, "
                               f"not {_kind_of(item)}")
         if not math.isfinite(item):
             raise ConfigError(f"{name}: output time {_show(item)} must be finite")
-        times.append(float(item))
+    times = tuple(float(item) for item in value)
     for before, after in zip(times, times[1:]):
         if not after > before:
             raise ConfigError(f"{name}: the output times must be strictly increasing "
@@ -452,320 +176,661 @@ def _check_outputs(name: str, value: Any, field: _Field) -> int | list[float]:
     return times
 
 
-_CHECKERS = {"float": _check_float, "int": _check_int, "choice": _check_choice,
-             "outputs": _check_outputs}
+def _check_expression(name: str, value: Any, field: Field) -> str:
+    return compile_expression(value, key=name, variables=field.variables).text
 
 
-def _kind_of(value: Any) -> str:
-    if isinstance(value, bool):
-        return "a boolean"
-    if isinstance(value, str):
-        return "a string"
-    if isinstance(value, int):
-        return "an integer"
-    if isinstance(value, float):
-        return "a float"
-    if isinstance(value, list):
-        return "a list"
-    if isinstance(value, Mapping):
-        return "a table"
-    return type(value).__name__
+def _check_path(name: str, value: Any, field: Field) -> str:
+    """A non-empty path, made absolute against the current folder."""
+    if not isinstance(value, (str, os.PathLike)) or not os.fspath(value).strip():
+        raise ConfigError(f"{name} = {_show(value)}: must be a file path "
+                          f"(a non-empty string)")
+    return os.path.normpath(os.path.join(os.getcwd(),
+                                         os.path.expanduser(os.fspath(value))))
 
 
-def _section_table(raw: Mapping, section: str) -> Mapping:
-    table = raw.get(section, {})
-    if not isinstance(table, Mapping):
-        raise ConfigError(f"{section} = {_show(table)}: must be a table ([{section}]), "
-                          f"not {_kind_of(table)}")
-    return table
+def _check_text(name: str, value: Any, field: Field) -> str:
+    if not isinstance(value, str) or not value.strip():
+        raise ConfigError(f"{name} = {_show(value)}: must be a non-empty string")
+    if "\0" in value:   # a netCDF attribute would end there
+        raise ConfigError(f"{name} = {_show(value)}: must not contain NUL characters")
+    return value
 
 
-def _check_known(section: str, table: Mapping, allowed: tuple[str, ...]) -> None:
-    for key in table:
-        if key not in allowed:
-            raise ConfigError(f"unknown key '{section}.{key}' (allowed in [{section}]: "
-                              f"{', '.join(allowed)})")
+_CHECKERS: dict[str, Callable[[str, Any, Field], Any]] = {
+    "float": _check_float, "int": _check_int, "choice": _check_choice,
+    "outputs": _check_outputs, "expression": _check_expression, "path": _check_path,
+    "text": _check_text}
 
 
-def _validate(raw: Mapping, base_dir: str | os.PathLike | None = None) -> dict:
-    """Check ``raw`` (a parsed TOML document) and return the resolved config dict.
+# --------------------------------------------------------------------------------------
+# sections
+# --------------------------------------------------------------------------------------
+class Section:
+    """A config section: a frozen dataclass whose fields are declared with a :class:`Field`.
 
-    ``base_dir`` is where a relative ``initial.from`` path is taken from (the config
-    file's folder); ``None`` means the current directory.
+    Building one validates it: a value given is checked and kept in its final type (an
+    integer given for a number becomes a float), a value not given (``None``) takes its
+    default unless the other key of its pair was given, then :meth:`check` tests the rules
+    between keys. :meth:`from_table` builds one from a TOML table.
     """
-    if not isinstance(raw, Mapping):
-        raise ConfigError(f"config: must be a table of sections, not {_kind_of(raw)}")
-    for section in raw:
-        if section not in _SECTIONS:
-            raise ConfigError(f"unknown section '{section}' (allowed: "
-                              f"{', '.join(_SECTIONS)})")
-    data: dict[str, Any] = {"title": _validate_title(raw.get("title", _TITLE_DEFAULT))}
-    for section in _SECTIONS[1:]:
-        table = _section_table(raw, section)
-        mixture = data.get("model", {}).get("species") == 2
-        if section == "initial":
-            data[section] = (_validate_mixture_initial(table) if mixture
-                             else _validate_initial(table, base_dir))
-        elif section == "source":
-            data[section] = (_validate_mixture_source(table) if mixture
-                             else _validate_source(table))
-        else:
-            data[section] = _validate_section(section, table)
-    _check_consistency(data, raw)
-    _resolve_mixture(data, raw)
-    return data
+
+    NAME: ClassVar[str]
+    #: pairs of TOML keys of which at most one may be given: ``(a, b, why)``
+    PAIRS: ClassVar[tuple[tuple[str, str, str], ...]] = ()
+    #: TOML keys given instead of a field and converted into it:
+    #: ``{key: (attribute, Field, conversion)}``, each listed after its attribute
+    INSTEAD: ClassVar[dict[str, tuple[str, Field, Callable[[float], float]]]] = {}
+    #: the rules of :meth:`check`, in words (``docs/config.md``)
+    RULES: ClassVar[tuple[str, ...]] = ()
+
+    @classmethod
+    @functools.cache
+    def key_fields(cls) -> Mapping[str, Field]:
+        """``{TOML key: Field}`` of every key the section accepts, in order."""
+        keys = {}
+        for name, key, field, _ in _layout(cls):
+            keys[key] = field
+            keys.update((other, spec) for other, (attribute, spec, _) in cls.INSTEAD.items()
+                        if attribute == name)
+        return MappingProxyType(keys)
+
+    def __post_init__(self):
+        layout = _layout(type(self))
+        given = {key for name, key, _, _ in layout if getattr(self, name) is not None}
+        self._check_pairs(given)
+        for name, key, field, excludes in layout:
+            value = getattr(self, name)
+            if value is not None:
+                value = _CHECKERS[field.kind](f"{self.NAME}.{key}", value, field)
+            elif excludes & given:
+                continue                    # the other key of its pair was given
+            else:
+                value = field.default       # (valid: a test checks every default)
+            object.__setattr__(self, name, value)
+        self.check()
+
+    @classmethod
+    def _check_pairs(cls, given) -> None:
+        for a, b, why in cls.PAIRS:
+            if a in given and b in given:
+                raise ConfigError(f"{cls.NAME}.{a} and {cls.NAME}.{b}: give at most one of "
+                                  f"the two ({why})")
+
+    def check(self) -> None:
+        """The rules between this section's keys (:attr:`RULES`); none by default."""
+
+    @classmethod
+    def from_table(cls, table: Mapping, base_dir: str | os.PathLike | None = None):
+        """The section of a TOML table; a relative path is taken from ``base_dir`` (the
+        config file's folder; ``None``: the current folder)."""
+        if not isinstance(table, Mapping):
+            raise ConfigError(f"{cls.NAME} = {_show(table)}: must be a table "
+                              f"([{cls.NAME}]), not {_kind_of(table)}")
+        fields = cls.key_fields()
+        for key in table:
+            if key not in fields:
+                raise ConfigError(f"unknown key '{cls.NAME}.{key}' (allowed in "
+                                  f"[{cls.NAME}]: {', '.join(fields)})")
+        if not table:
+            return _default(cls)
+        cls._check_pairs(set(table))
+        names = {key: name for name, key, _, _ in _layout(cls)}
+        values = {}
+        for key, value in table.items():
+            field, dotted = fields[key], f"{cls.NAME}.{key}"
+            if value is None:           # not TOML, but a mapping may hold it: refused
+                _CHECKERS[field.kind](dotted, value, field)
+            if key in cls.INSTEAD:
+                name, _, convert = cls.INSTEAD[key]
+                values[name] = convert(_CHECKERS[field.kind](dotted, value, field))
+            elif field.kind == "path" and base_dir is not None and isinstance(
+                    value, (str, os.PathLike)) and os.fspath(value).strip():
+                values[names[key]] = os.path.join(base_dir, os.path.expanduser(value))
+            else:
+                values[names[key]] = value
+        return cls(**values)
+
+    def to_dict(self) -> dict:
+        """``{TOML key: value}`` of the keys that have a value (lists for tuples)."""
+        out = {}
+        for name, key, _, _ in _layout(type(self)):
+            value = getattr(self, name)
+            if value is not None:
+                out[key] = list(value) if isinstance(value, tuple) else value
+        return out
 
 
-def _validate_title(title: Any) -> str:
-    if not isinstance(title, str) or not title.strip():
-        raise ConfigError(f"title = {_show(title)}: must be a non-empty string")
-    if "\0" in title:   # a netCDF attribute would end there
-        raise ConfigError(f"title = {_show(title)}: must not contain NUL characters")
-    return title
+@functools.cache
+def _layout(cls: type[Section]) -> tuple[tuple[str, str, Field, frozenset[str]], ...]:
+    """``(attribute, TOML key, Field, the keys it excludes)`` of each dataclass field of a
+    section, in order."""
+    layout = []
+    for f in dataclasses.fields(cls):
+        key = f.metadata["key"] or f.name
+        pairs = [pair[:2] for pair in cls.PAIRS if key in pair[:2]]
+        layout.append((f.name, key, f.metadata["field"],
+                       frozenset(k for pair in pairs for k in pair) - {key}))
+    return tuple(layout)
 
 
-def _validate_section(section: str, table: Mapping) -> dict:
-    schema = _SCHEMA[section]
-    _check_known(section, table, tuple(schema))
-    resolved = {}
-    for key, field in schema.items():
-        name = f"{section}.{key}"
-        if key in table:
-            resolved[key] = _CHECKERS[field.kind](name, table[key], field)
-        elif field.default is not None:
-            resolved[key] = field.default
-    if section == "parameters":
-        _resolve_repose_angle(resolved)
-    return resolved
+@functools.cache
+def _default(cls: type[Section]) -> Section:
+    """The section of an empty table (immutable, so one for all)."""
+    return cls()
 
 
-def _resolve_repose_angle(parameters: dict) -> None:
-    """Keep only ``tan_theta_r``: ``repose_angle_deg`` (degrees) is converted."""
-    if "repose_angle_deg" not in parameters:
-        return
-    # the default tan_theta_r was filled in only if the user did not give it
-    angle = parameters.pop("repose_angle_deg")
-    parameters["tan_theta_r"] = math.tan(math.radians(angle))
+@dataclass(frozen=True)
+class GridSection(Section):
+    """``[grid]``: the uniform finite-volume grid of ``cells`` cells on ``[x_min, x_max]``."""
+
+    NAME = "grid"
+    #: cell widths the stencils can use: ``1 / dx**2`` finite and non-zero, and cells that
+    #: can be told apart from their position (``dx`` at least ``DX_RELATIVE |x|``)
+    DX_RANGE, DX_RELATIVE = (1e-100, 1e100), 1e-12
+    RULES = (f"`grid.x_max` > `grid.x_min`, and cells of a width the stencils can use: in "
+             f"[{DX_RANGE[0]:g}, {DX_RANGE[1]:g}] and at least {DX_RELATIVE:g} times |x|.",)
+
+    x_min: float = _number(0.0, "left end of the domain (the top of the pile)")
+    x_max: float = _number(10.0, "right end of the domain; the pile slopes down towards +x")
+    cells: int = _key("int", 400, "number of finite-volume cells", lower=3)
+
+    def check(self) -> None:
+        if not self.x_max > self.x_min:
+            raise ConfigError(f"grid.x_max = {self.x_max!r}: must be greater than "
+                              f"grid.x_min = {self.x_min!r}")
+        dx = (self.x_max - self.x_min) / self.cells     # inf when the width overflows
+        (low, high), scale = self.DX_RANGE, max(abs(self.x_min), abs(self.x_max))
+        if not (low <= dx <= high and dx >= self.DX_RELATIVE * scale):
+            raise ConfigError(
+                f"grid.x_min = {self.x_min!r}, grid.x_max = {self.x_max!r}, grid.cells = "
+                f"{self.cells}: cells of width {dx:.3g}; the width must be in "
+                f"[{low:g}, {high:g}] and at least {self.DX_RELATIVE:g} times |x|")
 
 
-def _validate_expression(name: str, value: Any, variables: tuple[str, ...]) -> str:
-    expression = compile_expression(value, key=name, variables=variables)
-    return expression.text
+@dataclass(frozen=True)
+class ModelSection(Section):
+    """``[model]``: which equations: the rolling equation, the exchange and velocity laws."""
+
+    NAME = "model"
+    RULES = ("`model.species = 2` (a mixture): `model.exchange = \"capture\"` (its default "
+             "there), `model.rolling` `conservative` or `makse` (`makse` with `velocity = "
+             "\"constant\"`); `makse` and `capture` only with `species = 2`.",)
+
+    species: int = _key("int", 1, "kinds of grain: 1, or 2 for a mixture (R1, R2, S1, S2, "
+                        "phi; docs/model.md, Mixtures)", lower=1, upper=2)
+    rolling: str = _choice("conservative", ("conservative", "bcre", "makse"), "rolling "
+                           "equation: mass-conserving (eq. MC), the original BCRE one (eq. "
+                           "B1), or for a mixture eq. Mak (makse: a constant speed per "
+                           "species)")
+    exchange: str = _choice("alamino-prado", ("bcre", "boutreux", "alamino-prado",
+                                              "thermodynamic", "capture"),
+                            "exchange law dS/dt (eqs. EE, MV2, FV, EE2); capture: the "
+                            "two-species law, the default with species = 2")
+    velocity: str = _choice("constant", ("constant", "gradient", "slope", "equivalent"),
+                            "velocity law of the rolling phase (constant, eq. IS1, eq. velo, "
+                            "the equivalent velocity of section 5)")
+
+    def __post_init__(self):
+        if self.species == 2 and self.exchange is None:     # the mixture's own default
+            object.__setattr__(self, "exchange", "capture")
+        super().__post_init__()
+
+    def check(self) -> None:
+        if self.species == 1:
+            for key, value in (("rolling", "makse"), ("exchange", "capture")):
+                if getattr(self, key) == value:
+                    raise ConfigError(f"model.{key} = '{value}': only with model.species = "
+                                      f"2 (a mixture; model.species is 1)")
+            return
+        if self.exchange != "capture":
+            raise ConfigError(f"model.exchange = '{self.exchange}': model.species = 2 needs "
+                              f"'capture' (the two-species law)")
+        if self.rolling == "bcre":
+            raise ConfigError("model.rolling = 'bcre': not with model.species = 2 (use "
+                              "'conservative' or 'makse')")
+        if self.rolling == "makse" and self.velocity != "constant":
+            raise ConfigError(f"model.velocity = '{self.velocity}': model.rolling = 'makse' "
+                              f"has the constant speeds v_1, v_2 of eq. Mak; use velocity = "
+                              f"'constant'")
 
 
-def _only_for_mixtures(section: str, table: Mapping, keys: tuple[str, ...]) -> None:
-    for key in table:
-        if key in keys:
-            raise ConfigError(f"{section}.{key}: only with model.species = 2 (a mixture; "
-                              f"model.species is 1)")
+@dataclass(frozen=True)
+class ParametersSection(Section):
+    """``[parameters]``: the physical parameters (the names of
+    :class:`bcre_mol.parameters.Parameters`); ``repose_angle_deg`` may be given instead of
+    ``tan_theta_r`` and is kept as its tangent."""
+
+    NAME = "parameters"
+    PAIRS = (("tan_theta_r", "repose_angle_deg",
+              "the tangent of the angle of repose or the angle in degrees"),)
+    INSTEAD = {"repose_angle_deg": ("tan_theta_r", Field(
+        "float", None, lower=0.0, upper=90.0, upper_open=True,
+        doc="angle of repose in degrees, instead of tan_theta_r (give one of the two)"),
+        lambda degrees: math.tan(math.radians(degrees)))}
+
+    gamma: float = _number(1.0, "exchange rate gamma", **_NONNEGATIVE)
+    kappa: float = _number(0.0, "curvature coefficient kappa of the exchange", **_NONNEGATIVE)
+    xi: float = _number(0.1, "shielding thickness xi' of c(R) = R xi' / (R + xi') (boutreux, "
+                             "alamino-prado, equivalent)", **_POSITIVE)
+    rho_s: float = _number(1.0, "static density: h = S / rho_s (eq. Sfim)", **_POSITIVE)
+    rho_r: float = _number(1.0, "rolling density: r = R / rho_r (eq. Rfim)", **_POSITIVE)
+    tan_theta_r: float = _number(0.5, "tangent of the angle of repose", **_NONNEGATIVE)
+    diffusion: float = _number(0.0, "diffusion D of the rolling phase (model.rolling = 'bcre' "
+                                    "only)", **_NONNEGATIVE)
+    v: float = _number(1.0, "velocity of the constant law (positive: downhill)")
+    alpha: float = _number(0.0, "gradient and slope laws: v = alpha dR/dx + beta R + delta; "
+                                "alpha > 0 would be backward diffusion", upper=0.0,
+                           why=" (with v = alpha dR/dx the rolling equation gets -alpha R "
+                               "d2R/dx2: backward diffusion, ill-posed, for alpha > 0)")
+    beta: float = _number(0.0, "gradient and slope laws: coefficient of R in v")
+    delta: float = _number(1.0, "gradient and slope laws: constant part of v")
+    v_s: float = _number(0.1, "slope law: velocity where dh/dx > 0 (up a barrier)")
+    slope_switch_width: float = _number(0.0, "slope law: width in dh/dx of a smoothed switch "
+                                             "between the two branches (0: the sharp switch)",
+                                        **_NONNEGATIVE)
+    beta_e: float = _number(1.0, "thermodynamic exchange coefficient: dS/dt = -beta_e v R "
+                                 "(> 0 with the equivalent velocity)", **_NONNEGATIVE)
+    # a mixture's (model.species = 2); absent: the defaults of MIXTURE_DEFAULTS
+    repose_11: float | None = _number(None, "species = 2: repose angle (degrees) of rolling "
+                                      "species 1 on static species 1; default the angle of "
+                                      "tan_theta_r", **_ANGLE)
+    repose_12: float | None = _number(None, "species = 2: repose angle (degrees) of rolling "
+                                      "species 1 on static species 2; default as repose_11",
+                                      **_ANGLE)
+    repose_21: float | None = _number(None, "species = 2: repose angle (degrees) of rolling "
+                                      "species 2 on static species 1; default as repose_11",
+                                      **_ANGLE)
+    repose_22: float | None = _number(None, "species = 2: repose angle (degrees) of rolling "
+                                      "species 2 on static species 2; default as repose_11",
+                                      **_ANGLE)
+    active_layer: float | None = _number(None, "species = 2: mass per length L_a of the "
+                                         "static surface layer whose composition is phi "
+                                         "(default 0.01)", **_POSITIVE)
+    switch_width: float | None = _number(None, "species = 2: width eps (a slope) of the "
+                                         "smoothed switch p(z) = (z + sqrt(z^2 + eps^2)) / 2 "
+                                         "of the capture law (default 0.001)", **_POSITIVE)
+    v_1: float | None = _number(None, "species = 2, rolling = 'makse': speed of species 1 "
+                                "(default v)")
+    v_2: float | None = _number(None, "species = 2, rolling = 'makse': speed of species 2 "
+                                "(default v)")
+
+    #: the defaults of the mixture's keys that are absent (the angles: that of tan_theta_r;
+    #: v_1, v_2: v)
+    MIXTURE_DEFAULTS: ClassVar[dict[str, float]] = {"active_layer": 0.01,
+                                                    "switch_width": 1e-3}
 
 
-def _validate_initial(table: Mapping, base_dir) -> dict:
-    _only_for_mixtures("initial", table, ("R1", "R2", "S1", "S2", "phi"))
-    _check_known("initial", table, _INITIAL_KEYS)
-    if "from" in table:
-        for key in ("S", "h", "R", "r"):
-            if key in table:
-                raise ConfigError(f"initial.from cannot be combined with initial.{key}: "
-                                  f"a restart takes R and S from the file")
-        path = table["from"]
-        if not isinstance(path, (str, os.PathLike)) or not os.fspath(path).strip():
-            raise ConfigError(f"initial.from = {_show(path)}: must be a file path "
-                              f"(a non-empty string)")
-        path = os.fspath(path)
-        base = os.fspath(base_dir) if base_dir is not None else os.getcwd()
-        return {"from": os.path.normpath(os.path.join(base, os.path.expanduser(path)))}
-    resolved = {}
-    for pair in _INITIAL_PAIRS:
-        given = [key for key in pair if key in table]
-        if len(given) > 1:
-            raise ConfigError(f"initial.{pair[0]} and initial.{pair[1]}: give at most one "
-                              f"of the two (mass per length {pair[0]} or height {pair[1]})")
-        key = given[0] if given else pair[0]
-        value = table[key] if given else _INITIAL_DEFAULTS[key]
-        resolved[key] = _validate_expression(f"initial.{key}", value, ("x",))
-    return resolved
+@dataclass(frozen=True)
+class BoundarySection(Section):
+    """``[boundary]``: the boundary conditions of the rolling and of the static phase."""
+
+    NAME = "boundary"
+    RULES = ("`boundary.left = \"periodic\"` if and only if `boundary.right = \"periodic\"` "
+             "(then both phases are periodic and `static_*` are not used).",
+             "`boundary.inflow_flux` != 0 only with `boundary.left = \"inflow\"`.")
+
+    left: str = _choice("wall", ("wall", "inflow", "periodic"),
+                        "rolling phase at x_min: no flux, a prescribed inflow, or periodic")
+    right: str = _choice("outflow", ("outflow", "wall", "periodic"),
+                         "rolling phase at x_max: grains leave freely, no flux, or periodic")
+    inflow_flux: float = _number(0.0, "mass flux entering at x_min (boundary.left = 'inflow')",
+                                 **_NONNEGATIVE)
+    static_left: str = _choice("free", ("free", "fixed"), "static phase at x_min: zero "
+                               "curvature, or the face value held at static_left_value")
+    static_right: str = _choice("free", ("free", "fixed"), "static phase at x_max: zero "
+                                "curvature, or the face value held at static_right_value")
+    static_left_value: float = _number(0.0, "S at the left face when static_left = 'fixed'")
+    static_right_value: float = _number(0.0, "S at the right face when static_right = 'fixed' "
+                                             "(0: the edge of a table)")
+    inflow_fraction: float | None = _number(None, "species = 2: fraction of species 1 in the "
+                                            "inflow (default 0.5)", lower=0.0, upper=1.0)
+
+    def check(self) -> None:
+        if (self.left == "periodic") != (self.right == "periodic"):
+            raise ConfigError(f"boundary.left = '{self.left}', boundary.right = "
+                              f"'{self.right}': periodic on one side needs periodic on the "
+                              f"other (set both to 'periodic' or neither)")
+        if self.inflow_flux != 0.0 and self.left != "inflow":
+            raise ConfigError(f"boundary.inflow_flux = {self.inflow_flux!r}: only used with "
+                              f"boundary.left = 'inflow' (boundary.left is '{self.left}')")
 
 
-def _validate_source(table: Mapping) -> dict:
-    _only_for_mixtures("source", table, _MIXTURE_SOURCE_KEYS)
-    _check_known("source", table, _SOURCE_KEYS)
-    return {key: _validate_expression(f"source.{key}", table[key], ("x", "t"))
-            for key in _SOURCE_KEYS if key in table}
+@dataclass(frozen=True)
+class InitialSection(Section):
+    """``[initial]``: the initial state, as expressions of ``x`` (one of ``S`` / ``h`` and
+    one of ``R`` / ``r``; a pair not given takes the default of its first), or a restart
+    from the last time of a result file (TOML key ``from``, attribute ``restart``)."""
+
+    NAME = "initial"
+    PAIRS = (("S", "h", "mass per length S or height h"),
+             ("R", "r", "mass per length R or height r"),
+             *(("from", key, "a restart takes R and S from the file") for key in "ShRr"),
+             *((a, b, "a mixture's static phase as S1 and S2, or S and phi")
+               for a in ("S", "h") for b in ("S1", "S2")),
+             *((a, b, "a mixture rolls as R1 and R2") for a in ("R", "r")
+               for b in ("R1", "R2")))
+    #: a mixture's initial keys, and the defaults it takes for those not given
+    MIXTURE_KEYS = ("R1", "R2", "S1", "S2", "S", "h", "phi")
+    MIXTURE_DEFAULTS = {"R1": "0.15 * exp(-((x - 2) / 0.3)**2)",
+                        "R2": "0.15 * exp(-((x - 2) / 0.3)**2)", "phi": "0.5"}
+
+    S: str | None = _key("expression", "0.55 * (10 - x)", "initial static phase, mass per "
+                         "length (or give initial.h)", variables=("x",))
+    h: str | None = _key("expression", None, "initial static height, S = rho_s h",
+                         variables=("x",))
+    R: str | None = _key("expression", "0.3 * exp(-((x - 2) / 0.3)**2)", "initial rolling "
+                         "phase, mass per length, >= 0 (or give initial.r)", variables=("x",))
+    r: str | None = _key("expression", None, "initial rolling height, R = rho_r r, >= 0",
+                         variables=("x",))
+    restart: str | None = _key("path", None, "restart: R, S and the start time from the last "
+                               "time of a bcre-mol output file on the same grid, instead of "
+                               "the expressions; relative to the config file's folder",
+                               toml="from")
+    R1: str | None = _key("expression", None, "species = 2: initial rolling mass of species "
+                          "1, >= 0 (default half the default R)", variables=("x",))
+    R2: str | None = _key("expression", None, "species = 2: initial rolling mass of species "
+                          "2, >= 0 (default half the default R)", variables=("x",))
+    S1: str | None = _key("expression", None, "species = 2: initial static mass of species 1 "
+                          "(with S2; or give S and phi)", variables=("x",))
+    S2: str | None = _key("expression", None, "species = 2: initial static mass of species 2 "
+                          "(with S1)", variables=("x",))
+    phi: str | None = _key("expression", None, "species = 2: fraction of species 1 in the "
+                           "static surface layer, in [0, 1]; with S also that of the whole "
+                           "static phase (default 0.5)", variables=("x",))
+
+    def check(self) -> None:
+        if (self.S1 is None) != (self.S2 is None):
+            raise ConfigError("initial.S1 and initial.S2: give both (or initial.S and phi)")
+
+    @classmethod
+    def mixture_table(cls, table: Mapping) -> dict:
+        """The ``[initial]`` table of a mixture: its keys only (``R``, ``r`` and ``from``
+        are refused), the defaults of :attr:`MIXTURE_DEFAULTS` added."""
+        if not isinstance(table, Mapping):
+            return table                        # refused by from_table
+        for key in table:
+            if key in cls.key_fields() and key not in cls.MIXTURE_KEYS:
+                raise ConfigError(f"initial.{key}: not with model.species = 2 (a mixture "
+                                  f"starts from initial.R1, R2, S1, S2 or S, and phi)")
+        return {**cls.MIXTURE_DEFAULTS, **table}
 
 
-#: the rules of :func:`_check_consistency`, for the reference
-_RULES = (
-    "`parameters.tan_theta_r` and `parameters.repose_angle_deg`: one of the two, not both.",
-    "`grid.x_max` > `grid.x_min`.",
-    "`parameters.diffusion` != 0 only with `model.rolling = \"bcre\"`.",
-    "`parameters.beta_e` > 0 with `model.velocity = \"equivalent\"`.",
-    "`boundary.left = \"periodic\"` if and only if `boundary.right = \"periodic\"` "
-    "(then both phases are periodic and `static_*` are not used).",
-    "`boundary.inflow_flux` != 0 only with `boundary.left = \"inflow\"`.",
-    "`time.outputs` as a list: its last time <= `time.t_end`; the start time and `t_end` "
-    "are added when missing.",
-    "`time.t_end` after the start time (0, or the last time of `initial.from`).",
-    "`model.species = 2` (a mixture): `model.exchange = \"capture\"` (its default there), "
-    "`model.rolling` `conservative` or `makse` (`makse` with `velocity = \"constant\"`), "
-    "`[initial]` `R1`, `R2` and `S1`, `S2` or `S`, and `phi`; `[source]` `R1`, `R2`; "
-    "`parameters.v_1`, `v_2` only with `makse`. The mixture's keys (`repose_11` ... "
-    "`repose_22`, `active_layer`, `switch_width`, `v_1`, `v_2`, `inflow_fraction`, "
-    "`makse`, `capture`) are refused with `species = 1`, the single-species `[initial]` "
-    "and `[source]` keys with `species = 2`.",
-)
+@dataclass(frozen=True)
+class SourceSection(Section):
+    """``[source]``: optional mass sources, expressions of ``x`` and ``t``."""
+
+    NAME = "source"
+
+    R: str | None = _key("expression", None, "mass source of the rolling phase (per length "
+                         "and time)", variables=("x", "t"))
+    S: str | None = _key("expression", None, "mass source of the static phase (per length "
+                         "and time)", variables=("x", "t"))
+    R1: str | None = _key("expression", None, "species = 2: mass source of rolling species 1 "
+                          "(per length and time)", variables=("x", "t"))
+    R2: str | None = _key("expression", None, "species = 2: mass source of rolling species 2 "
+                          "(per length and time)", variables=("x", "t"))
 
 
-def _check_consistency(data: dict, raw: Mapping) -> None:
-    """The rules that tie keys together."""
-    grid, model, parameters = data["grid"], data["model"], data["parameters"]
-    boundary, time = data["boundary"], data["time"]
-    given = _section_table(raw, "parameters")
-    if "tan_theta_r" in given and "repose_angle_deg" in given:
-        raise ConfigError("parameters.tan_theta_r and parameters.repose_angle_deg: give "
-                          "one of the two, not both")
-    if not grid["x_max"] > grid["x_min"]:
-        raise ConfigError(f"grid.x_max = {grid['x_max']!r}: must be greater than "
-                          f"grid.x_min = {grid['x_min']!r}")
-    _check_cell_width(grid)
-    if model["rolling"] != "bcre" and parameters["diffusion"] != 0.0:
-        raise ConfigError(f"parameters.diffusion = {parameters['diffusion']!r}: only used "
-                          f"by model.rolling = 'bcre' (model.rolling is "
-                          f"'{model['rolling']}'); set it to 0 or use rolling = 'bcre'")
-    if model["velocity"] == "equivalent" and parameters["beta_e"] == 0.0:
-        raise ConfigError("parameters.beta_e = 0.0: must be > 0 with model.velocity = "
-                          "'equivalent' (v = -(xi / beta_e) / (R + xi) [...])")
-    if (boundary["left"] == "periodic") != (boundary["right"] == "periodic"):
-        raise ConfigError(f"boundary.left = '{boundary['left']}', boundary.right = "
-                          f"'{boundary['right']}': periodic on one side needs periodic "
-                          f"on the other (set both to 'periodic' or neither)")
-    if boundary["inflow_flux"] != 0.0 and boundary["left"] != "inflow":
-        raise ConfigError(f"boundary.inflow_flux = {boundary['inflow_flux']!r}: only used "
-                          f"with boundary.left = 'inflow' (boundary.left is "
-                          f"'{boundary['left']}')")
-    solver = data["solver"]
-    top = 5 if solver["method"] == "bdf" else 12
-    if "max_order" in solver and solver["max_order"] > top:
-        raise ConfigError(f"solver.max_order = {solver['max_order']}: must be an integer in "
-                          f"[1, {top}] for solver.method = '{solver['method']}'")
-    outputs = time["outputs"]
-    if isinstance(outputs, list) and outputs[-1] > time["t_end"]:
-        raise ConfigError(f"time.outputs: output time {outputs[-1]!r} is after "
-                          f"time.t_end = {time['t_end']!r}")
+@dataclass(frozen=True)
+class TimeSection(Section):
+    """``[time]``: the end time and the output times."""
+
+    NAME = "time"
+    RULES = ("`time.outputs` as a list: its last time <= `time.t_end`; the start time and "
+             "`t_end` are added when missing.",
+             "`time.t_end` after the start time (0, or the last time of `initial.from`).")
+
+    t_end: float = _number(5.0, "end time (absolute: with initial.from the run starts at the "
+                                "file's last time)", **_POSITIVE)
+    outputs: int | tuple[float, ...] = _key("outputs", 51, "number of evenly spaced output "
+                                            "times from the start to t_end, or a list of "
+                                            "times")
+
+    def check(self) -> None:
+        if isinstance(self.outputs, tuple) and self.outputs[-1] > self.t_end:
+            raise ConfigError(f"time.outputs: output time {self.outputs[-1]!r} is after "
+                              f"time.t_end = {self.t_end!r}")
 
 
-def _validate_mixture_initial(table: Mapping) -> dict:
-    """``[initial]`` of a mixture: ``R1``, ``R2``, then ``S1`` and ``S2`` or ``S``, and
-    ``phi`` (defaults :data:`_MIXTURE_INITIAL_DEFAULTS`)."""
-    for key in table:
-        if key in _INITIAL_KEYS and key not in _MIXTURE_INITIAL_KEYS:
-            raise ConfigError(f"initial.{key}: not with model.species = 2 (a mixture "
-                              f"starts from initial.R1, R2, S1, S2 or S, phi)")
-    _check_known("initial", table, _MIXTURE_INITIAL_KEYS)
-    if ("S1" in table) != ("S2" in table):
-        raise ConfigError("initial.S1 and initial.S2: give both (or initial.S and phi)")
-    if "S1" in table and "S" in table:
-        raise ConfigError("initial.S with initial.S1, S2: give S1 and S2, or S and phi")
-    keys = ["R1", "R2"] + (["S1", "S2"] if "S1" in table else ["S"]) + ["phi"]
-    return {key: _validate_expression(f"initial.{key}",
-                                      table.get(key, _MIXTURE_INITIAL_DEFAULTS.get(key)),
-                                      ("x",))
-            for key in keys}
+@dataclass(frozen=True)
+class NumericsSection(Section):
+    """``[numerics]``: the spatial discretisation of the rolling flux and the exchange."""
+
+    NAME = "numerics"
+
+    advection: str = _choice("muscl", ("upwind1", "muscl", "central"), "face states of the "
+                             "rolling flux: first-order upwind, limited linear reconstruction "
+                             "(second order) or the face mean (central, second order, no "
+                             "upwinding)")
+    limiter: str = _choice("vanalbada", ("minmod", "vanleer", "mc", "superbee", "vanalbada"),
+                           "slope limiter of muscl: smooth (vanalbada: differentiable "
+                           "everywhere, positivity-capped) or TVD (minmod, vanleer, mc, "
+                           "superbee: kinks at extrema)")
+    slope: str = _choice("upwind", ("upwind", "central"), "dS/dx inside the exchange: upwind "
+                         "(Godunov form of |dS/dx|) or central")
 
 
-def _validate_mixture_source(table: Mapping) -> dict:
-    for key in table:
-        if key in _SOURCE_KEYS:
-            raise ConfigError(f"source.{key}: not with model.species = 2 (a mixture has "
-                              f"the sources source.R1, source.R2)")
-    _check_known("source", table, _MIXTURE_SOURCE_KEYS)
-    return {key: _validate_expression(f"source.{key}", table[key], ("x", "t"))
-            for key in _MIXTURE_SOURCE_KEYS if key in table}
+@dataclass(frozen=True)
+class SolverSection(Section):
+    """``[solver]``: CVODE's tolerances, method and linear solver."""
+
+    NAME = "solver"
+    MAX_ORDERS = {"bdf": 5, "adams": 12}        # the highest order of each method
+    RULES = ("`solver.max_order` <= 5 with `solver.method = \"bdf\"`, <= 12 with `\"adams\"`.",)
+
+    rtol: float = _number(1e-6, "relative tolerance of CVODE", lower=0.0, lower_open=True,
+                          upper=1.0, upper_open=True)
+    atol: float = _number(1e-9, "absolute tolerance of CVODE", **_POSITIVE)
+    linear_solver: str = _choice("auto", ("auto", "band", "sparse", "gmres"), "linear solver "
+                                 "of the Newton iteration (auto: band, or gmres for periodic "
+                                 "grids)")
+    jacobian: str = _choice("analytic", ("analytic", "fd"), "analytic: the exact Jacobian for "
+                            "sparse and as gmres' preconditioner; fd: difference quotients "
+                            "(gmres without preconditioner); band always uses difference "
+                            "quotients")
+    max_steps: int = _key("int", 1_000_000, "most CVODE steps before the run is stopped as "
+                          "failed", lower=1)
+    method: str = _choice("bdf", ("bdf", "adams"),
+                          "CVODE's linear multistep method: BDF (stiff) or Adams")
+    max_order: int | None = _key("int", None, "highest order of the method (BDF 1..5, Adams "
+                                 "1..12); chosen automatically when absent", lower=1)
+
+    def check(self) -> None:
+        top = self.MAX_ORDERS[self.method]
+        if self.max_order is not None and self.max_order > top:
+            raise ConfigError(f"solver.max_order = {self.max_order}: must be an integer in "
+                              f"[1, {top}] for solver.method = '{self.method}'")
 
 
-def _resolve_mixture(data: dict, raw: Mapping) -> None:
-    """The rules of a mixture (``model.species = 2``) and its defaults: the keys of a
-    mixture are refused with one species and the single-species ones with two; the
-    exchange defaults to ``capture``, the angles to the repose angle of
-    ``tan_theta_r``, ``v_1``, ``v_2`` to ``v``."""
-    model, parameters, boundary = data["model"], data["parameters"], data["boundary"]
-    given_model = _section_table(raw, "model")
-    if model["species"] == 1:
-        for section, keys in _MIXTURE_ONLY.items():
-            for key in keys:
-                if key in data[section]:
-                    raise ConfigError(f"{section}.{key}: only with model.species = 2 (a "
-                                      f"mixture; model.species is 1)")
-        for key, value in (("rolling", "makse"), ("exchange", "capture")):
-            if model[key] == value:
-                raise ConfigError(f"model.{key} = '{value}': only with model.species = 2 "
-                                  f"(a mixture; model.species is 1)")
-        return
-    if "exchange" not in given_model:
-        model["exchange"] = "capture"
-    if model["exchange"] != "capture":
-        raise ConfigError(f"model.exchange = '{model['exchange']}': model.species = 2 "
-                          f"needs 'capture' (the two-species law)")
-    if model["rolling"] == "bcre":
-        raise ConfigError("model.rolling = 'bcre': not with model.species = 2 (use "
-                          "'conservative' or 'makse')")
-    if model["rolling"] != "makse":
-        for key in ("v_1", "v_2"):
-            if key in parameters:
-                raise ConfigError(f"parameters.{key}: only with model.rolling = 'makse' "
-                                  f"(model.rolling is '{model['rolling']}'; the "
-                                  f"conservative mixture has one velocity)")
-    elif model["velocity"] != "constant":
-        raise ConfigError(f"model.velocity = '{model['velocity']}': model.rolling = "
-                          f"'makse' has constant speeds v_1, v_2 (eq. Mak); use velocity "
-                          f"= 'constant'")
-    for section, defaults in _MIXTURE_DEFAULTS.items():
-        for key, value in defaults.items():
-            data[section].setdefault(key, value)
-    angle = math.degrees(math.atan(parameters["tan_theta_r"]))
-    for a in (1, 2):
-        for b in (1, 2):
-            parameters.setdefault(f"repose_{a}{b}", angle)
-    if model["rolling"] == "makse":
-        parameters.setdefault("v_1", parameters["v"])
-        parameters.setdefault("v_2", parameters["v"])
+#: the sections in the order of a written config: ``{name: section class}``
+SECTIONS: Mapping[str, type[Section]] = MappingProxyType({cls.NAME: cls for cls in (
+    GridSection, ModelSection, ParametersSection, BoundarySection, InitialSection,
+    SourceSection, TimeSection, NumericsSection, SolverSection)})
 
 
-#: cell widths the stencils can use: ``1 / dx**2`` finite and non-zero, and cells that
-#: can be told apart from their position (``dx`` at least ``1e-12 |x|``)
-_DX_RANGE, _DX_RELATIVE = (1e-100, 1e100), 1e-12
+def _document(cls: type[Section]) -> None:
+    """Add each attribute and its meaning to a section's docstring (for ``help()``)."""
+    cls.__doc__ = inspect.cleandoc(cls.__doc__) + "\n\nAttributes:\n\n" + "\n".join(
+        f"- ``{name}``{'' if key == name else f' (TOML key ``{key}``)'}: {field.doc}"
+        for name, key, field, _ in _layout(cls))
 
 
-def _check_cell_width(grid: dict) -> None:
-    x_min, x_max, cells = grid["x_min"], grid["x_max"], grid["cells"]
-    dx = (x_max - x_min) / cells     # inf when the width overflows
-    scale = max(abs(x_min), abs(x_max))
-    if not (_DX_RANGE[0] <= dx <= _DX_RANGE[1] and dx >= _DX_RELATIVE * scale):
-        raise ConfigError(
-            f"grid.x_min = {x_min!r}, grid.x_max = {x_max!r}, grid.cells = {cells}: cells "
-            f"of width {dx:.3g}; the width must be in [{_DX_RANGE[0]:g}, {_DX_RANGE[1]:g}] "
-            f"and at least {_DX_RELATIVE:g} times |x|")
+for _section in SECTIONS.values():
+    _document(_section)
+del _section
+
+#: the top-level key ``title``
+TITLE = Field("text", "avalanche on a heap", doc="name of the run, stored in the output")
+#: every key of every section: ``{section: {TOML key: Field}}``
+FIELDS: Mapping[str, Mapping[str, Field]] = MappingProxyType(
+    {name: cls.key_fields() for name, cls in SECTIONS.items()})
+
+
+# --------------------------------------------------------------------------------------
+# the Config object
+# --------------------------------------------------------------------------------------
+@dataclass(frozen=True, init=False)
+class Config:
+    """A validated, fully resolved config: ``title`` and one attribute per section.
+
+    ``Config(data)`` validates ``data``, a mapping like a parsed TOML document (``{}``: the
+    defaults); a relative ``initial.from`` is taken from ``base_dir`` (default: the current
+    folder). Use :func:`load_config` to read files, TOML text or bundled examples.
+    ``cfg["grid"]`` is a read-only mapping of a section (TOML keys), ``cfg["title"]`` the
+    title.
+    """
+
+    title: str
+    grid: GridSection
+    model: ModelSection
+    parameters: ParametersSection
+    boundary: BoundarySection
+    initial: InitialSection
+    source: SourceSection
+    time: TimeSection
+    numerics: NumericsSection
+    solver: SolverSection
+
+    RULES: ClassVar[tuple[str, ...]] = (
+        "`parameters.diffusion` != 0 only with `model.rolling = \"bcre\"`.",
+        "`parameters.beta_e` > 0 with `model.velocity = \"equivalent\"`.",
+        "The mixture's keys (`parameters.repose_11` ... `repose_22`, `active_layer`, "
+        "`switch_width`, `v_1`, `v_2`, `boundary.inflow_fraction`, `initial.R1`, `R2`, `S1`, "
+        "`S2`, `phi`, `source.R1`, `R2`) only with `model.species = 2`; with it `initial.R`, "
+        "`r`, `from` and `source.R`, `S` are refused, and `v_1`, `v_2` need "
+        "`model.rolling = \"makse\"`.")
+    #: the keys of a mixture, by section (absent unless given, see RULES)
+    MIXTURE_KEYS: ClassVar[dict[str, tuple[str, ...]]] = {
+        "parameters": ("repose_11", "repose_12", "repose_21", "repose_22", "active_layer",
+                       "switch_width", "v_1", "v_2"),
+        "boundary": ("inflow_fraction",),
+        "initial": ("R1", "R2", "S1", "S2", "phi"),
+        "source": ("R1", "R2")}
+
+    def __init__(self, data: Mapping | None = None, base_dir: str | os.PathLike | None = None):
+        data = {} if data is None else data
+        if not isinstance(data, Mapping):
+            raise ConfigError(f"config: must be a table of sections, not {_kind_of(data)}")
+        for name in data:
+            if name != "title" and name not in SECTIONS:
+                raise ConfigError(f"unknown section '{name}' (allowed: title, "
+                                  f"{', '.join(SECTIONS)})")
+        object.__setattr__(self, "title", _check_text("title", data["title"], TITLE)
+                           if "title" in data else TITLE.default)
+        for name, cls in SECTIONS.items():
+            table = data.get(name, {})
+            if name == "initial" and self.model.species == 2:
+                table = InitialSection.mixture_table(table)
+            object.__setattr__(self, name, cls.from_table(table, base_dir))
+        self.check()
+
+    def check(self) -> None:
+        """The rules between sections (:attr:`RULES`)."""
+        model, parameters = self.model, self.parameters
+        if model.rolling != "bcre" and parameters.diffusion != 0.0:
+            raise ConfigError(f"parameters.diffusion = {parameters.diffusion!r}: only used "
+                              f"by model.rolling = 'bcre' (model.rolling is "
+                              f"'{model.rolling}'); set it to 0 or use rolling = 'bcre'")
+        if model.velocity == "equivalent" and parameters.beta_e == 0.0:
+            raise ConfigError("parameters.beta_e = 0.0: must be > 0 with model.velocity = "
+                              "'equivalent' (v = -(xi / beta_e) / (R + xi) [...])")
+        self._check_species()
+
+    def _check_species(self) -> None:
+        """The mixture's keys with one species, and one species' keys with a mixture."""
+        if self.model.species == 1:
+            for section, keys in self.MIXTURE_KEYS.items():
+                for key in keys:
+                    if getattr(getattr(self, section), key) is not None:
+                        raise ConfigError(f"{section}.{key}: only with model.species = 2 "
+                                          f"(a mixture; model.species is 1)")
+            return
+        for key in ("R", "S"):
+            if getattr(self.source, key) is not None:
+                raise ConfigError(f"source.{key}: not with model.species = 2 (a mixture "
+                                  f"has the sources source.R1, source.R2)")
+        if self.model.rolling != "makse":
+            for key in ("v_1", "v_2"):
+                if getattr(self.parameters, key) is not None:
+                    raise ConfigError(f"parameters.{key}: only with model.rolling = 'makse' "
+                                      f"(model.rolling is '{self.model.rolling}'; the "
+                                      f"conservative mixture has one velocity)")
+
+    def __getitem__(self, section: str):
+        """A section as a read-only mapping of its TOML keys (``"title"``: the string)."""
+        if section not in ("title", *SECTIONS):
+            raise KeyError(section)
+        return self.title if section == "title" else MappingProxyType(
+            getattr(self, section).to_dict())
+
+    def get(self, dotted: str, default: Any = None) -> Any:
+        """The value at a dotted TOML key such as ``"parameters.gamma"``, or ``default``."""
+        value: Any = self.to_dict()
+        for part in dotted.split("."):
+            if not isinstance(value, dict) or part not in value:
+                return default
+            value = value[part]
+        return value
+
+    def with_overrides(self, overrides: Mapping[str, Any]) -> "Config":
+        """A new config with dotted keys replaced, validated again.
+
+        Giving one key of an exclusive pair removes the other: ``repose_angle_deg``
+        replaces ``tan_theta_r`` (and back), ``initial.h`` replaces ``initial.S``,
+        ``initial.r`` replaces ``initial.R``, ``initial.from`` replaces the initial
+        expressions and an expression replaces ``initial.from``.
+        """
+        data, keys = self.to_dict(), {}
+        for dotted in overrides:
+            if not isinstance(dotted, str):
+                raise ConfigError(f"override key {dotted!r}: must be a dotted string")
+            section, *key = dotted.split(".")
+            keys[dotted] = (section, *key)
+            if keys[dotted] != ("title",) and not (len(key) == 1 and section and key[0]):
+                raise ConfigError(f"unknown key '{dotted}': expected 'section.key' or 'title'")
+            if key and section not in SECTIONS:
+                raise ConfigError(f"unknown section '{section}' in '{dotted}' (allowed: title, "
+                                  f"{', '.join(SECTIONS)})")
+        given = set(keys.values())
+        for section, *key in given:
+            for pair in SECTIONS[section].PAIRS if key else ():
+                for other in pair[:2] if key[0] in pair[:2] else ():
+                    if (section, other) not in given:
+                        data[section].pop(other, None)
+        for dotted, (section, *key) in keys.items():
+            (data[section] if key else data)[key[0] if key else "title"] = overrides[dotted]
+        return Config(data)
+
+    def to_dict(self) -> dict:
+        """The resolved config as a new nested dict of TOML keys (what ``to_toml`` writes)."""
+        return {"title": self.title,
+                **{name: getattr(self, name).to_dict() for name in SECTIONS}}
+
+    def to_toml(self) -> str:
+        """TOML text that :func:`load_config` reads back to an equal ``Config``."""
+        lines = [f"title = {toml_value(self.title)}"]
+        for name, table in self.to_dict().items():
+            if name != "title":
+                lines += ["", f"[{name}]", *(f"{key} = {toml_value(value)}"
+                                             for key, value in table.items())]
+        return "\n".join(lines) + "\n"
+
+
+DEFAULTS: dict = Config().to_dict()
+"""The default config, fully resolved (a copy: changing it changes nothing)."""
 
 
 # --------------------------------------------------------------------------------------
 # TOML writing
 # --------------------------------------------------------------------------------------
-def _toml_string(text: str) -> str:
-    """A TOML basic string (double quotes, escapes for quotes, backslash, controls)."""
-    escapes = {'"': '\\"', "\\": "\\\\", "\b": "\\b", "\t": "\\t", "\n": "\\n",
-               "\f": "\\f", "\r": "\\r"}
-    out = []
-    for char in text:
-        if char in escapes:
-            out.append(escapes[char])
-        elif ord(char) < 0x20 or ord(char) == 0x7F:
-            out.append(f"\\u{ord(char):04X}")
-        else:
-            out.append(char)
-    return '"' + "".join(out) + '"'
+_ESCAPES = {'"': '\\"', "\\": "\\\\", "\b": "\\b", "\t": "\\t", "\n": "\\n", "\f": "\\f",
+            "\r": "\\r"}
 
 
-def _toml_value(value: Any) -> str:
+def toml_value(value: Any) -> str:
+    """``value`` (a bool, int, finite float, str or a list of them) as TOML text that
+    :mod:`tomllib` reads back to an equal value; ``TypeError`` for anything else."""
     if isinstance(value, bool):
         return "true" if value else "false"
     if isinstance(value, int):
@@ -773,143 +838,13 @@ def _toml_value(value: Any) -> str:
     if isinstance(value, float):
         return repr(value)  # finite (validated); repr round-trips exactly
     if isinstance(value, str):
-        return _toml_string(value)
+        return '"' + "".join(
+            _ESCAPES.get(char) or (f"\\u{ord(char):04X}" if ord(char) < 0x20
+                                   or ord(char) == 0x7F else char)
+            for char in value) + '"'
     if isinstance(value, list):
-        return "[" + ", ".join(_toml_value(item) for item in value) + "]"
+        return "[" + ", ".join(toml_value(item) for item in value) + "]"
     raise TypeError(f"cannot write {type(value).__name__} as TOML")
-
-
-def _to_toml(data: Mapping) -> str:
-    lines = [f"title = {_toml_value(data['title'])}"]
-    for section in _SECTIONS[1:]:
-        lines += ["", f"[{section}]"]
-        lines += [f"{key} = {_toml_value(value)}" for key, value in data[section].items()]
-    return "\n".join(lines) + "\n"
-
-
-# --------------------------------------------------------------------------------------
-# the Config object
-# --------------------------------------------------------------------------------------
-@dataclass(frozen=True)
-class Config:
-    """A validated, fully resolved config.
-
-    ``data`` is the nested dict ``{"title": str, "grid": {...}, ...}`` with every
-    default filled in. Constructing a ``Config`` validates ``data``; use
-    :func:`load_config` to read files or TOML text.
-    """
-
-    data: dict
-
-    def __post_init__(self):
-        object.__setattr__(self, "data", _validate(self.data))
-
-    def __getitem__(self, section: str):
-        """A section as a read-only mapping (``"title"`` gives the string)."""
-        if section not in self.data:
-            raise KeyError(section)
-        value = self.data[section]
-        if isinstance(value, dict):
-            return MappingProxyType(copy.deepcopy(value))
-        return value
-
-    def __getattr__(self, name: str):
-        """A section as an object with attributes (``cfg.grid.cells``); ``initial.from``
-        is ``cfg.initial.restart``."""
-        data = object.__getattribute__(self, "data")
-        if name not in data:
-            raise AttributeError(name)
-        value = data[name]
-        if not isinstance(value, dict):
-            return value
-        values = dict(value)
-        if name == "initial":
-            values = {k: values.get(k) for k in ("S", "h", "R", "r", "R1", "R2", "S1",
-                                                 "S2", "phi")} | {
-                "restart": values.get("from")}
-        if name == "source":
-            values = {k: values.get(k) for k in ("R", "S", "R1", "R2")}
-        if name == "parameters":
-            for key in _MIXTURE_ONLY["parameters"]:
-                values.setdefault(key, None)
-        if name == "boundary":
-            values.setdefault("inflow_fraction", None)
-        if name == "solver":
-            values.setdefault("max_order", None)
-        if name == "time" and isinstance(values["outputs"], list):
-            values["outputs"] = tuple(values["outputs"])
-        from types import SimpleNamespace
-        return SimpleNamespace(**values)
-
-    def get(self, dotted: str, default: Any = None) -> Any:
-        """The value at a dotted key such as ``"parameters.gamma"``, or ``default``."""
-        value: Any = self.data
-        for part in dotted.split("."):
-            if not isinstance(value, dict) or part not in value:
-                return default
-            value = value[part]
-        return copy.deepcopy(value)
-
-    def with_overrides(self, overrides: Mapping[str, Any]) -> "Config":
-        """A new config with dotted keys replaced, validated again.
-
-        Giving one key of an exclusive group replaces the others: ``repose_angle_deg``
-        replaces ``tan_theta_r`` (and back), ``initial.h`` replaces ``initial.S``,
-        ``initial.r`` replaces ``initial.R``, ``initial.from`` replaces the initial
-        expressions and an expression replaces ``initial.from``.
-        """
-        data = self.to_dict()
-        split = {}
-        for dotted in overrides:
-            if not isinstance(dotted, str):
-                raise ConfigError(f"override key {dotted!r}: must be a dotted string")
-            parts = dotted.split(".")
-            if parts == ["title"]:
-                split[dotted] = ("title", None)
-            elif len(parts) == 2 and all(parts):
-                if parts[0] not in _SECTIONS[1:]:
-                    raise ConfigError(f"unknown section '{parts[0]}' in '{dotted}' "
-                                      f"(allowed: {', '.join(_SECTIONS)})")
-                split[dotted] = (parts[0], parts[1])
-            else:
-                raise ConfigError(f"unknown key '{dotted}': expected 'section.key' "
-                                  f"or 'title'")
-        given = set(split.values())
-        for section, key in given:
-            for other in _REPLACES.get((section, key), ()):
-                if (section, other) not in given:
-                    data[section].pop(other, None)
-        for dotted, (section, key) in split.items():
-            if key is None:
-                data["title"] = overrides[dotted]
-            else:
-                data[section][key] = overrides[dotted]
-        return Config(data)
-
-    def to_toml(self) -> str:
-        """TOML text that :func:`load_config` reads back to an equal ``Config``."""
-        return _to_toml(self.data)
-
-    def to_dict(self) -> dict:
-        """A deep copy of the resolved config."""
-        return copy.deepcopy(self.data)
-
-    def __hash__(self) -> int:
-        return hash(self.to_toml())
-
-
-# key -> the keys of its exclusive group that an override of it removes
-_REPLACES: dict[tuple[str, str], tuple[str, ...]] = {
-    ("parameters", "repose_angle_deg"): ("tan_theta_r",),
-    ("parameters", "tan_theta_r"): ("repose_angle_deg",),
-    ("initial", "S"): ("h", "from", "S1", "S2"),
-    ("initial", "S1"): ("S",),
-    ("initial", "S2"): ("S",),
-    ("initial", "h"): ("S", "from"),
-    ("initial", "R"): ("r", "from"),
-    ("initial", "r"): ("R", "from"),
-    ("initial", "from"): ("S", "h", "R", "r"),
-}
 
 
 # --------------------------------------------------------------------------------------
@@ -926,16 +861,25 @@ def _parse_toml(text: str, where: str) -> dict:
         raise ConfigError(f"{where}: invalid TOML: {_one_line(exc)}") from None
 
 
+def _load_example(name: str) -> Config:
+    """The bundled example ``name``: ``bcre_mol/examples/<name>.toml``, found through
+    :mod:`importlib.resources` (this module does not import :mod:`bcre_mol.examples`)."""
+    folder = resources.files(__package__) / "examples"
+    if not (folder / f"{name}.toml").is_file():
+        names = sorted(entry.name[:-5] for entry in folder.iterdir()
+                       if entry.name.endswith(".toml"))
+        raise ConfigError(f"config file '{name}' not found, nor a bundled example of that "
+                          f"name (examples: {', '.join(names)})")
+    text = (folder / f"{name}.toml").read_text(encoding="utf-8")
+    return Config(_parse_toml(text, f"example '{name}'"))
+
+
 def _load_file(path: str | os.PathLike) -> Config:
     shown = os.fspath(path)
     try:
         text = Path(path).read_text(encoding="utf-8")
     except FileNotFoundError:
-        names = examples.list_examples()
-        if shown in names:
-            return _load_file(examples.example_path(shown))
-        raise ConfigError(f"config file '{shown}' not found, nor a bundled example of that "
-                          f"name (examples: {', '.join(names)})") from None
+        raise ConfigError(f"config file '{shown}' not found") from None
     except IsADirectoryError:
         raise ConfigError(f"config file '{shown}' is a directory") from None
     except UnicodeDecodeError as exc:
@@ -944,8 +888,7 @@ def _load_file(path: str | os.PathLike) -> Config:
         raise ConfigError(f"config file '{shown}': cannot read it "
                           f"({exc.strerror or _one_line(exc)})") from None
     raw = _parse_toml(text, f"config file '{shown}'")
-    base_dir = os.path.dirname(os.path.abspath(shown))
-    return Config(_validate(raw, base_dir))
+    return Config(raw, base_dir=os.path.dirname(os.path.abspath(shown)))
 
 
 def load_config(source: str | os.PathLike | Mapping | Config | None = None) -> Config:
@@ -953,23 +896,27 @@ def load_config(source: str | os.PathLike | Mapping | Config | None = None) -> C
 
     ``None`` or ``""``: the defaults. A :class:`Config`: itself. A mapping: validated.
     An ``os.PathLike``: the file. A ``str``: TOML text if it contains a newline or
-    ``=``, else a file path. A relative ``initial.from`` is taken from the config
-    file's folder (from the current directory for text and mappings).
+    ``=``, else a file path, or when no such file exists the name of a bundled example
+    (``"avalanche"``, ``"fig4-front"``: ``bcre-mol examples``). A relative
+    ``initial.from`` is taken from the config file's folder (from the current folder for
+    text, mappings and examples).
     """
     if source is None:
-        return Config(_defaults())
+        return Config()
     if isinstance(source, Config):
         return source
     if isinstance(source, os.PathLike):
         return _load_file(source)
     if isinstance(source, str):
         if not source.strip():
-            return Config(_defaults())
+            return Config()
         if "\n" in source or "=" in source:
-            return Config(_validate(_parse_toml(source, "config")))
+            return Config(_parse_toml(source, "config"))
+        if re.fullmatch(r"[\w-]+", source) and not os.path.exists(source):
+            return _load_example(source)
         return _load_file(source)
     if isinstance(source, Mapping):
-        return Config(_validate(source))
+        return Config(source)
     raise ConfigError(f"config: expected a file path, TOML text, a mapping or a Config, "
                       f"not {type(source).__name__}")
 
@@ -996,5 +943,6 @@ def parse_set_option(item: str) -> tuple[str, Any]:
 def slug(text: str) -> str:
     """``text`` as a file name without spaces: every run of characters other than ASCII
     letters, digits, ``.``, ``_`` and ``-`` becomes one ``-``; ``bcre-mol`` if nothing is
-    left. ``slug("avalanche on a heap")`` is ``"avalanche-on-a-heap"``."""
+    left. ``slug("avalanche on a heap")`` is ``"avalanche-on-a-heap"`` (the default output
+    names of ``bcre-mol run`` and the studies)."""
     return re.sub(r"[^A-Za-z0-9._-]+", "-", text).strip("-.") or "bcre-mol"

@@ -12,6 +12,8 @@ convergence studies read it as they read one species), plus ``R1, R2, S1, S2, ph
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import xarray as xr
 
@@ -34,6 +36,8 @@ __all__ = ["build_mixture_problem", "build_mixture_system", "deposit_fraction",
 #: interval is below this fraction of the interval's largest deposit: a layer that thin
 #: is not drawn, and its composition would be the solver's noise
 DEPOSIT_THRESHOLD = 1e-4
+#: the composition of an inflow when ``boundary.inflow_fraction`` is not given
+DEFAULT_INFLOW_FRACTION = 0.5
 
 
 def is_mixture(cfg: Config) -> bool:
@@ -43,10 +47,21 @@ def is_mixture(cfg: Config) -> bool:
 def mixture_parameters(cfg: Config) -> MixtureParameters:
     """The :class:`MixtureParameters` of ``[parameters]`` (angles as repose slopes)."""
     p = cfg.parameters
-    slopes = repose_slopes((p.repose_11, p.repose_12, p.repose_21, p.repose_22), p.rho_s)
+    angle = math.degrees(math.atan(p.tan_theta_r))
+    angles = [a if a is not None else angle
+              for a in (p.repose_11, p.repose_12, p.repose_21, p.repose_22)]
+    given = {key: getattr(p, key) for key in p.MIXTURE_DEFAULTS}
+    layer, width = (value if value is not None else p.MIXTURE_DEFAULTS[key]
+                    for key, value in given.items())
     v1 = p.v_1 if p.v_1 is not None else p.v
     v2 = p.v_2 if p.v_2 is not None else p.v
-    return MixtureParameters(*slopes, p.active_layer, p.switch_width, v1, v2)
+    return MixtureParameters(*repose_slopes(angles, p.rho_s), layer, width, v1, v2)
+
+
+def inflow_fraction(cfg: Config) -> float:
+    """``boundary.inflow_fraction``, default an even mixture."""
+    f = cfg.boundary.inflow_fraction
+    return DEFAULT_INFLOW_FRACTION if f is None else f
 
 
 def build_mixture_system(cfg: Config, grid: UniformGrid, *, sources: bool = True,
@@ -59,7 +74,7 @@ def build_mixture_system(cfg: Config, grid: UniformGrid, *, sources: bool = True
         grid=grid, params=parameters_of(cfg), mixture=mixture_parameters(cfg),
         rolling=m.rolling, velocity=m.velocity, advection=num.advection,
         limiter=num.limiter, slope=num.slope, ghost_R=gR, ghost_S=gS,
-        boundaries=MixtureBoundaries(b.left, b.right, b.inflow_flux, b.inflow_fraction),
+        boundaries=MixtureBoundaries(b.left, b.right, b.inflow_flux, inflow_fraction(cfg)),
         source_R1=source_function(cfg, "R1", grid.centres) if sources else None,
         source_R2=source_function(cfg, "R2", grid.centres) if sources else None)
 

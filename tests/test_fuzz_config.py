@@ -18,7 +18,7 @@ from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 
 import bcre_mol
-from bcre_mol.config import _SCHEMA, _SECTIONS, _toml_string, load_config
+from bcre_mol.config import FIELDS, SECTIONS, Config, load_config, toml_value
 from bcre_mol.errors import ConfigError
 from bcre_mol.expressions import ALLOWED_FUNCTIONS
 from bcre_mol.output import open_dataset, write_netcdf
@@ -29,9 +29,11 @@ STATUSES = ("ok", "failed", "interrupted")
 MAX_CELLS, MAX_T_END, MAX_STEPS = 24, 0.5, 200
 
 # every name a refusal may point at
-KEYS = ({f"{section}.{key}" for section, fields in _SCHEMA.items() for key in fields}
-        | {f"initial.{k}" for k in ("S", "h", "R", "r", "from")}
-        | {f"source.{k}" for k in ("R", "S")} | set(_SECTIONS) | {"config"})
+KEYS = ({f"{section}.{key}" for section, fields in FIELDS.items() for key in fields}
+        | set(SECTIONS) | {"title", "config"})
+# the sections of plain values (expressions and the restart file are drawn separately)
+_PLAIN = {section: fields for section, fields in FIELDS.items()
+           if section not in ("initial", "source")}
 
 
 # ------------------------------------------------------------------ expressions
@@ -132,6 +134,9 @@ def _values(section, key, field):
     if name == "solver.max_steps":
         return st.integers(1, MAX_STEPS), st.one_of(st.integers(-2, 0), st.just(5.0),
                                                     _WRONG_TYPES)
+    if name == "model.species":         # 1, or 2 for a mixture
+        return st.sampled_from([1, 1, 1, 2]), st.one_of(st.sampled_from([0, 3, 2.0]),
+                                                        _WRONG_TYPES)
     if name == "solver.max_order":      # 1..5 for bdf, 1..12 for adams
         return st.integers(1, 5), st.one_of(st.integers(-1, 0), st.just(13), st.just(3.0),
                                             _WRONG_TYPES)
@@ -172,6 +177,32 @@ def _fix_consistency(cfg):
     outputs = cfg["time"].get("outputs")
     if isinstance(outputs, list) and outputs and outputs[-1] > cfg["time"].get("t_end", 5.0):
         cfg["time"].pop("outputs")
+    _fix_species(cfg)
+
+
+def _fix_species(cfg):
+    """The rules of one species and of a mixture (Config.MIXTURE_KEYS)."""
+    model = cfg["model"]
+    if model.get("species") != 2:
+        for section, keys in Config.MIXTURE_KEYS.items():
+            for key in keys:
+                cfg.get(section, {}).pop(key, None)
+        if model.get("rolling") == "makse":
+            model.pop("rolling")
+        if model.get("exchange") == "capture":
+            model.pop("exchange")
+        return
+    model.pop("exchange", None)                # capture, its default there
+    if model.get("rolling") == "bcre":
+        model.pop("rolling")
+    if model.get("rolling") == "makse":
+        model.pop("velocity", None)
+    else:
+        cfg["parameters"].pop("v_1", None), cfg["parameters"].pop("v_2", None)
+    for key in ("R", "r", "from"):
+        cfg.get("initial", {}).pop(key, None)
+    for key in ("R", "S"):
+        cfg.get("source", {}).pop(key, None)
 
 
 @st.composite
@@ -181,7 +212,7 @@ def configs(draw, restart_files):
     mode = draw(st.sampled_from(["valid"] * 10 + ["one bad"] * 7 + ["anything"] * 3))
     cfg = {}
     slots = []                               # (table, key, invalid strategy)
-    for section, fields in _SCHEMA.items():
+    for section, fields in _PLAIN.items():
         table = cfg.setdefault(section, {})
         for key, field in fields.items():
             valid, invalid = _values(section, key, field)
@@ -225,7 +256,7 @@ def configs(draw, restart_files):
         if draw(st.booleans()):
             cfg[draw(st.sampled_from(["gird", "Grid", "solvers"]))] = {}
         if draw(st.booleans()):
-            cfg[draw(st.sampled_from(list(_SCHEMA)))] = draw(_WRONG_TYPES)
+            cfg[draw(st.sampled_from(list(_PLAIN)))] = draw(_WRONG_TYPES)
     return cfg
 
 
@@ -298,15 +329,15 @@ def _toml(value) -> str:
         return "nan" if math.isnan(value) else ("inf" if value > 0 else "-inf") \
             if math.isinf(value) else repr(value)
     if isinstance(value, str):
-        return _toml_string(value)
+        return toml_value(value)
     if isinstance(value, list):
         return "[" + ", ".join(_toml(v) for v in value) + "]"
-    return "{" + ", ".join(f"{_toml_string(k)} = {_toml(v)}" for k, v in value.items()) + "}"
+    return "{" + ", ".join(f"{toml_value(k)} = {_toml(v)}" for k, v in value.items()) + "}"
 
 
 def _toml_document(raw: dict) -> str:
-    top = [f"{_toml_string(k)} = {_toml(v)}" for k, v in raw.items() if not isinstance(v, dict)]
-    tables = [f"[{_toml_string(k)}]\n" + "".join(f"{_toml_string(key)} = {_toml(val)}\n"
+    top = [f"{toml_value(k)} = {_toml(v)}" for k, v in raw.items() if not isinstance(v, dict)]
+    tables = [f"[{toml_value(k)}]\n" + "".join(f"{toml_value(key)} = {_toml(val)}\n"
                                                   for key, val in v.items())
               for k, v in raw.items() if isinstance(v, dict)]
     return "\n".join(top) + "\n" + "\n".join(tables)

@@ -357,8 +357,7 @@ class SplitScheme:
 
     def __init__(self, problem: Problem, splitting: str = "lie") -> None:
         cfg = problem.config
-        m = cfg.model
-        b = cfg.boundary
+        m, b = cfg.model, cfg.boundary
         self.problem = problem
         self.p: Parameters = problem.params
         self.grid = problem.grid
