@@ -20,6 +20,7 @@ import xarray as xr
 
 from .errors import ConfigError
 from .output import atomic_path, with_current_names
+from .stratigraphy import draw_stratigraphy, is_mixture_dataset
 
 __all__ = ["ANIMATION_FORMATS", "animate_dataset", "animation", "check_animation_path",
            "plot_comparison", "plot_dataset"]
@@ -111,19 +112,25 @@ def plot_dataset(ds: xr.Dataset, path: str | os.PathLike, *, times: int = 4) -> 
     ax_map = fig.add_subplot(grid[1, 0])
     ax_mass = fig.add_subplot(grid[1, 1])
 
-    # (1) profiles, the paper's style
-    picks = _time_indices(t.size, times)
-    surfaces = [(ds["h"].values[i], ds["rolling_height"].values[i]) for i in picks]
-    lo, hi = _vertical_range(surfaces)
-    colours = colormaps["viridis"](np.linspace(0.0, 0.9, len(picks)))
-    alpha = max(0.12, 0.5 / len(picks))
-    for (h, r), i, colour in zip(surfaces, picks, colours):
-        _profile(ax_prof, x, h, r, base=lo, colour=colour, label=f"t = {t[i]:.4g}", alpha=alpha)
-    ax_prof.set_ylim(lo, hi)
-    ax_prof.set_xlim(x[0], x[-1])
-    ax_prof.set_xlabel("x")
-    ax_prof.set_ylabel("h (grey), h + r (lines)")
-    ax_prof.legend(loc="best", fontsize="small")
+    # (1) profiles, the paper's style; a mixture's deposit as the layers it was built from
+    if is_mixture_dataset(ds):
+        draw_stratigraphy(ax_prof, ds, colorbar_of=fig)
+        ax_prof.set_title(f"stratigraphy at t = {t[-1]:.4g}: layers between the static "
+                          f"profiles of the output times", fontsize="medium")
+    else:
+        picks = _time_indices(t.size, times)
+        surfaces = [(ds["h"].values[i], ds["rolling_height"].values[i]) for i in picks]
+        lo, hi = _vertical_range(surfaces)
+        colours = colormaps["viridis"](np.linspace(0.0, 0.9, len(picks)))
+        alpha = max(0.12, 0.5 / len(picks))
+        for (h, r), i, colour in zip(surfaces, picks, colours):
+            _profile(ax_prof, x, h, r, base=lo, colour=colour, label=f"t = {t[i]:.4g}",
+                     alpha=alpha)
+        ax_prof.set_ylim(lo, hi)
+        ax_prof.set_xlim(x[0], x[-1])
+        ax_prof.set_xlabel("x")
+        ax_prof.set_ylabel("h (grey), h + r (lines)")
+        ax_prof.legend(loc="best", fontsize="small")
 
     # (2) space-time map of R
     mesh = ax_map.pcolormesh(_x_edges(ds), _t_edges(t), ds["R"].values, shading="flat",
@@ -138,6 +145,11 @@ def plot_dataset(ds: xr.Dataset, path: str | os.PathLike, *, times: int = 4) -> 
     ax_mass.axhline(0.0, color="0.7", linewidth=0.8)
     ax_mass.plot(t, error, color="tab:red", marker="." if t.size < 60 else None,
                  label="mass_error")
+    for a in (1, 2) if is_mixture_dataset(ds) else ():
+        ax_mass.plot(t, ds[f"mass_error_{a}"].values, linewidth=0.8, linestyle="--",
+                     label=f"mass_error_{a}")
+    if is_mixture_dataset(ds):
+        ax_mass.legend(loc="best", fontsize="small")
     ax_mass.set_xlabel("t")
     ax_mass.set_ylabel("mass_error", color="tab:red")
     ax_mass.ticklabel_format(axis="y", style="sci", scilimits=(-3, 3))
@@ -255,13 +267,18 @@ def _animation(ds: xr.Dataset, frames: int | None, fps: float):
     fig = new_figure(*ANIMATION_SIZE)
     ax = fig.add_subplot()
 
+    mixture = is_mixture_dataset(ds)
+
     def draw(i: int):
         ax.cla()
-        _profile(ax, x, h[i], r[i], base=lo, colour="k", label="h + r", alpha=0.6)
-        ax.set_xlim(x[0], x[-1])
-        ax.set_ylim(lo, hi)
-        ax.set_xlabel("x")
-        ax.set_ylabel("h (grey), h + r")
+        if mixture:                 # the deposit as it stands at t_i, layer by layer
+            draw_stratigraphy(ax, ds, i)
+        else:
+            _profile(ax, x, h[i], r[i], base=lo, colour="k", label="h + r", alpha=0.6)
+            ax.set_xlim(x[0], x[-1])
+            ax.set_ylim(lo, hi)
+            ax.set_xlabel("x")
+            ax.set_ylabel("h (grey), h + r")
         ax.set_title(f"{title}   t = {t[i]:.4g}" if title else f"t = {t[i]:.4g}")
         return []
 

@@ -16,7 +16,8 @@ from bcre_mol.examples import (DEFAULT, EXAMPLE_VARIANTS, example_path, example_
                                list_examples, load_example)
 from bcre_mol.examples.comparisons import run_comparison
 
-EXPECTED = ["avalanche", "fig3-diffusion", "fig4-front", "fig5-barrier", "open-table"]
+EXPECTED = ["avalanche", "fig3-diffusion", "fig4-front", "fig5-barrier", "open-table",
+            "silo-segregation", "silo-stratification"]
 TEST_CELLS = 150  # figure examples; their default is 300
 
 
@@ -234,3 +235,33 @@ def test_open_table_modulus_law_grows_a_tent(table):
     assert 1.2 < top < 1.8  # S = 0.5 min(x, 3 - x): the top in the middle, not at the wall
     assert S[0] < 0.2 * S.max()
     assert_mass_conserved(ds)
+
+
+# --------------------------------------------------------------------------------------
+# the mixtures in a silo
+# --------------------------------------------------------------------------------------
+def _silo(name: str, cells: int = 100, t_end: float = 14.0):
+    cfg = load_example(name).with_overrides({"grid.cells": cells, "time.t_end": t_end,
+                                             "time.outputs": 15})
+    return simulate(cfg)
+
+
+def test_silo_segregation_puts_the_larger_angles_at_the_pouring_point():
+    """Measured at 100 cells, t = 14: 4 % of species 1 in the last layer at the pouring
+    point, 82 % at the far wall; the margins are wide, the monotonicity to 1e-3."""
+    ds = _silo("silo-segregation")
+    last = ds["deposit_fraction"].values[-1]
+    assert np.all(np.isfinite(last))
+    assert last[0] < 0.2 and last[-1] > 0.7 and np.diff(last).min() >= -1e-3
+    assert_mass_conserved(ds)
+
+
+def test_silo_stratification_fills_steadily_without_layers():
+    """What the model shows with angles that favour layers: after the transient every
+    layer has the same composition profile (to 1e-3 from t = 10 on; measured 3e-5 at 200
+    cells), varying along the pile, not from layer to layer."""
+    ds = _silo("silo-stratification")
+    frac = ds["deposit_fraction"].values
+    late = ds["t"].values >= 10.0
+    assert np.nanmax(np.abs(frac[late] - frac[-1])) < 1e-3
+    assert np.ptp(frac[-1]) > 0.1                    # but it does vary along x

@@ -343,3 +343,38 @@ def test_mixture_output_layout(tmp_path):
     assert load_config(ds.attrs["config"]).model.species == 2     # the file reruns
     p = mixture_parameters(load_config(ds.attrs["config"]))
     assert p.t22 == pytest.approx(math.tan(math.radians(33.0)))
+
+
+# ------------------------------------------------------------- the pictures, the CLI
+@pytest.fixture(scope="module")
+def silo_result(tmp_path_factory):
+    path = tmp_path_factory.mktemp("silo") / "silo.nc"
+    from bcre_mol.cli import main
+    status = main(["run", "silo-segregation", "--set", "grid.cells=60", "--set",
+                   "time.t_end=6.0", "--set", "time.outputs=13", "-o", str(path), "--quiet"])
+    assert status == 0
+    return path
+
+
+def test_the_layers_stack_up_to_the_static_profile(silo_result):
+    """The stratigraphy's layers of each cell, stacked, reach the static surface of the
+    last time (nothing eroded in a filling silo), and each has a composition in [0, 1]."""
+    from bcre_mol.stratigraphy import layers
+    ds = bcre_mol.open_dataset(silo_result)
+    polygons, fractions = layers(ds)
+    edges = ds["x_edges"].values
+    height = np.zeros(ds.sizes["x"])
+    for (x0, bottom), _, (_, top), _ in polygons:
+        height[np.searchsorted(edges, x0 + 1e-12) - 1] += top - bottom
+    thin = ds["deposit_fraction"].isnull().values[1:]          # layers too thin to draw
+    missing = np.where(thin, np.diff(ds["h"].values, axis=0), 0.0).sum(axis=0)
+    np.testing.assert_allclose(height + missing, ds["h"].values[-1], atol=1e-9)
+    assert fractions.min() >= 0.0 and fractions.max() <= 1.0
+
+
+def test_plot_and_animate_draw_the_stratigraphy(silo_result, tmp_path):
+    from bcre_mol.cli import main
+    png, gif = tmp_path / "silo.png", tmp_path / "silo.gif"
+    assert main(["plot", str(silo_result), "-o", str(png)]) == 0
+    assert main(["animate", str(silo_result), "-o", str(gif), "--frames", "3"]) == 0
+    assert png.stat().st_size > 10_000 and gif.stat().st_size > 10_000

@@ -11,6 +11,10 @@ as it is:
 ``fig4-front``      figure 4: ``v = beta R + delta`` steepens the downhill flank into a front.
 ``fig5-barrier``    figure 5: the slope law (eq. velo) holds the grains against the uphill wall
                     of a crater, more for a smaller ``v_s``, vs a slope-independent velocity.
+``silo-segregation``     a mixture of two species poured at a wall into a closed silo: the
+                         species of the larger angles settles near the pouring point.
+``silo-stratification``  the same silo with angles that favour layers (the model fills it
+                         steadily, without layers: see the file).
 
 The figure examples (and ``open-table``) are comparisons: the file is the first variant and
 :data:`EXAMPLE_VARIANTS` lists the others as dotted-key overrides;

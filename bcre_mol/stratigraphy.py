@@ -1,0 +1,84 @@
+"""The stratigraphy of a mixture: its static phase drawn as the layers it was built from.
+
+Between two successive output times a cell of the static phase grows from ``h(t_{k-1})``
+to ``h(t_k)``; that layer is filled with the colour of its composition, the fraction of
+species 1 in what was deposited (``deposit_fraction``), on a scale from species 2's
+colour to species 1's.  The pile of the first time is filled with the composition of its
+static phase, ``S1 / (S1 + S2)``.  Where a later time eroded the pile, the layers above
+the eroded surface are cut off, so the picture at time ``t_k`` is the deposit as it
+stands then.  Segregation shows as a change of colour along ``x``, stratification as
+bands along the slope.
+"""
+from __future__ import annotations
+
+import numpy as np
+import xarray as xr
+
+__all__ = ["SPECIES_COLOURS", "draw_stratigraphy", "is_mixture_dataset", "layers"]
+
+#: species 1, species 2
+SPECIES_COLOURS = ("tab:orange", "tab:blue")
+
+
+def is_mixture_dataset(ds: xr.Dataset) -> bool:
+    return "deposit_fraction" in ds.variables and "S1" in ds.variables
+
+
+def layers(ds: xr.Dataset, upto: int | None = None):
+    """The quadrilaterals of the stratigraphy up to output ``upto`` (default the last):
+    ``(polygons, fractions)``, each polygon the four corners of a cell's layer, the
+    fraction of species 1 in it."""
+    h = np.asarray(ds["h"].values, dtype=float)
+    k_last = h.shape[0] - 1 if upto is None else int(upto)
+    h = h[:k_last + 1]
+    edges = np.asarray(ds["x_edges"].values, dtype=float)
+    S1 = np.asarray(ds["S1"].values[0], dtype=float)
+    S2 = np.asarray(ds["S2"].values[0], dtype=float)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        first = np.where(S1 + S2 > 0, S1 / (S1 + S2), np.nan)
+    frac = np.asarray(ds["deposit_fraction"].values[:k_last + 1], dtype=float)
+    # the surface each layer is cut to: the lowest surface from its own time on
+    lowest = np.minimum.accumulate(h[::-1], axis=0)[::-1]
+    base = min(float(np.nanmin(h)), 0.0)
+    polygons, fractions = [], []
+    left, right = edges[:-1], edges[1:]
+
+    def add(bottom, top, f):
+        keep = (top > bottom) & np.isfinite(f)
+        for i in np.flatnonzero(keep):
+            polygons.append(((left[i], bottom[i]), (right[i], bottom[i]),
+                             (right[i], top[i]), (left[i], top[i])))
+            fractions.append(f[i])
+
+    add(np.full(h.shape[1], base), lowest[0], first)
+    for k in range(1, h.shape[0]):
+        add(h[k - 1], lowest[k], frac[k])
+    return polygons, np.asarray(fractions, dtype=float)
+
+
+def draw_stratigraphy(ax, ds: xr.Dataset, upto: int | None = None, *, colorbar_of=None):
+    """Draw the stratigraphy (module doc) into ``ax``, with the free surface ``h + r`` of
+    time ``upto`` as a line; ``colorbar_of``: the figure to put the scale of
+    compositions on."""
+    from matplotlib.collections import PolyCollection
+    from matplotlib.colors import LinearSegmentedColormap, Normalize
+
+    k = ds.sizes["t"] - 1 if upto is None else int(upto)
+    cmap = LinearSegmentedColormap.from_list("species", SPECIES_COLOURS[::-1])
+    polygons, fractions = layers(ds, k)
+    coll = PolyCollection(polygons, array=fractions, cmap=cmap, norm=Normalize(0.0, 1.0),
+                          edgecolors="none", linewidths=0)
+    ax.add_collection(coll)
+    x = np.asarray(ds["x"].values, dtype=float)
+    h = np.asarray(ds["h"].values, dtype=float)
+    r = np.asarray(ds["rolling_height"].values, dtype=float)
+    ax.plot(x, h[k] + r[k], color="k", linewidth=1.0, label="h + r")
+    lo = min(float(np.nanmin(h)), 0.0)
+    hi = float(np.nanmax(h + r))
+    ax.set_xlim(float(ds["x_edges"].values[0]), float(ds["x_edges"].values[-1]))
+    ax.set_ylim(lo, hi + 0.05 * (hi - lo if hi > lo else 1.0))
+    ax.set_xlabel("x")
+    ax.set_ylabel("h: the deposit by its composition")
+    if colorbar_of is not None:
+        colorbar_of.colorbar(coll, ax=ax, label="fraction of species 1 in the deposit")
+    return coll
