@@ -378,3 +378,40 @@ def test_plot_and_animate_draw_the_stratigraphy(silo_result, tmp_path):
     assert main(["plot", str(silo_result), "-o", str(png)]) == 0
     assert main(["animate", str(silo_result), "-o", str(gif), "--frames", "3"]) == 0
     assert png.stat().st_size > 10_000 and gif.stat().st_size > 10_000
+
+
+# -------------------------------------------------------------- order of the transport
+def _translation_errors(rolling, advection, cells=(25, 50, 100, 200)):
+    """L1 errors of the two species' rolling masses against the exact translation
+    ``R_a(x - v_a t)`` on a periodic line without exchange (``gamma = 0``)."""
+    errors = []
+    speeds = (1.0, 0.5) if rolling == "makse" else (1.0, 1.0)
+    for n in cells:
+        parameters = {"gamma": 0.0}
+        if rolling == "makse":
+            parameters.update(v_1=speeds[0], v_2=speeds[1])
+        ds = _run({"grid": {"x_min": 0.0, "x_max": 1.0, "cells": n},
+                   "model": {"species": 2, "rolling": rolling}, "parameters": parameters,
+                   "boundary": {"left": "periodic", "right": "periodic"},
+                   "initial": {"R1": "0.5 + 0.25 * sin(2 * pi * x)",
+                               "R2": "0.5 + 0.25 * cos(2 * pi * x)", "S": "1"},
+                   "numerics": {"advection": advection},
+                   "time": {"t_end": 0.5, "outputs": 2},
+                   "solver": {"rtol": 1e-10, "atol": 1e-12}})
+        x, t = ds.x.values, float(ds.t[-1])
+        exact = (0.5 + 0.25 * np.sin(2 * np.pi * (x - speeds[0] * t)),
+                 0.5 + 0.25 * np.cos(2 * np.pi * (x - speeds[1] * t)))
+        errors.append(max(float(np.abs(ds[f"R{a + 1}"].values[-1] - exact[a]).mean())
+                          for a in (0, 1)))
+    return np.array(errors)
+
+
+@pytest.mark.parametrize("rolling", ["conservative", "makse"])
+@pytest.mark.parametrize("advection,order", [("muscl", 2.0), ("upwind1", 1.0)])
+def test_observed_order_of_the_two_species_transport(rolling, advection, order):
+    """The formal order on smooth data, as for one species: observed orders of the last
+    two refinements within 0.3 of it (measured 2.05, 2.02 for muscl, 0.93, 0.96 for upwind1;
+    the solver's error at rtol 1e-10 is far below the finest grid's)."""
+    e = _translation_errors(rolling, advection)
+    p = np.log2(e[:-1] / e[1:])
+    assert np.all(np.abs(p[-2:] - order) <= 0.3), p
