@@ -104,11 +104,12 @@ def capture(gamma, kappa, m, R1, R2, phi, sigma, d2S):
     p12, d12 = smooth_positive(m.t12 - sigma, eps)
     p21, d21 = smooth_positive(m.t21 - sigma, eps)
     p22, d22 = smooth_positive(m.t22 - sigma, eps)
-    # static b knocked loose by rolling a: p(sigma - t_ab)
-    q11, e11 = smooth_positive(sigma - m.t11, eps)
-    q12, e12 = smooth_positive(sigma - m.t12, eps)
-    q21, e21 = smooth_positive(sigma - m.t21, eps)
-    q22, e22 = smooth_positive(sigma - m.t22, eps)
+    # static b knocked loose by rolling a: p(sigma - t_ab) = p(t_ab - sigma) - (t_ab -
+    # sigma), its derivative by its argument 1 - p'(t_ab - sigma) (the identity of p)
+    q11, e11 = p11 - (m.t11 - sigma), 1.0 - d11
+    q12, e12 = p12 - (m.t12 - sigma), 1.0 - d12
+    q21, e21 = p21 - (m.t21 - sigma), 1.0 - d21
+    q22, e22 = p22 - (m.t22 - sigma), 1.0 - d22
     c1 = f1 * p11 + f2 * p12             # capture of species 1 on the surface layer
     c2 = f1 * p21 + f2 * p22
     a1 = r1 * q11 + r2 * q21             # release of static species 1 by the flow
