@@ -125,3 +125,12 @@ def test_open_dataset_reads_the_old_name(default_output, tmp_path):
     ds = bcre_mol.open_dataset(cont)
     assert float(ds.t[0]) == pytest.approx(0.4)
     np.testing.assert_array_equal(ds["R"].isel(t=0), new["R"].isel(t=-1))
+
+
+def test_mixture_output_passes_the_cf_checker(tmp_path):
+    """A mixture's file (its species' fields, deposit_fraction with NaN where nothing was
+    laid down, the per-species balances) is as clean as one species'."""
+    out = tmp_path / "silo.nc"
+    assert main(["run", "silo-segregation", "-o", str(out), "--quiet", "--set",
+                 "grid.cells=30", "--set", "time.t_end=2.0", "--set", "time.outputs=5"]) == 0
+    assert [f for f in cf_findings(out) if f[0] >= WARNING] == []
