@@ -16,7 +16,8 @@ The equations are those of :mod:`bcre_mol.mixture_kernels`: the rolling form
 run's settings into the kernels' work arrays, derives the Jacobian's structure from the
 stencils' reach, and folds the blocks through the ghost cells into CSC order
 (:class:`discretisation.JacobianAssembler`), as :class:`bcre_mol.system.SemiDiscreteSystem`
-does for one species.
+does for one species.  ``source_static``, sources of ``S_1``, ``S_2`` and ``phi`` (three
+functions of ``t``), serves manufactured solutions; a config has the rolling sources only.
 """
 from __future__ import annotations
 
@@ -119,6 +120,7 @@ class MixtureSystem:
                  boundaries: MixtureBoundaries,
                  source_R1: Callable[[float], np.ndarray] | None = None,
                  source_R2: Callable[[float], np.ndarray] | None = None,
+                 source_static: tuple[Callable[[float], np.ndarray], ...] | None = None,
                  limiter_threshold: float | None = None,
                  positivity_floor: float = POSITIVITY_FLOOR) -> None:
         if rolling not in ROLLING_FORMS:
@@ -149,14 +151,17 @@ class MixtureSystem:
             limiter=limiter_index(limiter), slope=_SLOPE[slope],
             left=_LEFT[boundaries.left], right=_RIGHT[boundaries.right],
             makse=rolling == "makse", source_1=source_R1 is not None,
-            source_2=source_R2 is not None)
+            source_2=source_R2 is not None, source_static=source_static is not None)
         self._fw, self._iw = self._pack()
         self._rhs_k = K.rhs_kernel(self.variant)
-        self._dynamic = [(k, fn) for k, fn in ((1, source_R1), (2, source_R2))
+        sources = [(K.I_O_SR1, source_R1), (K.I_O_SR2, source_R2)]
+        if source_static is not None:
+            sources += list(zip((K.I_O_SS1, K.I_O_SS2, K.I_O_SPHI), source_static))
+        self._dynamic = [(k, fn) for k, fn in sources
                          if fn is not None and not getattr(fn, "constant", False)]
-        for k, fn in ((1, source_R1), (2, source_R2)):
+        for k, fn in sources:
             if fn is not None:
-                self._source_view(k)[:] = fn(0.0)
+                self._view(k)[:] = fn(0.0)
 
     # ------------------------------------------------------------- packing
     def _pack(self):
@@ -202,7 +207,8 @@ class MixtureSystem:
         pos = head
         for key, length in ((K.I_O_R1E, m), (K.I_O_R2E, m), (K.I_O_SE, m), (K.I_O_SR1, n),
                             (K.I_O_SR2, n), (K.I_O_REF1, n), (K.I_O_REF2, n),
-                            (K.I_O_JL, K.NF * K.NF * 5)):
+                            (K.I_O_JL, K.NF * K.NF * 5), (K.I_O_SS1, n), (K.I_O_SS2, n),
+                            (K.I_O_SPHI, n)):
             offsets[key] = pos
             pos += length
         for key, o in offsets.items():
@@ -214,9 +220,6 @@ class MixtureSystem:
     def _view(self, key: int) -> np.ndarray:
         o = self._iw[key]
         return self._fw[o:o + self.n]
-
-    def _source_view(self, species: int) -> np.ndarray:
-        return self._view(K.I_O_SR1 if species == 1 else K.I_O_SR2)
 
     @property
     def S_ref(self) -> tuple[np.ndarray, np.ndarray]:
@@ -274,7 +277,7 @@ class MixtureSystem:
     def rhs(self, t: float, y: np.ndarray, ydot: np.ndarray) -> None:
         """Write ``f(t, y)`` into ``ydot`` (one compiled pass, no allocation)."""
         for k, fn in self._dynamic:
-            self._source_view(k)[:] = fn(t)
+            self._view(k)[:] = fn(t)
         self._rhs_k(float(t), y, ydot, self._fw, self._iw)
 
     def rhs_function(self) -> Callable[[float, np.ndarray, np.ndarray], None]:

@@ -56,7 +56,8 @@ I_O_SR1, I_O_SR2, I_O_REF1, I_O_REF2 = 10, 11, 12, 13    # sources, static refer
 I_O_JL = 14                                     # the local Jacobian block (5 x 5 x 5)
 I_O_SLOT, I_NUSED, I_O_QSLOT = 15, 16, 17
 I_VARIANT = 18
-I_HEADER = I_VARIANT + 9
+I_O_SS1, I_O_SS2, I_O_SPHI = I_VARIANT + 10, I_VARIANT + 11, I_VARIANT + 12   # sources
+I_HEADER = I_VARIANT + 13
 # --- the float work array ``fw`` --------------------------------------------------------
 NP = len(Parameters._fields)
 NM = len(MixtureParameters._fields)
@@ -82,6 +83,7 @@ class Variant(NamedTuple):
     makse: bool
     source_1: bool
     source_2: bool
+    source_static: bool     # sources of S_1, S_2 and phi (manufactured solutions)
 
 
 @jit(inline="always")
@@ -258,7 +260,7 @@ def mixture_cell(i, y, R1e, R2e, Se, p, m, slope, dx):
 def rhs_kernel(variant: Variant):
     """The right-hand side compiled for one :class:`Variant` (its choices are constants
     of the closure, as in :func:`bcre_mol.kernels.rhs_kernel`); ``(t, y, ydot, fw, iw)``."""
-    VEL, SCH, LIM, SLOPE, LEFT, RIGHT, MAKSE, HAS_1, HAS_2 = variant
+    VEL, SCH, LIM, SLOPE, LEFT, RIGHT, MAKSE, HAS_1, HAS_2, HAS_S = variant
 
     @jit(inline="never")
     def rhs(t, y, ydot, fw, iw):
@@ -271,6 +273,9 @@ def rhs_kernel(variant: Variant):
         R1e, R2e, Se = extend_fields(y, fw, iw)
         src1 = fw[iw[I_O_SR1]:iw[I_O_SR1] + n]
         src2 = fw[iw[I_O_SR2]:iw[I_O_SR2] + n]
+        ss1 = fw[iw[I_O_SS1]:iw[I_O_SS1] + n]
+        ss2 = fw[iw[I_O_SS2]:iw[I_O_SS2] + n]
+        sphi = fw[iw[I_O_SPHI]:iw[I_O_SPHI] + n]
         inv_dx = 1.0 / dx
         tot1 = tot2 = 0.0
         F1_left = F2_left = F1_prev = F2_prev = 0.0
@@ -298,12 +303,19 @@ def rhs_kernel(variant: Variant):
                 if HAS_2:
                     d2 += src2[i]
                     tot2 += src2[i]
+                P = c[2]
+                if HAS_S:
+                    E1 += ss1[i]
+                    E2 += ss2[i]
+                    P += sphi[i]
+                    tot1 += ss1[i]
+                    tot2 += ss2[i]
                 k = NF * i
                 ydot[k + R1] = d1
                 ydot[k + R2] = d2
                 ydot[k + S1] = E1
                 ydot[k + S2] = E2
-                ydot[k + PHI] = c[2]
+                ydot[k + PHI] = P
             F1_prev, F2_prev = F1, F2
         o = NF * n
         out = RIGHT == RIGHT_OUTFLOW

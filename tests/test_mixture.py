@@ -415,3 +415,83 @@ def test_observed_order_of_the_two_species_transport(rolling, advection, order):
     e = _translation_errors(rolling, advection)
     p = np.log2(e[:-1] / e[1:])
     assert np.all(np.abs(p[-2:] - order) <= 0.3), p
+
+
+# ---------------------------------------------------------- a manufactured solution
+def _manufactured(n, rolling="conservative"):
+    """The mixture on a periodic line against a manufactured solution: smooth ``R_a``,
+    ``S_a``, ``phi`` whose static slope crosses the repose slopes (so every smoothed
+    switch of the capture law is exercised), sources derived with sympy for all five
+    equations.  Returns the L1 error of each field at ``t = 0.4``."""
+    import sympy as sp
+    from discretisation import GhostCells, UniformGrid
+    from bcre_mol.capture import MixtureParameters, repose_slopes
+    from bcre_mol.integrator import integrate
+    from bcre_mol.mixture import MixtureBoundaries, MixtureSystem
+    from bcre_mol.parameters import Parameters
+
+    x, t = sp.symbols("x t")
+    k = 2 * sp.pi
+    exact = {"R1": sp.Rational(2, 5) + sp.sin(k * (x - t)) / 10,
+             "R2": sp.Rational(3, 10) + sp.cos(k * (x + t / 2)) / 10,
+             "S1": 1 + sp.sin(k * x) * sp.cos(t) / 20 + x * 0,
+             "S2": 1 + sp.sin(k * x + 1) / 20 + sp.sin(t) / 10,
+             "phi": sp.Rational(1, 2) + sp.sin(k * (x - t / 3)) / 5}
+    gamma, kappa, eps, L = 1.0, 0.05, 0.05, 0.5
+    v1, v2 = (1.0, 0.6) if rolling == "makse" else (1.0, 1.0)
+    slopes = repose_slopes((27.0, 29.0, 31.0, 33.0), 1.0)
+    m = MixtureParameters(*slopes, L, eps, v1, v2)
+    S = exact["S1"] + exact["S2"]
+    sigma, d2S = -sp.diff(S, x), sp.diff(S, x, 2)
+    p = lambda z: (z + sp.sqrt(z ** 2 + eps ** 2)) / 2              # noqa: E731
+    f = (exact["phi"], 1 - exact["phi"])
+    Rs = (exact["R1"], exact["R2"])
+    tt = ((slopes[0], slopes[1]), (slopes[2], slopes[3]))        # t_ab
+    E = [gamma * (Rs[a] * sum(f[b] * p(tt[a][b] - sigma) for b in (0, 1))
+                  - f[a] * sum(Rs[b] * p(sigma - tt[b][a]) for b in (0, 1)))
+         + kappa * Rs[a] * d2S for a in (0, 1)]
+    speeds = (v1, v2)
+    src = {f"R{a + 1}": sp.diff(Rs[a], t) + speeds[a] * sp.diff(Rs[a], x) + E[a]
+           for a in (0, 1)}
+    src.update({f"S{a + 1}": sp.diff(exact[f"S{a + 1}"], t) - E[a] for a in (0, 1)})
+    src["phi"] = sp.diff(exact["phi"], t) - (E[0] - exact["phi"] * (E[0] + E[1])) / L
+    grid = UniformGrid(0.0, 1.0, n)
+    xc = grid.centres
+
+    def function(expr):
+        g = sp.lambdify((x, t), expr, "numpy")
+        return lambda time: np.broadcast_to(g(xc, time), xc.shape).astype(float)
+
+    ghosts = GhostCells(n, 2, "periodic", "periodic")
+    system = MixtureSystem(
+        grid=grid, params=Parameters(gamma=gamma, kappa=kappa, v=1.0), mixture=m,
+        rolling=rolling, velocity="constant", advection="muscl", limiter="vanalbada",
+        slope="central", ghost_R=ghosts, ghost_S=ghosts,
+        boundaries=MixtureBoundaries("periodic", "periodic"),
+        source_R1=function(src["R1"]), source_R2=function(src["R2"]),
+        source_static=tuple(function(src[key]) for key in ("S1", "S2", "phi")))
+    at = {key: function(expr) for key, expr in exact.items()}
+    system.set_reference(at["S1"](0.0), at["S2"](0.0))
+    y0 = system.pack(*(at[key](0.0) for key in ("R1", "R2", "S1", "S2", "phi")))
+    t_end = 0.4
+    res = integrate(system.rhs_function(), y0, np.array([0.0, t_end]),
+                    jac=system.jacobian, pattern=system.pattern(), linear_solver="sparse",
+                    rtol=1e-10, atol=1e-12, nonnegative=system.nonnegative())
+    assert res.success, res.message
+    fields = system.split(res.y[-1])
+    return {key: float(np.abs(fields[key] - at[key](t_end)).mean()) for key in exact}
+
+
+@pytest.mark.parametrize("rolling", ["conservative", "makse"])
+def test_manufactured_solution_converges_at_second_order(rolling):
+    """muscl (van Albada) for the flux, central slope and curvature in the capture law:
+    second order on smooth data, as for one species: the observed orders of the two
+    finest refinements within [1.8, 2.3] for every field (measured 1.96-2.08 for
+    conservative on 25 ... 200 cells; the solver's error at rtol 1e-10 is far below
+    the finest grid's)."""
+    cells = (25, 50, 100, 200)
+    errors = [_manufactured(n, rolling) for n in cells]
+    for key in errors[0]:
+        e = np.array([err[key] for err in errors])
+        p = np.log2(e[:-1] / e[1:])
+        assert np.all((p[-2:] >= 1.8) & (p[-2:] <= 2.3)), (key, e, p)
