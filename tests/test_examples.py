@@ -247,8 +247,9 @@ def _silo(name: str, cells: int = 100, t_end: float = 14.0):
 
 
 def test_silo_segregation_puts_the_larger_angles_at_the_pouring_point():
-    """Measured at 100 cells, t = 14: 4 % of species 1 in the last layer at the pouring
-    point, 82 % at the far wall; the margins are wide, the monotonicity to 1e-3."""
+    """Measured at 100 cells, t = 14: 2 % of species 1 in the last layer at the pouring
+    point, 87 % at the far wall, rising everywhere; the margins are wide, the
+    monotonicity to 1e-3."""
     ds = _silo("silo-segregation")
     last = ds["deposit_fraction"].values[-1]
     assert np.all(np.isfinite(last))

@@ -443,7 +443,9 @@ def _manufactured(n, rolling="conservative"):
     m = MixtureParameters(*slopes, L, eps, v1, v2)
     S = exact["S1"] + exact["S2"]
     sigma, d2S = -sp.diff(S, x), sp.diff(S, x, 2)
-    p = lambda z: (z + sp.sqrt(z ** 2 + eps ** 2)) / 2              # noqa: E731
+    def p(z):                                   # bcre_mol.capture.smooth_positive
+        return (z + sp.sqrt(z ** 2 + eps ** 2)) / 2
+
     f = (exact["phi"], 1 - exact["phi"])
     Rs = (exact["R1"], exact["R2"])
     tt = ((slopes[0], slopes[1]), (slopes[2], slopes[3]))        # t_ab
