@@ -509,9 +509,11 @@ class InitialSection(Section):
              *((a, b, "a mixture's static phase as S1 and S2, or S and phi")
                for a in ("S", "h") for b in ("S1", "S2")),
              *((a, b, "a mixture rolls as R1 and R2") for a in ("R", "r")
-               for b in ("R1", "R2")))
+               for b in ("R1", "R2")),
+             *(("from", key, "a restart takes the mixture from the file")
+               for key in ("R1", "R2", "S1", "S2", "phi")))
     #: a mixture's initial keys, and the defaults it takes for those not given
-    MIXTURE_KEYS = ("R1", "R2", "S1", "S2", "S", "h", "phi")
+    MIXTURE_KEYS = ("R1", "R2", "S1", "S2", "S", "h", "phi", "from")
     MIXTURE_DEFAULTS = {"R1": "0.15 * exp(-((x - 2) / 0.3)**2)",
                         "R2": "0.15 * exp(-((x - 2) / 0.3)**2)", "phi": "0.5"}
 
@@ -545,15 +547,16 @@ class InitialSection(Section):
 
     @classmethod
     def mixture_table(cls, table: Mapping) -> dict:
-        """The ``[initial]`` table of a mixture: its keys only (``R``, ``r`` and ``from``
-        are refused), the defaults of :attr:`MIXTURE_DEFAULTS` added."""
+        """The ``[initial]`` table of a mixture: its keys only (``R`` and ``r`` are
+        refused), the defaults of :attr:`MIXTURE_DEFAULTS` added unless it restarts."""
         if not isinstance(table, Mapping):
             return table                        # refused by from_table
         for key in table:
             if key in cls.key_fields() and key not in cls.MIXTURE_KEYS:
                 raise ConfigError(f"initial.{key}: not with model.species = 2 (a mixture "
-                                  f"starts from initial.R1, R2, S1, S2 or S, and phi)")
-        return {**cls.MIXTURE_DEFAULTS, **table}
+                                  f"starts from initial.R1, R2, S1, S2 or S, and phi, or "
+                                  f"from a file)")
+        return dict(table) if "from" in table else {**cls.MIXTURE_DEFAULTS, **table}
 
 
 @dataclass(frozen=True)
@@ -698,7 +701,7 @@ class Config:
         "The mixture's keys (`parameters.repose_11` ... `repose_22`, `active_layer`, "
         "`switch_width`, `v_1`, `v_2`, `boundary.inflow_fraction`, `initial.R1`, `R2`, `S1`, "
         "`S2`, `phi`, `source.R1`, `R2`) only with `model.species = 2`; with it `initial.R`, "
-        "`r`, `from` and `source.R`, `S` are refused, and `v_1`, `v_2` need "
+        "`r` and `source.R`, `S` are refused, and `v_1`, `v_2` need "
         "`model.rolling = \"makse\"`.")
     #: the keys of a mixture, by section (absent unless given, see RULES)
     MIXTURE_KEYS: ClassVar[dict[str, tuple[str, ...]]] = {

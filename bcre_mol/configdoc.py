@@ -233,7 +233,7 @@ _CONFIG_RULES: list[dict[str, Any]] = [
      "then": {"properties": {section: _none_of(keys)
                              for section, keys in Config.MIXTURE_KEYS.items()}}},
     {"if": _MIXTURE,
-     "then": {"properties": {"initial": _none_of(("R", "r", "from")),
+     "then": {"properties": {"initial": _none_of(("R", "r")),
                              "source": _none_of(("R", "S"))}}},
     {"if": {"allOf": [_MIXTURE, {"not": _MAKSE}]},
      "then": _then("parameters", _none_of(("v_1", "v_2")))},

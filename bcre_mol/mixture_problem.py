@@ -24,7 +24,7 @@ from .config import Config
 from .errors import ConfigError
 from .expressions import compile_expression
 from .mixture import MixtureBoundaries, MixtureSystem
-from .output import build_dataset
+from .output import build_dataset, last_state, open_dataset
 from .problem import (Problem, build_problem, build_system, ghost_cells, grid_of,
                       output_times, parameters_of, source_function)
 
@@ -111,15 +111,37 @@ def initial_mixture(cfg: Config, grid: UniformGrid):
     return R1, R2, S1, S2, phi
 
 
+MIXTURE_FIELDS = ("R1", "R2", "S1", "S2", "phi")
+
+
+def last_mixture_state(path, grid: UniformGrid):
+    """``(t, R1, R2, S1, S2, phi)`` at the last time of a mixture's result file, for
+    ``initial.from`` (the file and its grid checked as for one species)."""
+    t0, _, _ = last_state(path, x_expected=grid.centres)
+    ds = open_dataset(path)
+    missing = [name for name in MIXTURE_FIELDS if name not in ds.variables]
+    if missing:
+        raise ConfigError(f"initial.from: '{path}' is not the result of a mixture (it has "
+                          f"no {', '.join(missing)}); model.species = 2 restarts from one")
+    fields = [np.array(ds[name].values[-1], dtype=float) for name in MIXTURE_FIELDS]
+    if not all(np.all(np.isfinite(f)) for f in fields):
+        raise ConfigError(f"initial.from: the last state in '{path}' is not finite")
+    return (t0, *fields)
+
+
 def build_mixture_problem(cfg: Config) -> Problem:
     """Everything a mixture run integrates, from a validated config."""
     grid = grid_of(cfg)
     system = build_mixture_system(cfg, grid)
-    R1, R2, S1, S2, phi = initial_mixture(cfg, grid)
-    t_out = output_times(cfg, 0.0)
+    if cfg.initial.restart is not None:
+        t0, R1, R2, S1, S2, phi = last_mixture_state(cfg.initial.restart, grid)
+    else:
+        t0 = 0.0
+        R1, R2, S1, S2, phi = initial_mixture(cfg, grid)
+    t_out = output_times(cfg, t0)
     for source in (system.source_R1, system.source_R2):
         if source is not None:
-            source(0.0)
+            source(t0)
     system.set_reference(S1, S2)
     system.warm_up()
     return Problem(cfg, grid, system.p, system, system.pack(R1, R2, S1, S2, phi), t_out)

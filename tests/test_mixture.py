@@ -497,3 +497,27 @@ def test_manufactured_solution_converges_at_second_order(rolling):
         e = np.array([err[key] for err in errors])
         p = np.log2(e[:-1] / e[1:])
         assert np.all((p[-2:] >= 1.8) & (p[-2:] <= 2.3)), (key, e, p)
+
+
+def test_a_mixture_restarts_from_its_result(tmp_path):
+    """Run to t = 3, restart from the file to t = 6: the same as one run to 6, to the
+    solver's tolerance (rtol 1e-9: 1e-6 on the fields), phi and the deposit included."""
+    cfg = _silo(60, 6.0, model={"species": 2},
+                parameters={"repose_11": 28.0, "repose_22": 34.0},
+                initial={"R1": "0", "R2": "0", "S": "0", "phi": "0.5"},
+                time={"outputs": [3.0, 6.0]})
+    whole = _run(cfg)
+    first = tmp_path / "first.nc"
+    bcre_mol.run(load_config(cfg).with_overrides({"time.t_end": 3.0,
+                                                  "time.outputs": [3.0]}),
+                 output=first, notify=None)
+    again = _run(load_config(cfg).with_overrides({"initial.from": str(first)}))
+    assert float(again.t[0]) == 3.0
+    for name in ("R1", "R2", "S1", "S2", "phi"):
+        np.testing.assert_allclose(again[name].values[-1], whole[name].values[-1],
+                                   atol=1e-6, rtol=0)
+    single = tmp_path / "single.nc"
+    bcre_mol.run({"grid": {"x_min": 0.0, "x_max": 1.0, "cells": 60},
+                  "time": {"t_end": 0.1, "outputs": 2}}, output=single, notify=None)
+    with pytest.raises(ConfigError, match="initial.from: .* not the result of a mixture"):
+        _run(load_config(cfg).with_overrides({"initial.from": str(single)}))
