@@ -782,7 +782,9 @@ class Config:
         Giving one key of an exclusive pair removes the other: ``repose_angle_deg``
         replaces ``tan_theta_r`` (and back), ``initial.h`` replaces ``initial.S``,
         ``initial.r`` replaces ``initial.R``, ``initial.from`` replaces the initial
-        expressions and an expression replaces ``initial.from``.
+        expressions and an expression replaces ``initial.from``. ``model.species``
+        replaces the keys of the other number of species (:meth:`_drop_species_keys`):
+        ``--set model.species=2`` turns any config into a mixture of its defaults.
         """
         data, keys = self.to_dict(), {}
         for dotted in overrides:
@@ -801,9 +803,26 @@ class Config:
                 for other in pair[:2] if key[0] in pair[:2] else ():
                     if (section, other) not in given:
                         data[section].pop(other, None)
+        if ("model", "species") in given:
+            self._drop_species_keys(data, given)
         for dotted, (section, *key) in keys.items():
             (data[section] if key else data)[key[0] if key else "title"] = overrides[dotted]
         return Config(data)
+
+    def _drop_species_keys(self, data: dict, given: set) -> None:
+        """A change of ``model.species`` by an override drops the keys that are the other
+        number of species' own (the exchange law, which has a default for each; a
+        mixture's keys, or one species' initial ``R``, ``r``), unless they are given."""
+        keep = lambda section, key: (section, key) in given        # noqa: E731
+        if not keep("model", "exchange"):
+            data["model"].pop("exchange", None)
+        for section, keys in self.MIXTURE_KEYS.items():
+            for key in keys:
+                if not keep(section, key):
+                    data[section].pop(key, None)
+        for key in ("R", "r"):
+            if not keep("initial", key):
+                data["initial"].pop(key, None)
 
     def to_dict(self) -> dict:
         """The resolved config as a new nested dict of TOML keys (what ``to_toml`` writes)."""

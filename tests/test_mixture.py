@@ -521,3 +521,17 @@ def test_a_mixture_restarts_from_its_result(tmp_path):
                   "time": {"t_end": 0.1, "outputs": 2}}, output=single, notify=None)
     with pytest.raises(ConfigError, match="initial.from: .* not the result of a mixture"):
         _run(load_config(cfg).with_overrides({"initial.from": str(single)}))
+
+
+def test_an_override_of_the_species_makes_a_valid_config():
+    """``--set model.species=2`` on a single-species config, and back: the other number
+    of species' own keys go (the exchange law to its default for that number)."""
+    mix = load_config("silo-segregation").with_overrides({"model.species": 1})
+    assert mix.model.exchange == "alamino-prado" and mix.parameters.repose_11 is None
+    assert mix.initial.R1 is None and mix.initial.R is not None
+    two = load_config(None).with_overrides({"model.species": 2})
+    assert two.model.exchange == "capture" and two.initial.R is None
+    assert two.initial.S == load_config(None).initial.S
+    kept = load_config(None).with_overrides({"model.species": 2,
+                                             "parameters.repose_11": 31.0})
+    assert kept.parameters.repose_11 == 31.0
