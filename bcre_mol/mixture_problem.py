@@ -25,8 +25,9 @@ from .errors import ConfigError
 from .expressions import compile_expression
 from .mixture import MixtureBoundaries, MixtureSystem
 from .output import build_dataset, last_state, open_dataset
-from .problem import (Problem, build_problem, build_system, ghost_cells, grid_of,
-                      output_times, parameters_of, source_function)
+from . import problem as single
+from .problem import (Problem, ghost_cells, grid_of, output_times, parameters_of,
+                      source_function)
 
 __all__ = ["build_mixture_problem", "build_mixture_system", "deposit_fraction",
            "mixture_dataset", "mixture_parameters", "problem_of", "system_of",
@@ -149,14 +150,14 @@ def build_mixture_problem(cfg: Config) -> Problem:
 
 def problem_of(cfg: Config) -> Problem:
     """The problem of ``cfg``: one species or a mixture (``model.species``)."""
-    return build_mixture_problem(cfg) if is_mixture(cfg) else build_problem(cfg)
+    return build_mixture_problem(cfg) if is_mixture(cfg) else single.build_problem(cfg)
 
 
 def system_of(cfg: Config, grid: UniformGrid, *, sources: bool = True):
     """The semi-discrete system of ``cfg`` on ``grid``, one species or a mixture."""
     if is_mixture(cfg):
         return build_mixture_system(cfg, grid, sources=sources)
-    return build_system(cfg, grid, sources=sources)
+    return single.build_system(cfg, grid, sources=sources)
 
 
 # ------------------------------------------------------------------------- output
