@@ -535,3 +535,13 @@ def test_an_override_of_the_species_makes_a_valid_config():
     kept = load_config(None).with_overrides({"model.species": 2,
                                              "parameters.repose_11": 31.0})
     assert kept.parameters.repose_11 == 31.0
+
+
+def test_the_command_line_refuses_a_mixture_key_with_one_species(capsys, tmp_path,
+                                                                 monkeypatch):
+    from bcre_mol.cli import main
+    monkeypatch.chdir(tmp_path)
+    assert main(["run", "--quiet", "--set", "parameters.repose_11=30.0"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "parameters.repose_11" in err[0] and "species" in err[0]
+    assert list(tmp_path.iterdir()) == []                    # nothing started or written
