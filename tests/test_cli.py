@@ -42,6 +42,15 @@ def test_default_names_of_examples_and_files(tmp_path, monkeypatch):
     assert _files(tmp_path) == sorted(["my-first-run-v2.nc", cfg.name])
 
 
+def test_missing_output_folders_are_created(tmp_path, monkeypatch):
+    """`-o` and `--plot` into folders that do not exist yet: they are made (README)."""
+    monkeypatch.chdir(tmp_path)
+    assert main(["run", "--quiet", *FAST, "-o", "a/b/out.nc", "--plot", "c/out.png"]) == 0
+    assert open_dataset(tmp_path / "a" / "b" / "out.nc").attrs["status"] == "ok"
+    assert (tmp_path / "c" / "out.png").stat().st_size > 0
+    assert _files(tmp_path) == ["a", "c"]
+
+
 @pytest.mark.parametrize("text,name", [
     ("avalanche on a heap", "avalanche-on-a-heap"),
     ("fig3-diffusion", "fig3-diffusion"),
