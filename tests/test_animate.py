@@ -47,6 +47,7 @@ def _gif_frames(path: Path) -> list[Image.Image]:
         return frames
 
 
+@pytest.mark.slow
 def test_animate_gif_one_frame_per_output_time(result, tmp_path, capsys):
     out = tmp_path / "a.gif"
     assert main(["animate", str(result), "-o", str(out)]) == 0

@@ -36,6 +36,7 @@ def quick(tmp_path_factory):
     return out, crosscheck.cross_check(out, quick=True)
 
 
+@pytest.mark.slow
 def test_quick_report_files_and_verdict(quick):
     out, report = quick
     names = sorted(p.name for p in report.files)
@@ -48,6 +49,7 @@ def test_quick_report_files_and_verdict(quick):
     assert len(report.checks) == 3
 
 
+@pytest.mark.slow
 def test_quick_report_tables(quick):
     _, report = quick
     md = report.markdown
@@ -63,6 +65,7 @@ def test_quick_report_tables(quick):
     assert "Overall: PASS" in md
 
 
+@pytest.mark.slow
 def test_quick_report_netcdf(quick):
     out, report = quick
     ds = xr.load_dataset(out / "crosscheck.nc")
@@ -77,6 +80,7 @@ def test_quick_report_netcdf(quick):
     assert ds.attrs["passed"] == 1 and "MC + alamino-prado" in ds.attrs["paper_config"]
 
 
+@pytest.mark.slow
 def test_checks_fail_when_an_order_is_missed(quick):
     _, report = quick
     ds = report.dataset.copy(deep=True)

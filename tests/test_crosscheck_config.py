@@ -112,6 +112,7 @@ outputs = 2
 """
 
 
+@pytest.mark.slow
 def test_crosscheck_of_a_matched_config_shows_the_splitting_orders(dask_client):
     ds = crosscheck_config(MATCHED, [0.1, 0.05, 0.025, 0.0125], client=dask_client,
                            progress=False)
@@ -126,6 +127,7 @@ def test_crosscheck_of_a_matched_config_shows_the_splitting_orders(dask_client):
     assert "expected order 1 (lie) and 2 (strang)" in format_crosscheck(ds)
 
 
+@pytest.mark.slow
 def test_crosscheck_with_the_configs_muscl_levels_off(dask_client):
     ds = crosscheck_config(MATCHED, [0.1, 0.05, 0.025, 0.0125], splittings=["strang"],
                            numerics="config", client=dask_client, progress=False)
@@ -150,6 +152,7 @@ def test_crosscheck_refuses_before_running(kwargs, needle):
         crosscheck_config(cfg, client=object(), **kwargs)   # a client that cannot run
 
 
+@pytest.mark.slow
 def test_cli_crosscheck(dask_client, tmp_path, capsys):
     cfg = tmp_path / "m.toml"
     cfg.write_text(MATCHED)
@@ -174,7 +177,8 @@ def test_cli_crosscheck(dask_client, tmp_path, capsys):
     (["crosscheck", "--dt", "0.1,abc"], "--dt"),
     (["crosscheck", "--dt", "0.1", "--splitting", "lie,euler"], "euler"),
     (["crosscheck"], "--dt"),
-    (["crosscheck", "--dt", "0.1", "--scheduler", "tcp://127.0.0.1:9"], "--scheduler"),
+    pytest.param(["crosscheck", "--dt", "0.1", "--scheduler", "tcp://127.0.0.1:9"],
+                 "--scheduler", marks=pytest.mark.slow),                      # a 2 s connect
 ])
 def test_bad_crosscheck_arguments_exit_2(tmp_path, monkeypatch, capsys, argv, needle):
     import distributed

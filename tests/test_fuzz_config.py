@@ -247,6 +247,7 @@ def _clean(exc: ConfigError) -> None:
     assert any(key in text for key in KEYS), f"names no key: {text}"
 
 
+@pytest.mark.slow
 @pytest.mark.filterwarnings("ignore::RuntimeWarning")    # overflow of absurd values: expected
 @settings(max_examples=EXAMPLES, deadline=None,
           suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large,
@@ -312,6 +313,7 @@ def _toml_document(raw: dict) -> str:
     return "\n".join(top) + "\n" + "\n".join(tables)
 
 
+@pytest.mark.slow
 @pytest.mark.filterwarnings("ignore::RuntimeWarning")
 @settings(max_examples=max(EXAMPLES // 3, 10), deadline=None,
           suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large,

@@ -79,6 +79,7 @@ def _temporaries(folder: Path):
     return [p.name for p in folder.iterdir() if p.name.startswith(".")]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("signum,status", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
 def test_signal_writes_the_result_so_far_and_exits_128_plus_signal(tmp_path, signum, status):
     """Wait for the first checkpoint (the run has progressed), signal, and find every
@@ -143,6 +144,7 @@ sys.exit(main(sys.argv[1:]))
 """
 
 
+@pytest.mark.slow
 def test_second_sigint_aborts_at_once_and_leaves_no_temporary_file(tmp_path):
     proc, out = _start(tmp_path, "--checkpoint-every", "0.3",
                        command=[sys.executable, "-c", _SLOW_WRITE])
@@ -250,6 +252,7 @@ def test_simulate_with_a_monitor_raises_with_the_interrupted_dataset():
     assert 0.3 < float(ds.t[-1]) < 1.0 and float(ds.t[-2]) == 0.25
 
 
+@pytest.mark.slow
 def test_sigterm_during_a_sweep_writes_the_members_so_far(tmp_path):
     """A batch scheduler's SIGTERM during ``bcre-mol sweep``: the sweep file is written
     (the unfinished member ``not-run``, for ``--resume``), exit 143, one line."""

@@ -54,6 +54,7 @@ def _evaluate(disable_jit: bool):
     return json.loads(p.stdout.strip().splitlines()[-1])
 
 
+@pytest.mark.slow
 def test_compiled_kernels_equal_the_interpreted_functions():
     """The same Python functions run compiled (numba) and interpreted
     (NUMBA_DISABLE_JIT=1): right-hand side, analytic Jacobian and diagnostics agree to
@@ -138,6 +139,7 @@ def test_rhs_allocates_nothing_per_call():
     assert got["peak"] < got["state"] / 16, got
 
 
+@pytest.mark.slow
 def test_first_run_with_an_empty_cache_compiles_once_and_says_so(tmp_path):
     """With ``NUMBA_CACHE_DIR`` a new folder, a run compiles into it and says so in one
     line on stderr; the next process finds the kernels there and says nothing."""

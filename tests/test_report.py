@@ -32,6 +32,7 @@ def _table_rows(markdown):
             if line.startswith("|") and not re.match(r"^\|[-| ]+\|$", line)]
 
 
+@pytest.mark.slow
 def test_quick_report_runs_and_every_row_passes(quick_report):
     status, out = quick_report
     text = (out / "report.md").read_text()
@@ -44,6 +45,7 @@ def test_quick_report_runs_and_every_row_passes(quick_report):
     assert re.search(r"\*\*All \d+ checks pass\.\*\*", text)
 
 
+@pytest.mark.slow
 def test_quick_report_files(quick_report):
     _, out = quick_report
     pngs = sorted(out.glob("*.png"))

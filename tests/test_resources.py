@@ -88,6 +88,7 @@ print(est.total, status("VmHWM") - base)
 """
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc/self/status")
 @pytest.mark.parametrize("linear_solver", ["band", "sparse"])
 def test_whole_estimate_matches_the_resident_memory_of_a_run(tmp_path, linear_solver):

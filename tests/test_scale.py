@@ -17,7 +17,8 @@ from bcre_mol.problem import build_problem
 CELLS = 100_000
 
 
-@pytest.mark.parametrize("linear_solver", ["band", "sparse"])
+@pytest.mark.parametrize("linear_solver", [
+    "band", pytest.param("sparse", marks=pytest.mark.slow)])
 def test_default_example_at_1e5_cells_runs_in_linear_memory(linear_solver):
     cfg = bcre_mol.load_config(None).with_overrides({
         "grid.cells": CELLS, "time.t_end": 0.002, "time.outputs": 2,

@@ -106,6 +106,7 @@ def small_sweep(dask_client, tmp_path_factory):
     return out, vary, tree
 
 
+@pytest.mark.slow
 def test_sweep_members_equal_the_same_runs_made_serially(small_sweep):
     out, vary, tree = small_sweep
     summary = tree.ds
@@ -127,6 +128,7 @@ def test_sweep_members_equal_the_same_runs_made_serially(small_sweep):
             assert float(point.t_final) == pytest.approx(0.5)
 
 
+@pytest.mark.slow
 def test_sweep_file_holds_summary_and_every_member(small_sweep):
     out, vary, tree = small_sweep
     summary = xr.load_dataset(out)                          # the root group
@@ -143,6 +145,7 @@ def test_sweep_file_holds_summary_and_every_member(small_sweep):
     assert not list(out.parent.glob(".*tmp"))               # written atomically
 
 
+@pytest.mark.slow
 def test_adding_a_member_changes_no_other(dask_client, small_sweep):
     _, _, tree = small_sweep
     more = sweep(SMALL, {"parameters.gamma": [0.5, 1.0, 2.0], "grid.cells": [40, 60]},
@@ -153,6 +156,7 @@ def test_adding_a_member_changes_no_other(dask_client, small_sweep):
             assert _same_data(member(more, **where), member(tree, **where)), where
 
 
+@pytest.mark.slow
 def test_zip_sweep_has_one_member_dimension(dask_client):
     tree = sweep(SMALL, {"parameters.gamma": [0.5, 2.0], "grid.cells": [40, 60]}, zip=True,
                  client=dask_client, progress=False)
@@ -162,6 +166,7 @@ def test_zip_sweep_has_one_member_dimension(dask_client):
     assert member(tree, member=1).sizes["x"] == 60
 
 
+@pytest.mark.slow
 def test_failed_member_is_isolated_and_recorded(dask_client, tmp_path):
     ok_R = "0.3 * exp(-((x - 2) / 0.3)**2)"
     vary = {"solver.max_steps": [5, 100000],            # 5 steps: the integrator stops
@@ -186,6 +191,7 @@ def test_failed_member_is_isolated_and_recorded(dask_client, tmp_path):
     assert s.attrs["members_error"] == 2
 
 
+@pytest.mark.slow
 def test_resume_skips_finished_members(dask_client, tmp_path):
     out = tmp_path / "r.nc"
     first = sweep(SMALL, {"parameters.gamma": [0.5, 2.0]}, client=dask_client, output=out,
@@ -204,6 +210,7 @@ def test_resume_skips_finished_members(dask_client, tmp_path):
     assert list(xr.load_dataset(out)["parameters.gamma"].values) == [0.5, 1.0, 2.0]
 
 
+@pytest.mark.slow
 def test_resume_runs_members_that_did_not_finish(dask_client, tmp_path):
     """An interrupted sweep is written with the unfinished members ``not-run``; a member
     that raised (e.g. lost with its worker) is ``error``: resume runs both."""
@@ -251,6 +258,7 @@ def smooth_ladder(dask_client):
     return converge(SMOOTH, cells=[25, 50, 100, 200], client=dask_client, progress=False)
 
 
+@pytest.mark.slow
 def test_converge_reports_second_order_on_a_smooth_case(smooth_ladder):
     ds = smooth_ladder
     assert list(ds.cells.values) == [25, 50, 100, 200] and np.all(ds.status.values == "ok")
@@ -290,6 +298,7 @@ def test_converge_rejects_bad_ladders():
         converge(SMOOTH, rtols=[1e-4, 1e-5, 2.0])
 
 
+@pytest.mark.slow
 def test_tolerance_ladder(dask_client):
     ds = converge(SMALL, rtols=[1e-4, 1e-6, 1e-5, 1e-7], client=dask_client, progress=False)
     assert list(ds.rtol.values) == [1e-4, 1e-5, 1e-6, 1e-7]          # loosest first
@@ -307,6 +316,7 @@ def _files(folder):
     return sorted(p.name for p in folder.iterdir())
 
 
+@pytest.mark.slow
 def test_cli_sweep(dask_client, tmp_path, capsys):
     cfg = tmp_path / "c.toml"
     cfg.write_text(SMALL_TOML)
@@ -325,6 +335,7 @@ def test_cli_sweep(dask_client, tmp_path, capsys):
     assert _files(tmp_path) == ["c.toml", "s.nc"]
 
 
+@pytest.mark.slow
 def test_cli_converge(dask_client, tmp_path, capsys):
     outdir = tmp_path / "conv"
     code = main(["converge", "--set", "grid.cells=40", "--set", "time.t_end=0.5",
@@ -363,8 +374,8 @@ def no_cluster(monkeypatch):
     (["sweep", "--vary", "grid.cells=100,1.5"], "grid.cells"),
     (["sweep", "--vary", "model.exchange=bcre,magic"], "model.exchange"),
     (["sweep", "--vary", "parameters.gamma=1,2", "--vary", "grid.cells=10", "--zip"], "--zip"),
-    (["sweep", "--vary", "parameters.gamma=1,2", "--scheduler", "tcp://127.0.0.1:9"],
-     "--scheduler tcp://127.0.0.1:9"),
+    pytest.param(["sweep", "--vary", "parameters.gamma=1,2", "--scheduler", "tcp://127.0.0.1:9"],
+                 "--scheduler tcp://127.0.0.1:9", marks=pytest.mark.slow),   # a 2 s connect
     (["sweep", "--vary", "parameters.gamma=1,2", "--workers", "0"], "--workers"),
     (["sweep", "--vary", "parameters.gamma=1,2", "--resume", "-o", "missing.toml",
       "--functionals", "mass"], "--functionals"),
@@ -374,8 +385,8 @@ def no_cluster(monkeypatch):
     (["converge", "--cells", "100,200,400", "--fields", "R,Q"], "--fields"),
     (["converge", "--rtol", "1e-4,1e-5,1e-6", "--cells", "100,200,400"], "not both"),
     (["converge"], "--cells"),
-    (["converge", "--cells", "100,200,400", "--scheduler", "tcp://127.0.0.1:9"],
-     "--scheduler"),
+    pytest.param(["converge", "--cells", "100,200,400", "--scheduler", "tcp://127.0.0.1:9"],
+                 "--scheduler", marks=pytest.mark.slow),                      # a 2 s connect
 ])
 def test_bad_study_arguments_exit_2_start_nothing(tmp_path, monkeypatch, capsys, no_cluster,
                                                    argv, needle):
