@@ -173,7 +173,7 @@ def test_readme_blocks_run_in_order_in_an_empty_folder(tmp_path):
     assert len(ran) == sum(b.runs for b in BLOCKS)
     # what the README says the snippets write is there
     written = ["avalanche.nc", "my.toml", "out.nc", "out.png", "out.gif", "fig4-front.nc",
-               "validation/report/report.md", "gamma.nc", "conv/convergence.nc",
+               "validation/report/report.md", "out/crosscheck.nc", "gamma.nc", "conv/convergence.nc",
                "conv/convergence.csv", "conv/convergence.png", "smooth-crosscheck",
                "kappa.nc"]
     missing = [name for name in written if not (tmp_path / name).exists()]
