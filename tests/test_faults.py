@@ -87,13 +87,13 @@ def test_a_plot_that_fails_after_the_run_keeps_the_result(tmp_path, capsys, monk
 @pytest.mark.parametrize("argv", [["examples"], ["run", "--quiet", *FAST]])
 def test_an_unexpected_exception_is_one_line_and_exit_1(tmp_path, capsys, monkeypatch, argv):
     import bcre_mol.examples as examples
-    import bcre_mol.problem as problem
+    import bcre_mol.pipeline as pipeline
 
     def bug(*args, **kwargs):
         raise TypeError("unsupported operand type(s) for +: 'int' and 'NoneType'")
 
     monkeypatch.setattr(examples, "list_examples", bug)
-    monkeypatch.setattr(problem, "build_problem", bug)
+    monkeypatch.setattr(pipeline, "build_problem", bug)
     monkeypatch.chdir(tmp_path)
     assert main(argv) == 1
     line = _one_line(capsys)
