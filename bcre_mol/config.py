@@ -81,6 +81,7 @@ def _choice(default: str, choices: tuple[str, ...], doc: str) -> Any:
 
 _NONNEGATIVE = {"lower": 0.0}
 _POSITIVE = {"lower": 0.0, "lower_open": True}
+_ANGLE = {"lower": 0.0, "lower_open": True, "upper": 90.0, "upper_open": True}
 
 
 # --------------------------------------------------------------------------------------
@@ -138,6 +139,9 @@ def _check_int(name: str, value: Any, field: Field) -> int:
                           f"not {_kind_of(value)}")
     if field.lower is not None and value < field.lower:
         raise ConfigError(f"{name} = {value}: must be an integer >= {field.lower:g}")
+    if field.upper is not None and value > field.upper:
+        raise ConfigError(f"{name} = {value}: must be an integer in "
+                          f"[{field.lower:g}, {field.upper:g}]")
     return value
 
 
@@ -349,15 +353,46 @@ class ModelSection(Section):
     """``[model]``: which equations: the rolling equation, the exchange and velocity laws."""
 
     NAME = "model"
+    RULES = ("`model.species = 2` (a mixture): `model.exchange = \"capture\"` (its default "
+             "there), `model.rolling` `conservative` or `makse` (`makse` with `velocity = "
+             "\"constant\"`); `makse` and `capture` only with `species = 2`.",)
 
-    rolling: str = _choice("conservative", ("conservative", "bcre"), "rolling equation: "
-                           "mass-conserving (eq. MC) or the original BCRE one (eq. B1)")
+    species: int = _key("int", 1, "kinds of grain: 1, or 2 for a mixture (R1, R2, S1, S2, "
+                        "phi; docs/model.md, Mixtures)", lower=1, upper=2)
+    rolling: str = _choice("conservative", ("conservative", "bcre", "makse"), "rolling "
+                           "equation: mass-conserving (eq. MC), the original BCRE one (eq. "
+                           "B1), or for a mixture eq. Mak (makse: a constant speed per "
+                           "species)")
     exchange: str = _choice("alamino-prado", ("bcre", "boutreux", "alamino-prado",
-                                              "thermodynamic"),
-                            "exchange law dS/dt (eqs. EE, MV2, FV, EE2)")
+                                              "thermodynamic", "capture"),
+                            "exchange law dS/dt (eqs. EE, MV2, FV, EE2); capture: the "
+                            "two-species law, the default with species = 2")
     velocity: str = _choice("constant", ("constant", "gradient", "slope", "equivalent"),
                             "velocity law of the rolling phase (constant, eq. IS1, eq. velo, "
                             "the equivalent velocity of section 5)")
+
+    def __post_init__(self):
+        if self.species == 2 and self.exchange is None:     # the mixture's own default
+            object.__setattr__(self, "exchange", "capture")
+        super().__post_init__()
+
+    def check(self) -> None:
+        if self.species == 1:
+            for key, value in (("rolling", "makse"), ("exchange", "capture")):
+                if getattr(self, key) == value:
+                    raise ConfigError(f"model.{key} = '{value}': only with model.species = "
+                                      f"2 (a mixture; model.species is 1)")
+            return
+        if self.exchange != "capture":
+            raise ConfigError(f"model.exchange = '{self.exchange}': model.species = 2 needs "
+                              f"'capture' (the two-species law)")
+        if self.rolling == "bcre":
+            raise ConfigError("model.rolling = 'bcre': not with model.species = 2 (use "
+                              "'conservative' or 'makse')")
+        if self.rolling == "makse" and self.velocity != "constant":
+            raise ConfigError(f"model.velocity = '{self.velocity}': model.rolling = 'makse' "
+                              f"has the constant speeds v_1, v_2 of eq. Mak; use velocity = "
+                              f"'constant'")
 
 
 @dataclass(frozen=True)
@@ -396,6 +431,34 @@ class ParametersSection(Section):
                                         **_NONNEGATIVE)
     beta_e: float = _number(1.0, "thermodynamic exchange coefficient: dS/dt = -beta_e v R "
                                  "(> 0 with the equivalent velocity)", **_NONNEGATIVE)
+    # a mixture's (model.species = 2); absent: the defaults of MIXTURE_DEFAULTS
+    repose_11: float | None = _number(None, "species = 2: repose angle (degrees) of rolling "
+                                      "species 1 on static species 1; default the angle of "
+                                      "tan_theta_r", **_ANGLE)
+    repose_12: float | None = _number(None, "species = 2: repose angle (degrees) of rolling "
+                                      "species 1 on static species 2; default as repose_11",
+                                      **_ANGLE)
+    repose_21: float | None = _number(None, "species = 2: repose angle (degrees) of rolling "
+                                      "species 2 on static species 1; default as repose_11",
+                                      **_ANGLE)
+    repose_22: float | None = _number(None, "species = 2: repose angle (degrees) of rolling "
+                                      "species 2 on static species 2; default as repose_11",
+                                      **_ANGLE)
+    active_layer: float | None = _number(None, "species = 2: mass per length L_a of the "
+                                         "static surface layer whose composition is phi "
+                                         "(default 0.01)", **_POSITIVE)
+    switch_width: float | None = _number(None, "species = 2: width eps (a slope) of the "
+                                         "smoothed switch p(z) = (z + sqrt(z^2 + eps^2)) / 2 "
+                                         "of the capture law (default 0.001)", **_POSITIVE)
+    v_1: float | None = _number(None, "species = 2, rolling = 'makse': speed of species 1 "
+                                "(default v)")
+    v_2: float | None = _number(None, "species = 2, rolling = 'makse': speed of species 2 "
+                                "(default v)")
+
+    #: the defaults of the mixture's keys that are absent (the angles: that of tan_theta_r;
+    #: v_1, v_2: v)
+    MIXTURE_DEFAULTS: ClassVar[dict[str, float]] = {"active_layer": 0.01,
+                                                    "switch_width": 1e-3}
 
 
 @dataclass(frozen=True)
@@ -420,6 +483,8 @@ class BoundarySection(Section):
     static_left_value: float = _number(0.0, "S at the left face when static_left = 'fixed'")
     static_right_value: float = _number(0.0, "S at the right face when static_right = 'fixed' "
                                              "(0: the edge of a table)")
+    inflow_fraction: float | None = _number(None, "species = 2: fraction of species 1 in the "
+                                            "inflow (default 0.5)", lower=0.0, upper=1.0)
 
     def check(self) -> None:
         if (self.left == "periodic") != (self.right == "periodic"):
@@ -440,7 +505,15 @@ class InitialSection(Section):
     NAME = "initial"
     PAIRS = (("S", "h", "mass per length S or height h"),
              ("R", "r", "mass per length R or height r"),
-             *(("from", key, "a restart takes R and S from the file") for key in "ShRr"))
+             *(("from", key, "a restart takes R and S from the file") for key in "ShRr"),
+             *((a, b, "a mixture's static phase as S1 and S2, or S and phi")
+               for a in ("S", "h") for b in ("S1", "S2")),
+             *((a, b, "a mixture rolls as R1 and R2") for a in ("R", "r")
+               for b in ("R1", "R2")))
+    #: a mixture's initial keys, and the defaults it takes for those not given
+    MIXTURE_KEYS = ("R1", "R2", "S1", "S2", "S", "h", "phi")
+    MIXTURE_DEFAULTS = {"R1": "0.15 * exp(-((x - 2) / 0.3)**2)",
+                        "R2": "0.15 * exp(-((x - 2) / 0.3)**2)", "phi": "0.5"}
 
     S: str | None = _key("expression", "0.55 * (10 - x)", "initial static phase, mass per "
                          "length (or give initial.h)", variables=("x",))
@@ -454,6 +527,33 @@ class InitialSection(Section):
                                "time of a bcre-mol output file on the same grid, instead of "
                                "the expressions; relative to the config file's folder",
                                toml="from")
+    R1: str | None = _key("expression", None, "species = 2: initial rolling mass of species "
+                          "1, >= 0 (default half the default R)", variables=("x",))
+    R2: str | None = _key("expression", None, "species = 2: initial rolling mass of species "
+                          "2, >= 0 (default half the default R)", variables=("x",))
+    S1: str | None = _key("expression", None, "species = 2: initial static mass of species 1 "
+                          "(with S2; or give S and phi)", variables=("x",))
+    S2: str | None = _key("expression", None, "species = 2: initial static mass of species 2 "
+                          "(with S1)", variables=("x",))
+    phi: str | None = _key("expression", None, "species = 2: fraction of species 1 in the "
+                           "static surface layer, in [0, 1]; with S also that of the whole "
+                           "static phase (default 0.5)", variables=("x",))
+
+    def check(self) -> None:
+        if (self.S1 is None) != (self.S2 is None):
+            raise ConfigError("initial.S1 and initial.S2: give both (or initial.S and phi)")
+
+    @classmethod
+    def mixture_table(cls, table: Mapping) -> dict:
+        """The ``[initial]`` table of a mixture: its keys only (``R``, ``r`` and ``from``
+        are refused), the defaults of :attr:`MIXTURE_DEFAULTS` added."""
+        if not isinstance(table, Mapping):
+            return table                        # refused by from_table
+        for key in table:
+            if key in cls.key_fields() and key not in cls.MIXTURE_KEYS:
+                raise ConfigError(f"initial.{key}: not with model.species = 2 (a mixture "
+                                  f"starts from initial.R1, R2, S1, S2 or S, and phi)")
+        return {**cls.MIXTURE_DEFAULTS, **table}
 
 
 @dataclass(frozen=True)
@@ -466,6 +566,10 @@ class SourceSection(Section):
                          "and time)", variables=("x", "t"))
     S: str | None = _key("expression", None, "mass source of the static phase (per length "
                          "and time)", variables=("x", "t"))
+    R1: str | None = _key("expression", None, "species = 2: mass source of rolling species 1 "
+                          "(per length and time)", variables=("x", "t"))
+    R2: str | None = _key("expression", None, "species = 2: mass source of rolling species 2 "
+                          "(per length and time)", variables=("x", "t"))
 
 
 @dataclass(frozen=True)
@@ -590,7 +694,19 @@ class Config:
 
     RULES: ClassVar[tuple[str, ...]] = (
         "`parameters.diffusion` != 0 only with `model.rolling = \"bcre\"`.",
-        "`parameters.beta_e` > 0 with `model.velocity = \"equivalent\"`.")
+        "`parameters.beta_e` > 0 with `model.velocity = \"equivalent\"`.",
+        "The mixture's keys (`parameters.repose_11` ... `repose_22`, `active_layer`, "
+        "`switch_width`, `v_1`, `v_2`, `boundary.inflow_fraction`, `initial.R1`, `R2`, `S1`, "
+        "`S2`, `phi`, `source.R1`, `R2`) only with `model.species = 2`; with it `initial.R`, "
+        "`r`, `from` and `source.R`, `S` are refused, and `v_1`, `v_2` need "
+        "`model.rolling = \"makse\"`.")
+    #: the keys of a mixture, by section (absent unless given, see RULES)
+    MIXTURE_KEYS: ClassVar[dict[str, tuple[str, ...]]] = {
+        "parameters": ("repose_11", "repose_12", "repose_21", "repose_22", "active_layer",
+                       "switch_width", "v_1", "v_2"),
+        "boundary": ("inflow_fraction",),
+        "initial": ("R1", "R2", "S1", "S2", "phi"),
+        "source": ("R1", "R2")}
 
     def __init__(self, data: Mapping | None = None, base_dir: str | os.PathLike | None = None):
         data = {} if data is None else data
@@ -603,7 +719,10 @@ class Config:
         object.__setattr__(self, "title", _check_text("title", data["title"], TITLE)
                            if "title" in data else TITLE.default)
         for name, cls in SECTIONS.items():
-            object.__setattr__(self, name, cls.from_table(data.get(name, {}), base_dir))
+            table = data.get(name, {})
+            if name == "initial" and self.model.species == 2:
+                table = InitialSection.mixture_table(table)
+            object.__setattr__(self, name, cls.from_table(table, base_dir))
         self.check()
 
     def check(self) -> None:
@@ -616,6 +735,27 @@ class Config:
         if model.velocity == "equivalent" and parameters.beta_e == 0.0:
             raise ConfigError("parameters.beta_e = 0.0: must be > 0 with model.velocity = "
                               "'equivalent' (v = -(xi / beta_e) / (R + xi) [...])")
+        self._check_species()
+
+    def _check_species(self) -> None:
+        """The mixture's keys with one species, and one species' keys with a mixture."""
+        if self.model.species == 1:
+            for section, keys in self.MIXTURE_KEYS.items():
+                for key in keys:
+                    if getattr(getattr(self, section), key) is not None:
+                        raise ConfigError(f"{section}.{key}: only with model.species = 2 "
+                                          f"(a mixture; model.species is 1)")
+            return
+        for key in ("R", "S"):
+            if getattr(self.source, key) is not None:
+                raise ConfigError(f"source.{key}: not with model.species = 2 (a mixture "
+                                  f"has the sources source.R1, source.R2)")
+        if self.model.rolling != "makse":
+            for key in ("v_1", "v_2"):
+                if getattr(self.parameters, key) is not None:
+                    raise ConfigError(f"parameters.{key}: only with model.rolling = 'makse' "
+                                      f"(model.rolling is '{self.model.rolling}'; the "
+                                      f"conservative mixture has one velocity)")
 
     def __getitem__(self, section: str):
         """A section as a read-only mapping of its TOML keys (``"title"``: the string)."""

@@ -156,6 +156,8 @@ def _property(field: Field) -> dict[str, Any]:
         schema = {"type": "integer"}
         if field.lower is not None:
             schema["minimum"] = int(field.lower)
+        if field.upper is not None:
+            schema["maximum"] = int(field.upper)
     elif field.kind == "choice":
         schema = {"type": "string", "enum": list(field.choices)}
     elif field.kind == "outputs":
@@ -198,7 +200,27 @@ _RULE_SCHEMAS: dict[str, list[dict[str, Any]]] = {
         {"if": _given("method", "adams"), "then": _then("max_order", {"maximum": 12}),
          "else": _then("max_order", {"maximum": 5})},
     ],
+    "model": [
+        {"if": {"not": _given("species", 2)},
+         "then": {"properties": {"rolling": {"not": {"const": "makse"}},
+                                 "exchange": {"not": {"const": "capture"}}}}},
+        {"if": _given("species", 2),
+         "then": {"properties": {"rolling": {"not": {"const": "bcre"}},
+                                 "exchange": {"const": "capture"}}}},
+        {"if": {"allOf": [_given("species", 2), _given("rolling", "makse")]},
+         "then": _then("velocity", {"const": "constant"})},
+    ],
+    "initial": [{"dependentRequired": {"S1": ["S2"], "S2": ["S1"]}}],
 }
+
+
+def _none_of(keys) -> dict[str, Any]:
+    """A condition on a table: none of ``keys`` is given."""
+    return {"not": {"anyOf": [{"required": [key]} for key in keys]}}
+
+
+_MIXTURE = {"properties": {"model": _given("species", 2)}, "required": ["model"]}
+_MAKSE = {"properties": {"model": _given("rolling", "makse")}, "required": ["model"]}
 #: the rules of :meth:`Config.check` (between sections)
 _CONFIG_RULES: list[dict[str, Any]] = [
     {"if": {"not": {"properties": {"model": _given("rolling", "bcre")},
@@ -206,6 +228,15 @@ _CONFIG_RULES: list[dict[str, Any]] = [
      "then": _then("parameters", _then("diffusion", {"const": 0}))},
     {"if": {"properties": {"model": _given("velocity", "equivalent")}, "required": ["model"]},
      "then": _then("parameters", _then("beta_e", {"exclusiveMinimum": 0}))},
+    # a mixture's keys only with model.species = 2, one species' keys only without it
+    {"if": {"not": _MIXTURE},
+     "then": {"properties": {section: _none_of(keys)
+                             for section, keys in Config.MIXTURE_KEYS.items()}}},
+    {"if": _MIXTURE,
+     "then": {"properties": {"initial": _none_of(("R", "r", "from")),
+                             "source": _none_of(("R", "S"))}}},
+    {"if": {"allOf": [_MIXTURE, {"not": _MAKSE}]},
+     "then": _then("parameters", _none_of(("v_1", "v_2")))},
 ]
 
 

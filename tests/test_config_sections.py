@@ -49,7 +49,10 @@ def _an_integer_in_range(field):
 NUMBERS = [(s, k) for s, fields in FIELDS.items() for k, f in fields.items()
            if f.kind == "float" and k != "repose_angle_deg" and _an_integer_in_range(f) is not None]
 NEEDS = {"diffusion": {"model": {"rolling": "bcre"}},
-         "inflow_flux": {"boundary": {"left": "inflow"}}}
+         "inflow_flux": {"boundary": {"left": "inflow"}},
+         **{key: {"model": {"species": 2}} for key in
+            Config.MIXTURE_KEYS["parameters"] + Config.MIXTURE_KEYS["boundary"]},
+         **{key: {"model": {"species": 2, "rolling": "makse"}} for key in ("v_1", "v_2")}}
 
 
 @pytest.mark.parametrize("section, key", NUMBERS)
@@ -116,10 +119,14 @@ def test_every_default_passes_its_own_check():
 
 
 def test_the_parameters_are_those_of_the_laws():
-    """``[parameters]`` has the names, order and defaults of the laws' Parameters."""
+    """``[parameters]`` has the names, order and defaults of the laws' Parameters, then
+    the keys of a mixture (absent with one species)."""
     params = load_config().parameters
-    assert tuple(f.name for f in dataclasses.fields(params)) == Parameters._fields
-    assert Parameters(**dataclasses.asdict(params)) == Parameters()
+    names = tuple(f.name for f in dataclasses.fields(params))
+    assert names == Parameters._fields + Config.MIXTURE_KEYS["parameters"]
+    values = dataclasses.asdict(params)
+    assert Parameters(**{k: values[k] for k in Parameters._fields}) == Parameters()
+    assert all(values[k] is None for k in Config.MIXTURE_KEYS["parameters"])
 
 
 def test_the_mapping_view_is_read_only_and_in_toml_keys():

@@ -18,7 +18,7 @@ from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 
 import bcre_mol
-from bcre_mol.config import FIELDS, SECTIONS, load_config, toml_value
+from bcre_mol.config import FIELDS, SECTIONS, Config, load_config, toml_value
 from bcre_mol.errors import ConfigError
 from bcre_mol.expressions import ALLOWED_FUNCTIONS
 from bcre_mol.output import open_dataset, write_netcdf
@@ -134,6 +134,9 @@ def _values(section, key, field):
     if name == "solver.max_steps":
         return st.integers(1, MAX_STEPS), st.one_of(st.integers(-2, 0), st.just(5.0),
                                                     _WRONG_TYPES)
+    if name == "model.species":         # 1, or 2 for a mixture
+        return st.sampled_from([1, 1, 1, 2]), st.one_of(st.sampled_from([0, 3, 2.0]),
+                                                        _WRONG_TYPES)
     if name == "solver.max_order":      # 1..5 for bdf, 1..12 for adams
         return st.integers(1, 5), st.one_of(st.integers(-1, 0), st.just(13), st.just(3.0),
                                             _WRONG_TYPES)
@@ -174,6 +177,32 @@ def _fix_consistency(cfg):
     outputs = cfg["time"].get("outputs")
     if isinstance(outputs, list) and outputs and outputs[-1] > cfg["time"].get("t_end", 5.0):
         cfg["time"].pop("outputs")
+    _fix_species(cfg)
+
+
+def _fix_species(cfg):
+    """The rules of one species and of a mixture (Config.MIXTURE_KEYS)."""
+    model = cfg["model"]
+    if model.get("species") != 2:
+        for section, keys in Config.MIXTURE_KEYS.items():
+            for key in keys:
+                cfg.get(section, {}).pop(key, None)
+        if model.get("rolling") == "makse":
+            model.pop("rolling")
+        if model.get("exchange") == "capture":
+            model.pop("exchange")
+        return
+    model.pop("exchange", None)                # capture, its default there
+    if model.get("rolling") == "bcre":
+        model.pop("rolling")
+    if model.get("rolling") == "makse":
+        model.pop("velocity", None)
+    else:
+        cfg["parameters"].pop("v_1", None), cfg["parameters"].pop("v_2", None)
+    for key in ("R", "r", "from"):
+        cfg.get("initial", {}).pop(key, None)
+    for key in ("R", "S"):
+        cfg.get("source", {}).pop(key, None)
 
 
 @st.composite

@@ -61,7 +61,7 @@ def test_the_schema_has_every_key_with_its_default_and_meaning():
     assert (parameters["repose_angle_deg"]["minimum"],
             parameters["repose_angle_deg"]["exclusiveMaximum"]) == (0.0, 90.0)
     assert SCHEMA["properties"]["model"]["properties"]["exchange"]["enum"] == [
-        "bcre", "boutreux", "alamino-prado", "thermodynamic"]
+        "bcre", "boutreux", "alamino-prado", "thermodynamic", "capture"]
 
 
 @pytest.mark.parametrize("name", list_examples())
