@@ -93,7 +93,7 @@ def test_an_unexpected_exception_is_one_line_and_exit_1(tmp_path, capsys, monkey
         raise TypeError("unsupported operand type(s) for +: 'int' and 'NoneType'")
 
     monkeypatch.setattr(examples, "list_examples", bug)
-    monkeypatch.setattr(pipeline, "build_problem", bug)
+    monkeypatch.setattr(pipeline, "problem_of", bug)
     monkeypatch.chdir(tmp_path)
     assert main(argv) == 1
     line = _one_line(capsys)
