@@ -129,7 +129,8 @@ def estimate_memory(cfg: Config) -> MemoryEstimate:
     """The peak memory of running ``cfg``, estimated without building it (module doc)."""
     n = cfg.grid.cells
     m = _output_count(cfg)
-    states = (5 * n + 6) if cfg.model.species == 2 else (2 * n + 3)
+    mixture = cfg.model.species == 2          # 5 fields and 6 extras; 13 output fields
+    states = (5 * n + 6) if mixture else (2 * n + 3)
     solver = choose_linear_solver(cfg)
     (lower, upper), density = _small_system_shape(cfg)
     nnz = int(density * states) + 1
@@ -140,7 +141,7 @@ def estimate_memory(cfg: Config) -> MemoryEstimate:
         "evaluation temporaries": 6 * n * _FLOAT,
         "steps": 2 * vector + states,          # + the constraint mask, a byte per state
         "outputs": m * vector,
-        "dataset": 5 * m * n * _FLOAT,
+        "dataset": (13 if mixture else 5) * m * n * _FLOAT,
     }
     est.native_parts = {"CVODE vectors": _CVODE_VECTORS * vector}
     if solver == "band":
