@@ -30,8 +30,10 @@ linear solver             ``band``: matrix and saved Jacobian in band storage   
                           preconditioner
 ========================  ======================================================  ========
 
-The bandwidths ``ml, mu`` and the non-zeros per state are read off copies of the system on
-16 and 32 cells.  The per-non-zero bytes were measured (tracemalloc, default example).
+The bandwidths ``ml, mu`` and the number of non-zeros are computed from the structure of
+the variant (the reach of its stencils, the ghost kinds of its boundaries) for the
+config's number of cells, without building the system (:func:`jacobian_shape_of`).
+The per-non-zero bytes were measured (tracemalloc, default example).
 The ``numpy`` parts are what :mod:`tracemalloc` sees (the tests compare them with a
 measured peak); the SUNDIALS parts are allocated in C (compared with the resident memory
 of a run).  A run is refused when the estimate exceeds :data:`MEMORY_FRACTION` of the
@@ -48,14 +50,15 @@ import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from discretisation import UniformGrid
-
 from .config import Config
 from .errors import ConfigError
-from .problem import build_system, choose_linear_solver
+from .problem import choose_linear_solver, ghost_cells, parameters_of
+from .rolling import rolling_law
+from .system import jacobian_shape, jacobian_structure
 
 __all__ = ["MEMORY_FRACTION", "MemoryEstimate", "NETCDF_SUFFIXES", "available_memory",
-           "check_memory", "check_output_path", "check_writable", "estimate_memory"]
+           "check_memory", "check_output_path", "check_writable", "estimate_memory",
+           "jacobian_shape_of"]
 
 #: a run is refused when its estimate exceeds this fraction of the available memory
 MEMORY_FRACTION = 0.9
@@ -64,7 +67,6 @@ _CVODE_VECTORS = 20
 _KRYLOV_DIM = 20              # the driver's default krylov_dim for gmres
 _BYTES_PER_NONZERO = 40       # pattern, values and maps of the Jacobian assembler (measured)
 _BYTES_PER_NONZERO_SETUP = 128   # the same while the pattern is being built (measured)
-_SMALL_CELLS = 16             # cells of the copies of the system that give band and density
 
 
 @dataclass
@@ -109,19 +111,29 @@ def _output_count(cfg: Config) -> int:
     return int(outputs) if isinstance(outputs, int) else len(outputs) + 2
 
 
-def _small_system_shape(cfg: Config) -> tuple[tuple[int, int], float]:
-    """``((lower, upper), non-zeros per state)`` of the Jacobian, read off copies of the
-    system on 16 and 32 cells: the band of a non-periodic system does not depend on the
-    number of cells, and its non-zeros grow linearly with it (the slope between the two
-    copies leaves out the ends)."""
-    shapes = []
-    for cells in (_SMALL_CELLS, 2 * _SMALL_CELLS):
-        grid = UniformGrid(cfg.grid.x_min, cfg.grid.x_max, cells)
-        system = build_system(cfg, grid, sources=False)
-        a = system.assembler
-        shapes.append(((int(a.lower), int(a.upper)), a.nnz, system.size))
-    (band, nnz0, size0), (_, nnz1, size1) = shapes
-    return band, (nnz1 - nnz0) / (size1 - size0)
+def jacobian_shape_of(cfg: Config) -> tuple[int, int, int]:
+    """``(lower, upper, nnz)`` of the Jacobian pattern of ``cfg``'s system, from the sizes
+    and the structure alone (:func:`bcre_mol.system.jacobian_shape`): nothing is built.
+    Remembered for the last configs seen (a sweep asks for the same shape again)."""
+    m, num, b, p = cfg.model, cfg.numerics, cfg.boundary, cfg.parameters
+    key = (m.exchange, m.velocity, m.rolling, num.advection, num.slope, p.diffusion,
+           p.rho_s, b.left, b.right, b.static_left, b.static_right, b.static_left_value,
+           b.static_right_value, cfg.grid.cells)
+    shape = _SHAPES.get(key)
+    if shape is None:
+        structure = jacobian_structure(
+            exchange=m.exchange, velocity=m.velocity, advection=num.advection,
+            slope=num.slope, diffusion=rolling_law(m.rolling, parameters_of(cfg)).diffusion,
+            right=b.right)
+        shape = jacobian_shape(structure, *ghost_cells(cfg, cfg.grid.cells))
+        if len(_SHAPES) >= 256:
+            _SHAPES.clear()
+        _SHAPES[key] = shape
+    return shape
+
+
+#: the shapes of the configs seen last (:func:`jacobian_shape_of`)
+_SHAPES: dict[tuple, tuple[int, int, int]] = {}
 
 
 def estimate_memory(cfg: Config) -> MemoryEstimate:
@@ -130,8 +142,7 @@ def estimate_memory(cfg: Config) -> MemoryEstimate:
     m = _output_count(cfg)
     states = 2 * n + 3
     solver = choose_linear_solver(cfg)
-    (lower, upper), density = _small_system_shape(cfg)
-    nnz = int(density * states) + 1
+    lower, upper, nnz = jacobian_shape_of(cfg)
     vector = states * _FLOAT
     est = MemoryEstimate(cells=n, outputs=m, linear_solver=solver)
     est.numpy_parts = {

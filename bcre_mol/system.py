@@ -30,8 +30,9 @@ is active (exact away from the kinks).
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
-from typing import Callable
+import functools
+from dataclasses import dataclass
+from typing import Callable, NamedTuple
 
 import numpy as np
 import scipy.sparse as sp
@@ -62,10 +63,6 @@ GHOSTS = K.G
 LIMITER_THRESHOLD = 5.0
 #: noise level of the smooth limiters' positivity cap (the default absolute tolerance)
 POSITIVITY_FLOOR = 1e-9
-
-#: half-bandwidths by structure (variant, stencil reach, ghost kinds): read off a
-#: 16-cell copy once per process (~1 ms, a fifth of a 400-cell run)
-_BANDWIDTHS: dict = {}
 
 _LEFT = {"wall": K.LEFT_WALL, "inflow": K.LEFT_INFLOW, "periodic": K.LEFT_PERIODIC}
 _RIGHT = {"outflow": K.RIGHT_OUTFLOW, "wall": K.RIGHT_WALL, "periodic": K.RIGHT_PERIODIC}
@@ -112,6 +109,77 @@ def _cell_reach(needs: tuple[str, ...], slope: str):
     if "d2S" in needs:
         s |= {-1, 0, 1}
     return r, s
+
+
+class JacobianStructure(NamedTuple):
+    """Which Jacobian entries can be non-zero, whatever the grid: the cell blocks
+    ``(a, b, k)`` (row field ``a`` of cell ``i`` reads field ``b`` of cell ``i + k``,
+    numbered as :data:`bcre_mol.kernels.CELL_BLOCKS`) and, for each field ``b``, the
+    offsets ``m`` of the cells ``n - 1 + m`` that the ``Q_out`` row reads."""
+
+    cells: frozenset
+    q_out: tuple[frozenset, frozenset]
+
+
+@functools.lru_cache(maxsize=None)
+def jacobian_structure(*, exchange: str, velocity: str, advection: str, slope: str,
+                       diffusion: float, right: str) -> JacobianStructure:
+    """The :class:`JacobianStructure` of a variant: from the local quantities its
+    laws read (``law.needs``) and the reach of the stencils that compute them."""
+    vel, ex = VELOCITY_LAWS[velocity].needs, EXCHANGE_LAWS[exchange].needs
+    fr, fs = _face_reach(advection, vel, diffusion)
+    er, es = _cell_reach(ex, slope)
+    if "v" in ex:                                  # the cell velocity
+        vr, vs = _cell_reach(vel, slope)
+        er, es = er | vr, es | vs
+    face = {RFIELD: fr, SFIELD: fs}
+    cell = {RFIELD: er, SFIELD: es}
+    used = set()
+    for b in (RFIELD, SFIELD):
+        for k in {m - 1 for m in face[b]} | set(face[b]) | cell[b]:
+            used.add((RFIELD, b, k))
+        for k in cell[b]:
+            used.add((SFIELD, b, k))
+    outflow = right == "outflow"
+    return JacobianStructure(frozenset(used), tuple(frozenset(face[b] if outflow else ())
+                                                    for b in (RFIELD, SFIELD)))
+
+
+@functools.lru_cache(maxsize=256)
+def jacobian_shape(structure: JacobianStructure, ghost_R: GhostCells,
+                   ghost_S: GhostCells) -> tuple[int, int, int]:
+    """``(lower, upper, nnz)`` of the Jacobian pattern of ``structure`` on ``ghost_R.n``
+    cells with these ghost cells: what :attr:`SemiDiscreteSystem.assembler` reports
+    once built, computed without building it.
+
+    Cell ``i`` of an interior row (all its blocks inside the grid) holds one entry per
+    block ``(a, b, k)``, at ``(NF i + a, NF (i + k) + b)``; the rows of the cells next
+    to the ends, and the ``Q_out`` row, read ghost cells, which fold onto the interior
+    cells of their rule (:meth:`discretisation.GhostCells.rules`): those few rows are
+    counted entry by entry, as the assembler does.  The cost does not depend on the
+    number of cells."""
+    n, nf = ghost_R.n, K.NF
+    folds = []
+    for gh in (ghost_R, ghost_S):
+        dst, src, w, _ = gh.rules()
+        folds.append({int(d) - gh.g: tuple(int(c) for c, wt in zip(row, wrow) if wt != 0.0)
+                      for d, row, wrow in zip(dst, src, w)})
+
+    def cells(b: int, j: int) -> tuple[int, ...]:
+        return (j,) if 0 <= j < n else folds[b][j]
+
+    reach = max((abs(k) for _, _, k in structure.cells), default=0)
+    edge = sorted(set(range(min(reach, n))) | set(range(max(n - reach, 0), n)))
+    entries = {(nf * i + a, nf * c + b) for i in edge for a, b, k in structure.cells
+               for c in cells(b, i + k)}
+    q_row = nf * n + EXTRAS.index("Q_out")
+    entries |= {(q_row, nf * c + b) for b, offsets in enumerate(structure.q_out)
+                for m in offsets for c in cells(b, n - 1 + m)}
+    interior = n - len(edge)
+    offsets = [(a - b - nf * k) for a, b, k in structure.cells] if interior else []
+    lower = max([r - c for r, c in entries] + offsets, default=0)
+    upper = max([c - r for r, c in entries] + [-o for o in offsets], default=0)
+    return lower, upper, len(entries) + interior * len(structure.cells)
 
 
 class SemiDiscreteSystem:
@@ -211,24 +279,17 @@ class SemiDiscreteSystem:
         o = self._iw[K.I_O_SR if name == "R" else K.I_O_SS]
         return self._fw[o:o + self.n]
 
-    def _reach(self):
-        """Which Jacobian blocks can be non-zero: ``(cell blocks, {field: face offsets})``."""
-        vel, ex = self.velocity_law.needs, self.exchange_law.needs
-        fr, fs = _face_reach(self.advection, vel, self.rolling.diffusion)
-        er, es = _cell_reach(ex, self.slope)
-        if "v" in ex:                                  # the cell velocity
-            vr, vs = _cell_reach(vel, self.slope)
-            er, es = er | vr, es | vs
-        face = {RFIELD: fr, SFIELD: fs}
-        cell = {RFIELD: er, SFIELD: es}
-        used = set()
-        for b in (RFIELD, SFIELD):
-            for k in {m - 1 for m in face[b]} | set(face[b]) | cell[b]:
-                used.add((RFIELD, b, k))
-            for k in cell[b]:
-                used.add((SFIELD, b, k))
-        qout = face if self.bc.right == "outflow" else {RFIELD: set(), SFIELD: set()}
-        return used, qout
+    def _reach(self) -> JacobianStructure:
+        """Which Jacobian blocks can be non-zero (:func:`jacobian_structure`)."""
+        kw = self._init_kwargs
+        return jacobian_structure(
+            exchange=kw["exchange"], velocity=kw["velocity"], advection=self.advection,
+            slope=self.slope, diffusion=self.rolling.diffusion, right=self.bc.right)
+
+    @property
+    def structure(self) -> JacobianStructure:
+        """The blocks of the Jacobian that can be non-zero (:func:`jacobian_structure`)."""
+        return self._structure
 
     def _slots(self):
         used, qout = self._structure
@@ -251,9 +312,9 @@ class SemiDiscreteSystem:
 
     def warm_up(self) -> None:
         """Load (or, on a first run, compile) the right-hand side and the diagnostics
-        before the clock starts.  Not done on construction: the small structural copies
-        (bandwidths, memory estimates) never run, and a copy without sources is another
-        compiled variant."""
+        before the clock starts.  Not done on construction: a system built only for its
+        structure or pattern never runs, and a copy without sources is another compiled
+        variant."""
         announce_compilation()
         y = self.pack(np.zeros(self.n), np.zeros(self.n))
         self.diagnostics(y)
@@ -329,29 +390,11 @@ class SemiDiscreteSystem:
 
     def bandwidths(self) -> tuple[int, int]:
         """``(lower, upper)`` half-bandwidths of :meth:`pattern`, without building the
-        pattern at full size (the band solver never needs it).  The band of a
-        non-periodic pattern does not depend on the number of cells (the stencil reach,
-        the ghost folding near the ends and the ``Q_out`` row are the same on every
-        grid), so it is read off a 16-cell copy of this system; a periodic pattern (no
-        useful band) or a built one is used as is."""
-        small_n = 16
-        if (self._assembler is not None or self.n <= 4 * small_n
-                or self.ghost_R.left == "periodic" or self.ghost_S.left == "periodic"):
-            a = self.assembler
-            return a.lower, a.upper
-        used, qout = self._structure
-        key = (self.variant, frozenset(used), tuple((b, frozenset(m)) for b, m in
-                                                     sorted(qout.items())),
-               replace(self.ghost_R, n=small_n), replace(self.ghost_S, n=small_n))
-        band = _BANDWIDTHS.get(key)
-        if band is None:
-            kw = dict(self._init_kwargs)
-            g = self.grid
-            kw.update(grid=UniformGrid(g.x_min, g.x_max, small_n), ghost_R=key[3],
-                      ghost_S=key[4], source_R=None, source_S=None)
-            a = SemiDiscreteSystem(**kw).assembler
-            band = _BANDWIDTHS[key] = (a.lower, a.upper)
-        return band
+        pattern (the band solver never needs it): :func:`jacobian_shape`, or the built
+        pattern's when it exists."""
+        if self._assembler is not None:
+            return self._assembler.lower, self._assembler.upper
+        return jacobian_shape(self._structure, self.ghost_R, self.ghost_S)[:2]
 
     def jacobian(self, t: float, y: np.ndarray, JJ: np.ndarray) -> None:
         """Write the analytic Jacobian ``df/dy`` into ``JJ`` (CSC data of :meth:`pattern`)."""
