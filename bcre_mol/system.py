@@ -38,7 +38,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from discretisation import GhostCells, JacobianAssembler, StateLayout, UniformGrid
-from discretisation.jit import announce_compilation, mark_compiled
+from discretisation.jit import compile_notice
 from discretisation.reconstruction import LIMITERS_SMOOTH, limiter_index, scheme_index
 from discretisation.sparsity import Block
 
@@ -209,6 +209,7 @@ class SemiDiscreteSystem:
         self.eps = (thr * dx) ** 2 if limiter in LIMITERS_SMOOTH else 0.0
         self.floor = float(positivity_floor)
         self._assembler: JacobianAssembler | None = None
+        self._jacobian_ready = False
         self._structure = self._reach()
         self._fw, self._iw = self._pack()
         self.variant = K.Variant(
@@ -310,17 +311,29 @@ class SemiDiscreteSystem:
                     qslot.append(-1)
         return slot, qslot, nused
 
-    def warm_up(self) -> None:
-        """Load (or, on a first run, compile) the right-hand side and the diagnostics
-        before the clock starts.  Not done on construction: a system built only for its
-        structure or pattern never runs, and a copy without sources is another compiled
-        variant."""
-        announce_compilation()
-        y = self.pack(np.zeros(self.n), np.zeros(self.n))
-        self.diagnostics(y)
-        y.flags.writeable = False                      # as CVODE passes it
-        self._rhs_k(0.0, y, np.empty(self.size), self._fw, self._iw)
-        mark_compiled()
+    def warm_up(self, jacobian: bool = False) -> None:
+        """Load (or, the first time this variant runs, compile) the right-hand side and
+        the diagnostics, and with ``jacobian`` the analytic Jacobian, before the clock
+        starts; a compilation says so in one line on stderr
+        (:func:`discretisation.jit.compile_notice`).  Not done on construction: a system
+        built only for its structure or pattern never runs, and a copy without sources
+        is another compiled variant."""
+        with compile_notice(self._kernel_name()):
+            y = _read_only(self.pack(np.zeros(self.n), np.zeros(self.n)))  # as CVODE's
+            self.diagnostics(y)
+            self._rhs_k(0.0, y, np.empty(self.size), self._fw, self._iw)
+            if jacobian:
+                self.jacobian(0.0, y, np.empty(self.assembler.nnz))
+
+    def _kernel_name(self) -> str:
+        """The compiled kernels of this system, in words (for the compilation notice)."""
+        kw = self._init_kwargs
+        scheme = (f"{self.advection}/{self.limiter}" if self.advection == "muscl"
+                  else self.advection)
+        sources = [f"source {name}" for name in ("R", "S") if kw[f"source_{name}"]]
+        return (f"the kernels of {kw['exchange']} exchange, {kw['velocity']} velocity, "
+                f"{scheme} advection, {self.slope} slope, {self.bc.left}/{self.bc.right} "
+                f"boundaries" + "".join(f", {s}" for s in sources))
 
     # ------------------------------------------------------------------ fields
     def split(self, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -399,7 +412,12 @@ class SemiDiscreteSystem:
     def jacobian(self, t: float, y: np.ndarray, JJ: np.ndarray) -> None:
         """Write the analytic Jacobian ``df/dy`` into ``JJ`` (CSC data of :meth:`pattern`)."""
         asm = self.assembler
-        K.jacobian_blocks(float(t), y, asm.flat_values, self._fw, self._iw)
+        if self._jacobian_ready:
+            K.jacobian_blocks(float(t), y, asm.flat_values, self._fw, self._iw)
+        else:                                  # the first call loads or compiles it
+            with compile_notice("the analytic Jacobian kernel"):
+                K.jacobian_blocks(float(t), y, asm.flat_values, self._fw, self._iw)
+            self._jacobian_ready = True
         asm.assemble(out=JJ)
 
     def jacobian_matrix(self, t: float, y: np.ndarray):
@@ -423,7 +441,23 @@ class SemiDiscreteSystem:
         return float(np.max(np.abs(v), initial=0.0)) / self.dx
 
     def diagnostics(self, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Velocity at cell centres and exchange ``E = dS/dt`` (without sources)."""
-        v, E = np.empty(self.n), np.empty(self.n)
-        K.diagnostics(np.ascontiguousarray(y, dtype=float), v, E, self._fw, self._iw)
+        """Velocity at cell centres and exchange ``E = dS/dt`` (without sources) of a
+        state, or of states in the rows of ``y`` (then ``(m, n)`` arrays)."""
+        y = _read_only(np.ascontiguousarray(y, dtype=float))
+        if y.ndim == 1:
+            v, E = np.empty(self.n), np.empty(self.n)
+            K.diagnostics(y, v, E, self._fw, self._iw)
+            return v, E
+        v, E = np.empty((y.shape[0], self.n)), np.empty((y.shape[0], self.n))
+        for k in range(y.shape[0]):
+            K.diagnostics(y[k], v[k], E[k], self._fw, self._iw)
         return v, E
+
+
+def _read_only(y: np.ndarray) -> np.ndarray:
+    """``y``, or a read-only view of it: the states the kernels see are read-only (as
+    CVODE passes them), so each kernel is compiled and loaded for one type of array."""
+    if y.flags.writeable:
+        y = y.view()
+        y.flags.writeable = False
+    return y

@@ -14,20 +14,23 @@ cached function is stamped with one hash over all the source files listed in
 in ``NUMBA_CACHE_DIR`` when that is set, else in the packages' ``__pycache__`` folders
 (or numba's user-wide cache folder when those are not writable).
 
-:func:`announce_compilation` prints one line on stderr before the first compilation of
-an installation ("compiling ... once"), decided by a marker file next to the cache.
+Loading is lazy: a function is read from the cache (or compiled) when it is first
+called, so a run loads only the kernels its config uses.  Inside :func:`compile_notice`
+a compilation (a function that is not in the cache: the first run of an installation,
+or of a variant no earlier run used) says so in one line on stderr before it starts.
 """
 from __future__ import annotations
 
+import contextlib
 import hashlib
-import os
 import sys
+from collections.abc import Iterator
 from pathlib import Path
 
 import numba
+import numba.core.event
 
-__all__ = ["jit", "KERNEL_SOURCES", "kernel_stamp", "announce_compilation",
-           "mark_compiled"]
+__all__ = ["jit", "KERNEL_SOURCES", "kernel_stamp", "compile_notice"]
 
 _HERE = Path(__file__).resolve().parent
 _ROOT = _HERE.parent
@@ -128,42 +131,44 @@ def jit(fn=None, **options):
     return numba.njit(**opts)(fn)
 
 
-def _marker() -> Path | None:
-    folders = [_HERE / "__pycache__",
-               Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "bcre-mol"]
-    if numba.config.CACHE_DIR:          # NUMBA_CACHE_DIR: the cache and its marker there
-        folders.insert(0, Path(numba.config.CACHE_DIR) / "bcre-mol")
-    for folder in folders:
-        try:
-            folder.mkdir(parents=True, exist_ok=True)
-            if os.access(folder, os.W_OK):
-                return folder / f"kernels-{kernel_stamp()}.compiled"
-        except OSError:
-            continue
-    return None
+class _CompileNotice(numba.core.event.Listener):
+    """Says ``line`` on stderr when the first compilation (not a load from the cache)
+    starts while it listens."""
+
+    def __init__(self, line: str) -> None:
+        self.line = line
+        self.said = False
+
+    def on_start(self, event) -> None:
+        if not self.said:
+            self.said = True
+            print(self.line, file=sys.stderr, flush=True)
+
+    def on_end(self, event) -> None:
+        pass
 
 
-_ANNOUNCED = False
-
-
-def announce_compilation(what: str = "bcre-mol's compiled kernels") -> None:
-    """Print one line on stderr if the kernels of this installation were never compiled
-    (once per process; nothing under ``NUMBA_DISABLE_JIT``)."""
-    global _ANNOUNCED
-    if _ANNOUNCED or numba.config.DISABLE_JIT:
+@contextlib.contextmanager
+def compile_notice(what: str) -> Iterator[None]:
+    """Within the block, the first compiled function that is not in the cache makes one
+    line appear on stderr, before it compiles: ``bcre-mol: compiling <what> (first use;
+    cached for later runs)``.  Loads from the cache say nothing, so a run with every
+    kernel it uses cached is silent, and a variant met for the first time (another
+    law, scheme or boundary) says so even when others are cached.  numba's
+    ``numba:compile`` event marks a compilation (a cache miss); nothing is said under
+    ``NUMBA_DISABLE_JIT``, where nothing compiles.  A notice inside another one says
+    nothing of its own: one line per block."""
+    if _LISTENING:                      # inside another notice: that one speaks
+        yield
         return
-    _ANNOUNCED = True
-    marker = _marker()
-    if marker is not None and not marker.exists():
-        print(f"bcre-mol: compiling {what} (first run of this installation; cached "
-              f"for later runs)", file=sys.stderr, flush=True)
+    notice = _CompileNotice(f"bcre-mol: compiling {what} (first use; cached for later "
+                            f"runs)")
+    _LISTENING.append(notice)
+    try:
+        with numba.core.event.install_listener("numba:compile", notice):
+            yield
+    finally:
+        _LISTENING.remove(notice)
 
 
-def mark_compiled() -> None:
-    """Record that the kernels are in the cache (see :func:`announce_compilation`)."""
-    marker = _marker()
-    if marker is not None and not marker.exists():
-        try:
-            marker.touch()
-        except OSError:  # pragma: no cover - a read-only cache folder
-            pass
+_LISTENING: list[_CompileNotice] = []

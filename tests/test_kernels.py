@@ -140,14 +140,17 @@ def test_rhs_allocates_nothing_per_call():
 
 def test_first_run_with_an_empty_cache_compiles_once_and_says_so(tmp_path):
     """With ``NUMBA_CACHE_DIR`` a new folder, a run compiles into it and says so in one
-    line on stderr; the next process finds the kernels there and says nothing."""
+    line on stderr; the next process finds the kernels there and says nothing.  A
+    variant that no earlier run used (another exchange law) compiles its right-hand side
+    and says so in one line too, naming it, even though the other kernels are cached."""
     cache = tmp_path / "numba-cache"
     env = {**os.environ, "NUMBA_CACHE_DIR": str(cache)}
     env.pop("NUMBA_DISABLE_JIT", None)
     lines = []
-    for k in range(2):
+    for k, extra in enumerate([[], [], ["--set", "model.exchange='bcre'"],
+                               ["--set", "model.exchange='bcre'"]]):
         p = subprocess.run([sys.executable, "-m", "bcre_mol", "run", "--quiet",
-                            "--set", "grid.cells=40", "--set", "time.t_end=0.1",
+                            "--set", "grid.cells=40", "--set", "time.t_end=0.1", *extra,
                             "-o", str(tmp_path / f"run{k}.nc")],
                            capture_output=True, text=True, env=env, cwd=tmp_path,
                            timeout=600)
@@ -155,4 +158,50 @@ def test_first_run_with_an_empty_cache_compiles_once_and_says_so(tmp_path):
         lines.append([line for line in p.stderr.splitlines() if line.strip()])
     assert len(lines[0]) == 1 and "compiling" in lines[0][0], lines[0]
     assert lines[1] == []
+    assert len(lines[2]) == 1 and "compiling" in lines[2][0], lines[2]
+    assert "bcre exchange" in lines[2][0] and "alamino-prado" not in lines[2][0]
+    assert lines[3] == []
     assert list(cache.rglob("*.nbi")) and list(cache.rglob("*.nbc"))
+
+
+def test_the_compile_notice_speaks_once_and_only_for_a_compilation(capsys):
+    """One line when something compiles inside the block (nested blocks included),
+    nothing when all it runs is compiled already."""
+    import numba
+
+    @numba.njit(cache=False)
+    def twice(x):
+        return 2 * x
+
+    with jitmod.compile_notice("the test kernel"):
+        with jitmod.compile_notice("an inner block"):
+            assert twice(2) == 4
+        assert twice(2.5) == 5.0                       # a second signature: compiled
+    with jitmod.compile_notice("the test kernel again"):
+        assert twice(3) == 6                           # compiled already: silent
+    err = [line for line in capsys.readouterr().err.splitlines() if line.strip()]
+    assert err == ["bcre-mol: compiling the test kernel (first use; cached for later runs)"]
+
+
+_LOADED = """
+import json
+import bcre_mol
+from bcre_mol import kernels as K
+bcre_mol.simulate(bcre_mol.load_config(None).with_overrides(
+    {"grid.cells": 30, "time.t_end": 0.1, "time.outputs": 3}))
+print(json.dumps({"diagnostics": len(K.diagnostics.signatures),
+                  "jacobian": len(K.jacobian_blocks.signatures),
+                  "rhs": K.rhs_kernel.cache_info().currsize}))
+"""
+
+
+def test_a_band_run_loads_only_the_kernels_it_uses():
+    """The default run (band solver: CVODE's own difference quotients) loads one
+    right-hand side, the diagnostics for one type of array, and no analytic Jacobian."""
+    env = {**os.environ}
+    env.pop("NUMBA_DISABLE_JIT", None)
+    out = subprocess.run([sys.executable, "-c", _LOADED], capture_output=True, text=True,
+                         timeout=300, cwd=ROOT, env=env)
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert json.loads(out.stdout.strip().splitlines()[-1]) == {
+        "diagnostics": 1, "jacobian": 0, "rhs": 1}
