@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import contextlib
 import datetime
+import functools
 import importlib.metadata
 import os
 import pathlib
@@ -38,8 +39,14 @@ import xarray as xr
 
 from .errors import ConfigError
 
+try:                                     # the locks xarray's netCDF4 store holds
+    from xarray.backends.locks import HDF5_LOCK, NETCDFC_LOCK
+    _NETCDF_LOCKS: tuple | None = (NETCDFC_LOCK, HDF5_LOCK)
+except ImportError:  # pragma: no cover - another xarray: its own writer then
+    _NETCDF_LOCKS = None
+
 __all__ = ["atomic_path", "build_dataset", "history_line", "last_state", "open_dataset",
-           "with_current_names", "write_netcdf"]
+           "to_netcdf4", "versions", "with_current_names", "write_netcdf"]
 
 CONVENTIONS = "CF-1.10"
 
@@ -53,11 +60,19 @@ _FIELD_NAMES = {
 }
 
 
-def _version(distribution: str) -> str:
-    try:
-        return importlib.metadata.version(distribution)
-    except importlib.metadata.PackageNotFoundError:
-        return "unknown"
+@functools.cache
+def versions() -> dict[str, str]:
+    """The versions recorded in every output (``bcre_mol``, ``sksundae``, ``numpy``), read
+    once per process: the installed distributions do not change while it runs, and
+    reading their metadata costs about half a millisecond."""
+    def version(distribution: str) -> str:
+        try:
+            return importlib.metadata.version(distribution)
+        except importlib.metadata.PackageNotFoundError:
+            return "unknown"
+
+    return {"bcre_mol": version("bcre-mol"), "sksundae": version("scikit-sundae"),
+            "numpy": np.__version__}
 
 
 def _netcdf_attr(value: Any) -> str | int | float:
@@ -75,6 +90,13 @@ def _netcdf_attr(value: Any) -> str | int | float:
 
 def _attrs(long_name: str, **extra: str) -> dict[str, str]:
     return {"units": "1", "long_name": long_name, **extra}
+
+
+def _variable(dims: tuple[str, ...], data: np.ndarray, attrs: dict) -> xr.Variable:
+    """A Variable of a float array that is already checked: xarray's ``fastpath`` takes
+    it as it is (without it, every Variable asks whether its data is a dask array, which
+    imports ``dask.array`` when dask is installed: 0.2 s of a cold start)."""
+    return xr.Variable(dims, data, attrs, fastpath=True)
 
 
 def build_dataset(
@@ -130,51 +152,48 @@ def build_dataset(
     mass0 = mass[0] if m else 0.0
     mass_error = mass - mass0 - series["inflow"] + series["outflow"] - series["source"]
 
-    tx = ("t", "x")
+    tx, tt = ("t", "x"), ("t",)
     data_vars = {
-        "R": (tx, R, _attrs(_FIELD_NAMES["R"])),
-        "S": (tx, S, _attrs(_FIELD_NAMES["S"])),
-        "h": (tx, S / rho_s, _attrs(_FIELD_NAMES["h"], description=f"h = S / rho_s, rho_s = {rho_s!r}")),
-        "rolling_height": (tx, R / rho_r, _attrs(_FIELD_NAMES["rolling_height"],
-                                                 description=f"r = R / rho_r, rho_r = {rho_r!r}")),
-        "v": (tx, fields["v"], _attrs(_FIELD_NAMES["v"])),
-        "exchange": (tx, fields["exchange"], _attrs(_FIELD_NAMES["exchange"])),
-        "mass": ("t", mass, _attrs(
+        "R": _variable(tx, R, _attrs(_FIELD_NAMES["R"])),
+        "S": _variable(tx, S, _attrs(_FIELD_NAMES["S"])),
+        "h": _variable(tx, S / rho_s, _attrs(_FIELD_NAMES["h"],
+                                             description=f"h = S / rho_s, rho_s = {rho_s!r}")),
+        "rolling_height": _variable(tx, R / rho_r, _attrs(
+            _FIELD_NAMES["rolling_height"], description=f"r = R / rho_r, rho_r = {rho_r!r}")),
+        "v": _variable(tx, fields["v"], _attrs(_FIELD_NAMES["v"])),
+        "exchange": _variable(tx, fields["exchange"], _attrs(_FIELD_NAMES["exchange"])),
+        "mass": _variable(tt, mass, _attrs(
             "total mass R+S",
             description=f"mass(t) = sum_i (R_i + S_i) dx, dx = {dx!r}",
         )),
-        "inflow": ("t", series["inflow"], _attrs(
+        "inflow": _variable(tt, series["inflow"], _attrs(
             "cumulative mass in through the left face",
             description="inflow(t) = integral from t0 to t of the rolling flux F at the left face "
                         "(positive: into the domain)",
         )),
-        "outflow": ("t", series["outflow"], _attrs(
+        "outflow": _variable(tt, series["outflow"], _attrs(
             "cumulative mass out through the right face",
             description="outflow(t) = integral from t0 to t of the rolling flux F at the right "
                         "face (positive: out of the domain)",
         )),
-        "source": ("t", series["source"], _attrs(
+        "source": _variable(tt, series["source"], _attrs(
             "cumulative mass added by sources",
             description="source(t) = integral from t0 to t of sum_i (source_R_i + source_S_i) dx",
         )),
-        "mass_error": ("t", mass_error, _attrs(
+        "mass_error": _variable(tt, mass_error, _attrs(
             "mass balance error",
             description="mass_error(t) = mass(t) - mass(t0) - inflow(t) + outflow(t) - source(t)",
         )),
     }
     coords = {
-        "t": ("t", t, _attrs("time")),
-        "x": ("x", x, _attrs("position along the pile (downhill +x)")),
-        "x_edges": ("x_face", x_edges, _attrs("cell edges along the pile (downhill +x)")),
+        "t": _variable(tt, t, _attrs("time")),
+        "x": _variable(("x",), x, _attrs("position along the pile (downhill +x)")),
+        "x_edges": _variable(("x_face",), x_edges,
+                             _attrs("cell edges along the pile (downhill +x)")),
     }
     ds = xr.Dataset(data_vars, coords=coords)
     ds.attrs = {key: _netcdf_attr(value) for key, value in attrs.items()}
-    ds.attrs.update(
-        Conventions=CONVENTIONS,
-        bcre_mol=_version("bcre-mol"),
-        sksundae=_version("scikit-sundae"),
-        numpy=np.__version__,
-    )
+    ds.attrs.update(Conventions=CONVENTIONS, **versions())
     return ds
 
 
@@ -244,10 +263,99 @@ def history_line(action: str, when: datetime.datetime | None = None) -> str:
 def write_netcdf(ds: xr.Dataset, path: str | os.PathLike) -> pathlib.Path:
     """Write ``ds`` as netCDF4 to ``path`` atomically (temporary file + ``os.replace``)."""
     target = pathlib.Path(path)
-    encoding = {name: {"_FillValue": None} for name in ds.variables}
     with atomic_path(target, ".nc.tmp") as tmp:
-        ds.to_netcdf(tmp, mode="w", format="NETCDF4", engine="netcdf4", encoding=encoding)
+        to_netcdf4(ds, tmp)
     return target
+
+
+def to_netcdf4(ds: xr.Dataset, path: str | os.PathLike) -> None:
+    """Write ``ds`` to ``path`` (not atomically: :func:`write_netcdf`) as xarray's
+    ``ds.to_netcdf(path, format="NETCDF4", engine="netcdf4")`` does, with no
+    ``_FillValue`` on any variable.
+
+    A plain Dataset (:func:`_plain_layout`: numeric numpy variables without encodings,
+    attributes of text and numbers, like every result of :func:`build_dataset`) is
+    written with netCDF4 directly, by the same calls in the same order as xarray's
+    writer, so the file is the same (the tests compare the bytes).  xarray's writer
+    asks dask for the active scheduler and encodes through Variables that check for
+    dask arrays, which imports ``dask.array`` and ``distributed`` when they are installed
+    (0.4 s of a cold start, only the studies need them).  Any other Dataset goes through
+    xarray.
+    """
+    layout = _plain_layout(ds)
+    if layout is None or _NETCDF_LOCKS is None:
+        ds.to_netcdf(path, mode="w", format="NETCDF4", engine="netcdf4",
+                     encoding={name: {"_FillValue": None} for name in ds.variables})
+        return
+    import netCDF4
+
+    attrs, dims = layout
+    with contextlib.ExitStack() as held:
+        for lock in _NETCDF_LOCKS:       # xarray's locks: netCDF-C and HDF5 are not
+            held.enter_context(lock)     # thread-safe, a study's threads may write too
+        nc = netCDF4.Dataset(os.fspath(path), mode="w", clobber=True, diskless=False,
+                             persist=False, format="NETCDF4")
+        try:
+            for key, value in attrs.items():
+                nc.setncattr(key, value)
+            for name, size in dims.items():
+                nc.createDimension(name, size)
+            for name, var in ds.variables.items():
+                out = nc.createVariable(
+                    varname=name, datatype=var.dtype, dimensions=var.dims, zlib=False,
+                    complevel=4, shuffle=True, fletcher32=False, contiguous=False,
+                    chunksizes=None, endian="native", least_significant_digit=None,
+                    fill_value=None)
+                out.setncatts(dict(var.attrs))
+                out.set_auto_maskandscale(False)
+                out[...] = var.values
+        finally:
+            nc.close()
+
+
+_FLOATS = (np.dtype("float32"), np.dtype("float64"))
+
+
+def _plain_value(value: Any) -> bool:
+    return type(value) in (str, int, float)
+
+
+def _plain_layout(ds: xr.Dataset) -> tuple[dict, dict] | None:
+    """``(global attributes, {dimension: size})`` of the file xarray would write for
+    ``ds``, if ``ds`` is plain: named by non-empty strings without ``/``, numeric numpy
+    variables (``int``, ``uint``, 32 and 64-bit ``float``) of native byte order without
+    encodings, attributes that are ``str``, ``int`` or ``float`` (none of the reserved
+    ``_Name`` ones), and coordinates that are either dimensions or on dimensions of no
+    other variable (xarray lists those in a global ``coordinates`` attribute, as here);
+    ``None`` for any other Dataset."""
+    variables = ds.variables
+    names = list(variables) + list(ds.attrs)
+    if (not all(type(k) is str and k and "/" not in k and not k.startswith("_")
+                for k in names)
+            or ds.encoding.get("unlimited_dims") or "coordinates" in ds.attrs
+            or not all(_plain_value(v) for v in ds.attrs.values())):
+        return None
+    for var in variables.values():
+        if (var.encoding or var.chunks is not None or not var.dtype.isnative
+                or not (var.dtype.kind in "iu" or var.dtype in _FLOATS)
+                or "coordinates" in var.attrs
+                or not all(type(k) is str and k and not k.startswith("_")
+                           and _plain_value(v) for k, v in var.attrs.items())):
+            return None
+    loose = sorted(str(c) for c in ds.coords if c not in ds.dims)
+    for c in loose:
+        cdims = set(variables[c].dims)
+        if any(k not in loose and k not in v.dims and cdims <= set(v.dims)
+               for k, v in variables.items()):
+            return None                  # xarray writes a per-variable attribute then
+    attrs = dict(ds.attrs)
+    if loose:
+        attrs["coordinates"] = " ".join(loose)
+    dims: dict[str, int] = {}
+    for var in variables.values():
+        for name, size in zip(var.dims, var.shape):
+            dims.setdefault(name, size)
+    return attrs, dims
 
 
 #: old variable name -> current one (files written by earlier versions)

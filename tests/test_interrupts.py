@@ -130,14 +130,15 @@ def test_kill_9_keeps_the_last_checkpoint_and_the_run_continues_from_it(tmp_path
 # write exists (checkpoints are written as usual), so that a second signal surely arrives
 # while the result is being written
 _SLOW_WRITE = """\
-import sys, time, xarray
-_write = xarray.Dataset.to_netcdf
-def slow(self, path, *args, **kwargs):
-    if not self.attrs.get("message", "").startswith("checkpoint"):
+import sys, time
+import bcre_mol.output
+_write = bcre_mol.output.to_netcdf4
+def slow(ds, path):
+    if not ds.attrs.get("message", "").startswith("checkpoint"):
         print("writer: temporary file created", file=sys.stderr, flush=True)
         time.sleep(60)
-    return _write(self, path, *args, **kwargs)
-xarray.Dataset.to_netcdf = slow
+    return _write(ds, path)
+bcre_mol.output.to_netcdf4 = slow
 from bcre_mol.cli import main
 sys.exit(main(sys.argv[1:]))
 """

@@ -111,13 +111,13 @@ def test_atomic_write_failure_leaves_target(tmp_path, monkeypatch):
     write_netcdf(synthetic(), path)
     before = path.read_bytes()
 
-    real = xr.Dataset.to_netcdf
+    real = output.to_netcdf4
 
-    def half_written(self, target, *args, **kwargs):
-        real(self.isel(t=slice(0, 1)), target, *args, **kwargs)
+    def half_written(ds, target):
+        real(ds.isel(t=slice(0, 1)), target)
         raise OSError("disk full")
 
-    monkeypatch.setattr(xr.Dataset, "to_netcdf", half_written)
+    monkeypatch.setattr(output, "to_netcdf4", half_written)
     with pytest.raises(OSError, match="disk full"):
         write_netcdf(synthetic(leak=1.0), path)
     assert path.read_bytes() == before
@@ -186,3 +186,81 @@ def test_last_state_grid_tolerance(tmp_path):
     last_state(path, x_expected=x + 1e-14)
     with pytest.raises(ConfigError, match="another grid"):
         last_state(path, x_expected=x + 1e-9)
+
+
+def _xarray_file(ds: xr.Dataset, path) -> bytes:
+    ds.to_netcdf(path, mode="w", format="NETCDF4", engine="netcdf4",
+                 encoding={name: {"_FillValue": None} for name in ds.variables})
+    return path.read_bytes()
+
+
+@pytest.mark.parametrize("name", ["result", "ints and float32", "loose coordinate",
+                                  "coordinate on a data dimension", "bool", "empty"])
+def test_the_file_is_the_one_xarray_writes(tmp_path, name):
+    """The writer gives the bytes xarray's to_netcdf gives (the same netCDF calls in the
+    same order), whether it writes the Dataset itself or hands it to xarray."""
+    ds = {
+        "result": lambda: synthetic(),
+        "ints and float32": lambda: xr.Dataset(
+            {"a": ("q", np.arange(4)), "b": (("q", "r"), np.ones((4, 2), np.float32),
+                                             {"note": "é ü"})},
+            attrs={"n": 3, "f": 1.5, "s": "x"}),
+        "loose coordinate": lambda: xr.Dataset(
+            {"a": ("q", np.arange(4.0))}, coords={"q": np.arange(4.0), "e": ("w", [1.0])}),
+        "coordinate on a data dimension": lambda: xr.Dataset(
+            {"a": ("q", np.arange(4.0))}, coords={"w": ("q", np.arange(4.0) * 2)}),
+        "bool": lambda: xr.Dataset({"a": ("q", np.array([True, False]))}),
+        "empty": lambda: xr.Dataset(),
+    }[name]()
+    output.to_netcdf4(ds, tmp_path / "new.nc")
+    assert (tmp_path / "new.nc").read_bytes() == _xarray_file(ds, tmp_path / "xarray.nc")
+
+
+def test_results_are_written_without_xarray_s_writer(tmp_path, monkeypatch):
+    """A result goes to the file directly (xarray's writer asks dask for its scheduler,
+    which imports dask.array and distributed); a Dataset it does not cover goes through
+    xarray."""
+    calls = []
+    real = xr.Dataset.to_netcdf
+    monkeypatch.setattr(xr.Dataset, "to_netcdf",
+                        lambda self, *a, **k: calls.append(1) or real(self, *a, **k))
+    write_netcdf(synthetic(), tmp_path / "a.nc")
+    assert calls == []
+    write_netcdf(xr.Dataset({"a": ("q", np.array([True, False]))}), tmp_path / "b.nc")
+    assert calls == [1]
+
+
+def test_versions_are_read_once(monkeypatch):
+    """The versions in the attributes come from a per-process cache, not from the
+    installed metadata at every Dataset."""
+    output.versions()
+    monkeypatch.setattr(output.importlib.metadata, "version",
+                        lambda name: (_ for _ in ()).throw(AssertionError(name)))
+    ds = synthetic()
+    assert ds.attrs["bcre_mol"] == output.versions()["bcre_mol"]
+
+
+_WRITE_A_RESULT = """
+import sys
+import bcre_mol
+from bcre_mol.pipeline import solve, write_result
+from bcre_mol.problem import build_problem
+cfg = bcre_mol.load_config(None).with_overrides(
+    {"grid.cells": 20, "time.t_end": 0.05, "time.outputs": 3})
+problem = build_problem(cfg)
+write_result(problem, solve(problem), sys.argv[1])
+print(" ".join(m for m in ("dask.array", "distributed") if m in sys.modules))
+"""
+
+
+def test_a_result_is_built_and_written_without_dask_arrays_or_distributed(tmp_path):
+    """Only the studies need dask.array and distributed: building and writing a result
+    imports neither (a fresh process; they cost 0.4 s of a cold start)."""
+    import subprocess
+    import sys
+
+    out = subprocess.run([sys.executable, "-c", _WRITE_A_RESULT, str(tmp_path / "r.nc")],
+                         capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert out.stdout.strip() == ""
+    assert (tmp_path / "r.nc").is_file()
