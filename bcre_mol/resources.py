@@ -45,6 +45,7 @@ tests).
 """
 from __future__ import annotations
 
+import functools
 import os
 import tempfile
 from dataclasses import dataclass, field
@@ -189,25 +190,32 @@ def _meminfo() -> int | None:
         return None
 
 
-def _cgroup() -> int | None:
-    """The memory limit of this process's cgroup minus its usage (v2, else v1)."""
+@functools.cache
+def _cgroup_files() -> tuple[tuple[str, str], ...]:
+    """``(limit, usage)`` files of this process's memory cgroups (v2 and v1, in the order
+    of ``/proc/self/cgroup``), found once per process: a process does not move."""
     try:
         lines = Path("/proc/self/cgroup").read_text().splitlines()
     except OSError:
-        return None
+        return ()
+    files = []
     for line in lines:
         parts = line.split(":", 2)
         if len(parts) != 3:
             continue
         if parts[0] == "0" and parts[1] == "":                        # cgroup v2
             base = "/sys/fs/cgroup" + parts[2].rstrip("/")
-            limit, used = _read_int(base + "/memory.max"), _read_int(base + "/memory.current")
+            files.append((base + "/memory.max", base + "/memory.current"))
         elif "memory" in parts[1].split(","):                          # cgroup v1
             base = "/sys/fs/cgroup/memory" + parts[2].rstrip("/")
-            limit = _read_int(base + "/memory.limit_in_bytes")
-            used = _read_int(base + "/memory.usage_in_bytes")
-        else:
-            continue
+            files.append((base + "/memory.limit_in_bytes", base + "/memory.usage_in_bytes"))
+    return tuple(files)
+
+
+def _cgroup() -> int | None:
+    """The memory limit of this process's cgroup minus its usage (v2, else v1)."""
+    for limit_file, used_file in _cgroup_files():
+        limit, used = _read_int(limit_file), _read_int(used_file)
         if limit is not None and used is not None and limit < 1 << 60:
             return max(limit - used, 0)
     return None
@@ -311,7 +319,11 @@ def check_output_path(path: str | os.PathLike, option: str) -> None:
     netCDF suffix (:data:`NETCDF_SUFFIXES`, any case) or cannot be written
     (:func:`check_writable`)."""
     target = Path(path)
-    if target.is_dir():
+    try:
+        folder = target.is_dir()
+    except OSError:                                # e.g. a name too long: said below
+        folder = False
+    if folder:
         check_writable(target, option)             # says it is a folder
     if target.suffix.lower() not in NETCDF_SUFFIXES:
         raise ConfigError(f"{option} {target}: the result is a netCDF file; give a name "

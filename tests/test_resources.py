@@ -209,3 +209,19 @@ def test_a_file_name_too_long_is_refused(tmp_path, monkeypatch, capsys):
     line = capsys.readouterr().err.strip()
     assert "\n" not in line and line.startswith("bcre-mol: error: -o aaaa") and "too long" in line
     assert list(tmp_path.iterdir()) == []
+
+
+def test_the_cgroup_files_are_found_once_and_read_every_time(monkeypatch, tmp_path):
+    """Where this process's memory cgroup lives is looked up once; its limit and usage
+    are read at every check (they change)."""
+    from bcre_mol import resources
+
+    limit, used = tmp_path / "memory.max", tmp_path / "memory.current"
+    limit.write_text("1000000\n")
+    used.write_text("250000\n")
+    monkeypatch.setattr(resources, "_cgroup_files", lambda: ((str(limit), str(used)),))
+    assert resources._cgroup() == 750000
+    used.write_text("400000\n")
+    assert resources._cgroup() == 600000
+    limit.write_text("max\n")                      # no limit
+    assert resources._cgroup() is None
