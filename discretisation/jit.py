@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import contextlib
 import hashlib
+import os
 import sys
 from collections.abc import Iterator
 from pathlib import Path
@@ -30,7 +31,7 @@ from pathlib import Path
 import numba
 import numba.core.event
 
-__all__ = ["jit", "KERNEL_SOURCES", "kernel_stamp", "compile_notice"]
+__all__ = ["jit", "KERNEL_SOURCES", "NOTICE_VARIABLE", "kernel_stamp", "compile_notice"]
 
 _HERE = Path(__file__).resolve().parent
 _ROOT = _HERE.parent
@@ -157,9 +158,10 @@ def compile_notice(what: str) -> Iterator[None]:
     law, scheme or boundary) says so even when others are cached.  numba's
     ``numba:compile`` event marks a compilation (a cache miss); nothing is said under
     ``NUMBA_DISABLE_JIT``, where nothing compiles.  A notice inside another one says
-    nothing of its own: one line per block."""
-    if _LISTENING:                      # inside another notice: that one speaks
-        yield
+    nothing of its own: one line per block.  ``BCRE_MOL_COMPILE_NOTICE=0`` in the
+    environment silences it (logs of batch jobs, test suites that count lines)."""
+    if _LISTENING or os.environ.get(NOTICE_VARIABLE, "1") == "0":
+        yield                            # inside another notice (that one speaks), or off
         return
     notice = _CompileNotice(f"bcre-mol: compiling {what} (first use; cached for later "
                             f"runs)")
@@ -172,3 +174,5 @@ def compile_notice(what: str) -> Iterator[None]:
 
 
 _LISTENING: list[_CompileNotice] = []
+#: the environment variable that silences :func:`compile_notice` when it is ``0``
+NOTICE_VARIABLE = "BCRE_MOL_COMPILE_NOTICE"

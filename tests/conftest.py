@@ -1,5 +1,12 @@
 """Shared fixtures."""
+import os
+
 import pytest
+
+# A kernel compiled for the first time says so on stderr, in whichever test first runs its
+# variant: with a fresh cache (CI) that would be an extra line in the tests that count the
+# lines of an error.  The tests of the notice itself turn it on.
+os.environ["BCRE_MOL_COMPILE_NOTICE"] = "0"
 
 
 @pytest.fixture(scope="session")

@@ -63,7 +63,7 @@ def test_when_nothing_can_be_written_it_says_so_in_one_line(tmp_path, capsys, mo
     def full_disk(ds, path):
         raise OSError(28, "No space left on device")
 
-    monkeypatch.setattr(output, "write_netcdf", full_disk)
+    monkeypatch.setattr(output, "to_netcdf4", full_disk)    # what write_netcdf calls
     code = main(["run", "-o", str(tmp_path / "d.nc"), "--quiet", *FAST])
     line = _one_line(capsys)
     assert code == 1 and "No space left on device" in line and "nothing was written" in line

@@ -144,7 +144,7 @@ def test_first_run_with_an_empty_cache_compiles_once_and_says_so(tmp_path):
     variant that no earlier run used (another exchange law) compiles its right-hand side
     and says so in one line too, naming it, even though the other kernels are cached."""
     cache = tmp_path / "numba-cache"
-    env = {**os.environ, "NUMBA_CACHE_DIR": str(cache)}
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(cache), "BCRE_MOL_COMPILE_NOTICE": "1"}
     env.pop("NUMBA_DISABLE_JIT", None)
     lines = []
     for k, extra in enumerate([[], [], ["--set", "model.exchange='bcre'"],
@@ -164,10 +164,12 @@ def test_first_run_with_an_empty_cache_compiles_once_and_says_so(tmp_path):
     assert list(cache.rglob("*.nbi")) and list(cache.rglob("*.nbc"))
 
 
-def test_the_compile_notice_speaks_once_and_only_for_a_compilation(capsys):
+def test_the_compile_notice_speaks_once_and_only_for_a_compilation(capsys, monkeypatch):
     """One line when something compiles inside the block (nested blocks included),
-    nothing when all it runs is compiled already."""
+    nothing when all it runs is compiled already, nothing when it is turned off."""
     import numba
+
+    monkeypatch.setenv(jitmod.NOTICE_VARIABLE, "1")
 
     @numba.njit(cache=False)
     def twice(x):
@@ -179,6 +181,9 @@ def test_the_compile_notice_speaks_once_and_only_for_a_compilation(capsys):
         assert twice(2.5) == 5.0                       # a second signature: compiled
     with jitmod.compile_notice("the test kernel again"):
         assert twice(3) == 6                           # compiled already: silent
+    monkeypatch.setenv(jitmod.NOTICE_VARIABLE, "0")
+    with jitmod.compile_notice("a silenced block"):
+        assert twice(True) == 2                        # compiles, silenced
     err = [line for line in capsys.readouterr().err.splitlines() if line.strip()]
     assert err == ["bcre-mol: compiling the test kernel (first use; cached for later runs)"]
 
