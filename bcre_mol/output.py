@@ -60,19 +60,23 @@ _FIELD_NAMES = {
 }
 
 
-@functools.cache
 def versions() -> dict[str, str]:
     """The versions recorded in every output (``bcre_mol``, ``sksundae``, ``numpy``), read
     once per process: the installed distributions do not change while it runs, and
     reading their metadata costs about half a millisecond."""
+    return dict(_installed_versions())
+
+
+@functools.cache
+def _installed_versions() -> tuple[tuple[str, str], ...]:
     def version(distribution: str) -> str:
         try:
             return importlib.metadata.version(distribution)
         except importlib.metadata.PackageNotFoundError:
             return "unknown"
 
-    return {"bcre_mol": version("bcre-mol"), "sksundae": version("scikit-sundae"),
-            "numpy": np.__version__}
+    return (("bcre_mol", version("bcre-mol")), ("sksundae", version("scikit-sundae")),
+            ("numpy", np.__version__))
 
 
 def _netcdf_attr(value: Any) -> str | int | float:
