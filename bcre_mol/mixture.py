@@ -28,7 +28,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from discretisation import GhostCells, JacobianAssembler, StateLayout, UniformGrid
-from discretisation.jit import announce_compilation, mark_compiled
+from discretisation.jit import compile_notice
 from discretisation.reconstruction import LIMITERS_SMOOTH, limiter_index, scheme_index
 from discretisation.sparsity import Block
 
@@ -232,14 +232,14 @@ class MixtureSystem:
         a[:], b[:] = S1_ref, S2_ref
 
     def warm_up(self) -> None:
-        """Load (or, on a first run, compile) the kernels before the clock starts."""
-        announce_compilation()
-        z = np.zeros(self.n)
-        y = self.pack(z, z, *self.S_ref, np.full(self.n, 0.5))
-        self.diagnostics(y)
-        y.flags.writeable = False
-        self._rhs_k(0.0, y, np.empty(self.size), self._fw, self._iw)
-        mark_compiled()
+        """Load (or, the first time this variant runs, compile) the kernels before the
+        clock starts; a compilation says so in one line on stderr."""
+        with compile_notice("the two-species kernels"):
+            z = np.zeros(self.n)
+            y = self.pack(z, z, *self.S_ref, np.full(self.n, 0.5))
+            self.diagnostics(y)
+            y.flags.writeable = False
+            self._rhs_k(0.0, y, np.empty(self.size), self._fw, self._iw)
 
     # ------------------------------------------------------------------ fields
     def split(self, y: np.ndarray) -> dict[str, np.ndarray]:
