@@ -30,8 +30,10 @@ linear solver             ``band``: matrix and saved Jacobian in band storage   
                           preconditioner
 ========================  ======================================================  ========
 
-The bandwidths ``ml, mu`` and the non-zeros per state are read off copies of the system on
-16 and 32 cells.  The per-non-zero bytes were measured (tracemalloc, default example).
+The bandwidths ``ml, mu`` and the number of non-zeros are computed from the structure of
+the variant (the reach of its stencils, the ghost kinds of its boundaries) for the
+config's number of cells, without building the system (:func:`jacobian_shape_of`).
+The per-non-zero bytes were measured (tracemalloc, default example).
 The ``numpy`` parts are what :mod:`tracemalloc` sees (the tests compare them with a
 measured peak); the SUNDIALS parts are allocated in C (compared with the resident memory
 of a run).  A run is refused when the estimate exceeds :data:`MEMORY_FRACTION` of the
@@ -43,6 +45,7 @@ tests).
 """
 from __future__ import annotations
 
+import functools
 import os
 import tempfile
 from dataclasses import dataclass, field
@@ -53,10 +56,13 @@ from discretisation import UniformGrid
 from .config import Config
 from .errors import ConfigError
 from .mixture_problem import system_of
-from .problem import choose_linear_solver
+from .problem import choose_linear_solver, ghost_cells, parameters_of
+from .rolling import rolling_law
+from .system import jacobian_shape, jacobian_structure
 
 __all__ = ["MEMORY_FRACTION", "MemoryEstimate", "NETCDF_SUFFIXES", "available_memory",
-           "check_memory", "check_output_path", "check_writable", "estimate_memory"]
+           "check_memory", "check_output_path", "check_writable", "estimate_memory",
+           "jacobian_shape_of"]
 
 #: a run is refused when its estimate exceeds this fraction of the available memory
 MEMORY_FRACTION = 0.9
@@ -65,7 +71,6 @@ _CVODE_VECTORS = 20
 _KRYLOV_DIM = 20              # the driver's default krylov_dim for gmres
 _BYTES_PER_NONZERO = 40       # pattern, values and maps of the Jacobian assembler (measured)
 _BYTES_PER_NONZERO_SETUP = 128   # the same while the pattern is being built (measured)
-_SMALL_CELLS = 16             # cells of the copies of the system that give band and density
 
 
 @dataclass
@@ -110,9 +115,37 @@ def _output_count(cfg: Config) -> int:
     return int(outputs) if isinstance(outputs, int) else len(outputs) + 2
 
 
+def jacobian_shape_of(cfg: Config) -> tuple[int, int, int]:
+    """``(lower, upper, nnz)`` of the Jacobian pattern of ``cfg``'s system, from the sizes
+    and the structure alone (:func:`bcre_mol.system.jacobian_shape`): nothing is built.
+    Remembered for the last configs seen (a sweep asks for the same shape again)."""
+    m, num, b, p = cfg.model, cfg.numerics, cfg.boundary, cfg.parameters
+    key = (m.exchange, m.velocity, m.rolling, num.advection, num.slope, p.diffusion,
+           p.rho_s, b.left, b.right, b.static_left, b.static_right, b.static_left_value,
+           b.static_right_value, cfg.grid.cells)
+    shape = _SHAPES.get(key)
+    if shape is None:
+        structure = jacobian_structure(
+            exchange=m.exchange, velocity=m.velocity, advection=num.advection,
+            slope=num.slope, diffusion=rolling_law(m.rolling, parameters_of(cfg)).diffusion,
+            right=b.right)
+        shape = jacobian_shape(structure, *ghost_cells(cfg, cfg.grid.cells))
+        if len(_SHAPES) >= 256:
+            _SHAPES.clear()
+        _SHAPES[key] = shape
+    return shape
+
+
+#: cells of the copies of a two-species system that give its band and density
+_SMALL_CELLS = 16
+#: the shapes of the configs seen last (:func:`jacobian_shape_of`)
+_SHAPES: dict[tuple, tuple[int, int, int]] = {}
+
+
 def _small_system_shape(cfg: Config) -> tuple[tuple[int, int], float]:
-    """``((lower, upper), non-zeros per state)`` of the Jacobian, read off copies of the
-    system on 16 and 32 cells: the band of a non-periodic system does not depend on the
+    """``((lower, upper), non-zeros per state)`` of a two-species Jacobian, read off copies
+    of the system on 16 and 32 cells (the single-species shape is a formula,
+    :func:`jacobian_shape_of`): the band of a non-periodic system does not depend on the
     number of cells, and its non-zeros grow linearly with it (the slope between the two
     copies leaves out the ends)."""
     shapes = []
@@ -132,8 +165,11 @@ def estimate_memory(cfg: Config) -> MemoryEstimate:
     mixture = cfg.model.species == 2          # 5 fields and 6 extras; 13 output fields
     states = (5 * n + 6) if mixture else (2 * n + 3)
     solver = choose_linear_solver(cfg)
-    (lower, upper), density = _small_system_shape(cfg)
-    nnz = int(density * states) + 1
+    if cfg.model.species == 2:
+        (lower, upper), density = _small_system_shape(cfg)
+        nnz = int(density * states) + 1
+    else:
+        lower, upper, nnz = jacobian_shape_of(cfg)
     vector = states * _FLOAT
     est = MemoryEstimate(cells=n, outputs=m, linear_solver=solver)
     est.numpy_parts = {
@@ -180,25 +216,32 @@ def _meminfo() -> int | None:
         return None
 
 
-def _cgroup() -> int | None:
-    """The memory limit of this process's cgroup minus its usage (v2, else v1)."""
+@functools.cache
+def _cgroup_files() -> tuple[tuple[str, str], ...]:
+    """``(limit, usage)`` files of this process's memory cgroups (v2 and v1, in the order
+    of ``/proc/self/cgroup``), found once per process: a process does not move."""
     try:
         lines = Path("/proc/self/cgroup").read_text().splitlines()
     except OSError:
-        return None
+        return ()
+    files = []
     for line in lines:
         parts = line.split(":", 2)
         if len(parts) != 3:
             continue
         if parts[0] == "0" and parts[1] == "":                        # cgroup v2
             base = "/sys/fs/cgroup" + parts[2].rstrip("/")
-            limit, used = _read_int(base + "/memory.max"), _read_int(base + "/memory.current")
+            files.append((base + "/memory.max", base + "/memory.current"))
         elif "memory" in parts[1].split(","):                          # cgroup v1
             base = "/sys/fs/cgroup/memory" + parts[2].rstrip("/")
-            limit = _read_int(base + "/memory.limit_in_bytes")
-            used = _read_int(base + "/memory.usage_in_bytes")
-        else:
-            continue
+            files.append((base + "/memory.limit_in_bytes", base + "/memory.usage_in_bytes"))
+    return tuple(files)
+
+
+def _cgroup() -> int | None:
+    """The memory limit of this process's cgroup minus its usage (v2, else v1)."""
+    for limit_file, used_file in _cgroup_files():
+        limit, used = _read_int(limit_file), _read_int(used_file)
         if limit is not None and used is not None and limit < 1 << 60:
             return max(limit - used, 0)
     return None
@@ -302,6 +345,12 @@ def check_output_path(path: str | os.PathLike, option: str) -> None:
     netCDF suffix (:data:`NETCDF_SUFFIXES`, any case) or cannot be written
     (:func:`check_writable`)."""
     target = Path(path)
+    try:
+        folder = target.is_dir()
+    except OSError:                                # e.g. a name too long: said below
+        folder = False
+    if folder:
+        check_writable(target, option)             # says it is a folder
     if target.suffix.lower() not in NETCDF_SUFFIXES:
         check_writable(target, option)             # a folder or an unusable name first
         raise ConfigError(f"{option} {target}: the result is a netCDF file; give a name "
