@@ -34,7 +34,7 @@ from discretisation.stencils import (central, central_abs, face_difference, face
 
 from .exchange import exchange_rate
 from .parameters import Parameters
-from .velocity import velocity
+from .velocity import DESCENT, velocity
 
 G = 2                      # ghost cells per side (MUSCL and face_second read two)
 #: fields per cell in the state, ``y[NF * i + k]`` field ``k`` of cell ``i`` (the order of
@@ -70,7 +70,7 @@ CELL_BLOCKS = tuple([(0, b, k) for b in (0, 1) for k in range(-2, 3)]
 def params(fw):
     """The :class:`Parameters` stored at the start of ``fw``."""
     return Parameters(fw[0], fw[1], fw[2], fw[3], fw[4], fw[5], fw[6], fw[7], fw[8],
-                      fw[9], fw[10], fw[11], fw[12], fw[13])
+                      fw[9], fw[10], fw[11], fw[12], fw[13], fw[14], fw[15])
 
 
 @jit(inline="always")
@@ -166,6 +166,10 @@ def cell_exchange(i, Re, Se, p, e_kind, v_kind, slope, dx, with_velocity):
         vr = (dv[1] * g0, dv[0] + dv[1] * g1, dv[1] * g2)
         vs = (h * a0 + dv[3] * b0 + dv[4] * c0, h * a1 + dv[3] * b1 + dv[4] * c1,
               h * a2 + dv[3] * b2 + dv[4] * c2)
+    if v_kind == DESCENT:
+        # the slope along the flow: grains roll down the steepest slope, so
+        # v_hat dS/dx = -|dS/dx| (docs/model.md, "Surfaces"; the same rule on a surface)
+        dS, a0, a1, a2 = -aS, -b0, -b1, -b2
     E, dE = exchange_rate(e_kind, p, r0, dS, aS, d2S, v)
     er = (dE[4] * vr[0], dE[0] + dE[4] * vr[1], dE[4] * vr[2])
     es = (dE[1] * a0 + dE[2] * b0 + dE[3] * c0 + dE[4] * vs[0],

@@ -23,7 +23,9 @@ class Parameters(NamedTuple):
     ``v = alpha dR/dx + beta R + delta``, ``v_s`` velocity up a positive slope
     (eq. velo), ``slope_switch_width`` optional width (in ``dh/dx``) of a smoothed
     switch between the two branches of eq. velo (0: the paper's sharp switch),
-    ``beta_e`` thermodynamic exchange coefficient (eq. EE2).
+    ``beta_e`` thermodynamic exchange coefficient (eq. EE2), ``mu`` mobility of the
+    ``descent`` law ``v = -mu grad h``, ``v_y`` the ``y`` component of the constant
+    velocity on a surface.
 
     A named tuple of floats, so that compiled code reads ``p.gamma`` directly.
     """
@@ -42,6 +44,8 @@ class Parameters(NamedTuple):
     v_s: float = 0.1
     slope_switch_width: float = 0.0
     beta_e: float = 1.0
+    mu: float = 1.0
+    v_y: float = 0.0
 
     @classmethod
     def from_mapping(cls, m) -> "Parameters":

@@ -216,6 +216,8 @@ class SemiDiscreteSystem:
         vel, ex = self.velocity_law.needs, self.exchange_law.needs
         fr, fs = _face_reach(self.advection, vel, self.rolling.diffusion)
         er, es = _cell_reach(ex, self.slope)
+        if self.velocity_law.name == "descent" and "dSdx" in ex:   # flow slope -|dS/dx|
+            es = es | _cell_reach(("absdS",), self.slope)[1]
         if "v" in ex:                                  # the cell velocity
             vr, vs = _cell_reach(vel, self.slope)
             er, es = er | vr, es | vs

@@ -24,7 +24,7 @@ from .parameters import LawFamily
 
 VELOCITY_LAWS = LawFamily("velocity", ("R", "dRdx", "dhdx", "absdS", "d2S"))
 
-CONSTANT, GRADIENT, SLOPE, EQUIVALENT = 0, 1, 2, 3
+CONSTANT, GRADIENT, SLOPE, EQUIVALENT, DESCENT = 0, 1, 2, 3, 4
 
 
 @VELOCITY_LAWS.register("constant", kind=CONSTANT, needs=())
@@ -92,6 +92,16 @@ def equivalent(p, R, dRdx, dhdx, absdS, d2S):
                             p.kappa * pref)
 
 
+@VELOCITY_LAWS.register("descent", kind=DESCENT, needs=("dhdx",))
+@jit
+def descent(p, R, dRdx, dhdx, absdS, d2S):
+    """Steepest descent ``v = -mu grad h`` (``mu >= 0``): grains roll down the slope of the
+    static surface at a speed proportional to it; with the ``bcre`` exchange it gives the
+    two-layer model of Hadeler and Kuttler (``docs/model.md``, "Surfaces").  Along one
+    axis (a line, or the normal of a face of a surface) ``v = -mu dh/dx``."""
+    return -p.mu * dhdx, (0.0, 0.0, -p.mu, 0.0, 0.0)
+
+
 @jit
 def velocity(kind, p, R, dRdx, dhdx, absdS, d2S):
     """The velocity law number ``kind`` (``VELOCITY_LAWS[name].kind``)."""
@@ -101,6 +111,8 @@ def velocity(kind, p, R, dRdx, dhdx, absdS, d2S):
         return gradient(p, R, dRdx, dhdx, absdS, d2S)
     if kind == SLOPE:
         return slope(p, R, dRdx, dhdx, absdS, d2S)
+    if kind == DESCENT:
+        return descent(p, R, dRdx, dhdx, absdS, d2S)
     return equivalent(p, R, dRdx, dhdx, absdS, d2S)
 
 

@@ -7,7 +7,7 @@ the model's cell loops call; each also has an array form for tests and for the
 splitting reference.
 """
 from .ghost import GhostCells, KINDS as GHOST_KINDS, extend_strided, fill_ghosts
-from .grid import Axis, UniformGrid
+from .grid import Axis, SurfaceGrid, UniformGrid
 from .layout import StateLayout
 from .reconstruction import (LIMITER_NAMES, LIMITERS, LIMITERS_SMOOTH, LIMITERS_TVD, SCHEMES,
                              face_states_array)
@@ -15,7 +15,7 @@ from .sparsity import Block, JacobianAssembler, cell_blocks
 from . import stencils
 
 __all__ = [
-    "Axis", "UniformGrid", "StateLayout", "GhostCells", "GHOST_KINDS", "extend_strided", "fill_ghosts", "face_states_array",
+    "Axis", "SurfaceGrid", "UniformGrid", "StateLayout", "GhostCells", "GHOST_KINDS", "extend_strided", "fill_ghosts", "face_states_array",
     "LIMITERS", "LIMITER_NAMES", "LIMITERS_TVD", "LIMITERS_SMOOTH", "SCHEMES",
     "Block", "JacobianAssembler", "cell_blocks", "stencils",
 ]

@@ -81,3 +81,71 @@ class UniformGrid:
     @property
     def length(self) -> float:
         return self.axes[0].length
+
+
+@dataclass(frozen=True)
+class SurfaceGrid:
+    """The product of two axes, ``x`` (``nx`` cells) and ``y`` (``ny`` cells): a rectangle
+    ``[x_min, x_max] x [y_min, y_max]`` of ``nx * ny`` equal cells.
+
+    ``table`` (optional, shape ``(ny, nx)``, boolean) marks the cells on the table; the
+    rest of the rectangle is off it.  Cells are numbered row by row, ``c = j nx + i``
+    (``i`` along ``x``, ``j`` along ``y``): the order of the state and of a field's
+    ``(ny, nx)`` array.
+    """
+
+    x_min: float
+    x_max: float
+    y_min: float
+    y_max: float
+    nx: int
+    ny: int
+    table: np.ndarray | None = field(default=None, repr=False, compare=False)
+    axes: tuple[Axis, ...] = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        axes = (Axis("x", self.x_min, self.x_max, self.nx),
+                Axis("y", self.y_min, self.y_max, self.ny))
+        object.__setattr__(self, "axes", axes)
+        if self.table is not None:
+            table = np.asarray(self.table, dtype=bool)
+            if table.shape != (self.ny, self.nx):
+                raise ValueError(f"table of shape {table.shape}, expected {(self.ny, self.nx)}")
+            object.__setattr__(self, "table", table)
+
+    @property
+    def ndim(self) -> int:
+        return 2
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        """``(ny, nx)``: the shape of a field's array (``y`` first, rows of ``x``)."""
+        return (self.ny, self.nx)
+
+    @property
+    def cells(self) -> int:
+        return self.nx * self.ny
+
+    @property
+    def dx(self) -> float:
+        return self.axes[0].dx
+
+    @property
+    def dy(self) -> float:
+        return self.axes[1].dx
+
+    @property
+    def area(self) -> float:
+        """Area of one cell, ``dx dy``."""
+        return self.dx * self.dy
+
+    @property
+    def on_table(self) -> np.ndarray:
+        """``(ny, nx)`` booleans: the cells on the table (all of them without a table)."""
+        if self.table is None:
+            return np.ones(self.shape, dtype=bool)
+        return self.table
+
+    def mesh(self) -> tuple[np.ndarray, np.ndarray]:
+        """Cell centres ``(X, Y)``, each of shape ``(ny, nx)``."""
+        return np.meshgrid(self.axes[0].centres, self.axes[1].centres)

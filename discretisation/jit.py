@@ -43,6 +43,7 @@ KERNEL_SOURCES = (
     "bcre_mol/exchange.py",
     "bcre_mol/velocity.py",
     "bcre_mol/kernels.py",
+    "bcre_mol/surface_kernels.py",
 )
 
 _STAMP: str | None = None

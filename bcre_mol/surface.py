@@ -1,0 +1,282 @@
+"""The semi-discrete model on a surface ``(x, y)``: ``dy/dt = f(t, y)`` and its analytic
+Jacobian in sparse form (``docs/model.md``, "Surfaces").
+
+State, cells row by row (``c = j nx + i``) and fields interleaved as on a line::
+
+    y = [R_0, s_0, R_1, s_1, ..., R_{N-1}, s_{N-1}, Q_out, Q_in, Q_src]
+
+``s = S - S_ref`` as in :class:`bcre_mol.system.SemiDiscreteSystem`; ``Q_out`` is the
+cumulative mass that left through every outflow edge and over the table's rim,
+``Q_in`` what came in through inflow edges, ``Q_src`` what the sources added.
+
+The equations are those of :mod:`bcre_mol.surface_kernels`: the rolling equation in flux
+form (eq. MC, or eq. B1 with ``div(D grad R)`` and ``-dh/dt``), the exchange laws of
+:mod:`bcre_mol.exchange` with ``|grad S|``, the Laplacian and the slope along the flow in
+place of their 1-D quantities, and the velocity laws that have a direction:
+
+``constant``  the uniform vector ``(v, v_y)``;
+``descent``   ``v = -mu grad h`` (with ``exchange = "bcre"``, ``gamma = rho_s = 1``,
+              ``kappa = 0``: the Hadeler-Kuttler model of growing sandpiles on a table,
+              ``S_t = (a - |grad S|) R``, ``R_t = div(R grad S) - (a - |grad S|) R + f``).
+
+``gradient``, ``slope`` and ``equivalent`` are refused on a surface
+(:data:`UNSUPPORTED_VELOCITY`): their 1-D formulas give a speed along ``+x`` and no
+direction, and the paper gives no 2-D form.
+
+The Jacobian of a surface has a bandwidth of about ``2 nx`` in any cell ordering, so it is
+assembled in CSC form (:class:`discretisation.sparsity2d.SurfaceJacobianAssembler`) for
+SuperLU or for the preconditioner of GMRES; no band and nothing ``N x N``.
+"""
+from __future__ import annotations
+
+import math
+from typing import Callable
+
+import numpy as np
+import scipy.sparse as sp
+
+from discretisation import GhostCells, StateLayout, SurfaceGrid
+from discretisation.jit import announce_compilation, mark_compiled
+from discretisation.reconstruction import LIMITERS_SMOOTH, limiter_index, scheme_index
+from discretisation.sparsity2d import SurfaceJacobianAssembler
+
+from . import surface_kernels as K
+from .exchange import EXCHANGE_LAWS
+from .parameters import Parameters
+from .rolling import rolling_law
+from .velocity import VELOCITY_LAWS
+
+FIELDS = ("R", "s")
+EXTRAS = ("Q_out", "Q_in", "Q_src")
+NONNEGATIVE = ("R",)
+EDGES = ("left", "right", "bottom", "top")
+#: the velocity laws a surface refuses, and why (one line each)
+UNSUPPORTED_VELOCITY = {
+    "gradient": "its 1-D formula alpha dR/dx + beta R + delta gives a speed along +x, "
+                "not a direction on a surface",
+    "slope": "its 1-D formula switches on the sign of dh/dx and gives no direction on a "
+             "surface",
+    "equivalent": "it is derived from the 1-D laws along +x and gives no direction on a "
+                  "surface",
+}
+#: ghost kinds (``discretisation.ghost``) of each rolling edge and static kind
+ROLLING_GHOSTS = {"wall": "even", "inflow": "constant", "outflow": "constant",
+                  "periodic": "periodic"}
+STATIC_GHOSTS = {"free": "linear", "fixed": "odd"}
+LIMITER_THRESHOLD = 1.0
+POSITIVITY_FLOOR = 1e-9
+
+
+def _blocks():
+    """The Jacobian's blocks ``(row field, column field, axis, offset)``: the rolling row
+    reads two cells each way along each axis (MUSCL faces), the static row one."""
+    blocks = []
+    for a, reach in ((0, (1, 2)), (1, (1,))):
+        for b in (0, 1):
+            blocks.append((a, b, None, 0))
+            for axis in (0, 1):
+                for k in reach:
+                    blocks += [(a, b, axis, -k), (a, b, axis, k)]
+    return blocks
+
+
+class SurfaceSystem:
+    """``dy/dt`` and its Jacobian for one model variant on one surface (module doc).
+
+    ``edges`` maps ``left, right, bottom, top`` to the rolling edge kind (``outflow``,
+    ``wall``, ``inflow``, ``periodic``); ``static`` to ``(kind, value)`` with kind
+    ``free`` or ``fixed``.  ``source_R`` / ``source_S``: ``s(t) -> (ny, nx)`` arrays."""
+
+    def __init__(self, *, grid: SurfaceGrid, params: Parameters, rolling: str,
+                 exchange: str, velocity: str, advection: str, limiter: str, slope: str,
+                 edges: dict, static: dict, inflow_flux: float = 0.0,
+                 source_R: Callable[[float], np.ndarray] | None = None,
+                 source_S: Callable[[float], np.ndarray] | None = None,
+                 limiter_threshold: float | None = None,
+                 positivity_floor: float = POSITIVITY_FLOOR) -> None:
+        if velocity in UNSUPPORTED_VELOCITY:
+            raise ValueError(f"velocity law {velocity!r} on a surface: "
+                             f"{UNSUPPORTED_VELOCITY[velocity]}")
+        self.grid, self.p = grid, Parameters(*map(float, params))
+        self.nx, self.ny = nx, ny = grid.nx, grid.ny
+        self.n = nx * ny
+        self.dx, self.dy = grid.dx, grid.dy
+        self.rolling = rolling_law(rolling, self.p)
+        self.exchange_law = EXCHANGE_LAWS[exchange]
+        self.velocity_law = VELOCITY_LAWS[velocity]
+        self.advection, self.limiter, self.slope = advection, limiter, slope
+        self.edges = {e: edges[e] for e in EDGES}
+        self.static = {e: static[e] for e in EDGES}
+        for lo, hi in (("left", "right"), ("bottom", "top")):
+            if (self.edges[lo] == "periodic") != (self.edges[hi] == "periodic"):
+                raise ValueError(f"edges {lo} and {hi}: periodic on one needs periodic on "
+                                 f"the other")
+        self.ghosts = [[self._ghost(lo, hi, n, field) for field in (0, 1)]
+                       for lo, hi, n in (("left", "right", nx), ("bottom", "top", ny))]
+        self.layout = StateLayout(FIELDS, self.n, EXTRAS)
+        self.size = self.layout.size
+        self.source_R, self.source_S = source_R, source_S
+        thr = LIMITER_THRESHOLD if limiter_threshold is None else float(limiter_threshold)
+        smooth = limiter in LIMITERS_SMOOTH
+        vv = math.hypot(self.p.v, self.p.v_y)
+        vhx, vhy = (self.p.v / vv, self.p.v_y / vv) if vv > 0 else (0.0, 0.0)
+        self._fw = np.array([self.dx, self.dy, (thr * self.dx) ** 2 if smooth else 0.0,
+                             (thr * self.dy) ** 2 if smooth else 0.0,
+                             float(positivity_floor), self.rolling.exchange_factor,
+                             self.rolling.diffusion, float(inflow_flux), vhx, vhy])
+        iw = np.zeros(K.NI, dtype=np.int64)
+        iw[K.I_NX], iw[K.I_NY] = nx, ny
+        iw[K.I_EX], iw[K.I_VEL] = self.exchange_law.kind, self.velocity_law.kind
+        iw[K.I_SCH], iw[K.I_LIM] = scheme_index(advection), limiter_index(limiter)
+        iw[K.I_SLOPE] = 0 if slope == "upwind" else 1
+        for key, edge in zip((K.I_LEFT, K.I_RIGHT, K.I_BOTTOM, K.I_TOP), EDGES):
+            iw[key] = K.EDGE_KINDS[self.edges[edge]]
+        iw[K.I_THERMO] = int("v" in self.exchange_law.needs)
+        iw[K.I_SR], iw[K.I_SS] = int(source_R is not None), int(source_S is not None)
+        self._iw = iw
+        self._px = self.p
+        self._py = self.p._replace(v=self.p.v_y)
+        self._Re = np.zeros((ny + 2 * K.G, nx + 2 * K.G))
+        self._Se = np.zeros((ny + 2 * K.G, nx + 2 * K.G))
+        self._S_ref = np.zeros(self.n)
+        self._on = grid.on_table.ravel().astype(np.int8)
+        self._sR, self._sS = np.zeros(self.n), np.zeros(self.n)
+        self._rules = tuple(self._rule_arrays(self.ghosts[axis][field])
+                            for axis, field in ((0, 0), (0, 1), (1, 0), (1, 1)))
+        self._assembler: SurfaceJacobianAssembler | None = None
+        self._T = None
+        self._dynamic = [(name, fn) for name, fn in (("R", source_R), ("S", source_S))
+                         if fn is not None and not getattr(fn, "constant", False)]
+        for name, fn in (("R", source_R), ("S", source_S)):
+            if fn is not None:
+                self._source_view(name)[:] = np.asarray(fn(0.0), float).ravel()
+
+    # ------------------------------------------------------------- set-up
+    def _ghost(self, lo: str, hi: str, n: int, field: int) -> GhostCells:
+        if self.edges[lo] == "periodic":
+            return GhostCells(n, K.G, "periodic", "periodic")
+        if field == 0:
+            return GhostCells(n, K.G, ROLLING_GHOSTS[self.edges[lo]],
+                              ROLLING_GHOSTS[self.edges[hi]])
+        (klo, vlo), (khi, vhi) = self.static[lo], self.static[hi]
+        return GhostCells(n, K.G, STATIC_GHOSTS[klo], STATIC_GHOSTS[khi], float(vlo),
+                          float(vhi))
+
+    @staticmethod
+    def _rule_arrays(ghost: GhostCells):
+        dst, src, w, const = ghost.rules()
+        return (np.ascontiguousarray(dst, np.int64), np.ascontiguousarray(src, np.int64),
+                np.ascontiguousarray(w, float), np.ascontiguousarray(const, float))
+
+    @property
+    def S_ref(self) -> np.ndarray:
+        return self._S_ref
+
+    def set_reference(self, S_ref: np.ndarray) -> None:
+        """Make ``S_ref`` (the initial static phase) the reference of the state's ``s``."""
+        self._S_ref[:] = np.asarray(S_ref, float).ravel()
+
+    def _source_view(self, name: str) -> np.ndarray:
+        return self._sR if name == "R" else self._sS
+
+    def warm_up(self) -> None:
+        """Load (or compile, once) the kernels before the clock starts."""
+        announce_compilation()
+        y = np.zeros(self.size)
+        self.diagnostics(y)
+        self.rhs(0.0, y, np.empty(self.size))
+        mark_compiled()
+
+    # ------------------------------------------------------------ fields
+    def fields(self, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(R, S)`` of one state as ``(ny, nx)`` arrays."""
+        R, S = self.split(y)
+        return R.reshape(self.grid.shape), S.reshape(self.grid.shape)
+
+    def split(self, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(R, S)`` flat over the cells, of a state or of states in the rows of ``y``."""
+        return self.layout.field(y, "R"), self.layout.field(y, "s") + self._S_ref
+
+    def pack(self, R: np.ndarray, S: np.ndarray, Q=(0.0, 0.0, 0.0)) -> np.ndarray:
+        """The state of fields ``R``, ``S`` (``(ny, nx)`` or flat) and ``Q = (inflow,
+        outflow, source)``."""
+        y = np.empty(self.size)
+        lay = self.layout
+        lay.field(y, "R")[:] = np.asarray(R, float).ravel()
+        lay.field(y, "s")[:] = np.asarray(S, float).ravel() - self._S_ref
+        for name, value in zip(("Q_in", "Q_out", "Q_src"), Q):
+            y[lay.extra_index(name)] = value
+        return y
+
+    def nonnegative(self) -> np.ndarray:
+        return np.concatenate([self.layout.indices(name) for name in NONNEGATIVE])
+
+    def mass_states(self, Y: np.ndarray):
+        """``(inflow, outflow, source)`` of a state, or of states in the rows of ``Y``."""
+        return tuple(self.layout.extra(Y, name) for name in ("Q_in", "Q_out", "Q_src"))
+
+    def mass(self, y: np.ndarray) -> float:
+        """``sum (R + S) dx dy`` over the cells on the table."""
+        R, S = self.split(y)
+        on = self._on == 1
+        return float(np.sum((R + S)[..., on], axis=-1) * self.grid.area)
+
+    # --------------------------------------------------------------- rhs
+    def rhs(self, t: float, y: np.ndarray, ydot: np.ndarray) -> None:
+        """Write ``f(t, y)`` into ``ydot`` (one compiled pass)."""
+        for name, fn in self._dynamic:
+            self._source_view(name)[:] = np.asarray(fn(t), float).ravel()
+        K.surface_rhs(y, ydot, self._fw, self._iw, self._Re, self._Se, self._S_ref,
+                      self._on, self._sR, self._sS, self._px, self._py, self._rules)
+
+    def rhs_function(self):
+        return self.rhs
+
+    def __call__(self, t, y):
+        y = np.ascontiguousarray(y, dtype=float)
+        out = np.empty_like(y)
+        self.rhs(t, y, out)
+        return out
+
+    # ---------------------------------------------------------- jacobian
+    @property
+    def assembler(self) -> SurfaceJacobianAssembler:
+        if self._assembler is None:
+            self._assembler = SurfaceJacobianAssembler(self.nx, self.ny, len(FIELDS),
+                                                       self.ghosts, _blocks(), self.size)
+            self._T = self._assembler.table()
+        return self._assembler
+
+    def jacobian(self, t: float, y: np.ndarray, JJ: np.ndarray) -> None:
+        """Write the analytic Jacobian into ``JJ`` (CSC data of :meth:`pattern`)."""
+        asm = self.assembler
+        K.surface_jacobian(np.asarray(y, float), asm.flat_values, self._fw, self._iw,
+                           self._Re, self._Se, self._S_ref, self._on, self._T, self._px,
+                           self._py, self._rules)
+        asm.assemble(out=JJ)
+
+    def jacobian_matrix(self, t: float, y: np.ndarray) -> sp.csc_matrix:
+        a = self.assembler
+        data = np.empty(a.nnz)
+        self.jacobian(t, np.ascontiguousarray(y, dtype=float), data)
+        return sp.csc_matrix((data, a.indices, a.indptr), shape=(self.size, self.size))
+
+    def pattern(self) -> sp.csc_matrix:
+        return self.assembler.pattern()
+
+    # ------------------------------------------------------- diagnostics
+    def diagnostics(self, y: np.ndarray):
+        """``(v_x, v_y, E)`` at the cell centres (flat over the cells)."""
+        vx, vy, E = np.empty(self.n), np.empty(self.n), np.empty(self.n)
+        K.surface_diagnostics(np.ascontiguousarray(y, dtype=float), vx, vy, E, self._fw,
+                              self._iw, self._Re, self._Se, self._S_ref, self._on,
+                              self._px, self._py, self._rules)
+        return vx, vy, E
+
+    def oscillation_rate(self, t: float, y: np.ndarray) -> float:
+        """``max(|v_x| / dx + |v_y| / dy)``: the fastest advected grid mode (the BDF order
+        cap of :class:`bcre_mol.integrator.OrderControl`)."""
+        if self.velocity_law.name == "constant":
+            return abs(self.p.v) / self.dx + abs(self.p.v_y) / self.dy
+        vx, vy, _ = self.diagnostics(y)
+        return float(np.max(np.abs(vx) / self.dx + np.abs(vy) / self.dy, initial=0.0))

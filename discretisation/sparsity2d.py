@@ -1,0 +1,135 @@
+"""Sparsity pattern and CSC assembly of the Jacobian of an interleaved multi-field state
+on a :class:`~discretisation.grid.SurfaceGrid`.
+
+The state is ordered cell by cell (cells row by row, ``c = j nx + i``), fields
+interleaved: ``y[nfields c + a]`` is field ``a`` of cell ``c``, then a few scalar
+states.  The stencils act along one axis at a time, so a cell equation reads a *cross*
+of cells: the cell itself and ``(i + k, j)``, ``(i, j + k)`` for a few offsets ``k``.
+
+A *block* ``(a, b, axis, k)`` says "the equation of field ``a`` of every cell depends on
+field ``b`` of the cell ``k`` steps along ``axis``" (``axis`` 0 is ``x``, 1 is ``y``;
+``axis = None`` and ``k = 0`` is the cell itself).  A compiled kernel writes one value per
+cell and block into :attr:`SurfaceJacobianAssembler.flat_values`, cell after cell
+(``values[c * nblocks + block]``); :meth:`~SurfaceJacobianAssembler.assemble` sums them
+into the CSC data of the fixed pattern.  A neighbour beyond an edge is a ghost cell: it
+is folded back onto the interior cells of the same row (``x``) or column (``y``) through
+the ghost map ``G`` of that axis and field (:meth:`discretisation.ghost.GhostCells.matrix`),
+as :class:`discretisation.sparsity.JacobianAssembler` does on a line.  The bandwidth of
+such a pattern is about ``nfields nx`` whatever the ordering, so it is meant for sparse
+LU and Krylov solvers, never for a band solver.  Memory is linear in the number of
+cells: nothing ``N x N`` is formed.
+"""
+from __future__ import annotations
+
+from typing import Sequence
+
+import numpy as np
+import scipy.sparse as sp
+
+from .ghost import GhostCells
+
+Block2D = tuple  # (a, b, axis | None, k)
+
+
+class SurfaceJacobianAssembler:
+    """Fixed CSC pattern and a ``values -> CSC data`` map for a surface (module doc).
+
+    ``ghosts[axis][field]`` is the :class:`GhostCells` of ``field`` along ``axis``;
+    ``size`` the length of the state (cells times fields plus the scalar states, whose
+    diagonal entries are kept in the pattern with value 0)."""
+
+    def __init__(self, nx: int, ny: int, nfields: int,
+                 ghosts: Sequence[Sequence[GhostCells]], blocks: Sequence[Block2D],
+                 size: int | None = None) -> None:
+        self.nx, self.ny, self.nfields = nx, ny, nfields
+        ncell = nx * ny
+        self.size = size if size is not None else nfields * ncell
+        self.blocks = tuple(blocks)
+        nb = len(self.blocks)
+        mats = [[gh.matrix()[0] for gh in axis] for axis in ghosts]
+        c = np.arange(ncell, dtype=np.int64)
+        ci, cj = c % nx, c // nx
+        inner_keys = np.full(nb * ncell, -1, dtype=np.int64)
+        g_keys, g_w, g_src = [], [], []
+        for bi, (a, b, axis, k) in enumerate(self.blocks):
+            rows = nfields * c + a
+            src = c * nb + bi
+            if axis is None:
+                inner_keys[src] = (nfields * c + b) * self.size + rows
+                continue
+            n, along = (nx, ci) if axis == 0 else (ny, cj)
+            step = 1 if axis == 0 else nx
+            pos = along + k
+            inside = (pos >= 0) & (pos < n)
+            inner_keys[src[inside]] = ((nfields * (c[inside] + k * step) + b) * self.size
+                                       + rows[inside])
+            G = mats[axis][b]
+            g = ghosts[axis][b].g
+            for p in np.unique(pos[~inside]):
+                sel = np.flatnonzero(pos == p)
+                lo, hi = G.indptr[p + g], G.indptr[p + g + 1]
+                base = c[sel] - along[sel] * step          # the line's first cell
+                for m, w in zip(G.indices[lo:hi], G.data[lo:hi]):
+                    g_keys.append((nfields * (base + m * step) + b) * self.size + rows[sel])
+                    g_w.append(np.full(sel.size, w))
+                    g_src.append(src[sel])
+        extra = np.arange(nfields * ncell, self.size, dtype=np.int64)
+        g_keys.append(extra * self.size + extra)           # diagonal of the scalar states
+        g_w.append(np.zeros(extra.size))
+        g_src.append(np.zeros(extra.size, dtype=np.int64))
+        g_keys = np.concatenate(g_keys)
+        has = inner_keys >= 0
+        ukeys, inv = np.unique(np.concatenate([inner_keys[has], g_keys]), return_inverse=True)
+        self.nnz = int(ukeys.size)
+        itype = np.int32 if self.nnz < 2**31 - 1 else np.int64
+        pos_main = np.full(nb * ncell, self.nnz, dtype=itype)   # ghost-only -> dummy bin
+        pos_main[has] = inv[:int(has.sum())]
+        self._pos_main = pos_main
+        self._g_pos = inv[int(has.sum()):].astype(np.int64)
+        self._g_w = np.concatenate(g_w)
+        self._g_src = np.concatenate(g_src)
+        cols = ukeys // self.size
+        self.indices = (ukeys - cols * self.size).astype(itype)
+        indptr = np.zeros(self.size + 1, np.int64)
+        np.add.at(indptr, cols + 1, 1)
+        self.indptr = np.cumsum(indptr)
+        self._values = np.zeros(nb * ncell)
+
+    @property
+    def flat_values(self) -> np.ndarray:
+        """The block values, ``values[c * nblocks + block]``: what a kernel writes into."""
+        return self._values
+
+    def table(self, nfields_rows: int | None = None, reach: int = 2) -> np.ndarray:
+        """``T[a, b, axis, k + reach]``: the block number of ``(a, b, axis, k)`` (``k = 0``:
+        the cell itself, on both axes), ``-1`` where there is no such block: how a
+        compiled kernel finds the slot of a partial."""
+        nf = self.nfields
+        T = np.full((nf, nf, 2, 2 * reach + 1), -1, dtype=np.int64)
+        for bi, (a, b, axis, k) in enumerate(self.blocks):
+            if axis is None:
+                T[a, b, :, reach] = bi
+            else:
+                T[a, b, axis, k + reach] = bi
+        return T
+
+    def pattern(self) -> sp.csc_matrix:
+        """The sparsity pattern as a CSC matrix of ones (``size x size``)."""
+        return sp.csc_matrix((np.ones(self.nnz), self.indices, self.indptr),
+                             shape=(self.size, self.size))
+
+    def assemble(self, out: np.ndarray | None = None) -> np.ndarray:
+        """Sum the block values into the CSC data of :meth:`pattern`."""
+        data = np.bincount(self._pos_main, weights=self._values,
+                           minlength=self.nnz + 1)[:self.nnz]
+        if self._g_pos.size:
+            np.add.at(data, self._g_pos, self._g_w * self._values[self._g_src])
+        if out is not None:
+            out[:] = data
+            return out
+        return data
+
+    def matrix(self) -> sp.csc_matrix:
+        """The current values as a CSC matrix (tests, preconditioners)."""
+        return sp.csc_matrix((self.assemble(), self.indices, self.indptr),
+                             shape=(self.size, self.size))
