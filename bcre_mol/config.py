@@ -13,6 +13,7 @@ made absolute) and writes it back as TOML that loads to an equal config.
 
 from __future__ import annotations
 
+import ast
 import copy
 import math
 import os
@@ -62,7 +63,16 @@ _SCHEMA: dict[str, dict[str, _Field]] = {
     "grid": {
         "x_min": _float(0.0, doc="left end of the domain (the top of the pile)"),
         "x_max": _float(10.0, doc="right end of the domain; the pile slopes down towards +x"),
-        "cells": _Field("int", 400, lower=3, doc="number of finite-volume cells"),
+        "cells": _Field("cells", 400, lower=3, doc="number of finite-volume cells; a "
+                        "list [nx, ny] makes the run a surface (x, y)"),
+        # surfaces (2-D): present with a list of cells
+        "y_min": _float(None, doc="surface: lower end of y (default 0 with a list of "
+                                  "cells)"),
+        "y_max": _float(None, doc="surface: upper end of y (default 1 with a list of "
+                                  "cells)"),
+        "table": _Field("table", None, doc="surface: the table's shape, a boolean "
+                                           "expression of x and y; the cells where it "
+                                           "holds are on the table"),
     },
     "model": {
         "rolling": _choice("conservative", "conservative", "bcre",
@@ -72,8 +82,10 @@ _SCHEMA: dict[str, dict[str, _Field]] = {
                             "thermodynamic",
                             doc="exchange law dS/dt (eqs. EE, MV2, FV, EE2)"),
         "velocity": _choice("constant", "constant", "gradient", "slope", "equivalent",
+                            "descent",
                             doc="velocity law of the rolling phase (constant, eq. IS1, "
-                                "eq. velo, the equivalent velocity of section 5)"),
+                                "eq. velo, the equivalent velocity of section 5, descent "
+                                "v = -mu grad h)"),
     },
     "parameters": {
         "gamma": _float(1.0, **_NONNEGATIVE, doc="exchange rate gamma"),
@@ -105,14 +117,21 @@ _SCHEMA: dict[str, dict[str, _Field]] = {
         "beta_e": _float(1.0, **_NONNEGATIVE, doc="thermodynamic exchange coefficient: "
                                                    "dS/dt = -beta_e v R (> 0 with the "
                                                    "equivalent velocity)"),
+        "mu": _float(1.0, **_NONNEGATIVE, doc="descent law: v = -mu grad h"),
+        "v_y": _float(0.0, doc="constant law on a surface: the y component of the velocity "
+                               "(v, v_y)"),
     },
     "boundary": {
-        "left": _choice("wall", "wall", "inflow", "periodic",
+        "left": _choice("wall", "wall", "inflow", "periodic", "outflow",
                         doc="rolling phase at x_min: no flux, a prescribed inflow, or "
-                            "periodic"),
-        "right": _choice("outflow", "outflow", "wall", "periodic",
+                            "periodic (outflow: surfaces only)"),
+        "right": _choice("outflow", "outflow", "wall", "periodic", "inflow",
                          doc="rolling phase at x_max: grains leave freely, no flux, or "
-                             "periodic"),
+                             "periodic (inflow: surfaces only)"),
+        "bottom": _Field("choice", None, choices=("outflow", "wall", "inflow", "periodic"),
+                         doc="surface: rolling phase at y_min (default wall)"),
+        "top": _Field("choice", None, choices=("outflow", "wall", "inflow", "periodic"),
+                      doc="surface: rolling phase at y_max (default wall)"),
         "inflow_flux": _float(0.0, **_NONNEGATIVE,
                               doc="mass flux entering at x_min (boundary.left = 'inflow')"),
         "static_left": _choice("free", "free", "fixed",
@@ -125,6 +144,14 @@ _SCHEMA: dict[str, dict[str, _Field]] = {
                                              "'fixed'"),
         "static_right_value": _float(0.0, doc="S at the right face when static_right = "
                                               "'fixed' (0: the edge of a table)"),
+        "static_bottom": _Field("choice", None, choices=("free", "fixed"),
+                                doc="surface: static phase at y_min (default free)"),
+        "static_top": _Field("choice", None, choices=("free", "fixed"),
+                             doc="surface: static phase at y_max (default free)"),
+        "static_bottom_value": _float(None, doc="surface: S at y_min when static_bottom = "
+                                                "'fixed' (default 0)"),
+        "static_top_value": _float(None, doc="surface: S at y_max when static_top = "
+                                             "'fixed' (default 0)"),
     },
     "time": {
         "t_end": _float(5.0, **_POSITIVE, doc="end time (absolute: with initial.from the "
@@ -218,7 +245,8 @@ DEFAULTS: dict = _defaults()
 # the reference of every key (docs/config.md)
 # --------------------------------------------------------------------------------------
 _KIND_NAMES = {"float": "number", "int": "integer", "choice": "string",
-               "outputs": "integer or list"}
+               "outputs": "integer or list", "cells": "integer or list",
+               "table": "string"}
 
 
 def _allowed_text(field: _Field) -> str:
@@ -227,6 +255,10 @@ def _allowed_text(field: _Field) -> str:
         return ", ".join(f"`{choice}`" for choice in field.choices)
     if field.kind == "outputs":
         return "integer >= 2, or strictly increasing times <= t_end"
+    if field.kind == "cells":
+        return "integer >= 3, or [nx, ny] with each >= 3 (a surface)"
+    if field.kind == "table":
+        return "boolean expression of x and y"
     if field.lower is None and field.upper is None:
         return f"any finite {_KIND_NAMES.get(field.kind, field.kind)}"
     if field.lower is not None and field.upper is not None:
@@ -398,8 +430,44 @@ def _check_outputs(name: str, value: Any, field: _Field) -> int | list[float]:
     return times
 
 
+def _check_cells(name: str, value: Any, field: _Field) -> int | list[int]:
+    """An integer (a line) or a list ``[nx, ny]`` of two integers (a surface), each >= 3."""
+    if isinstance(value, list):
+        if len(value) != 2 or any(isinstance(v, bool) or not isinstance(v, int)
+                                  for v in value):
+            raise ConfigError(f"{name} = {_show(value)}: a surface needs a list of two "
+                              f"integers [nx, ny]")
+        if min(value) < field.lower:
+            raise ConfigError(f"{name} = {_show(value)}: each number of cells must be an "
+                              f"integer >= {field.lower:g}")
+        return list(value)
+    if isinstance(value, bool) or not isinstance(value, int):
+        raise ConfigError(f"{name} = {_show(value)}: must be an integer or a list [nx, ny] "
+                          f"of integers, not {_kind_of(value)}")
+    return _check_int(name, value, field)
+
+
+def _is_boolean(node: ast.AST) -> bool:
+    """Whether an expression's top node gives booleans: a comparison, or ``where`` of a
+    condition and two booleans."""
+    if isinstance(node, ast.Compare):
+        return True
+    return (isinstance(node, ast.Call) and isinstance(node.func, ast.Name)
+            and node.func.id == "where" and len(node.args) == 3
+            and all(_is_boolean(arg) for arg in node.args[1:]))
+
+
+def _check_table(name: str, value: Any, field: _Field) -> str:
+    """A boolean expression of ``x`` and ``y``."""
+    expression = compile_expression(value, key=name, variables=("x", "y"))
+    if not _is_boolean(ast.parse(expression.text.strip(), mode="eval").body):
+        raise ConfigError(f"{name} = {_show(value)}: must be a boolean expression of x and "
+                          f"y (a comparison such as (x - 0.5)**2 + (y - 0.5)**2 < 0.25)")
+    return expression.text
+
+
 _CHECKERS = {"float": _check_float, "int": _check_int, "choice": _check_choice,
-             "outputs": _check_outputs}
+             "outputs": _check_outputs, "cells": _check_cells, "table": _check_table}
 
 
 def _kind_of(value: Any) -> str:
@@ -446,15 +514,20 @@ def _validate(raw: Mapping, base_dir: str | os.PathLike | None = None) -> dict:
             raise ConfigError(f"unknown section '{section}' (allowed: "
                               f"{', '.join(_SECTIONS)})")
     data: dict[str, Any] = {"title": _validate_title(raw.get("title", _TITLE_DEFAULT))}
+    surface = False
     for section in _SECTIONS[1:]:
         table = _section_table(raw, section)
         if section == "initial":
-            data[section] = _validate_initial(table, base_dir)
+            data[section] = _validate_initial(table, base_dir, surface)
         elif section == "source":
-            data[section] = _validate_source(table)
+            data[section] = _validate_source(table, surface)
         else:
             data[section] = _validate_section(section, table)
+        if section == "grid":
+            surface = isinstance(data["grid"]["cells"], list)
     _check_consistency(data, raw)
+    if surface:
+        _resolve_surface(data)
     return data
 
 
@@ -495,7 +568,7 @@ def _validate_expression(name: str, value: Any, variables: tuple[str, ...]) -> s
     return expression.text
 
 
-def _validate_initial(table: Mapping, base_dir) -> dict:
+def _validate_initial(table: Mapping, base_dir, surface: bool = False) -> dict:
     _check_known("initial", table, _INITIAL_KEYS)
     if "from" in table:
         for key in ("S", "h", "R", "r"):
@@ -517,13 +590,15 @@ def _validate_initial(table: Mapping, base_dir) -> dict:
                               f"of the two (mass per length {pair[0]} or height {pair[1]})")
         key = given[0] if given else pair[0]
         value = table[key] if given else _INITIAL_DEFAULTS[key]
-        resolved[key] = _validate_expression(f"initial.{key}", value, ("x",))
+        resolved[key] = _validate_expression(f"initial.{key}", value,
+                                             ("x", "y") if surface else ("x",))
     return resolved
 
 
-def _validate_source(table: Mapping) -> dict:
+def _validate_source(table: Mapping, surface: bool = False) -> dict:
     _check_known("source", table, _SOURCE_KEYS)
-    return {key: _validate_expression(f"source.{key}", table[key], ("x", "t"))
+    names = ("x", "y", "t") if surface else ("x", "t")
+    return {key: _validate_expression(f"source.{key}", table[key], names)
             for key in _SOURCE_KEYS if key in table}
 
 
@@ -539,6 +614,11 @@ _RULES = (
     "`time.outputs` as a list: its last time <= `time.t_end`; the start time and `t_end` "
     "are added when missing.",
     "`time.t_end` after the start time (0, or the last time of `initial.from`).",
+    "Surfaces (`grid.cells = [nx, ny]`): `grid.y_max` > `grid.y_min` (defaults 0 and 1); "
+    "each edge `left`, `right`, `bottom`, `top` is `outflow`, `wall`, `inflow` or "
+    "`periodic` (periodic in pairs); `model.velocity` is `constant` or `descent`; "
+    "`[initial]` and `[source]` are expressions of `x`, `y` (and `t`). The surface keys "
+    "are refused on a line.",
 )
 
 
@@ -550,6 +630,10 @@ def _check_consistency(data: dict, raw: Mapping) -> None:
     if "tan_theta_r" in given and "repose_angle_deg" in given:
         raise ConfigError("parameters.tan_theta_r and parameters.repose_angle_deg: give "
                           "one of the two, not both")
+    if isinstance(grid["cells"], list):
+        _check_surface(data)
+    else:
+        _check_line(data)
     if not grid["x_max"] > grid["x_min"]:
         raise ConfigError(f"grid.x_max = {grid['x_max']!r}: must be greater than "
                           f"grid.x_min = {grid['x_min']!r}")
@@ -561,11 +645,15 @@ def _check_consistency(data: dict, raw: Mapping) -> None:
     if model["velocity"] == "equivalent" and parameters["beta_e"] == 0.0:
         raise ConfigError("parameters.beta_e = 0.0: must be > 0 with model.velocity = "
                           "'equivalent' (v = -(xi / beta_e) / (R + xi) [...])")
-    if (boundary["left"] == "periodic") != (boundary["right"] == "periodic"):
+    if isinstance(grid["cells"], list):
+        pass                              # edges of a surface: _check_surface
+    elif (boundary["left"] == "periodic") != (boundary["right"] == "periodic"):
         raise ConfigError(f"boundary.left = '{boundary['left']}', boundary.right = "
                           f"'{boundary['right']}': periodic on one side needs periodic "
                           f"on the other (set both to 'periodic' or neither)")
-    if boundary["inflow_flux"] != 0.0 and boundary["left"] != "inflow":
+    if isinstance(grid["cells"], list):
+        pass
+    elif boundary["inflow_flux"] != 0.0 and boundary["left"] != "inflow":
         raise ConfigError(f"boundary.inflow_flux = {boundary['inflow_flux']!r}: only used "
                           f"with boundary.left = 'inflow' (boundary.left is "
                           f"'{boundary['left']}')")
@@ -580,18 +668,80 @@ def _check_consistency(data: dict, raw: Mapping) -> None:
                           f"time.t_end = {time['t_end']!r}")
 
 
+#: the keys of a surface, refused on a line
+_SURFACE_KEYS = (("grid", ("y_min", "y_max", "table")),
+                 ("boundary", ("bottom", "top", "static_bottom", "static_top",
+                               "static_bottom_value", "static_top_value")))
+#: velocity laws refused on a surface, and why (kept in step with bcre_mol.surface)
+_SURFACE_VELOCITY = ("gradient", "slope", "equivalent")
+
+
+def _check_line(data: dict) -> None:
+    """A line (``grid.cells`` an integer): no surface keys, the 1-D edge kinds."""
+    for section, keys in _SURFACE_KEYS:
+        for key in keys:
+            if key in data[section]:
+                raise ConfigError(f"{section}.{key}: only on a surface (grid.cells = "
+                                  f"[nx, ny]); grid.cells is {data['grid']['cells']}")
+    boundary = data["boundary"]
+    if boundary["left"] == "outflow":
+        raise ConfigError("boundary.left = 'outflow': on a line the left end is wall, "
+                          "inflow or periodic (outflow at x_min: surfaces only)")
+    if boundary["right"] == "inflow":
+        raise ConfigError("boundary.right = 'inflow': on a line the right end is outflow, "
+                          "wall or periodic (inflow at x_max: surfaces only)")
+
+
+def _check_surface(data: dict) -> None:
+    """A surface (``grid.cells = [nx, ny]``): its own rules."""
+    grid, boundary = data["grid"], data["boundary"]
+    y_min, y_max = grid.get("y_min", 0.0), grid.get("y_max", 1.0)
+    if not y_max > y_min:
+        raise ConfigError(f"grid.y_max = {y_max!r}: must be greater than grid.y_min = "
+                          f"{y_min!r}")
+    _check_cell_width({"x_min": y_min, "x_max": y_max, "cells": grid["cells"][1]},
+                      names=("grid.y_min", "grid.y_max", "grid.cells[1]"))
+    velocity = data["model"]["velocity"]
+    if velocity in _SURFACE_VELOCITY:
+        raise ConfigError(f"model.velocity = '{velocity}': not on a surface (its 1-D "
+                          f"formula gives a speed along +x, no direction); use constant "
+                          f"(the vector (v, v_y)) or descent (v = -mu grad h)")
+    for lo, hi in (("left", "right"), ("bottom", "top")):
+        klo, khi = boundary.get(lo, "wall"), boundary.get(hi, "wall")
+        if (klo == "periodic") != (khi == "periodic"):
+            raise ConfigError(f"boundary.{lo} = '{klo}', boundary.{hi} = '{khi}': periodic "
+                              f"on one edge needs periodic on the opposite one")
+    edges = [boundary.get(e, "wall") for e in ("left", "right", "bottom", "top")]
+    if boundary["inflow_flux"] != 0.0 and "inflow" not in edges:
+        raise ConfigError(f"boundary.inflow_flux = {boundary['inflow_flux']!r}: only used "
+                          f"with an inflow edge (boundary.left/right/bottom/top = 'inflow')")
+
+
+def _resolve_surface(data: dict) -> None:
+    """Fill in the defaults of a surface's optional keys."""
+    grid, boundary = data["grid"], data["boundary"]
+    grid.setdefault("y_min", 0.0)
+    grid.setdefault("y_max", 1.0)
+    for key, default in (("bottom", "wall"), ("top", "wall"), ("static_bottom", "free"),
+                         ("static_top", "free"), ("static_bottom_value", 0.0),
+                         ("static_top_value", 0.0)):
+        boundary.setdefault(key, default)
+
+
 #: cell widths the stencils can use: ``1 / dx**2`` finite and non-zero, and cells that
 #: can be told apart from their position (``dx`` at least ``1e-12 |x|``)
 _DX_RANGE, _DX_RELATIVE = (1e-100, 1e100), 1e-12
 
 
-def _check_cell_width(grid: dict) -> None:
+def _check_cell_width(grid: dict, names=("grid.x_min", "grid.x_max", "grid.cells")) -> None:
     x_min, x_max, cells = grid["x_min"], grid["x_max"], grid["cells"]
+    if isinstance(cells, list):
+        cells = cells[0]
     dx = (x_max - x_min) / cells     # inf when the width overflows
     scale = max(abs(x_min), abs(x_max))
     if not (_DX_RANGE[0] <= dx <= _DX_RANGE[1] and dx >= _DX_RELATIVE * scale):
         raise ConfigError(
-            f"grid.x_min = {x_min!r}, grid.x_max = {x_max!r}, grid.cells = {cells}: cells "
+            f"{names[0]} = {x_min!r}, {names[1]} = {x_max!r}, {names[2]} = {cells}: cells "
             f"of width {dx:.3g}; the width must be in [{_DX_RANGE[0]:g}, {_DX_RANGE[1]:g}] "
             f"and at least {_DX_RELATIVE:g} times |x|")
 

@@ -39,7 +39,7 @@ import xarray as xr
 from .errors import ConfigError
 
 __all__ = ["atomic_path", "build_dataset", "history_line", "last_state", "open_dataset",
-           "with_current_names", "write_netcdf"]
+           "version_attrs", "with_current_names", "write_netcdf"]
 
 CONVENTIONS = "CF-1.10"
 
@@ -178,6 +178,12 @@ def build_dataset(
     return ds
 
 
+def version_attrs() -> dict[str, str]:
+    """The versions recorded in every output: ``bcre_mol``, ``sksundae``, ``numpy``."""
+    return {"bcre_mol": _version("bcre-mol"), "sksundae": _version("scikit-sundae"),
+            "numpy": np.__version__}
+
+
 #: the signals that stop a run (held back while a temporary file is named)
 _SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
@@ -291,6 +297,9 @@ def last_state(
     except Exception as exc:  # netCDF4/HDF5 raise a variety of types for a bad file
         reason = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
         raise ConfigError(f"initial.from: cannot read '{p}' as netCDF ({reason})") from exc
+    if "R" in ds.variables and ds["R"].dims == ("t", "y", "x"):
+        raise ConfigError(f"initial.from: '{p}' was made on a surface (fields on (t, y, x)); "
+                          f"the config is a line (grid.cells an integer)")
     if not all(name in ds.variables for name in ("t", "R", "S")) or any(
         ds[name].dims != ("t", "x") for name in ("R", "S")
     ):

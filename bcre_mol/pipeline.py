@@ -39,6 +39,8 @@ from .integrator import IntegrationResult, integrate
 from .output import build_dataset, history_line, write_netcdf
 from .problem import Problem, build_problem, choose_linear_solver, choose_max_order
 from .resources import check_memory, check_output_path
+from .surface_problem import (build_surface_problem, check_surface_memory, is_surface,
+                              surface_dataset, surface_linear_solver)
 from .runcontrol import (DEFAULT_CHECKPOINT_EVERY, Aborted, ProgressBar, RunControl,
                          exit_status, signal_name)
 
@@ -94,7 +96,9 @@ def solve(problem: Problem, progress: Progress | None = None,
     may stop the run or checkpoint it: :mod:`bcre_mol.runcontrol`)."""
     s = problem.config.solver
     system = problem.system
-    linsolver = choose_linear_solver(problem.config, s.linear_solver)
+    linsolver = (surface_linear_solver(problem.config, s.linear_solver)
+                 if is_surface(problem.config) else
+                 choose_linear_solver(problem.config, s.linear_solver))
     band = linsolver == "band"    # the band only: no full-size pattern (memory at 10^6 cells)
     return integrate(
         system.rhs_function(), problem.y0, problem.t_out,
@@ -112,12 +116,6 @@ def to_dataset(problem: Problem, result: IntegrationResult, *, method: str = "mo
     """The output Dataset (layout in ``docs/model.md``, "Output") of one integration.
     ``history`` is the command or call that made it (default: the Python call
     ``bcre_mol.run(<config 'title'>)``); a time stamp is put in front."""
-    system, grid, p = problem.system, problem.grid, problem.params
-    Y = result.y
-    R, S = system.split(Y)
-    v, exchange = np.empty((Y.shape[0], system.n)), np.empty((Y.shape[0], system.n))
-    for k, y in enumerate(Y):          # filled row by row: no list of per-row arrays
-        v[k], exchange[k] = system.diagnostics(y)
     cfg = problem.config
     attrs = {
         "title": cfg.title,
@@ -130,6 +128,14 @@ def to_dataset(problem: Problem, result: IntegrationResult, *, method: str = "mo
         "max_order": ",".join(str(q) for q in result.order_caps),
         **(extra_attrs or {}),
     }
+    if is_surface(cfg):
+        return surface_dataset(problem, result, attrs)
+    system, grid, p = problem.system, problem.grid, problem.params
+    Y = result.y
+    R, S = system.split(Y)
+    v, exchange = np.empty((Y.shape[0], system.n)), np.empty((Y.shape[0], system.n))
+    for k, y in enumerate(Y):          # filled row by row: no list of per-row arrays
+        v[k], exchange[k] = system.diagnostics(y)
     return build_dataset(
         x=grid.centres, x_edges=grid.edges, t=result.t, R=R, S=S,
         v=v, exchange=exchange,
@@ -231,9 +237,11 @@ def run(config: str | os.PathLike | Mapping | Config | None = None, *,
                          else checkpoint_every)
     if path is not None:
         check_output_path(path, "output")          # before any work: refused, not lost
-    if check_memory_first:
-        check_memory(cfg)                          # grid.cells / time.outputs too big
-    problem = build_problem(cfg)                   # every input error surfaces here
+    surface = is_surface(cfg)
+    if check_memory_first:                         # grid.cells / time.outputs too big
+        check_surface_memory(cfg) if surface else check_memory(cfg)
+    problem = (build_surface_problem(cfg) if surface  # every input error surfaces here
+               else build_problem(cfg))
     history = history or default_history(cfg)
     bar = (ProgressBar(float(problem.t_out[0]), float(problem.t_out[-1]))
            if progress is True else None)

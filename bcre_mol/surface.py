@@ -242,17 +242,34 @@ class SurfaceSystem:
     @property
     def assembler(self) -> SurfaceJacobianAssembler:
         if self._assembler is None:
-            self._assembler = SurfaceJacobianAssembler(self.nx, self.ny, len(FIELDS),
-                                                       self.ghosts, _blocks(), self.size)
+            count = K.out_faces(self._on, self._iw, self.dx, self.dy, np.zeros((0, 4)))
+            faces = np.zeros((count, 4))
+            K.out_faces(self._on, self._iw, self.dx, self.dy, faces)
+            self._out_faces = faces
+            k, b, m = np.meshgrid(np.arange(count), np.arange(2), np.arange(4),
+                                  indexing="ij")            # entry 8 k + 4 b + m
+            axis = faces[k, 0].astype(np.int64)
+            line = faces[k, 1].astype(np.int64)
+            base = np.where(axis == 0, line * self.nx, line)
+            pos = faces[k, 2].astype(np.int64) - 2 + m
+            rows = np.full(k.shape, self.layout.extra_index("Q_out"))
+            entries = tuple(a.ravel() for a in (rows, axis, base, pos, b))
+            self._assembler = SurfaceJacobianAssembler(
+                self.nx, self.ny, len(FIELDS), self.ghosts, _blocks(), self.size,
+                line_entries=entries)
             self._T = self._assembler.table()
         return self._assembler
 
     def jacobian(self, t: float, y: np.ndarray, JJ: np.ndarray) -> None:
         """Write the analytic Jacobian into ``JJ`` (CSC data of :meth:`pattern`)."""
         asm = self.assembler
-        K.surface_jacobian(np.asarray(y, float), asm.flat_values, self._fw, self._iw,
+        K.surface_jacobian(np.asarray(y, float), asm.flat_values, len(asm.blocks),
+                           self._fw, self._iw,
                            self._Re, self._Se, self._S_ref, self._on, self._T, self._px,
                            self._py, self._rules)
+        K.outflow_jacobian(np.asarray(y, float), asm.flat_values, asm.nblock_values,
+                           self._out_faces, self._fw, self._iw, self._Re, self._Se,
+                           self._S_ref, self._px, self._py, self._rules)
         asm.assemble(out=JJ)
 
     def jacobian_matrix(self, t: float, y: np.ndarray) -> sp.csc_matrix:

@@ -42,8 +42,9 @@ into the domain, ``outflow`` and ``periodic`` the face stencil on the ghost cell
 
 The Jacobian kernel writes, for each cell, the partials of its two equations with
 respect to the cross of cells it reads (:class:`discretisation.sparsity2d.
-SurfaceJacobianAssembler`); the cumulative masses ``Q`` are quadratures read by no
-other equation, so their rows are left out (their diagonal is in the pattern, at 0).
+SurfaceJacobianAssembler`), and :func:`outflow_jacobian` the row of ``Q_out`` (the
+partials of the faces that leave the table): with the exact row the mass balance holds
+to round-off through CVODE's Newton iterations, as on a line.
 """
 from __future__ import annotations
 
@@ -302,10 +303,10 @@ def _put(values, T, nb, c, a, b, axis, k, val):
 
 
 @jit(inline="never")
-def surface_jacobian(y, values, fw, iw, Re, Se, S_ref, on, T, px, py, rules):
+def surface_jacobian(y, values, nb, fw, iw, Re, Se, S_ref, on, T, px, py, rules):
     """The Jacobian blocks of every cell (:class:`discretisation.sparsity2d.
     SurfaceJacobianAssembler`, block numbers in ``T[a, b, axis, k + 2]``) written into
-    ``values`` (zeroed here); the rows of cells off the table stay 0."""
+    ``values`` (``nb`` per cell; zeroed here); the rows of cells off the table stay 0."""
     nx, ny = iw[I_NX], iw[I_NY]
     ex, vel, sch, lim, slope = iw[I_EX], iw[I_VEL], iw[I_SCH], iw[I_LIM], iw[I_SLOPE]
     left, right, bottom, top = iw[I_LEFT], iw[I_RIGHT], iw[I_BOTTOM], iw[I_TOP]
@@ -314,8 +315,7 @@ def surface_jacobian(y, values, fw, iw, Re, Se, S_ref, on, T, px, py, rules):
     floor, phi, D, inflow = fw[F_FLOOR], fw[F_PHI], fw[F_D], fw[F_INFLOW]
     vhx, vhy = fw[F_VHX], fw[F_VHY]
     _extend(y, Re, Se, S_ref, nx, ny, rules)
-    nb = values.shape[0] // (nx * ny)
-    for k in range(values.shape[0]):
+    for k in range(nb * nx * ny):
         values[k] = 0.0
     for axis in range(2):
         n, m = (nx, ny) if axis == 0 else (ny, nx)
@@ -363,6 +363,57 @@ def surface_jacobian(y, values, fw, iw, Re, Se, S_ref, on, T, px, py, rules):
 
 
 @jit(inline="never")
+def out_faces(on, iw, dx, dy, out):
+    """The faces whose flux leaves the table (:func:`_edge_out`), written into the rows of
+    ``out`` as ``(axis, line, face, weight)`` (``weight``: the sign times the face length);
+    returns how many.  Called with ``out`` of 0 rows it only counts."""
+    nx, ny = iw[I_NX], iw[I_NY]
+    k = 0
+    for axis in range(2):
+        n, m = (nx, ny) if axis == 0 else (ny, nx)
+        lo = iw[I_LEFT] if axis == 0 else iw[I_BOTTOM]
+        hi = iw[I_RIGHT] if axis == 0 else iw[I_TOP]
+        step = 1 if axis == 0 else nx
+        length = dy if axis == 0 else dx
+        for line in range(m):
+            base = line * nx if axis == 0 else line
+            first, last = on[base] == 1, on[base + (n - 1) * step] == 1
+            for f in range(n + 1):
+                on_l = f > 0 and on[base + (f - 1) * step] == 1
+                on_r = f < n and on[base + f * step] == 1
+                o = _edge_out(1.0, f, n, lo, hi, on_l, on_r, first, last)[0]
+                if o != 0.0:
+                    if k < out.shape[0]:
+                        out[k, 0], out[k, 1], out[k, 2], out[k, 3] = axis, line, f, o * length
+                    k += 1
+    return k
+
+
+@jit(inline="never")
+def outflow_jacobian(y, values, start, faces, fw, iw, Re, Se, S_ref, px, py, rules):
+    """``dQ_out/dt`` by the cells its faces read (the rows of ``faces`` from
+    :func:`out_faces`): ``values[start + (8 k + 4 b + m)]`` the partial of face ``k`` by
+    field ``b`` of cell ``f - 2 + m`` of its line."""
+    nx, ny = iw[I_NX], iw[I_NY]
+    vel, sch, lim = iw[I_VEL], iw[I_SCH], iw[I_LIM]
+    dx, dy, epsx, epsy = fw[F_DX], fw[F_DY], fw[F_EPSX], fw[F_EPSY]
+    floor, D, inflow = fw[F_FLOOR], fw[F_D], fw[F_INFLOW]
+    _extend(y, Re, Se, S_ref, nx, ny, rules)
+    for k in range(faces.shape[0]):
+        axis, line, f, w = int(faces[k, 0]), int(faces[k, 1]), int(faces[k, 2]), faces[k, 3]
+        if axis == 0:
+            _, dFR, dFS = line_flux(Re[line + G], Se[line + G], f, nx, dx, px, vel, sch,
+                                    lim, epsx, floor, iw[I_LEFT], iw[I_RIGHT], D, inflow)
+        else:
+            _, dFR, dFS = line_flux(Re[:, line + G], Se[:, line + G], f, ny, dy, py, vel,
+                                    sch, lim, epsy, floor, iw[I_BOTTOM], iw[I_TOP], D,
+                                    inflow)
+        for m in range(4):
+            values[start + 8 * k + m] = w * dFR[m]
+            values[start + 8 * k + 4 + m] = w * dFS[m]
+
+
+@jit(inline="never")
 def surface_diagnostics(y, vx, vy, E, fw, iw, Re, Se, S_ref, on, px, py, rules):
     """Velocity ``(v_x, v_y)`` at cell centres and the exchange ``E = dS/dt`` (without
     sources; 0 off the table)."""
@@ -381,5 +432,6 @@ def surface_diagnostics(y, vx, vy, E, fw, iw, Re, Se, S_ref, on, px, py, rules):
             vy[c] = b if on_c else 0.0
 
 
-__all__ = ["surface_rhs", "surface_jacobian", "surface_diagnostics", "line_flux",
+__all__ = ["surface_rhs", "surface_jacobian", "surface_diagnostics", "out_faces",
+           "outflow_jacobian", "line_flux",
            "cell_exchange2d", "EDGE_KINDS", "G", "NF"]

@@ -40,7 +40,7 @@ class SurfaceJacobianAssembler:
 
     def __init__(self, nx: int, ny: int, nfields: int,
                  ghosts: Sequence[Sequence[GhostCells]], blocks: Sequence[Block2D],
-                 size: int | None = None) -> None:
+                 size: int | None = None, line_entries=None) -> None:
         self.nx, self.ny, self.nfields = nx, ny, nfields
         ncell = nx * ny
         self.size = size if size is not None else nfields * ncell
@@ -73,6 +73,36 @@ class SurfaceJacobianAssembler:
                     g_keys.append((nfields * (base + m * step) + b) * self.size + rows[sel])
                     g_w.append(np.full(sel.size, w))
                     g_src.append(src[sel])
+        nline = 0
+        if line_entries is not None:
+            # single entries: row ``r`` by field ``b`` of the cell at position ``pos`` of
+            # the line (``axis``) whose first cell is ``base``; their values follow the
+            # blocks' in :attr:`flat_values`
+            r, axis_e, base_e, pos_e, b_e = (np.asarray(a, np.int64) for a in line_entries)
+            nline = r.size
+            src_e = nb * ncell + np.arange(nline)
+            for axis in (0, 1):
+                n = nx if axis == 0 else ny
+                step = 1 if axis == 0 else nx
+                for b in range(nfields):
+                    sel = np.flatnonzero((axis_e == axis) & (b_e == b))
+                    p = pos_e[sel]
+                    inside = (p >= 0) & (p < n)
+                    k = sel[inside]
+                    g_keys.append((nfields * (base_e[k] + p[inside] * step) + b) * self.size
+                                  + r[k])
+                    g_w.append(np.ones(k.size))
+                    g_src.append(src_e[k])
+                    G = mats[axis][b]
+                    g = ghosts[axis][b].g
+                    for q in np.unique(p[~inside]):
+                        kk = sel[p == q]
+                        lo, hi = G.indptr[q + g], G.indptr[q + g + 1]
+                        for m, w in zip(G.indices[lo:hi], G.data[lo:hi]):
+                            g_keys.append((nfields * (base_e[kk] + m * step) + b)
+                                          * self.size + r[kk])
+                            g_w.append(np.full(kk.size, w))
+                            g_src.append(src_e[kk])
         extra = np.arange(nfields * ncell, self.size, dtype=np.int64)
         g_keys.append(extra * self.size + extra)           # diagonal of the scalar states
         g_w.append(np.zeros(extra.size))
@@ -82,8 +112,8 @@ class SurfaceJacobianAssembler:
         ukeys, inv = np.unique(np.concatenate([inner_keys[has], g_keys]), return_inverse=True)
         self.nnz = int(ukeys.size)
         itype = np.int32 if self.nnz < 2**31 - 1 else np.int64
-        pos_main = np.full(nb * ncell, self.nnz, dtype=itype)   # ghost-only -> dummy bin
-        pos_main[has] = inv[:int(has.sum())]
+        pos_main = np.full(nb * ncell + nline, self.nnz, dtype=itype)  # -> dummy bin
+        pos_main[:nb * ncell][has] = inv[:int(has.sum())]
         self._pos_main = pos_main
         self._g_pos = inv[int(has.sum()):].astype(np.int64)
         self._g_w = np.concatenate(g_w)
@@ -93,7 +123,8 @@ class SurfaceJacobianAssembler:
         indptr = np.zeros(self.size + 1, np.int64)
         np.add.at(indptr, cols + 1, 1)
         self.indptr = np.cumsum(indptr)
-        self._values = np.zeros(nb * ncell)
+        self._values = np.zeros(nb * ncell + nline)
+        self.nblock_values = nb * ncell
 
     @property
     def flat_values(self) -> np.ndarray:

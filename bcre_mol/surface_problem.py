@@ -1,0 +1,209 @@
+"""From a validated surface config (``grid.cells = [nx, ny]``) to a ready-to-integrate
+problem, its linear solver, its memory estimate and its output Dataset.
+
+The counterpart of :mod:`bcre_mol.problem` for surfaces (``docs/model.md``, "Surfaces"):
+the grid and its table, the ghost cells of each edge, the
+:class:`~bcre_mol.surface.SurfaceSystem`, the initial state (expressions of ``x, y`` or a
+surface restart file), and the output Dataset (:mod:`bcre_mol.surface_output`).  Cells off
+the table start (and stay) at ``R = 0`` and ``S = 0``, the rim value.
+"""
+from __future__ import annotations
+
+import numpy as np
+import xarray as xr
+
+from discretisation import SurfaceGrid
+
+from .config import Config
+from .errors import ConfigError
+from .expressions import compile_expression
+from .integrator import IntegrationResult
+from .problem import Problem, output_times, parameters_of
+from .resources import MEMORY_FRACTION, available_memory
+from .surface import SurfaceSystem
+from .surface_output import build_surface_dataset, last_surface_state
+
+__all__ = ["is_surface", "surface_grid", "build_surface_system", "build_surface_problem",
+           "surface_linear_solver", "estimate_surface_memory", "check_surface_memory",
+           "surface_dataset", "RIM_VALUE"]
+
+#: the static phase off the table (and the value a ``fixed`` table rim holds)
+RIM_VALUE = 0.0
+
+
+def is_surface(cfg: Config) -> bool:
+    """Whether a config is a surface (``grid.cells`` a list ``[nx, ny]``)."""
+    return isinstance(cfg.grid.cells, (list, tuple))
+
+
+def surface_grid(cfg: Config) -> SurfaceGrid:
+    """The grid of ``[grid]``, with the cells of ``grid.table`` on the table."""
+    g = cfg.grid
+    nx, ny = g.cells
+    grid = SurfaceGrid(g.x_min, g.x_max, g.y_min, g.y_max, nx, ny)
+    table = getattr(g, "table", None)
+    if table is None:
+        return grid
+    expr = compile_expression(table, key="grid.table", variables=("x", "y"))
+    X, Y = grid.mesh()
+    on = np.broadcast_to(expr(x=X, y=Y), X.shape) != 0
+    if not on.any():
+        raise ConfigError(f"grid.table = {table!r}: no cell of the grid is on the table "
+                          f"(the expression is false at every cell centre)")
+    return SurfaceGrid(g.x_min, g.x_max, g.y_min, g.y_max, nx, ny, table=on)
+
+
+def _source(cfg: Config, name: str, grid: SurfaceGrid):
+    text = getattr(cfg.source, name)
+    if text is None:
+        return None
+    expr = compile_expression(text, key=f"source.{name}", variables=("x", "y", "t"))
+    X, Y = grid.mesh()
+
+    def evaluate(t: float) -> np.ndarray:
+        val = np.broadcast_to(expr(x=X, y=Y, t=np.float64(t)), X.shape).astype(float)
+        if not np.all(np.isfinite(val)):
+            k = np.argmax(~np.isfinite(val))
+            raise ConfigError(f"source.{name}: not finite at x = {X.flat[k]:.6g}, "
+                              f"y = {Y.flat[k]:.6g}, t = {t:.6g}")
+        return val
+
+    if not expr.depends_on("t"):
+        cached = evaluate(0.0)
+        fn = lambda t, _c=cached: _c            # noqa: E731 - a constant source
+        fn.constant = True
+        return fn
+    return evaluate
+
+
+def build_surface_system(cfg: Config, grid: SurfaceGrid, *, sources: bool = True
+                         ) -> SurfaceSystem:
+    """The semi-discrete system of a surface config on ``grid``."""
+    b, m, num = cfg.boundary, cfg.model, cfg.numerics
+    edges = {e: getattr(b, e) for e in ("left", "right", "bottom", "top")}
+    static = {e: (getattr(b, f"static_{e}"), getattr(b, f"static_{e}_value"))
+              for e in ("left", "right", "bottom", "top")}
+    return SurfaceSystem(
+        grid=grid, params=parameters_of(cfg), rolling=m.rolling, exchange=m.exchange,
+        velocity=m.velocity, advection=num.advection, limiter=num.limiter,
+        slope=num.slope, edges=edges, static=static, inflow_flux=b.inflow_flux,
+        source_R=_source(cfg, "R", grid) if sources else None,
+        source_S=_source(cfg, "S", grid) if sources else None)
+
+
+def _initial_field(cfg: Config, grid: SurfaceGrid, mass: str, height: str, rho: float):
+    init = cfg.initial
+    key = mass if getattr(init, mass) is not None else height
+    expr = compile_expression(getattr(init, key), key=f"initial.{key}",
+                              variables=("x", "y"))
+    X, Y = grid.mesh()
+    val = np.broadcast_to(expr(x=X, y=Y), X.shape).astype(float)
+    if not np.all(np.isfinite(val)):
+        k = np.argmax(~np.isfinite(val))
+        raise ConfigError(f"initial.{key}: not finite at x = {X.flat[k]:.6g}, "
+                          f"y = {Y.flat[k]:.6g} (NaN or inf)")
+    return (val if key == mass else rho * val), key
+
+
+def surface_initial_state(cfg: Config, grid: SurfaceGrid, params):
+    """``(t0, R, S)`` as ``(ny, nx)`` arrays, off-table cells at ``R = 0``, ``S`` at the
+    rim value."""
+    if cfg.initial.restart is not None:
+        t0, R, S = last_surface_state(cfg.initial.restart, x_expected=grid.axes[0].centres,
+                                      y_expected=grid.axes[1].centres)
+        key = "from"
+    else:
+        t0 = 0.0
+        R, key = _initial_field(cfg, grid, "R", "r", params.rho_r)
+        S, _ = _initial_field(cfg, grid, "S", "h", params.rho_s)
+    on = grid.on_table
+    R = np.where(on, R, 0.0)
+    S = np.where(on, S, RIM_VALUE)
+    if np.any(R < 0):
+        X, Y = grid.mesh()
+        k = np.argmax(R < 0)
+        raise ConfigError(f"initial.{key}: the rolling phase must be >= 0, but is "
+                          f"{R.min():.3g} at x = {X.flat[k]:.6g}, y = {Y.flat[k]:.6g}")
+    return t0, R, S
+
+
+def build_surface_problem(cfg: Config) -> Problem:
+    """Everything a surface run integrates, built from a validated config."""
+    grid = surface_grid(cfg)
+    system = build_surface_system(cfg, grid)
+    t0, R, S = surface_initial_state(cfg, grid, system.p)
+    t_out = output_times(cfg, t0)
+    for source in (system.source_R, system.source_S):
+        if source is not None:
+            source(t0)
+    system.set_reference(S)
+    system.warm_up()
+    return Problem(cfg, grid, system.p, system, system.pack(R, S), t_out)
+
+
+#: the linear solver ``auto`` picks on a surface (benchmarks/surfaces.py measures it)
+AUTO_LINEAR_SOLVER = "sparse"
+
+
+def surface_linear_solver(cfg: Config, requested: str | None = None) -> str:
+    """``solver.linear_solver`` for a surface: ``auto`` is :data:`AUTO_LINEAR_SOLVER`;
+    ``band`` is refused (the band of a surface is ``~2 nx`` wide in any ordering)."""
+    requested = cfg.solver.linear_solver if requested is None else requested
+    if requested == "auto":
+        return AUTO_LINEAR_SOLVER
+    if requested == "band":
+        raise ConfigError("solver.linear_solver = 'band': not on a surface (its Jacobian's "
+                          "band is about 2 nx wide in any cell ordering); use sparse, gmres "
+                          "or auto")
+    return requested
+
+
+#: bytes per cell of a surface run, outputs aside (measured peak at 128^2 and 256^2
+#: cells with SuperLU: the Jacobian pattern and values, the assembler's maps, CVODE's
+#: vectors and the LU factors)
+BYTES_PER_CELL = 1500.0
+#: bytes per cell and output time (the output array, then the Dataset's fields)
+BYTES_PER_CELL_OUTPUT = 2 * 8 + 8 * 8
+
+
+def estimate_surface_memory(cfg: Config) -> float:
+    """Bytes a surface run needs (:data:`BYTES_PER_CELL`, :data:`BYTES_PER_CELL_OUTPUT`)."""
+    nx, ny = cfg.grid.cells
+    outputs = cfg.time.outputs
+    m = outputs if isinstance(outputs, int) else len(outputs) + 2
+    n = nx * ny
+    return n * (BYTES_PER_CELL + m * BYTES_PER_CELL_OUTPUT)
+
+
+def check_surface_memory(cfg: Config, available: tuple[int, str] | None = None) -> float:
+    """Refuse (one line naming ``grid.cells``) a surface too large for the memory."""
+    est = estimate_surface_memory(cfg)
+    available = available if available is not None else available_memory()
+    if available is None or est <= MEMORY_FRACTION * available[0]:
+        return est
+    nx, ny = cfg.grid.cells
+    raise ConfigError(f"grid.cells = [{nx}, {ny}]: the surface would need about "
+                      f"{est / 1e9:.3g} GB of memory, more than {MEMORY_FRACTION:.0%} of "
+                      f"the {available[0] / 1e9:.3g} GB available ({available[1]}); use "
+                      f"fewer grid.cells or time.outputs")
+
+
+def surface_dataset(problem: Problem, result: IntegrationResult, attrs: dict
+                    ) -> xr.Dataset:
+    """The output Dataset of a surface run (:mod:`bcre_mol.surface_output`)."""
+    system, grid, p = problem.system, problem.grid, problem.params
+    Y = result.y
+    m = Y.shape[0]
+    shape = (m,) + grid.shape
+    R, S = system.split(Y)
+    vx, vy, E = (np.empty(shape) for _ in range(3))
+    for k, y in enumerate(Y):
+        a, b, e = system.diagnostics(y)
+        vx[k], vy[k], E[k] = (q.reshape(grid.shape) for q in (a, b, e))
+    inflow, outflow, source = system.mass_states(Y)
+    ax, ay = grid.axes
+    return build_surface_dataset(
+        x=ax.centres, y=ay.centres, x_edges=ax.edges, y_edges=ay.edges, t=result.t,
+        R=np.reshape(R, shape), S=np.reshape(S, shape), v_x=vx, v_y=vy, exchange=E,
+        table=grid.on_table, inflow=inflow, outflow=outflow, source=source,
+        rho_s=p.rho_s, rho_r=p.rho_r, area=grid.area, attrs=attrs)
