@@ -44,6 +44,7 @@ from . import surface_kernels as K
 from .exchange import EXCHANGE_LAWS
 from .parameters import Parameters
 from .rolling import rolling_law
+from .system import LIMITER_THRESHOLD, POSITIVITY_FLOOR
 from .velocity import VELOCITY_LAWS
 
 FIELDS = ("R", "s")
@@ -63,8 +64,6 @@ UNSUPPORTED_VELOCITY = {
 ROLLING_GHOSTS = {"wall": "even", "inflow": "constant", "outflow": "constant",
                   "periodic": "periodic"}
 STATIC_GHOSTS = {"free": "linear", "fixed": "odd"}
-LIMITER_THRESHOLD = 1.0
-POSITIVITY_FLOOR = 1e-9
 
 
 def _blocks():

@@ -129,6 +129,7 @@ def surface_initial_state(cfg: Config, grid: SurfaceGrid, params):
 
 def build_surface_problem(cfg: Config) -> Problem:
     """Everything a surface run integrates, built from a validated config."""
+    surface_linear_solver(cfg)                   # refused now, not after the set-up
     grid = surface_grid(cfg)
     system = build_surface_system(cfg, grid)
     t0, R, S = surface_initial_state(cfg, grid, system.p)

@@ -1,0 +1,312 @@
+"""The model on a surface (x, y): analytic Jacobian, reduction to the line, mass balance,
+the Hadeler-Kuttler pile, bad input.
+
+Tolerances (each says why):
+
+* Jacobian: central differences with step 1e-7 on data of size 1 have a truncation error
+  ~1e-14 |f'''| and a round-off error ~1e-16 |f| / 1e-7 ~ 1e-9 |f|: ``atol = 1e-6``
+  relative to the largest entry (~50 here) leaves three orders of margin to the first
+  wrong partial (a wrong partial is off by O(1/dx)).
+* Reduction (right-hand side): the surface adds the same face fluxes in another order
+  (scatter instead of a face loop) and a zero ``y`` flux: only rounding differs, so
+  ``1e-12`` relative to the largest rate.
+* Reduction (runs): both runs are integrated by CVODE to ``rtol = 1e-8``; the surface's
+  steps are chosen on other norms (more unknowns), so the rows agree to the solver's
+  tolerance, checked at ``1e-5`` relative to the field's size.
+* Mass balance: the cumulative outflow is an ODE state whose right-hand side is the sum
+  of the boundary fluxes, exactly what the flux divergence removes, and its Jacobian row
+  is exact: the balance holds to round-off, ``1e-11`` of the mass (sums of ~10^3 terms
+  of size 1 over ~10^2 steps).
+* Hadeler-Kuttler: the errors must shrink from 16^2 to 32^2 cells (observed orders of the
+  mean errors near 2, of the max errors near 1: the kinks of the pyramid); asserted as
+  the mean errors at 32^2 below 0.4 of those at 16^2, and the 32^2 errors below
+  measured bounds with a factor-2 margin.
+"""
+from __future__ import annotations
+
+import itertools
+import re
+
+import numpy as np
+import pytest
+
+from bcre_mol import simulate
+from bcre_mol.config import ConfigError, load_config
+from bcre_mol.parameters import Parameters
+from bcre_mol.problem import build_system, grid_of
+from bcre_mol.surface import SurfaceSystem
+from bcre_mol.surface_problem import build_surface_problem, surface_grid
+from discretisation import SurfaceGrid
+
+EXCHANGES = ("bcre", "boutreux", "alamino-prado", "thermodynamic")
+VELOCITIES = ("constant", "descent")
+ROLLINGS = ("conservative", "bcre")
+
+
+def _system(exchange="bcre", velocity="descent", advection="muscl", rolling="conservative",
+            edges=None, static=None, nx=7, ny=6, table=None, slope="upwind", **params):
+    grid = SurfaceGrid(0.0, 1.0, 0.0, 1.2, nx, ny, table=table)
+    edges = edges or dict(left="outflow", right="wall", bottom="inflow", top="outflow")
+    static = static or {e: ("fixed", 0.1) if e in ("left", "top") else ("free", 0.0)
+                        for e in edges}
+    base = dict(v=0.7, v_y=0.4, mu=1.3, kappa=0.05, diffusion=0.02 if rolling == "bcre"
+                else 0.0, rho_s=1.4)
+    base.update(params)
+    return SurfaceSystem(grid=grid, params=Parameters(**base), rolling=rolling,
+                         exchange=exchange, velocity=velocity, advection=advection,
+                         limiter="vanalbada", slope=slope, edges=edges, static=static,
+                         inflow_flux=0.3)
+
+
+def _state(system, seed=0):
+    rng = np.random.default_rng(seed)
+    X, Y = system.grid.mesh()
+    R = 0.2 + 0.1 * rng.random(X.shape)
+    S = 0.6 - 0.4 * X - 0.2 * Y + 0.05 * rng.random(X.shape)
+    system.set_reference(0.9 * S)
+    return system.pack(R, S, Q=(0.1, 0.2, 0.3))
+
+
+def _fd_jacobian(system, y, eps=1e-7):
+    J = np.empty((y.size, y.size))
+    for k in range(y.size):
+        yp, ym = y.copy(), y.copy()
+        yp[k] += eps
+        ym[k] -= eps
+        J[:, k] = (system(0.0, yp) - system(0.0, ym)) / (2 * eps)
+    return J
+
+
+@pytest.mark.parametrize("exchange,velocity,rolling",
+                         list(itertools.product(EXCHANGES, VELOCITIES, ROLLINGS)))
+def test_jacobian_matches_finite_differences(exchange, velocity, rolling):
+    system = _system(exchange, velocity, rolling=rolling)
+    y = _state(system)
+    J = system.jacobian_matrix(0.0, y).toarray()
+    Jfd = _fd_jacobian(system, y)
+    assert np.abs(Jfd).max() > 1.0                      # the test sees real couplings
+    np.testing.assert_allclose(J, Jfd, rtol=0, atol=1e-6 * np.abs(Jfd).max())
+
+
+@pytest.mark.parametrize("advection,slope", [("upwind1", "upwind"), ("central", "central")])
+def test_jacobian_other_schemes_and_table_and_periodic(advection, slope):
+    X, Y = SurfaceGrid(0.0, 1.0, 0.0, 1.2, 7, 6).mesh()
+    table = (X - 0.5) ** 2 + (Y - 0.6) ** 2 < 0.3
+    system = _system("alamino-prado", "descent", advection=advection, slope=slope,
+                     table=table, edges=dict(left="periodic", right="periodic",
+                                             bottom="wall", top="outflow"))
+    y = _state(system, seed=1)
+    on = np.repeat(table.ravel(), 2)
+    y[:2 * system.n][~on & (np.arange(2 * system.n) % 2 == 0)] = 0.0
+    J = system.jacobian_matrix(0.0, y).toarray()
+    Jfd = _fd_jacobian(system, y)
+    np.testing.assert_allclose(J, Jfd, rtol=0, atol=1e-6 * np.abs(Jfd).max())
+
+
+def _line_config(exchange, velocity, rolling, n=12):
+    return load_config({
+        "grid": {"x_min": 0.0, "x_max": 1.0, "cells": n},
+        "model": {"exchange": exchange, "velocity": velocity, "rolling": rolling},
+        "parameters": {"v": 0.8, "mu": 1.2, "kappa": 0.03, "rho_s": 1.3,
+                       "diffusion": 0.02 if rolling == "bcre" else 0.0},
+        "boundary": {"left": "inflow", "inflow_flux": 0.2, "right": "outflow",
+                     "static_left": "free", "static_right": "fixed",
+                     "static_right_value": 0.05},
+        "initial": {"S": "0.8 - 0.5 * x + 0.02 * sin(7 * x)",
+                    "R": "0.1 + 0.05 * cos(5 * x)"},
+        "source": {"R": "0.1 * x"},
+    })
+
+
+def _surface_config(line_cfg, swap, top_bottom, ny=4):
+    """The line's config on a strip ``ny`` cells (and 0.5) wide: along ``x`` with
+    ``top_bottom`` edges at ``y``, or (``swap``) along ``y`` with them at ``x``."""
+    d = line_cfg.to_dict()
+    n = d["grid"]["cells"]
+    b = d["boundary"]
+    if not swap:
+        d["grid"].update(cells=[n, ny], y_min=0.0, y_max=0.5)
+        b.update(bottom=top_bottom, top=top_bottom)
+        return load_config(d)
+    d["grid"].update(cells=[ny, n], x_min=0.0, x_max=0.5, y_min=0.0, y_max=1.0)
+    for lo, hi in (("left", "bottom"), ("right", "top")):
+        for name in ("{}", "static_{}", "static_{}_value"):
+            b[name.format(hi)] = b.pop(name.format(lo))
+    b.update(left=top_bottom, right=top_bottom)
+    d["parameters"]["v_y"], d["parameters"]["v"] = d["parameters"]["v"], 0.0
+    for section in ("initial", "source"):
+        for key, text in d[section].items():
+            d[section][key] = re.sub(r"\bx\b", "y", text)
+    return load_config(d)
+
+
+@pytest.mark.parametrize("exchange,velocity,rolling",
+                         list(itertools.product(EXCHANGES, VELOCITIES, ROLLINGS)))
+@pytest.mark.parametrize("swap", [False, True])
+def test_reduction_to_the_line_rhs(exchange, velocity, rolling, swap):
+    """Data independent of y (x): every row (column) has the right-hand side of the line."""
+    line_cfg = _line_config(exchange, velocity, rolling)
+    line = build_system(line_cfg, grid_of(line_cfg))
+    x = line.grid.centres
+    R = 0.1 + 0.05 * np.cos(5 * x)
+    S = 0.8 - 0.5 * x + 0.02 * np.sin(7 * x)
+    line.set_reference(S)
+    f1 = line(0.0, line.pack(R, S))
+    for top_bottom in ("periodic", "wall"):
+        surf_cfg = _surface_config(line_cfg, swap, top_bottom)
+        problem = build_surface_problem(surf_cfg)
+        system = problem.system
+        f2 = system(0.0, problem.y0)
+        shape = problem.grid.shape
+        for field in (0, 1):
+            got = f2[field:2 * system.n:2].reshape(shape)
+            got = got.T if swap else got
+            for row in got:
+                np.testing.assert_allclose(row, f1[field:2 * line.n:2], rtol=0,
+                                           atol=1e-12 * np.abs(f1).max())
+        width = 0.5
+        Q1 = f1[2 * line.n:]                 # Q_out, Q_in, Q_src per unit width
+        np.testing.assert_allclose(f2[2 * system.n:], Q1 * width, rtol=1e-12, atol=1e-14)
+
+
+@pytest.mark.parametrize("swap", [False, True])
+def test_reduction_to_the_line_run(swap):
+    line_cfg = _line_config("alamino-prado", "descent", "conservative").with_overrides(
+        {"time.t_end": 0.5, "time.outputs": 3, "solver.rtol": 1e-8, "solver.atol": 1e-10})
+    ds1 = simulate(line_cfg)
+    ds2 = simulate(_surface_config(line_cfg, swap, "periodic"))
+    for name in ("R", "S"):
+        a = ds2[name].values[-1]
+        a = a.T if swap else a
+        ref = ds1[name].values[-1]
+        for row in a:
+            np.testing.assert_allclose(row, ref, rtol=0, atol=1e-5 * np.abs(ref).max())
+
+
+def _mass_config(edges, table=None, rolling="conservative"):
+    grid = {"x_min": 0.0, "x_max": 1.0, "y_min": 0.0, "y_max": 1.0, "cells": [10, 9]}
+    if table:
+        grid["table"] = table
+    return {
+        "grid": grid,
+        "model": {"exchange": "alamino-prado", "velocity": "constant", "rolling": rolling},
+        "parameters": {"v": 0.6, "v_y": -0.5, "rho_s": 1.5 if rolling == "bcre" else 1.0},
+        "boundary": {**edges, "inflow_flux": 0.2 if "inflow" in edges.values() else 0.0,
+                     "static_left": "fixed", "static_bottom": "fixed"},
+        "initial": {"S": "0.4 - 0.2 * x + 0.1 * y", "R": "0.2 * exp(-10 * ((x - 0.5)**2 + "
+                    "(y - 0.5)**2))"},
+        "source": {"R": "0.05 * (1 + x)"},
+        "time": {"t_end": 1.0, "outputs": 3},
+    }
+
+
+@pytest.mark.parametrize("edges,table", [
+    (dict(left="outflow", right="outflow", bottom="outflow", top="outflow"), None),
+    (dict(left="inflow", right="wall", bottom="periodic", top="periodic"), None),
+    (dict(left="periodic", right="periodic", bottom="inflow", top="outflow"), None),
+    (dict(left="wall", right="inflow", bottom="wall", top="inflow"), None),
+    (dict(left="wall", right="wall", bottom="wall", top="wall"),
+     "(x - 0.5)**2 + (y - 0.5)**2 < 0.16"),
+    (dict(left="periodic", right="periodic", bottom="periodic", top="periodic"),
+     "abs(x - 0.5) + abs(y - 0.5) < 0.45"),
+])
+def test_mass_balance_at_round_off(edges, table):
+    ds = simulate(_mass_config(edges, table))
+    assert ds["R"].dims == ("t", "y", "x")
+    moved = float(np.abs(ds.outflow).max() + np.abs(ds.inflow).max() + ds.source.max())
+    assert moved > 1e-3                                # something crossed the balance
+    assert float(np.abs(ds.mass_error).max()) < 1e-11 * float(ds.mass.max())
+
+
+def test_bcre_rolling_breaks_the_balance_on_a_surface():
+    ds = simulate(_mass_config(dict(left="wall", right="wall", bottom="wall", top="wall"),
+                               rolling="bcre"))
+    assert float(np.abs(ds.mass_error).max()) > 1e-4
+
+
+HK = {
+    "grid": {"x_min": 0.0, "x_max": 1.0, "y_min": 0.0, "y_max": 1.0, "cells": [16, 16]},
+    "model": {"exchange": "bcre", "velocity": "descent"},
+    "parameters": {"gamma": 1.0, "mu": 1.0, "rho_s": 1.0, "rho_r": 1.0, "kappa": 0.0,
+                   "tan_theta_r": 0.5},
+    "boundary": {e: "outflow" for e in ("left", "right", "bottom", "top")}
+    | {f"static_{e}": "fixed" for e in ("left", "right", "bottom", "top")},
+    "initial": {"S": "0", "R": "0"},
+    "source": {"R": "1.0"},
+    "time": {"t_end": 20.0, "outputs": 2},
+}
+
+
+def hk_errors(ds, a=0.5, f=1.0):
+    """Mean and max errors of the late-time pile against the exact Hadeler-Kuttler
+    steady state on the unit square (docs/model.md, "Surfaces")."""
+    X, Y = np.meshgrid(ds.x.values, ds.y.values)
+    ex, ey = np.minimum(X, 1 - X), np.minimum(Y, 1 - Y)
+    d = np.minimum(ex, ey)
+    m = np.where(ey <= ex, ex, ey)
+    S_exact, R_exact = a * d, f * (m - d) / a
+    eS = np.abs(ds.S.values[-1] - S_exact)
+    eR = np.abs(ds.R.values[-1] - R_exact)
+    return eS.mean(), eS.max(), eR.mean(), eR.max()
+
+
+def test_hadeler_kuttler_pile_converges_to_the_exact_steady_state():
+    e16 = hk_errors(simulate(HK))
+    cfg32 = load_config(HK).with_overrides({"grid.cells": [32, 32]})
+    e32 = hk_errors(simulate(cfg32))
+    assert e32[0] < 0.4 * e16[0] and e32[2] < 0.4 * e16[2]      # mean errors: order ~2
+    assert e32[1] < 0.7 * e16[1] and e32[3] < 0.7 * e16[3]      # max errors: order ~1
+    assert e32[0] < 2 * 4e-4 and e32[2] < 2 * 1.5e-2            # measured, margin 2
+
+
+@pytest.mark.parametrize("override,key", [
+    ({"grid.cells": [2, 8]}, "grid.cells"),
+    ({"grid.cells": [8, 8.5]}, "grid.cells"),
+    ({"grid.cells": [8, 8, 8]}, "grid.cells"),
+    ({"grid.y_min": 1.0, "grid.y_max": 0.0}, "grid.y_max"),
+    ({"grid.table": "x + y"}, "grid.table"),
+    ({"grid.table": "__import__('os') < 1"}, "grid.table"),
+    ({"grid.table": "x > 5"}, "grid.table"),
+    ({"model.velocity": "gradient"}, "model.velocity"),
+    ({"boundary.bottom": "periodic"}, "boundary.bottom"),
+    ({"solver.linear_solver": "band"}, "solver.linear_solver"),
+    ({"grid.cells": [100000, 100000]}, "grid.cells"),
+])
+def test_bad_surface_input_is_one_line(override, key):
+    with pytest.raises(ConfigError) as info:
+        cfg = load_config(HK).with_overrides(override)
+        simulate(cfg)
+    text = str(info.value)
+    assert key in text and "\n" not in text
+
+
+def test_surface_keys_are_refused_on_a_line():
+    for override in ({"grid.y_min": 0.0}, {"boundary.top": "wall"},
+                     {"grid.table": "x < 1"}):
+        with pytest.raises(ConfigError, match="only on a surface"):
+            load_config({}).with_overrides(override)
+
+
+def test_restart_across_dimensions_is_refused(tmp_path):
+    from bcre_mol.pipeline import run
+    line = tmp_path / "line.nc"
+    surface = tmp_path / "surface.nc"
+    run(load_config({"grid": {"cells": 20}, "time": {"t_end": 0.1, "outputs": 2}}),
+        output=line, notify=None)
+    cfg = load_config(HK).with_overrides({"grid.cells": [6, 5], "time.t_end": 0.1})
+    run(cfg, output=surface, notify=None)
+    with pytest.raises(ConfigError, match="made on a line"):
+        simulate(cfg.with_overrides({"initial.from": str(line)}))
+    with pytest.raises(ConfigError, match="made on a surface"):
+        simulate(load_config({"grid": {"cells": 20}, "initial": {"from": str(surface)},
+                              "time": {"t_end": 0.2}}))
+    again = simulate(cfg.with_overrides({"initial.from": str(surface), "time.t_end": 0.2}))
+    assert float(again.t[0]) == pytest.approx(0.1)
+
+
+def test_table_mask_from_the_expression():
+    cfg = load_config(HK).with_overrides({"grid.cells": [20, 20],
+                                          "grid.table": "(x - 0.5)**2 + (y - 0.5)**2 < 0.16"})
+    grid = surface_grid(cfg)
+    X, Y = grid.mesh()
+    np.testing.assert_array_equal(grid.on_table, (X - 0.5) ** 2 + (Y - 0.5) ** 2 < 0.16)
