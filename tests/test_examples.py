@@ -16,7 +16,8 @@ from bcre_mol.examples import (DEFAULT, EXAMPLE_VARIANTS, example_path, example_
                                list_examples, load_example)
 from bcre_mol.examples.comparisons import run_comparison
 
-EXPECTED = ["avalanche", "fig3-diffusion", "fig4-front", "fig5-barrier", "open-table"]
+EXPECTED = ["avalanche", "fig3-diffusion", "fig4-front", "fig5-barrier", "open-table",
+            "round-table", "surface-avalanche", "table-pile"]
 TEST_CELLS = 150  # figure examples; their default is 300
 
 
@@ -131,9 +132,14 @@ def test_example_runs(name):
     short = cfg.with_overrides({"time.t_end": min(0.5, cfg.get("time.t_end"))})
     ds = simulate(short)
     assert ds.attrs["status"] != "failed"
-    assert ds.sizes["x"] == cfg.get("grid.cells")
-    for var in ("R", "S", "h", "rolling_height", "v", "exchange", "mass", "inflow", "outflow",
-                "source", "mass_error"):
+    cells = cfg.get("grid.cells")
+    surface = isinstance(cells, list)
+    if surface:
+        assert (ds.sizes["x"], ds.sizes["y"]) == tuple(cells)
+    else:
+        assert ds.sizes["x"] == cells
+    for var in ("R", "S", "h", "rolling_height", "v_x" if surface else "v", "exchange",
+                "mass", "inflow", "outflow", "source", "mass_error"):
         assert np.all(np.isfinite(ds[var].values)), var
     assert np.all(ds["R"].values >= -1e-8)
     assert cfg.get("model.rolling") == "conservative"

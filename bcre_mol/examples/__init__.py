@@ -11,6 +11,11 @@ as it is:
 ``fig4-front``      figure 4: ``v = beta R + delta`` steepens the downhill flank into a front.
 ``fig5-barrier``    figure 5: the slope law (eq. velo) holds the grains against the uphill wall
                     of a crater, more for a smaller ``v_s``, vs a slope-independent velocity.
+``table-pile``      a surface: uniform rain on a square table grows the Hadeler-Kuttler
+                    pyramid.
+``round-table``     a surface: the same rain on a disc-shaped table grows a cone.
+``surface-avalanche``  a surface: a rolling layer released on the flank of a channel turns
+                    down the steepest slope.
 
 The figure examples (and ``open-table``) are comparisons: the file is the first variant and
 :data:`EXAMPLE_VARIANTS` lists the others as dotted-key overrides;

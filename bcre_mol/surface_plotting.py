@@ -1,0 +1,119 @@
+"""Pictures of a surface result: maps of the static height ``h`` (with contours) and of the
+rolling layer ``R`` at a few times, a 3-D view of ``h + r`` at the last time, and the mass
+balance; the animation plays the maps.  :func:`bcre_mol.plotting.plot_dataset` and
+:func:`bcre_mol.plotting.animation` hand a surface (fields on ``(t, y, x)``) to these.
+"""
+from __future__ import annotations
+
+import os
+import pathlib
+
+import numpy as np
+import xarray as xr
+
+from .output import atomic_path, with_current_names
+
+__all__ = ["plot_surface", "surface_animation"]
+
+DPI = 120
+
+
+def _figure(width: float, height: float):
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(width, height), layout="constrained")
+    FigureCanvasAgg(fig)
+    return fig
+
+
+def _picks(n: int, wanted: int) -> np.ndarray:
+    return np.unique(np.linspace(0, n - 1, min(wanted, n)).round().astype(int))
+
+
+def _masked(ds: xr.Dataset, name: str) -> np.ndarray:
+    """Field ``name`` on ``(t, y, x)`` with the cells off the table masked."""
+    values = np.asarray(ds[name].values, float)
+    if "table" in ds.variables:
+        off = np.asarray(ds["table"].values) == 0
+        values = np.where(off[None], np.nan, values)
+    return values
+
+
+def _map(fig, ax, ds, field, k, vmin, vmax, cmap, contours: bool, label: str):
+    x, y = ds["x_edges"].values, ds["y_edges"].values
+    mesh = ax.pcolormesh(x, y, field[k], vmin=vmin, vmax=vmax, cmap=cmap, shading="flat")
+    if contours and np.nanmax(field[k]) > np.nanmin(field[k]):
+        ax.contour(ds["x"].values, ds["y"].values, field[k], levels=8, colors="k",
+                   linewidths=0.5)
+    ax.set_aspect("equal")
+    ax.set_title(f"{label}, t = {float(ds['t'].values[k]):.4g}", fontsize=9)
+    ax.set_xlabel("x")
+    ax.set_ylabel("y")
+    return mesh
+
+
+def plot_surface(ds: xr.Dataset, path: str | os.PathLike, *, times: int = 3
+                 ) -> pathlib.Path:
+    """Maps of ``h`` (with contours) and ``R`` at ``times`` output times, a 3-D view of
+    ``h + r`` at the last one and ``mass_error(t)``; written atomically as PNG."""
+    ds = with_current_names(ds)
+    h, R = _masked(ds, "h"), _masked(ds, "R")
+    r = _masked(ds, "rolling_height")
+    picks = _picks(ds.sizes["t"], times)
+    cols = len(picks)
+    fig = _figure(3.2 * (cols + 1), 6.4)
+    grid = fig.add_gridspec(2, cols + 1)
+    hmin, hmax = np.nanmin(h), np.nanmax(h)
+    Rmax = max(float(np.nanmax(R)), 1e-300)
+    for c, k in enumerate(picks):
+        m1 = _map(fig, fig.add_subplot(grid[0, c]), ds, h, k, hmin, hmax, "terrain", True,
+                  "h")
+        m2 = _map(fig, fig.add_subplot(grid[1, c]), ds, R, k, 0.0, Rmax, "viridis", False,
+                  "R")
+    fig.colorbar(m1, ax=fig.axes[0:2 * cols:2], shrink=0.8, label="h")
+    fig.colorbar(m2, ax=fig.axes[1:2 * cols:2], shrink=0.8, label="R")
+    ax3 = fig.add_subplot(grid[0, cols], projection="3d")
+    X, Y = np.meshgrid(ds["x"].values, ds["y"].values)
+    ax3.plot_surface(X, Y, h[-1] + r[-1], cmap="terrain", linewidth=0, antialiased=False)
+    ax3.set_title(f"h + r, t = {float(ds['t'].values[-1]):.4g}", fontsize=9)
+    ax3.set_xlabel("x")
+    ax3.set_ylabel("y")
+    axm = fig.add_subplot(grid[1, cols])
+    axm.plot(ds["t"].values, ds["mass_error"].values, "k-")
+    axm.set_xlabel("t")
+    axm.set_title("mass_error", fontsize=9)
+    title = str(ds.attrs.get("title", ""))
+    if title:
+        fig.suptitle(title)
+    target = pathlib.Path(path)
+    try:
+        with atomic_path(target, ".png.tmp") as tmp:
+            fig.savefig(tmp, format="png", dpi=DPI)
+    finally:
+        fig.clear()
+    return target
+
+
+def surface_animation(ds: xr.Dataset, picks, fps: float, size=(8.0, 4.5)):
+    """``(figure, FuncAnimation)`` playing the maps of ``h`` and ``R`` at the output times
+    ``picks``."""
+    from matplotlib.animation import FuncAnimation
+
+    ds = with_current_names(ds)
+    h, R = _masked(ds, "h"), _masked(ds, "R")
+    hmin, hmax = np.nanmin(h), np.nanmax(h)
+    Rmax = max(float(np.nanmax(R)), 1e-300)
+    fig = _figure(*size)
+    a1, a2 = fig.add_subplot(1, 2, 1), fig.add_subplot(1, 2, 2)
+
+    def draw(k: int):
+        a1.cla()
+        a2.cla()
+        _map(fig, a1, ds, h, k, hmin, hmax, "terrain", True, "h")
+        _map(fig, a2, ds, R, k, 0.0, Rmax, "viridis", False, "R")
+        return []
+
+    return fig, FuncAnimation(fig, draw, frames=[int(i) for i in picks],
+                              init_func=lambda: [], interval=1000.0 / fps, repeat=True,
+                              cache_frame_data=False)
