@@ -126,9 +126,17 @@ def _float_values(field):
 def _values(section, key, field):
     """(valid, invalid) strategies for one key; sizes kept tiny where they cost time."""
     name = f"{section}.{key}"
-    if name == "grid.cells":
-        return (st.integers(3, MAX_CELLS),
-                st.one_of(st.integers(-3, 2), st.just(10**13), st.just(12.0), _WRONG_TYPES))
+    if name == "grid.cells":            # a line, or a tiny surface [nx, ny]
+        return (st.one_of(st.integers(3, MAX_CELLS),
+                          st.lists(st.integers(3, 6), min_size=2, max_size=2)),
+                st.one_of(st.integers(-3, 2), st.just(10**13), st.just(12.0),
+                          st.just([2, 5]), st.just([4, 4.5]), st.just([4, 4, 4]),
+                          st.just([10**7, 10**7]), _WRONG_TYPES))
+    if field.kind == "table":
+        return (st.sampled_from(["(x - 5)**2 + (y - 0.5)**2 < 9", "x < 7",
+                                 "where(x < 5, y < 0.8, y > 0.1)"]),
+                st.one_of(st.sampled_from(["x + y", "y > 1e9", "__import__('os') < 1",
+                                           "z < 1", "x <"]), _WRONG_TYPES))
     if name == "solver.max_steps":
         return st.integers(1, MAX_STEPS), st.one_of(st.integers(-2, 0), st.just(5.0),
                                                     _WRONG_TYPES)
@@ -167,8 +175,30 @@ def _fix_consistency(cfg):
         parameters["beta_e"] = 1.0
     if (boundary.get("left") == "periodic") != (boundary.get("right") == "periodic"):
         boundary.pop("left", None), boundary.pop("right", None)
+    if isinstance(grid.get("cells"), list):               # a surface
+        if model.get("velocity") in ("gradient", "slope", "equivalent"):
+            model.pop("velocity")
+        for lo, hi in (("left", "right"), ("bottom", "top")):
+            if (boundary.get(lo) == "periodic") != (boundary.get(hi) == "periodic"):
+                boundary.pop(lo, None), boundary.pop(hi, None)
+        if not grid.get("y_max", 1.0) > grid.get("y_min", 0.0):
+            grid.pop("y_min", None), grid.pop("y_max", None)
+        if "inflow" not in [boundary.get(e) for e in ("left", "right", "bottom", "top")]:
+            boundary.pop("inflow_flux", None)
+        return _fix_outputs(cfg)
+    for key in ("y_min", "y_max", "table"):
+        grid.pop(key, None)
+    for key in ("bottom", "top", "static_bottom", "static_top", "static_bottom_value",
+                "static_top_value"):
+        boundary.pop(key, None)
+    if boundary.get("left") == "outflow" or boundary.get("right") == "inflow":
+        boundary.pop("left", None), boundary.pop("right", None)
     if boundary.get("left") != "inflow":
         boundary.pop("inflow_flux", None)
+    _fix_outputs(cfg)
+
+
+def _fix_outputs(cfg):
     outputs = cfg["time"].get("outputs")
     if isinstance(outputs, list) and outputs and outputs[-1] > cfg["time"].get("t_end", 5.0):
         cfg["time"].pop("outputs")

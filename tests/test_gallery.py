@@ -1,0 +1,27 @@
+"""docs/gallery.md lists every bundled example as it is now, each with its picture."""
+from __future__ import annotations
+
+import importlib.util
+import pathlib
+
+from bcre_mol.examples import list_examples
+
+DOCS = pathlib.Path(__file__).resolve().parents[1] / "docs"
+
+
+def _maker():
+    spec = importlib.util.spec_from_file_location("make_gallery", DOCS / "make_gallery.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_gallery_is_up_to_date():
+    text = (DOCS / "gallery.md").read_text(encoding="utf-8")
+    assert text == _maker().page_text(), (
+        "docs/gallery.md is stale: run `python docs/make_gallery.py`")
+
+
+def test_every_example_has_its_picture():
+    for name in list_examples():
+        assert (DOCS / "gallery" / f"{name}.png").is_file(), name
