@@ -310,3 +310,21 @@ def test_table_mask_from_the_expression():
     grid = surface_grid(cfg)
     X, Y = grid.mesh()
     np.testing.assert_array_equal(grid.on_table, (X - 0.5) ** 2 + (Y - 0.5) ** 2 < 0.16)
+
+
+def test_surface_output_is_cf_clean(tmp_path):
+    """The IOOS compliance checker (CF 1.10) finds no error or warning in a surface file,
+    written by the command line, whose fields are on (t, y, x) with both edges."""
+    from bcre_mol.cli import main
+    from test_cf import ERROR, WARNING, cf_findings
+
+    out = tmp_path / "table.nc"
+    assert main(["run", "table-pile", "-o", str(out), "--quiet", "--set",
+                 "grid.cells=[6, 5]", "--set", "time.t_end=0.2", "--set",
+                 "time.outputs=3"]) == 0
+    import xarray as xr
+    ds = xr.load_dataset(out)
+    assert ds["R"].dims == ("t", "y", "x") and ds["v_y"].dims == ("t", "y", "x")
+    assert ds["x_edges"].size == 7 and ds["y_edges"].size == 6
+    bad = [f for f in cf_findings(out) if f[0] in (ERROR, WARNING)]
+    assert bad == []
