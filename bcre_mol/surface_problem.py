@@ -142,8 +142,12 @@ def build_surface_problem(cfg: Config) -> Problem:
     return Problem(cfg, grid, system.p, system, system.pack(R, S), t_out)
 
 
-#: the linear solver ``auto`` picks on a surface (benchmarks/surfaces.py measures it)
-AUTO_LINEAR_SOLVER = "sparse"
+#: the linear solver ``auto`` picks on a surface: GMRES preconditioned by the sparse LU of
+#: ``I - gamma J`` (COLAMD ordering).  Measured on the Hadeler-Kuttler pile to t = 20
+#: (benchmarks/README.md, "Surfaces"): 64^2 cells gmres 21.9 s / 326 steps against
+#: SuperLU_MT (sparse) 24.2 s / 364 steps, 128^2 cells 412 s / 433 steps against 482 s /
+#: 546 steps; at 32^2 sparse is ahead (2.75 s against 3.3 s), where both are quick
+AUTO_LINEAR_SOLVER = "gmres"
 
 
 def surface_linear_solver(cfg: Config, requested: str | None = None) -> str:
