@@ -328,3 +328,30 @@ def test_surface_output_is_cf_clean(tmp_path):
     assert ds["x_edges"].size == 7 and ds["y_edges"].size == 6
     bad = [f for f in cf_findings(out) if f[0] in (ERROR, WARNING)]
     assert bad == []
+
+
+def cone_metrics(ds, a=0.5, r0=0.45, xc=0.5, yc=0.5):
+    """Mean error against the cone ``a (r0 - r)`` on the table, and the anisotropy: the
+    spread (max - min) over 16 angular sectors of the fitted slope ``-dS/dr`` (for
+    ``0.05 < r < 0.38``), relative to ``a``."""
+    X, Y = np.meshgrid(ds.x.values, ds.y.values)
+    r, th = np.hypot(X - xc, Y - yc), np.arctan2(Y - yc, X - xc)
+    on = ds.table.values == 1
+    S = ds.S.values[-1]
+    sel = on & (r > 0.05) & (r < 0.38)
+    slopes = []
+    for k in range(16):
+        lo = -np.pi + k * np.pi / 8
+        m = sel & (th >= lo) & (th < lo + np.pi / 8)
+        slopes.append(-np.polyfit(r[m], S[m], 1)[0])
+    return float(np.abs(S - a * (r0 - r))[on].mean()), (max(slopes) - min(slopes)) / a
+
+
+def test_round_table_grows_a_cone_whose_anisotropy_shrinks_with_the_grid():
+    """Measured: 24^2 cells error 8.4e-3, anisotropy 1.7e-2; 48^2 cells 2.7e-3, 7.0e-3
+    (the staircase rim: errors of order dx).  Asserted: both shrink by at least 1.6x
+    when dx halves, and the 48^2 values stay below twice the measured ones."""
+    e = [cone_metrics(simulate(load_config("round-table").with_overrides(
+        {"grid.cells": [n, n], "time.outputs": 2}))) for n in (24, 48)]
+    assert e[1][0] < e[0][0] / 1.6 and e[1][1] < e[0][1] / 1.6
+    assert e[1][0] < 2 * 2.7e-3 and e[1][1] < 2 * 7.0e-3
