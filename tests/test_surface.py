@@ -29,8 +29,13 @@ import re
 
 import numpy as np
 import pytest
+import xarray as xr
+from test_cf import ERROR, WARNING, cf_findings
 
 from bcre_mol import simulate
+from bcre_mol.cli import main
+from bcre_mol.pipeline import run
+from bcre_mol.studies import member, sweep
 from bcre_mol.config import ConfigError, load_config
 from bcre_mol.parameters import Parameters
 from bcre_mol.problem import build_system, grid_of
@@ -288,7 +293,6 @@ def test_surface_keys_are_refused_on_a_line():
 
 
 def test_restart_across_dimensions_is_refused(tmp_path):
-    from bcre_mol.pipeline import run
     line = tmp_path / "line.nc"
     surface = tmp_path / "surface.nc"
     run(load_config({"grid": {"cells": 20}, "time": {"t_end": 0.1, "outputs": 2}}),
@@ -315,14 +319,10 @@ def test_table_mask_from_the_expression():
 def test_surface_output_is_cf_clean(tmp_path):
     """The IOOS compliance checker (CF 1.10) finds no error or warning in a surface file,
     written by the command line, whose fields are on (t, y, x) with both edges."""
-    from bcre_mol.cli import main
-    from test_cf import ERROR, WARNING, cf_findings
-
     out = tmp_path / "table.nc"
     assert main(["run", "table-pile", "-o", str(out), "--quiet", "--set",
                  "grid.cells=[6, 5]", "--set", "time.t_end=0.2", "--set",
                  "time.outputs=3"]) == 0
-    import xarray as xr
     ds = xr.load_dataset(out)
     assert ds["R"].dims == ("t", "y", "x") and ds["v_y"].dims == ("t", "y", "x")
     assert ds["x_edges"].size == 7 and ds["y_edges"].size == 6
@@ -355,3 +355,18 @@ def test_round_table_grows_a_cone_whose_anisotropy_shrinks_with_the_grid():
         {"grid.cells": [n, n], "time.outputs": 2}))) for n in (24, 48)]
     assert e[1][0] < e[0][0] / 1.6 and e[1][1] < e[0][1] / 1.6
     assert e[1][0] < 2 * 2.7e-3 and e[1][1] < 2 * 7.0e-3
+
+
+def test_sweep_of_a_surface_equals_the_runs_made_serially(dask_client, tmp_path):
+    """A sweep's members on a surface are the ordinary runs (bitwise: same code, same
+    inputs, one thread per worker)."""
+    cfg = load_config(HK).with_overrides({"grid.cells": [6, 5], "time.t_end": 0.5,
+                                          "time.outputs": 3})
+    tree = sweep(cfg, {"parameters.tan_theta_r": [0.4, 0.6]}, client=dask_client,
+                 output=tmp_path / "s.nc", progress=False)
+    assert np.all(tree.ds["status"].values == "ok")
+    for a in (0.4, 0.6):
+        got = member(tree, **{"parameters.tan_theta_r": a})
+        serial = simulate(cfg.with_overrides({"parameters.tan_theta_r": a}))
+        assert got["R"].dims == ("t", "y", "x")
+        np.testing.assert_array_equal(got["S"].values, serial["S"].values)
