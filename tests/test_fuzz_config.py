@@ -307,7 +307,10 @@ def test_every_config_is_refused_cleanly_or_runs_to_a_dataset_with_a_status(data
         assert float(ds.t[-1]) == pytest.approx(cfg["time"]["t_end"], rel=1e-12)
     assert ds.attrs["status"] in STATUSES
     event(f"ran: {ds.attrs['status']}")
-    assert ds.sizes["x"] == cfg["grid"]["cells"] and ds.sizes["t"] >= 1
+    cells = cfg["grid"]["cells"]
+    shape = ((ds.sizes["x"], ds.sizes["y"]) if isinstance(cells, list) else ds.sizes["x"])
+    assert shape == (tuple(cells) if isinstance(cells, list) else cells)
+    assert ds.sizes["t"] >= 1
     with tempfile.TemporaryDirectory() as folder:      # the CLI writes it: so must we
         out = Path(folder) / "out.nc"
         write_netcdf(ds, out)
