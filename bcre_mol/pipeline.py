@@ -37,7 +37,8 @@ from .config import Config, load_config
 from .errors import ConfigError, one_line
 from .integrator import IntegrationResult, integrate
 from .output import build_dataset, history_line, write_netcdf
-from .problem import Problem, build_problem, choose_linear_solver, choose_max_order
+from .mixture_problem import is_mixture, mixture_dataset, problem_of
+from .problem import Problem, choose_linear_solver, choose_max_order
 from .resources import check_memory, check_output_path
 from .surface_problem import (build_surface_problem, check_surface_memory, is_surface,
                               surface_dataset, surface_linear_solver)
@@ -116,6 +117,8 @@ def to_dataset(problem: Problem, result: IntegrationResult, *, method: str = "mo
     """The output Dataset (layout in ``docs/model.md``, "Output") of one integration.
     ``history`` is the command or call that made it (default: the Python call
     ``bcre_mol.run(<config 'title'>)``); a time stamp is put in front."""
+    system, grid, p = problem.system, problem.grid, problem.params
+    Y = result.y
     cfg = problem.config
     attrs = {
         "title": cfg.title,
@@ -130,8 +133,8 @@ def to_dataset(problem: Problem, result: IntegrationResult, *, method: str = "mo
     }
     if is_surface(cfg):
         return surface_dataset(problem, result, attrs)
-    system, grid, p = problem.system, problem.grid, problem.params
-    Y = result.y
+    if is_mixture(cfg):
+        return mixture_dataset(problem, Y, result.t, attrs)
     R, S = system.split(Y)
     v, exchange = np.empty((Y.shape[0], system.n)), np.empty((Y.shape[0], system.n))
     for k, y in enumerate(Y):          # filled row by row: no list of per-row arrays
@@ -240,8 +243,8 @@ def run(config: str | os.PathLike | Mapping | Config | None = None, *,
     surface = is_surface(cfg)
     if check_memory_first:                         # grid.cells / time.outputs too big
         check_surface_memory(cfg) if surface else check_memory(cfg)
-    problem = (build_surface_problem(cfg) if surface  # every input error surfaces here
-               else build_problem(cfg))
+    problem = (build_surface_problem(cfg) if surface   # every input error surfaces here
+               else problem_of(cfg))
     history = history or default_history(cfg)
     bar = (ProgressBar(float(problem.t_out[0]), float(problem.t_out[-1]))
            if progress is True else None)

@@ -33,15 +33,16 @@ RIM_VALUE = 0.0
 
 def is_surface(cfg: Config) -> bool:
     """Whether a config is a surface (``grid.cells`` a list ``[nx, ny]``)."""
-    return isinstance(cfg.grid.cells, (list, tuple))
+    return cfg.grid.surface
 
 
 def surface_grid(cfg: Config) -> SurfaceGrid:
     """The grid of ``[grid]``, with the cells of ``grid.table`` on the table."""
     g = cfg.grid
     nx, ny = g.cells
-    grid = SurfaceGrid(g.x_min, g.x_max, g.y_min, g.y_max, nx, ny)
-    table = getattr(g, "table", None)
+    y_min, y_max = g.y_bounds()
+    grid = SurfaceGrid(g.x_min, g.x_max, y_min, y_max, nx, ny)
+    table = g.table
     if table is None:
         return grid
     expr = compile_expression(table, key="grid.table", variables=("x", "y"))
@@ -50,7 +51,7 @@ def surface_grid(cfg: Config) -> SurfaceGrid:
     if not on.any():
         raise ConfigError(f"grid.table = {table!r}: no cell of the grid is on the table "
                           f"(the expression is false at every cell centre)")
-    return SurfaceGrid(g.x_min, g.x_max, g.y_min, g.y_max, nx, ny, table=on)
+    return SurfaceGrid(g.x_min, g.x_max, y_min, y_max, nx, ny, table=on)
 
 
 def _source(cfg: Config, name: str, grid: SurfaceGrid):
@@ -80,9 +81,12 @@ def build_surface_system(cfg: Config, grid: SurfaceGrid, *, sources: bool = True
                          ) -> SurfaceSystem:
     """The semi-discrete system of a surface config on ``grid``."""
     b, m, num = cfg.boundary, cfg.model, cfg.numerics
-    edges = {e: getattr(b, e) for e in ("left", "right", "bottom", "top")}
-    static = {e: (getattr(b, f"static_{e}"), getattr(b, f"static_{e}_value"))
-              for e in ("left", "right", "bottom", "top")}
+    edges = {"left": b.left, "right": b.right, "bottom": b.edge("bottom"),
+             "top": b.edge("top")}
+    static = {"left": (b.static_left, b.static_left_value),
+              "right": (b.static_right, b.static_right_value),
+              **{e: (b.edge(f"static_{e}"), b.edge(f"static_{e}_value"))
+                 for e in ("bottom", "top")}}
     return SurfaceSystem(
         grid=grid, params=parameters_of(cfg), rolling=m.rolling, exchange=m.exchange,
         velocity=m.velocity, advection=num.advection, limiter=num.limiter,

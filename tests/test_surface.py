@@ -174,6 +174,7 @@ def test_reduction_to_the_line_rhs(exchange, velocity, rolling, swap):
         np.testing.assert_allclose(f2[2 * system.n:], Q1 * width, rtol=1e-12, atol=1e-14)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("swap", [False, True])
 def test_reduction_to_the_line_run(swap):
     line_cfg = _line_config("alamino-prado", "descent", "conservative").with_overrides(
@@ -255,6 +256,7 @@ def hk_errors(ds, a=0.5, f=1.0):
     return eS.mean(), eS.max(), eR.mean(), eR.max()
 
 
+@pytest.mark.slow
 def test_hadeler_kuttler_pile_converges_to_the_exact_steady_state():
     e16 = hk_errors(simulate(HK))
     cfg32 = load_config(HK).with_overrides({"grid.cells": [32, 32]})
@@ -292,6 +294,7 @@ def test_surface_keys_are_refused_on_a_line():
             load_config({}).with_overrides(override)
 
 
+@pytest.mark.slow
 def test_restart_across_dimensions_is_refused(tmp_path):
     line = tmp_path / "line.nc"
     surface = tmp_path / "surface.nc"
@@ -347,6 +350,7 @@ def cone_metrics(ds, a=0.5, r0=0.45, xc=0.5, yc=0.5):
     return float(np.abs(S - a * (r0 - r))[on].mean()), (max(slopes) - min(slopes)) / a
 
 
+@pytest.mark.slow
 def test_round_table_grows_a_cone_whose_anisotropy_shrinks_with_the_grid():
     """Measured: 24^2 cells error 8.4e-3, anisotropy 1.7e-2; 48^2 cells 2.7e-3, 7.0e-3
     (the staircase rim: errors of order dx).  Asserted: both shrink by at least 1.6x
@@ -357,6 +361,7 @@ def test_round_table_grows_a_cone_whose_anisotropy_shrinks_with_the_grid():
     assert e[1][0] < 2 * 2.7e-3 and e[1][1] < 2 * 7.0e-3
 
 
+@pytest.mark.slow
 def test_sweep_of_a_surface_equals_the_runs_made_serially(dask_client, tmp_path):
     """A sweep's members on a surface are the ordinary runs (bitwise: same code, same
     inputs, one thread per worker)."""

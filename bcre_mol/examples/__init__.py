@@ -11,6 +11,10 @@ as it is:
 ``fig4-front``      figure 4: ``v = beta R + delta`` steepens the downhill flank into a front.
 ``fig5-barrier``    figure 5: the slope law (eq. velo) holds the grains against the uphill wall
                     of a crater, more for a smaller ``v_s``, vs a slope-independent velocity.
+``silo-segregation``     a mixture of two species poured at a wall into a closed silo: the
+                         species of the larger angles settles near the pouring point.
+``silo-stratification``  the same silo with angles that favour layers (the model fills it
+                         steadily, without layers: see the file).
 ``table-pile``      a surface: uniform rain on a square table grows the Hadeler-Kuttler
                     pyramid.
 ``round-table``     a surface: the same rain on a disc-shaped table grows a cone.
@@ -29,6 +33,7 @@ import pathlib
 from importlib import resources
 from typing import Any
 
+from bcre_mol.config import Config, load_config
 from bcre_mol.errors import ConfigError
 
 __all__ = ["DEFAULT", "EXAMPLE_VARIANTS", "example_path", "example_text", "list_examples",
@@ -95,8 +100,6 @@ def example_text(name: str) -> str:
     return (_folder() / f"{_check(name)}.toml").read_text(encoding="utf-8")
 
 
-def load_example(name: str):
+def load_example(name: str) -> Config:
     """The example ``name`` as a validated :class:`bcre_mol.Config`."""
-    from bcre_mol.config import load_config
-
     return load_config(example_text(name))
