@@ -205,7 +205,6 @@ _RULE_SCHEMAS: dict[str, list[dict[str, Any]]] = {
     "boundary": [
         {"if": _given("left", "periodic"), "then": _given("right", "periodic")},
         {"if": _given("right", "periodic"), "then": _given("left", "periodic")},
-        {"if": {"not": _given("left", "inflow")}, "then": _then("inflow_flux", {"const": 0})},
     ],
     "solver": [
         {"if": _given("method", "adams"), "then": _then("max_order", {"maximum": 12}),
@@ -231,6 +230,8 @@ def _none_of(keys) -> dict[str, Any]:
 
 
 _MIXTURE = {"properties": {"model": _given("species", 2)}, "required": ["model"]}
+_SURFACE = {"properties": {"grid": {"properties": {"cells": {"type": "array"}},
+                                    "required": ["cells"]}}, "required": ["grid"]}
 _MAKSE = {"properties": {"model": _given("rolling", "makse")}, "required": ["model"]}
 #: the rules of :meth:`Config.check` (between sections)
 _CONFIG_RULES: list[dict[str, Any]] = [
@@ -248,6 +249,23 @@ _CONFIG_RULES: list[dict[str, Any]] = [
                              "source": _none_of(("R", "S"))}}},
     {"if": {"allOf": [_MIXTURE, {"not": _MAKSE}]},
      "then": _then("parameters", _none_of(("v_1", "v_2")))},
+    # a line: no surface keys, its own edges; a surface: the laws with a direction
+    {"if": {"not": _SURFACE},
+     "then": {"properties": {
+         "grid": _none_of(("y_min", "y_max", "table")),
+         "boundary": {"allOf": [
+             _none_of(Config.SURFACE_KEYS["boundary"]),
+             {"properties": {"left": {"not": {"const": "outflow"}},
+                             "right": {"not": {"const": "inflow"}}}},
+             {"if": {"not": _given("left", "inflow")},
+              "then": _then("inflow_flux", {"const": 0})}]}}}},
+    {"if": _SURFACE,
+     "then": {"properties": {
+         "model": {"properties": {"velocity": {"not": {"enum": list(Config.SURFACE_VELOCITY)}},
+                                  "species": {"const": 1}}},
+         "boundary": {"allOf": [
+             {"if": _given("bottom", "periodic"), "then": _given("top", "periodic")},
+             {"if": _given("top", "periodic"), "then": _given("bottom", "periodic")}]}}}},
 ]
 
 

@@ -52,7 +52,11 @@ NEEDS = {"diffusion": {"model": {"rolling": "bcre"}},
          "inflow_flux": {"boundary": {"left": "inflow"}},
          **{key: {"model": {"species": 2}} for key in
             Config.MIXTURE_KEYS["parameters"] + Config.MIXTURE_KEYS["boundary"]},
-         **{key: {"model": {"species": 2, "rolling": "makse"}} for key in ("v_1", "v_2")}}
+         **{key: {"model": {"species": 2, "rolling": "makse"}} for key in ("v_1", "v_2")},
+         # a surface's keys need a surface (y_max above the y_min given)
+         "y_min": {"grid": {"cells": [4, 4], "y_max": 1e7}},
+         "y_max": {"grid": {"cells": [4, 4], "y_min": -1e7}},
+         **{key: {"grid": {"cells": [4, 4]}} for key in Config.SURFACE_KEYS["boundary"]}}
 
 
 @pytest.mark.parametrize("section, key", NUMBERS)

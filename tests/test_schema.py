@@ -53,8 +53,9 @@ def test_the_schema_has_every_key_with_its_default_and_meaning():
             assert prop["description"] == field.doc
             assert prop.get("default") == field.default
     grid = SCHEMA["properties"]["grid"]["properties"]
-    assert grid["cells"] == {"type": "integer", "minimum": 3, "default": 400,
-                             "description": "number of finite-volume cells"}
+    assert grid["cells"]["oneOf"][0] == {"type": "integer", "minimum": 3}
+    assert grid["cells"]["oneOf"][1]["minItems"] == grid["cells"]["oneOf"][1]["maxItems"] == 2
+    assert grid["cells"]["default"] == 400
     parameters = SCHEMA["properties"]["parameters"]["properties"]
     assert parameters["xi"]["exclusiveMinimum"] == 0.0
     assert parameters["alpha"]["maximum"] == 0.0
@@ -111,6 +112,14 @@ WRONG = {
     "no output times": {"time": {"outputs": []}},
     "an output time that is text": {"time": {"outputs": [0.0, "one"]}},
     "t_end = 0": {"time": {"t_end": 0}},
+    "a surface key on a line": {"grid": {"y_min": 0.0}},
+    "an edge of a surface on a line": {"boundary": {"top": "wall"}},
+    "an outflow at x_min of a line": {"boundary": {"left": "outflow"}},
+    "a law without a direction on a surface": {"grid": {"cells": [8, 8]},
+                                               "model": {"velocity": "gradient"}},
+    "a surface of a size below 3": {"grid": {"cells": [2, 8]}},
+    "periodic at the bottom alone": {"grid": {"cells": [8, 8]},
+                                     "boundary": {"bottom": "periodic"}},
 }
 
 
@@ -133,6 +142,9 @@ RIGHT = [
     {"model": {"velocity": "equivalent"}, "parameters": {"beta_e": 0.5}},
     {"time": {"outputs": [0.0, 1.0, 2.5]}},
     {"parameters": {"gamma": 2}},                     # an integer for a number
+    {"grid": {"cells": [8, 6], "y_max": 2.0, "table": "x**2 + y**2 < 4"},
+     "model": {"velocity": "descent"},
+     "boundary": {"left": "outflow", "bottom": "inflow", "inflow_flux": 0.1}},
 ]
 
 
@@ -153,7 +165,10 @@ def _values(section: str, key: str, field):
     if section == "grid":                # keep the cells of a width the stencils can use
         valid = {"x_min": st.sampled_from([-1.0, 0, 0.5]),
                  "x_max": st.sampled_from([2.0, 10]),
-                 "cells": st.sampled_from([3, 400, 10_000])}[key]
+                 "cells": st.sampled_from([3, 400, 10_000]),
+                 # a surface's keys on a line: refused by both
+                 "y_min": st.sampled_from([0.0, 1.0]), "y_max": st.sampled_from([2.0]),
+                 "table": st.sampled_from(["x < 1"])}[key]
         invalid = st.one_of(_WRONG_TYPES, st.sampled_from([2, 10.5]) if key == "cells"
                             else st.nothing())
         return valid, invalid
