@@ -30,6 +30,8 @@ from dataclasses import dataclass
 import numpy as np
 import sympy as sp
 
+from bcre_mol import simulate
+
 from .manufactured import to_expression
 
 __all__ = ["LAWS", "surface_case", "observed_orders", "run_ladder"]
@@ -96,8 +98,7 @@ def surface_case(exchange: str, cells: int, advection: str = "muscl") -> Surface
 def run_ladder(exchange: str, cells=(16, 32, 64), advection: str = "muscl", run=None):
     """Mean absolute errors of ``R`` and ``S`` at ``T_END`` on each grid of the ladder;
     ``run(config) -> Dataset`` (default :func:`bcre_mol.simulate`)."""
-    if run is None:
-        from bcre_mol import simulate as run
+    run = simulate if run is None else run
     out = []
     for n in cells:
         case = surface_case(exchange, n, advection)

@@ -4,6 +4,7 @@ Sections, each with rows that pass or fail (the command's exit status is 1 if an
 
 1. manufactured solutions (:mod:`validation.manufactured`): errors on four grids, the
    observed order between the two finest in L1 against the formal order;
+   1b. the same on a surface (:mod:`validation.manufactured2d`);
 2. time integration: a tolerance sweep (:func:`validation.convergence.tolerance_sweep`);
 3. mass balance: ``conservative`` vs ``bcre`` rolling with ``rho_s = 2``;
 4. the cross-check against the splitting reference (``validation.crosscheck``, when it
@@ -37,10 +38,13 @@ from .crosscheck import cross_check
 from .manufactured import (ATOL, BOUNDARIES, CELLS, DIFFUSION, EXCHANGES, PARAMETERS, RTOL,
                            SCHEMES, T_END, VELOCITIES, all_cases, manufactured_case,
                            quick_cases)
+from .manufactured2d import LAWS as SURFACE_LAWS
+from .manufactured2d import observed_orders as surface_orders
+from .manufactured2d import run_ladder as surface_ladder
 
 __all__ = ["SECTIONS", "Row", "Report", "build_report", "PASS_MARGIN"]
 
-SECTIONS = ("manufactured", "tolerance", "mass", "cross-check", "figures")
+SECTIONS = ("manufactured", "surfaces", "tolerance", "mass", "cross-check", "figures")
 #: the observed L1 order must reach ``formal - PASS_MARGIN``
 PASS_MARGIN = 0.2
 DPI = 90
@@ -384,6 +388,33 @@ def _mass(out: pathlib.Path, quick: bool, log: Callable) -> tuple[str, list, lis
     return "\n".join(text), rows, [path]
 
 
+# ------------------------------------------------------------------ 1b. surfaces
+def _surfaces(out: pathlib.Path, quick: bool, log: Callable) -> tuple[str, list, list]:
+    """Manufactured solutions on a surface (:mod:`validation.manufactured2d`)."""
+    cells = (8, 16, 32) if quick else (8, 16, 32, 64)
+    laws = SURFACE_LAWS[:1] if quick else SURFACE_LAWS
+    text = ["## 1b. Manufactured solutions on a surface\n",
+            "Smooth exact fields on the periodic unit square (`validation/manufactured2d.py`), "
+            "constant vector velocity, `numerics.slope = \"central\"`; mean errors of `R` "
+            f"and `S` at `t = 0.2` on {', '.join(f'{n}^2' for n in cells)} cells. A check "
+            f"passes when the order between the two finest grids reaches the formal order "
+            f"minus {PASS_MARGIN}.\n",
+            "| exchange | scheme | error R | error S | order R | order S | result |",
+            "|---|---|---|---|---|---|---|"]
+    rows = []
+    for law in laws:
+        for scheme, formal in (("muscl", 2.0), ("upwind1", 1.0)):
+            errors = surface_ladder(law, cells, scheme)
+            q = surface_orders(errors)[-1]
+            ok = bool(min(q) >= formal - PASS_MARGIN)
+            rows.append(Row("surfaces", f"surface {law} {scheme}: order >= "
+                            f"{formal - PASS_MARGIN:g}", ok, {"orders": q.tolist()}))
+            text.append(f"| `{law}` | {scheme} | {errors[-1][0]:.2e} | {errors[-1][1]:.2e} | "
+                        f"{q[0]:.2f} | {q[1]:.2f} | {_mark(ok)} |")
+            log(f"surface {law} {scheme}: orders {q[0]:.2f} {q[1]:.2f}")
+    return "\n".join(text) + "\n", rows, []
+
+
 # -------------------------------------------------------------------- 4. cross-check
 def _cross_check(out: pathlib.Path, quick: bool, log: Callable) -> tuple[str, list, list]:
     head = "## 4. Cross-check against the operator-splitting reference\n"
@@ -425,8 +456,8 @@ def _figures(out: pathlib.Path, quick: bool, log: Callable) -> tuple[str, list, 
     return "\n".join(text), [], files
 
 
-_BUILDERS = {"manufactured": _manufactured, "tolerance": _tolerance, "mass": _mass,
-             "cross-check": _cross_check, "figures": _figures}
+_BUILDERS = {"manufactured": _manufactured, "surfaces": _surfaces, "tolerance": _tolerance,
+             "mass": _mass, "cross-check": _cross_check, "figures": _figures}
 
 
 def build_report(outdir, *, quick: bool = False, sections=SECTIONS,
