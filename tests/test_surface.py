@@ -34,7 +34,7 @@ from test_cf import ERROR, WARNING, cf_findings
 
 from bcre_mol import simulate
 from bcre_mol.cli import main
-from bcre_mol.pipeline import run
+from bcre_mol.pipeline import IntegrationError, run
 from bcre_mol.studies import member, sweep
 from bcre_mol.config import ConfigError, load_config
 from bcre_mol.parameters import Parameters
@@ -375,3 +375,17 @@ def test_sweep_of_a_surface_equals_the_runs_made_serially(dask_client, tmp_path)
         serial = simulate(cfg.with_overrides({"parameters.tan_theta_r": a}))
         assert got["R"].dims == ("t", "y", "x")
         np.testing.assert_array_equal(got["S"].values, serial["S"].values)
+
+
+def test_a_stopped_surface_run_keeps_its_fields(tmp_path):
+    """A monitor that stops the run after a few steps (as a signal does): the partial
+    result, on (t, y, x), is returned with the error and written to the output."""
+    cfg = load_config(HK).with_overrides({"grid.cells": [6, 5], "time.t_end": 5.0})
+    out = tmp_path / "stopped.nc"
+    with pytest.raises(IntegrationError) as info:
+        run(cfg, output=out, notify=None, monitor=lambda t, steps, snapshot: steps >= 5)
+    ds = info.value.dataset
+    assert ds.attrs["status"] == "interrupted" and ds["S"].dims == ("t", "y", "x")
+    assert 0.0 < float(ds.t[-1]) < 5.0
+    back = xr.load_dataset(out)
+    assert back.attrs["status"] == "interrupted" and back["R"].shape == ds["R"].shape
