@@ -101,10 +101,13 @@ def solve(problem: Problem, progress: Progress | None = None,
                  if is_surface(problem.config) else
                  choose_linear_solver(problem.config, s.linear_solver))
     band = linsolver == "band"    # the band only: no full-size pattern (memory at 10^6 cells)
+    # a surface's GMRES is preconditioned by its first-order twin (SurfaceSystem)
+    pre = (system.preconditioner_system()
+           if linsolver == "gmres" and is_surface(problem.config) else system)
     return integrate(
         system.rhs_function(), problem.y0, problem.t_out,
-        jac=system.jacobian if (s.jacobian == "analytic" and not band) else None,
-        pattern=None if band else system.assembler.pattern(),
+        jac=pre.jacobian if (s.jacobian == "analytic" and not band) else None,
+        pattern=None if band else pre.assembler.pattern(),
         bandwidth=system.bandwidths() if band else None, linear_solver=linsolver,
         rtol=s.rtol, atol=s.atol, nonnegative=system.nonnegative(),
         max_steps=s.max_steps, progress=progress, monitor=monitor, method=s.method,

@@ -66,11 +66,12 @@ ROLLING_GHOSTS = {"wall": "even", "inflow": "constant", "outflow": "constant",
 STATIC_GHOSTS = {"free": "linear", "fixed": "odd"}
 
 
-def _blocks():
+def _blocks(rolling_reach=(1, 2)):
     """The Jacobian's blocks ``(row field, column field, axis, offset)``: the rolling row
-    reads two cells each way along each axis (MUSCL faces), the static row one."""
+    reads two cells each way along each axis with MUSCL faces (one with upwind1 and
+    central), the static row one."""
     blocks = []
-    for a, reach in ((0, (1, 2)), (1, (1,))):
+    for a, reach in ((0, tuple(rolling_reach)), (1, (1,))):
         for b in (0, 1):
             blocks.append((a, b, None, 0))
             for axis in (0, 1):
@@ -93,6 +94,7 @@ class SurfaceSystem:
                  source_S: Callable[[float], np.ndarray] | None = None,
                  limiter_threshold: float | None = None,
                  positivity_floor: float = POSITIVITY_FLOOR) -> None:
+        self._init = {k: v for k, v in locals().items() if k != "self"}
         if velocity in UNSUPPORTED_VELOCITY:
             raise ValueError(f"velocity law {velocity!r} on a surface: "
                              f"{UNSUPPORTED_VELOCITY[velocity]}")
@@ -253,8 +255,9 @@ class SurfaceSystem:
             pos = faces[k, 2].astype(np.int64) - 2 + m
             rows = np.full(k.shape, self.layout.extra_index("Q_out"))
             entries = tuple(a.ravel() for a in (rows, axis, base, pos, b))
+            reach = (1, 2) if self.advection == "muscl" else (1,)
             self._assembler = SurfaceJacobianAssembler(
-                self.nx, self.ny, len(FIELDS), self.ghosts, _blocks(), self.size,
+                self.nx, self.ny, len(FIELDS), self.ghosts, _blocks(reach), self.size,
                 line_entries=entries)
             self._T = self._assembler.table()
         return self._assembler
@@ -270,6 +273,20 @@ class SurfaceSystem:
                            self._out_faces, self._fw, self._iw, self._Re, self._Se,
                            self._S_ref, self._px, self._py, self._rules)
         asm.assemble(out=JJ)
+
+    def preconditioner_system(self) -> "SurfaceSystem":
+        """The same system with first-order upwind faces, whose Jacobian preconditions
+        GMRES (this package's choice): its rolling rows read one cell each way instead
+        of two, so the sparse LU of ``I - gamma J`` fills in less and costs about half
+        (measured on the Hadeler-Kuttler pile, 64^2 cells: 5.5 s against 10.9 s for the
+        whole run, 242 against 236 steps); the Newton residuals stay those of the
+        system itself.  It shares this system's static reference."""
+        if self.advection == "upwind1":
+            return self
+        twin = SurfaceSystem(**{**self._init, "advection": "upwind1", "source_R": None,
+                                "source_S": None})
+        twin._S_ref = self._S_ref
+        return twin
 
     def jacobian_matrix(self, t: float, y: np.ndarray) -> sp.csc_matrix:
         a = self.assembler

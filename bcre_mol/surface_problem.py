@@ -168,11 +168,11 @@ def surface_linear_solver(cfg: Config, requested: str | None = None) -> str:
 
 
 #: bytes per cell of a surface run, outputs aside: the growth of the peak resident memory
-#: of the Hadeler-Kuttler pile with the grid (32^2 -> 64^2 -> 128^2 cells: 30 and 31 KB
+#: of the Hadeler-Kuttler pile with the grid (32^2 -> 64^2 -> 128^2 cells: 16 and 21 KB
 #: per added cell, benchmarks/README.md, "Surfaces"), most of it the sparse LU of the
-#: preconditioner (about 30 times the Jacobian's 28 non-zeros per cell) and its
-#: temporaries; the Jacobian, its assembler's maps and CVODE's vectors are ~1 KB
-BYTES_PER_CELL = 32_000.0
+#: preconditioner and its temporaries; the Jacobian, its assembler's maps and CVODE's
+#: vectors are ~1 KB
+BYTES_PER_CELL = 24_000.0
 #: bytes per cell and output time (the output array, then the Dataset's fields)
 BYTES_PER_CELL_OUTPUT = 2 * 8 + 8 * 8
 
