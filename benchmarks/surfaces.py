@@ -16,7 +16,8 @@ face fluxes ``v R`` with face velocities ``v = -grad S``, the monotone Godunov (
 equation of ``S``), compiled with numba.  Both schemes run side by side in one
 process, so the ratios (not the absolute seconds of a shared machine) are the figures.
 
-    python benchmarks/surfaces.py --sizes 32,64 --explicit-sizes 32,64,128,256 -o benchmarks/surfaces.json
+    python benchmarks/surfaces.py --sizes 32,64,128 --explicit-sizes 32,64 -o benchmarks/surfaces.json
+    python benchmarks/surfaces.py --plot benchmarks/surfaces.json benchmarks/surfaces-kappa.json
 """
 from __future__ import annotations
 
@@ -158,6 +159,34 @@ def bcre_mol_run(n: int, t_end: float, kappa: float, rtol: float):
     return ds.S.values[-1], ds.R.values[-1], int(ds.attrs["steps"]), wall, ds
 
 
+def plot_work_precision(results: list[dict], path: str) -> None:
+    """Wall time against the mean error of ``S`` and of ``R``, both schemes, one panel
+    per field (the rows of one or more result files)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(8.0, 3.4), layout="constrained")
+    FigureCanvasAgg(fig)
+    axes = fig.subplots(1, 2)
+    for res in results:
+        tag = f"kappa = {res['kappa']:g}"
+        for scheme, style in (("explicit", "s--"), ("bcre_mol", "o-")):
+            rows = [r for r in res[scheme] if math.isfinite(r["err_S"])]
+            for ax, field in zip(axes, ("err_S", "err_R")):
+                ax.loglog([r[field] for r in rows], [r["wall_s"] for r in rows], style,
+                          label=f"{scheme.replace('_', '-')}, {tag}")
+                for r in rows:
+                    ax.annotate(f"{r['n']}", (r[field], r["wall_s"]), fontsize=6)
+    for ax, name in zip(axes, ("S", "R")):
+        ax.set_xlabel(f"mean |{name} - {name}_exact|")
+        ax.set_ylabel("wall time (s)")
+        ax.grid(True, which="both", alpha=0.3)
+    axes[0].legend(fontsize="x-small")
+    fig.suptitle("Hadeler-Kuttler pile to t = 20: bcre-mol against explicit SSP-RK2 "
+                 "(labels: cells per side)", fontsize="small")
+    fig.savefig(path, dpi=110)
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--sizes", default="32,64", help="bcre-mol grids (cells per side)")
@@ -168,7 +197,13 @@ def main(argv=None) -> int:
                    help="CFL number of the explicit step (0.9 blows up at 32^2, measured)")
     p.add_argument("--rtol", type=float, default=1e-5)
     p.add_argument("-o", "--output", default=None)
+    p.add_argument("--plot", nargs="+", metavar="JSON", default=None,
+                   help="only draw benchmarks/surfaces-work-precision.png from result files")
     a = p.parse_args(argv)
+    if a.plot:
+        results = [json.load(open(path)) for path in a.plot]
+        plot_work_precision(results, "benchmarks/surfaces-work-precision.png")
+        return 0
     out = {"t_end": a.t_end, "kappa": a.kappa, "explicit": [], "bcre_mol": []}
     explicit_run(8, 0.01, a.cfl, a.kappa)                       # compile
     for n in map(int, a.explicit_sizes.split(",")):
