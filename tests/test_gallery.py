@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import importlib.util
 import pathlib
+import subprocess
 
 from bcre_mol.examples import list_examples
 
@@ -22,6 +23,10 @@ def test_gallery_is_up_to_date():
         "docs/gallery.md is stale: run `python docs/make_gallery.py`")
 
 
-def test_every_example_has_its_picture():
+def test_every_example_has_its_picture_in_the_repository():
+    tracked = subprocess.run(["git", "ls-files", "docs/gallery"], cwd=DOCS.parent,
+                             capture_output=True, text=True, timeout=60).stdout.split()
     for name in list_examples():
         assert (DOCS / "gallery" / f"{name}.png").is_file(), name
+        if tracked:                   # a git checkout: the picture is committed too
+            assert f"docs/gallery/{name}.png" in tracked, name
