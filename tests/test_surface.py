@@ -34,7 +34,9 @@ from test_cf import ERROR, WARNING, cf_findings
 
 from bcre_mol import simulate
 from bcre_mol.cli import main
+from bcre_mol.output import write_netcdf
 from bcre_mol.pipeline import IntegrationError, run
+from bcre_mol.plotting import animate_dataset, plot_dataset
 from bcre_mol.studies import member, sweep
 from bcre_mol.config import ConfigError, load_config
 from bcre_mol.parameters import Parameters
@@ -389,3 +391,19 @@ def test_a_stopped_surface_run_keeps_its_fields(tmp_path):
     assert 0.0 < float(ds.t[-1]) < 5.0
     back = xr.load_dataset(out)
     assert back.attrs["status"] == "interrupted" and back["R"].shape == ds["R"].shape
+
+
+@pytest.mark.slow
+def test_plot_and_animate_a_surface(tmp_path):
+    """bcre-mol plot draws maps and a 3-D view of a surface; animate plays the maps."""
+    ds = simulate(load_config(HK).with_overrides({"grid.cells": [6, 5], "time.t_end": 0.5,
+                                                  "time.outputs": 3,
+                                                  "grid.table": "x < 0.8"}))
+    png = plot_dataset(ds, tmp_path / "s.png")
+    gif = animate_dataset(ds, tmp_path / "s.gif", frames=2)
+    assert png.stat().st_size > 10_000 and gif.stat().st_size > 1_000
+    assert main(["plot", str(_written(ds, tmp_path)), "-o", str(tmp_path / "c.png")]) == 0
+
+
+def _written(ds, folder):
+    return write_netcdf(ds, folder / "s.nc")
