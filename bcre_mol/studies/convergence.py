@@ -183,6 +183,10 @@ def converge(config, *, cells: Sequence[int] | None = None,
     if (cells is None) == (rtols is None):
         raise ConfigError("converge: give either --cells (a grid ladder) or --rtol "
                           "(a tolerance ladder on one grid), not both")
+    if cells is not None and cfg.grid.surface:
+        raise ConfigError(f"converge --cells: a grid ladder of a surface (grid.cells = "
+                          f"{list(cfg.grid.cells)}) is not supported yet; run it as a sweep "
+                          f"of grid.cells lists, or use --rtol")
     fields = _check_fields(fields)
     functionals = check_functionals(functionals)
     times = _output_times(cfg)
