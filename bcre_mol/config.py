@@ -15,6 +15,7 @@ TOML that loads to an equal config.
 
 from __future__ import annotations
 
+import ast
 import dataclasses
 import functools
 import inspect
@@ -48,7 +49,9 @@ class Field:
     Kinds: ``float`` (a finite number, kept as a float), ``int``, ``choice`` (one of
     ``choices``), ``outputs`` (an integer >= 2 or increasing times), ``expression`` (text
     in the variables ``variables``, or a number), ``path`` (a file path) and ``text`` (a
-    non-empty string). ``why`` is appended to the message of a value out of range.
+    non-empty string), ``cells`` (an integer, or ``[nx, ny]``: a surface) and ``table`` (a
+    boolean expression of ``x`` and ``y``). ``why`` is appended to the message of a value
+    out of range.
     """
 
     kind: str
@@ -197,10 +200,47 @@ def _check_text(name: str, value: Any, field: Field) -> str:
     return value
 
 
+def _check_cells(name: str, value: Any, field: Field) -> int | tuple[int, int]:
+    """An integer (a line) or a list ``[nx, ny]`` of two integers (a surface), each at
+    least ``field.lower``; a surface is kept as a tuple."""
+    if isinstance(value, (list, tuple)):
+        if len(value) != 2 or any(isinstance(v, bool) or not isinstance(v, int)
+                                  for v in value):
+            raise ConfigError(f"{name} = {_show(list(value))}: a surface needs a list of two "
+                              f"integers [nx, ny]")
+        if min(value) < field.lower:
+            raise ConfigError(f"{name} = {_show(list(value))}: each number of cells must be "
+                              f"an integer >= {field.lower:g}")
+        return tuple(value)
+    if isinstance(value, bool) or not isinstance(value, int):
+        raise ConfigError(f"{name} = {_show(value)}: must be an integer or a list [nx, ny] "
+                          f"of integers, not {_kind_of(value)}")
+    return _check_int(name, value, field)
+
+
+def _is_boolean(node: ast.AST) -> bool:
+    """Whether an expression's top node gives booleans: a comparison, or ``where`` of a
+    condition and two booleans."""
+    if isinstance(node, ast.Compare):
+        return True
+    return (isinstance(node, ast.Call) and isinstance(node.func, ast.Name)
+            and node.func.id == "where" and len(node.args) == 3
+            and all(_is_boolean(arg) for arg in node.args[1:]))
+
+
+def _check_table(name: str, value: Any, field: Field) -> str:
+    """A boolean expression (of ``field.variables``, ``x`` and ``y``)."""
+    text = compile_expression(value, key=name, variables=field.variables).text
+    if not _is_boolean(ast.parse(text.strip(), mode="eval").body):
+        raise ConfigError(f"{name} = {_show(value)}: must be a boolean expression of x and "
+                          f"y (a comparison such as (x - 0.5)**2 + (y - 0.5)**2 < 0.25)")
+    return text
+
+
 _CHECKERS: dict[str, Callable[[str, Any, Field], Any]] = {
     "float": _check_float, "int": _check_int, "choice": _check_choice,
     "outputs": _check_outputs, "expression": _check_expression, "path": _check_path,
-    "text": _check_text}
+    "text": _check_text, "cells": _check_cells, "table": _check_table}
 
 
 # --------------------------------------------------------------------------------------
@@ -329,23 +369,64 @@ class GridSection(Section):
     #: can be told apart from their position (``dx`` at least ``DX_RELATIVE |x|``)
     DX_RANGE, DX_RELATIVE = (1e-100, 1e100), 1e-12
     RULES = (f"`grid.x_max` > `grid.x_min`, and cells of a width the stencils can use: in "
-             f"[{DX_RANGE[0]:g}, {DX_RANGE[1]:g}] and at least {DX_RELATIVE:g} times |x|.",)
+             f"[{DX_RANGE[0]:g}, {DX_RANGE[1]:g}] and at least {DX_RELATIVE:g} times |x|.",
+             "A surface (`grid.cells = [nx, ny]`): `grid.y_max` > `grid.y_min` (defaults 0 "
+             "and 1), cells of a usable width along y too; `y_min`, `y_max`, `table` only on "
+             "a surface.")
+    #: the ends of ``y`` of a surface when ``y_min``, ``y_max`` are not given
+    Y_DEFAULTS = (0.0, 1.0)
 
     x_min: float = _number(0.0, "left end of the domain (the top of the pile)")
     x_max: float = _number(10.0, "right end of the domain; the pile slopes down towards +x")
-    cells: int = _key("int", 400, "number of finite-volume cells", lower=3)
+    cells: int | tuple[int, int] = _key("cells", 400, "number of finite-volume cells; a list "
+                                        "[nx, ny] makes the run a surface (x, y)", lower=3)
+    # a surface's (grid.cells = [nx, ny]); absent: Y_DEFAULTS, the whole rectangle
+    y_min: float | None = _number(None, "surface: lower end of y (default 0)")
+    y_max: float | None = _number(None, "surface: upper end of y (default 1)")
+    table: str | None = _key("table", None, "surface: the table's shape, a boolean "
+                             "expression of x and y; the cells where it holds are on the "
+                             "table", variables=("x", "y"))
+
+    @property
+    def surface(self) -> bool:
+        """Whether the grid is a surface (``cells = [nx, ny]``)."""
+        return isinstance(self.cells, tuple)
+
+    def y_bounds(self) -> tuple[float, float]:
+        """``(y_min, y_max)`` of a surface, the defaults filled in."""
+        lo, hi = self.Y_DEFAULTS
+        return (lo if self.y_min is None else self.y_min,
+                hi if self.y_max is None else self.y_max)
+
+    def _check_width(self, lo: float, hi: float, cells: int, names) -> None:
+        dx = (hi - lo) / cells                          # inf when the width overflows
+        (low, high), scale = self.DX_RANGE, max(abs(lo), abs(hi))
+        if not (low <= dx <= high and dx >= self.DX_RELATIVE * scale):
+            raise ConfigError(
+                f"{names[0]} = {lo!r}, {names[1]} = {hi!r}, {names[2]} = {cells}: cells of "
+                f"width {dx:.3g}; the width must be in [{low:g}, {high:g}] and at least "
+                f"{self.DX_RELATIVE:g} times |x|")
 
     def check(self) -> None:
         if not self.x_max > self.x_min:
             raise ConfigError(f"grid.x_max = {self.x_max!r}: must be greater than "
                               f"grid.x_min = {self.x_min!r}")
-        dx = (self.x_max - self.x_min) / self.cells     # inf when the width overflows
-        (low, high), scale = self.DX_RANGE, max(abs(self.x_min), abs(self.x_max))
-        if not (low <= dx <= high and dx >= self.DX_RELATIVE * scale):
-            raise ConfigError(
-                f"grid.x_min = {self.x_min!r}, grid.x_max = {self.x_max!r}, grid.cells = "
-                f"{self.cells}: cells of width {dx:.3g}; the width must be in "
-                f"[{low:g}, {high:g}] and at least {self.DX_RELATIVE:g} times |x|")
+        if not self.surface:
+            for key in ("y_min", "y_max", "table"):
+                if getattr(self, key) is not None:
+                    raise ConfigError(f"grid.{key}: only on a surface (grid.cells = [nx, "
+                                      f"ny]); grid.cells is {self.cells}")
+            self._check_width(self.x_min, self.x_max, self.cells,
+                              ("grid.x_min", "grid.x_max", "grid.cells"))
+            return
+        self._check_width(self.x_min, self.x_max, self.cells[0],
+                          ("grid.x_min", "grid.x_max", "grid.cells[0]"))
+        y_min, y_max = self.y_bounds()
+        if not y_max > y_min:
+            raise ConfigError(f"grid.y_max = {y_max!r}: must be greater than grid.y_min = "
+                              f"{y_min!r}")
+        self._check_width(y_min, y_max, self.cells[1],
+                          ("grid.y_min", "grid.y_max", "grid.cells[1]"))
 
 
 @dataclass(frozen=True)
@@ -367,9 +448,10 @@ class ModelSection(Section):
                                               "thermodynamic", "capture"),
                             "exchange law dS/dt (eqs. EE, MV2, FV, EE2); capture: the "
                             "two-species law, the default with species = 2")
-    velocity: str = _choice("constant", ("constant", "gradient", "slope", "equivalent"),
+    velocity: str = _choice("constant", ("constant", "gradient", "slope", "equivalent",
+                                         "descent"),
                             "velocity law of the rolling phase (constant, eq. IS1, eq. velo, "
-                            "the equivalent velocity of section 5)")
+                            "the equivalent velocity of section 5, descent v = -mu grad h)")
 
     def __post_init__(self):
         if self.species == 2 and self.exchange is None:     # the mixture's own default
@@ -431,6 +513,9 @@ class ParametersSection(Section):
                                         **_NONNEGATIVE)
     beta_e: float = _number(1.0, "thermodynamic exchange coefficient: dS/dt = -beta_e v R "
                                  "(> 0 with the equivalent velocity)", **_NONNEGATIVE)
+    mu: float = _number(1.0, "descent law: v = -mu grad h", **_NONNEGATIVE)
+    v_y: float = _number(0.0, "constant law on a surface: the y component of the velocity "
+                              "(v, v_y)")
     # a mixture's (model.species = 2); absent: the defaults of MIXTURE_DEFAULTS
     repose_11: float | None = _number(None, "species = 2: repose angle (degrees) of rolling "
                                       "species 1 on static species 1; default the angle of "
@@ -467,13 +552,24 @@ class BoundarySection(Section):
 
     NAME = "boundary"
     RULES = ("`boundary.left = \"periodic\"` if and only if `boundary.right = \"periodic\"` "
-             "(then both phases are periodic and `static_*` are not used).",
-             "`boundary.inflow_flux` != 0 only with `boundary.left = \"inflow\"`.")
+             "(then both phases are periodic and `static_*` are not used); on a surface the "
+             "same for `bottom` and `top`.",
+             "`boundary.inflow_flux` != 0 only with `boundary.left = \"inflow\"` (on a "
+             "surface: with an inflow edge).",
+             "On a line `left` is not `outflow` and `right` not `inflow`; `bottom`, `top`, "
+             "`static_bottom`, `static_top` and their values only on a surface.")
+    #: the defaults of a surface's edges when they are not given
+    SURFACE_DEFAULTS = {"bottom": "wall", "top": "wall", "static_bottom": "free",
+                        "static_top": "free", "static_bottom_value": 0.0,
+                        "static_top_value": 0.0}
+    EDGES = ("outflow", "wall", "inflow", "periodic")
 
-    left: str = _choice("wall", ("wall", "inflow", "periodic"),
-                        "rolling phase at x_min: no flux, a prescribed inflow, or periodic")
-    right: str = _choice("outflow", ("outflow", "wall", "periodic"),
-                         "rolling phase at x_max: grains leave freely, no flux, or periodic")
+    left: str = _choice("wall", ("wall", "inflow", "periodic", "outflow"),
+                        "rolling phase at x_min: no flux, a prescribed inflow, or periodic "
+                        "(outflow: surfaces only)")
+    right: str = _choice("outflow", ("outflow", "wall", "periodic", "inflow"),
+                         "rolling phase at x_max: grains leave freely, no flux, or periodic "
+                         "(inflow: surfaces only)")
     inflow_flux: float = _number(0.0, "mass flux entering at x_min (boundary.left = 'inflow')",
                                  **_NONNEGATIVE)
     static_left: str = _choice("free", ("free", "fixed"), "static phase at x_min: zero "
@@ -485,15 +581,34 @@ class BoundarySection(Section):
                                              "(0: the edge of a table)")
     inflow_fraction: float | None = _number(None, "species = 2: fraction of species 1 in the "
                                             "inflow (default 0.5)", lower=0.0, upper=1.0)
+    # a surface's edges (grid.cells = [nx, ny]); absent: SURFACE_DEFAULTS
+    bottom: str | None = _key("choice", None, "surface: rolling phase at y_min (default "
+                              "wall)", choices=EDGES)
+    top: str | None = _key("choice", None, "surface: rolling phase at y_max (default wall)",
+                           choices=EDGES)
+    static_bottom: str | None = _key("choice", None, "surface: static phase at y_min "
+                                     "(default free)", choices=("free", "fixed"))
+    static_top: str | None = _key("choice", None, "surface: static phase at y_max (default "
+                                  "free)", choices=("free", "fixed"))
+    static_bottom_value: float | None = _number(None, "surface: S at y_min when "
+                                                "static_bottom = 'fixed' (default 0)")
+    static_top_value: float | None = _number(None, "surface: S at y_max when static_top = "
+                                             "'fixed' (default 0)")
+
+    def edge(self, name: str):
+        """A surface's edge key ``name`` with the default of :attr:`SURFACE_DEFAULTS`."""
+        value = getattr(self, name)
+        return self.SURFACE_DEFAULTS[name] if value is None else value
 
     def check(self) -> None:
         if (self.left == "periodic") != (self.right == "periodic"):
             raise ConfigError(f"boundary.left = '{self.left}', boundary.right = "
                               f"'{self.right}': periodic on one side needs periodic on the "
                               f"other (set both to 'periodic' or neither)")
-        if self.inflow_flux != 0.0 and self.left != "inflow":
-            raise ConfigError(f"boundary.inflow_flux = {self.inflow_flux!r}: only used with "
-                              f"boundary.left = 'inflow' (boundary.left is '{self.left}')")
+        if (self.edge("bottom") == "periodic") != (self.edge("top") == "periodic"):
+            raise ConfigError(f"boundary.bottom = '{self.edge('bottom')}', boundary.top = "
+                              f"'{self.edge('top')}': periodic on one edge needs periodic on "
+                              f"the opposite one")
 
 
 @dataclass(frozen=True)
@@ -518,13 +633,15 @@ class InitialSection(Section):
                         "R2": "0.15 * exp(-((x - 2) / 0.3)**2)", "phi": "0.5"}
 
     S: str | None = _key("expression", "0.55 * (10 - x)", "initial static phase, mass per "
-                         "length (or give initial.h)", variables=("x",))
+                         "length (or give initial.h); of x and y on a surface",
+                         variables=("x", "y"))
     h: str | None = _key("expression", None, "initial static height, S = rho_s h",
-                         variables=("x",))
+                         variables=("x", "y"))
     R: str | None = _key("expression", "0.3 * exp(-((x - 2) / 0.3)**2)", "initial rolling "
-                         "phase, mass per length, >= 0 (or give initial.r)", variables=("x",))
+                         "phase, mass per length, >= 0 (or give initial.r)",
+                         variables=("x", "y"))
     r: str | None = _key("expression", None, "initial rolling height, R = rho_r r, >= 0",
-                         variables=("x",))
+                         variables=("x", "y"))
     restart: str | None = _key("path", None, "restart: R, S and the start time from the last "
                                "time of a bcre-mol output file on the same grid, instead of "
                                "the expressions; relative to the config file's folder",
@@ -566,9 +683,9 @@ class SourceSection(Section):
     NAME = "source"
 
     R: str | None = _key("expression", None, "mass source of the rolling phase (per length "
-                         "and time)", variables=("x", "t"))
+                         "and time); of x, y and t on a surface", variables=("x", "y", "t"))
     S: str | None = _key("expression", None, "mass source of the static phase (per length "
-                         "and time)", variables=("x", "t"))
+                         "and time)", variables=("x", "y", "t"))
     R1: str | None = _key("expression", None, "species = 2: mass source of rolling species 1 "
                           "(per length and time)", variables=("x", "t"))
     R2: str | None = _key("expression", None, "species = 2: mass source of rolling species 2 "
@@ -702,7 +819,16 @@ class Config:
         "`switch_width`, `v_1`, `v_2`, `boundary.inflow_fraction`, `initial.R1`, `R2`, `S1`, "
         "`S2`, `phi`, `source.R1`, `R2`) only with `model.species = 2`; with it `initial.R`, "
         "`r` and `source.R`, `S` are refused, and `v_1`, `v_2` need "
-        "`model.rolling = \"makse\"`.")
+        "`model.rolling = \"makse\"`.",
+        "A surface (`grid.cells = [nx, ny]`): `model.velocity` is `constant` or `descent`, "
+        "one species; `[initial]` and `[source]` are expressions of `x`, `y` (and `t`), on "
+        "a line of `x` (and `t`) alone.")
+    #: the keys of a surface, by section (absent unless given, see RULES)
+    SURFACE_KEYS: ClassVar[dict[str, tuple[str, ...]]] = {
+        "boundary": ("bottom", "top", "static_bottom", "static_top", "static_bottom_value",
+                     "static_top_value")}
+    #: velocity laws refused on a surface (kept in step with bcre_mol.surface)
+    SURFACE_VELOCITY: ClassVar[tuple[str, ...]] = ("gradient", "slope", "equivalent")
     #: the keys of a mixture, by section (absent unless given, see RULES)
     MIXTURE_KEYS: ClassVar[dict[str, tuple[str, ...]]] = {
         "parameters": ("repose_11", "repose_12", "repose_21", "repose_22", "active_layer",
@@ -739,6 +865,45 @@ class Config:
             raise ConfigError("parameters.beta_e = 0.0: must be > 0 with model.velocity = "
                               "'equivalent' (v = -(xi / beta_e) / (R + xi) [...])")
         self._check_species()
+        self._check_dimensions()
+
+    def _check_dimensions(self) -> None:
+        """The rules of a line and those of a surface (:attr:`RULES`)."""
+        boundary = self.boundary
+        if not self.grid.surface:
+            for section, keys in self.SURFACE_KEYS.items():
+                for key in keys:
+                    if getattr(getattr(self, section), key) is not None:
+                        raise ConfigError(f"{section}.{key}: only on a surface (grid.cells = "
+                                          f"[nx, ny]); grid.cells is {self.grid.cells}")
+            if boundary.left == "outflow":
+                raise ConfigError("boundary.left = 'outflow': on a line the left end is "
+                                  "wall, inflow or periodic (outflow at x_min: surfaces only)")
+            if boundary.right == "inflow":
+                raise ConfigError("boundary.right = 'inflow': on a line the right end is "
+                                  "outflow, wall or periodic (inflow at x_max: surfaces only)")
+            if boundary.inflow_flux != 0.0 and boundary.left != "inflow":
+                raise ConfigError(f"boundary.inflow_flux = {boundary.inflow_flux!r}: only "
+                                  f"used with boundary.left = 'inflow' (boundary.left is "
+                                  f"'{boundary.left}')")
+            for section, names in (("initial", ("x",)), ("source", ("x", "t"))):
+                for key in ("S", "h", "R", "r") if section == "initial" else ("R", "S"):
+                    text = getattr(getattr(self, section), key)
+                    if text is not None:        # y is a surface's: refused as before
+                        compile_expression(text, key=f"{section}.{key}", variables=names)
+            return
+        if self.model.velocity in self.SURFACE_VELOCITY:
+            raise ConfigError(f"model.velocity = '{self.model.velocity}': not on a surface "
+                              f"(its 1-D formula gives a speed along +x, no direction); use "
+                              f"constant (the vector (v, v_y)) or descent (v = -mu grad h)")
+        if self.model.species != 1:
+            raise ConfigError(f"model.species = {self.model.species}: a surface has one "
+                              f"species (grid.cells = [nx, ny])")
+        edges = [boundary.left, boundary.right, boundary.edge("bottom"), boundary.edge("top")]
+        if boundary.inflow_flux != 0.0 and "inflow" not in edges:
+            raise ConfigError(f"boundary.inflow_flux = {boundary.inflow_flux!r}: only used "
+                              f"with an inflow edge (boundary.left/right/bottom/top = "
+                              f"'inflow')")
 
     def _check_species(self) -> None:
         """The mixture's keys with one species, and one species' keys with a mixture."""

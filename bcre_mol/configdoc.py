@@ -40,7 +40,7 @@ def _pairs(section: str) -> list[tuple[str, str, str]]:
 # --------------------------------------------------------------------------------------
 _KIND_NAMES = {"float": "number", "int": "integer", "choice": "string",
                "outputs": "integer or list", "expression": "string", "path": "string",
-               "text": "string"}
+               "text": "string", "cells": "integer or list", "table": "string"}
 
 
 def _allowed_text(field: Field) -> str:
@@ -53,6 +53,10 @@ def _allowed_text(field: Field) -> str:
         return "expression of " + " and ".join(field.variables)
     if field.kind == "path":
         return "a file path"
+    if field.kind == "cells":
+        return f"integer >= {field.lower:g}, or [nx, ny] with each >= {field.lower:g} (a surface)"
+    if field.kind == "table":
+        return "boolean expression of " + " and ".join(field.variables)
     if field.kind == "text":
         return "non-empty"
     if field.lower is None and field.upper is None:
@@ -169,6 +173,13 @@ def _property(field: Field) -> dict[str, Any]:
                   "maxLength": MAX_LENGTH}
     elif field.kind == "path":
         schema = {"type": "string", "pattern": _NOT_BLANK}
+    elif field.kind == "cells":
+        low = int(field.lower)
+        schema = {"oneOf": [{"type": "integer", "minimum": low},
+                            {"type": "array", "items": {"type": "integer", "minimum": low},
+                             "minItems": 2, "maxItems": 2}]}
+    elif field.kind == "table":
+        schema = {"type": "string", "pattern": _NOT_BLANK, "maxLength": MAX_LENGTH}
     elif field.kind == "text":
         schema = {"type": "string", "pattern": _NOT_BLANK, "not": {"pattern": "\\u0000"}}
     else:
@@ -194,7 +205,6 @@ _RULE_SCHEMAS: dict[str, list[dict[str, Any]]] = {
     "boundary": [
         {"if": _given("left", "periodic"), "then": _given("right", "periodic")},
         {"if": _given("right", "periodic"), "then": _given("left", "periodic")},
-        {"if": {"not": _given("left", "inflow")}, "then": _then("inflow_flux", {"const": 0})},
     ],
     "solver": [
         {"if": _given("method", "adams"), "then": _then("max_order", {"maximum": 12}),
@@ -220,6 +230,8 @@ def _none_of(keys) -> dict[str, Any]:
 
 
 _MIXTURE = {"properties": {"model": _given("species", 2)}, "required": ["model"]}
+_SURFACE = {"properties": {"grid": {"properties": {"cells": {"type": "array"}},
+                                    "required": ["cells"]}}, "required": ["grid"]}
 _MAKSE = {"properties": {"model": _given("rolling", "makse")}, "required": ["model"]}
 #: the rules of :meth:`Config.check` (between sections)
 _CONFIG_RULES: list[dict[str, Any]] = [
@@ -237,6 +249,23 @@ _CONFIG_RULES: list[dict[str, Any]] = [
                              "source": _none_of(("R", "S"))}}},
     {"if": {"allOf": [_MIXTURE, {"not": _MAKSE}]},
      "then": _then("parameters", _none_of(("v_1", "v_2")))},
+    # a line: no surface keys, its own edges; a surface: the laws with a direction
+    {"if": {"not": _SURFACE},
+     "then": {"properties": {
+         "grid": _none_of(("y_min", "y_max", "table")),
+         "boundary": {"allOf": [
+             _none_of(Config.SURFACE_KEYS["boundary"]),
+             {"properties": {"left": {"not": {"const": "outflow"}},
+                             "right": {"not": {"const": "inflow"}}}},
+             {"if": {"not": _given("left", "inflow")},
+              "then": _then("inflow_flux", {"const": 0})}]}}}},
+    {"if": _SURFACE,
+     "then": {"properties": {
+         "model": {"properties": {"velocity": {"not": {"enum": list(Config.SURFACE_VELOCITY)}},
+                                  "species": {"const": 1}}},
+         "boundary": {"allOf": [
+             {"if": _given("bottom", "periodic"), "then": _given("top", "periodic")},
+             {"if": _given("top", "periodic"), "then": _given("bottom", "periodic")}]}}}},
 ]
 
 

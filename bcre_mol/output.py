@@ -403,6 +403,9 @@ def last_state(
     except Exception as exc:  # netCDF4/HDF5 raise a variety of types for a bad file
         reason = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
         raise ConfigError(f"initial.from: cannot read '{p}' as netCDF ({reason})") from exc
+    if "R" in ds.variables and ds["R"].dims == ("t", "y", "x"):
+        raise ConfigError(f"initial.from: '{p}' was made on a surface (fields on (t, y, x)); "
+                          f"the config is a line (grid.cells an integer)")
     if not all(name in ds.variables for name in ("t", "R", "S")) or any(
         ds[name].dims != ("t", "x") for name in ("R", "S")
     ):

@@ -40,6 +40,8 @@ from .output import build_dataset, history_line, write_netcdf
 from .mixture_problem import is_mixture, mixture_dataset, problem_of
 from .problem import Problem, choose_linear_solver, choose_max_order
 from .resources import check_memory, check_output_path
+from .surface_problem import (build_surface_problem, check_surface_memory, is_surface,
+                              surface_dataset, surface_linear_solver)
 from .runcontrol import (DEFAULT_CHECKPOINT_EVERY, Aborted, ProgressBar, RunControl,
                          exit_status, signal_name)
 
@@ -95,12 +97,17 @@ def solve(problem: Problem, progress: Progress | None = None,
     may stop the run or checkpoint it: :mod:`bcre_mol.runcontrol`)."""
     s = problem.config.solver
     system = problem.system
-    linsolver = choose_linear_solver(problem.config, s.linear_solver)
+    linsolver = (surface_linear_solver(problem.config, s.linear_solver)
+                 if is_surface(problem.config) else
+                 choose_linear_solver(problem.config, s.linear_solver))
     band = linsolver == "band"    # the band only: no full-size pattern (memory at 10^6 cells)
+    # a surface's GMRES is preconditioned by its first-order twin (SurfaceSystem)
+    pre = (system.preconditioner_system()
+           if linsolver == "gmres" and is_surface(problem.config) else system)
     return integrate(
         system.rhs_function(), problem.y0, problem.t_out,
-        jac=system.jacobian if (s.jacobian == "analytic" and not band) else None,
-        pattern=None if band else system.assembler.pattern(),
+        jac=pre.jacobian if (s.jacobian == "analytic" and not band) else None,
+        pattern=None if band else pre.assembler.pattern(),
         bandwidth=system.bandwidths() if band else None, linear_solver=linsolver,
         rtol=s.rtol, atol=s.atol, nonnegative=system.nonnegative(),
         max_steps=s.max_steps, progress=progress, monitor=monitor, method=s.method,
@@ -127,6 +134,8 @@ def to_dataset(problem: Problem, result: IntegrationResult, *, method: str = "mo
         "max_order": ",".join(str(q) for q in result.order_caps),
         **(extra_attrs or {}),
     }
+    if is_surface(cfg):
+        return surface_dataset(problem, result, attrs)
     if is_mixture(cfg):
         return mixture_dataset(problem, Y, result.t, attrs)
     R, S = system.split(Y)
@@ -234,9 +243,11 @@ def run(config: str | os.PathLike | Mapping | Config | None = None, *,
                          else checkpoint_every)
     if path is not None:
         check_output_path(path, "output")          # before any work: refused, not lost
-    if check_memory_first:
-        check_memory(cfg)                          # grid.cells / time.outputs too big
-    problem = problem_of(cfg)                      # every input error surfaces here
+    surface = is_surface(cfg)
+    if check_memory_first:                         # grid.cells / time.outputs too big
+        check_surface_memory(cfg) if surface else check_memory(cfg)
+    problem = (build_surface_problem(cfg) if surface   # every input error surfaces here
+               else problem_of(cfg))
     history = history or default_history(cfg)
     bar = (ProgressBar(float(problem.t_out[0]), float(problem.t_out[-1]))
            if progress is True else None)

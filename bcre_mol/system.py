@@ -129,6 +129,8 @@ def jacobian_structure(*, exchange: str, velocity: str, advection: str, slope: s
     vel, ex = VELOCITY_LAWS[velocity].needs, EXCHANGE_LAWS[exchange].needs
     fr, fs = _face_reach(advection, vel, diffusion)
     er, es = _cell_reach(ex, slope)
+    if velocity == "descent" and "dSdx" in ex:     # the slope along the flow, -|dS/dx|
+        es = es | _cell_reach(("absdS",), slope)[1]
     if "v" in ex:                                  # the cell velocity
         vr, vs = _cell_reach(vel, slope)
         er, es = er | vr, es | vs

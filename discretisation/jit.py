@@ -47,6 +47,7 @@ KERNEL_SOURCES = (
     "bcre_mol/exchange.py",
     "bcre_mol/velocity.py",
     "bcre_mol/kernels.py",
+    "bcre_mol/surface_kernels.py",
     "bcre_mol/capture.py",
     "bcre_mol/mixture_kernels.py",
 )

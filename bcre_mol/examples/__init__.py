@@ -15,6 +15,11 @@ as it is:
                          species of the larger angles settles near the pouring point.
 ``silo-stratification``  the same silo with angles that favour layers (the model fills it
                          steadily, without layers: see the file).
+``table-pile``      a surface: uniform rain on a square table grows the Hadeler-Kuttler
+                    pyramid.
+``round-table``     a surface: the same rain on a disc-shaped table grows a cone.
+``surface-avalanche``  a surface: a rolling layer released on the flank of a channel turns
+                    down the steepest slope.
 
 The figure examples (and ``open-table``) are comparisons: the file is the first variant and
 :data:`EXAMPLE_VARIANTS` lists the others as dotted-key overrides;
