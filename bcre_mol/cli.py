@@ -35,6 +35,8 @@ import sys
 from importlib.metadata import entry_points
 from pathlib import Path
 
+import numpy as np
+
 from . import examples
 from .config import parse_set_option, slug
 from .configdoc import json_schema
@@ -98,7 +100,7 @@ def cmd_run(args) -> int:
                  checkpoint_every=every, history=_command_line(args), notify=_say)
     except Interrupted as exc:
         what = "the whole result" if exc.complete else "the result so far"
-        _say(f"{exc}: {what} (t <= {float(exc.dataset.t[-1]):.6g}, status "
+        _say(f"{exc}: {what} (t <= {float(exc.dataset['t'].values[-1]):.6g}, status "
              f"'{exc.dataset.attrs['status']}') written to {out}{_noted(exc)}; continue "
              f"with --set \"initial.from='{out}'\"")
         return exc.exit_status
@@ -107,7 +109,7 @@ def cmd_run(args) -> int:
             _say(f"error: the run reached t_end but {exc.note} ({out})")
         else:
             _say(f"integration failed: {exc}; partial result (t <= "
-                 f"{float(exc.dataset.t[-1]):.6g}) written to {out}{_noted(exc)}")
+                 f"{float(exc.dataset['t'].values[-1]):.6g}) written to {out}{_noted(exc)}")
         return 1
     except OutputError as exc:
         _say(f"error: {exc}")
@@ -126,11 +128,12 @@ def cmd_run(args) -> int:
         written.append(str(path))
     if not args.quiet:
         a = ds.attrs
-        print(f"wrote {', '.join(written)}: {int(ds.sizes['t'])} times x "
-              f"{int(ds.sizes['x'])} cells, {a['steps']} steps, {a['rhs_evals']} RHS "
+        cells = " x ".join(str(n) for n in reversed(ds["R"].shape[1:]))  # nx (x ny)
+        print(f"wrote {', '.join(written)}: {ds['t'].size} times x {cells} cells, "
+              f"{a['steps']} steps, {a['rhs_evals']} RHS "
               f"evaluations, {a['jac_evals']} Jacobians ({a['linear_solver']}), "
               f"{a['wall_time_s']:.3g} s, max |mass_error| = "
-              f"{float(abs(ds.mass_error).max()):.3g}")
+              f"{float(np.max(np.abs(ds['mass_error'].values))):.3g}")
     return 0
 
 

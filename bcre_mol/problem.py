@@ -146,9 +146,8 @@ def parameters_of(cfg: Config) -> Parameters:
 
 def build_system(cfg: Config, grid: UniformGrid, *, sources: bool = True,
                  ) -> SemiDiscreteSystem:
-    """The semi-discrete system of ``cfg`` on ``grid``.  A small copy (any grid,
-    ``sources=False``: they add no Jacobian entry) tells the bandwidths and the density
-    of the full system's Jacobian (:mod:`bcre_mol.resources`)."""
+    """The semi-discrete system of ``cfg`` on ``grid`` (``sources=False``: without the
+    sources, which add no Jacobian entry)."""
     params = parameters_of(cfg)
     gR, gS = ghost_cells(cfg, grid.cells)
     b, m, num = cfg.boundary, cfg.model, cfg.numerics
@@ -173,7 +172,9 @@ def build_problem(cfg: Config) -> Problem:
         if source is not None:
             source(t0)
     system.set_reference(S)          # the state holds the change of S from here
-    system.warm_up()
+    # the analytic Jacobian too where the linear solver uses it: loaded before the clock
+    system.warm_up(jacobian=choose_linear_solver(cfg) != "band"
+                   and cfg.solver.jacobian == "analytic")
     return Problem(cfg, grid, params, system, system.pack(R, S), t_out)
 
 

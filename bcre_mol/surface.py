@@ -36,7 +36,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from discretisation import GhostCells, StateLayout, SurfaceGrid
-from discretisation.jit import announce_compilation, mark_compiled
+from discretisation.jit import compile_notice
 from discretisation.reconstruction import LIMITERS_SMOOTH, limiter_index, scheme_index
 from discretisation.sparsity2d import SurfaceJacobianAssembler
 
@@ -181,12 +181,12 @@ class SurfaceSystem:
         return self._sR if name == "R" else self._sS
 
     def warm_up(self) -> None:
-        """Load (or compile, once) the kernels before the clock starts."""
-        announce_compilation()
-        y = np.zeros(self.size)
-        self.diagnostics(y)
-        self.rhs(0.0, y, np.empty(self.size))
-        mark_compiled()
+        """Load (or, the first time this variant runs, compile) the kernels before the
+        clock starts; a compilation says so in one line on stderr."""
+        with compile_notice("the surface kernels"):
+            y = np.zeros(self.size)
+            self.diagnostics(y)
+            self.rhs(0.0, y, np.empty(self.size))
 
     # ------------------------------------------------------------ fields
     def fields(self, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

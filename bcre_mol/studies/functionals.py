@@ -17,8 +17,12 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass
 
+from typing import TYPE_CHECKING
+
 import numpy as np
-import xarray as xr
+
+if TYPE_CHECKING:   # annotations only: the command line's --help imports no xarray
+    import xarray as xr
 
 from ..errors import ConfigError
 
