@@ -74,6 +74,14 @@ def pydantic_models():
             return Union[Annotated[int, PydanticField(ge=2)], Annotated[
                 list[Annotated[float, PydanticField(allow_inf_nan=False)]],
                 PydanticField(min_length=1), AfterValidator(increasing)]]
+        if field.kind == "cells":                 # n cells on a line, [nx, ny] on a surface
+            size = Annotated[int, PydanticField(**limits)]
+            return Annotated[Union[size, Annotated[list[size], PydanticField(
+                min_length=2, max_length=2)]], AfterValidator(
+                    lambda v: tuple(v) if isinstance(v, list) else v)]
+        if field.kind == "table":
+            return Annotated[str, AfterValidator(
+                lambda v, k=dotted: compile_expression(v, key=k, variables=("x", "y")).text)]
         if field.kind == "expression":
             return Annotated[Union[str, int, float], AfterValidator(
                 lambda v, k=dotted, f=field: compile_expression(
@@ -118,11 +126,13 @@ def pydantic_models():
                                for p in cls.PAIRS):
                         object.__setattr__(self, key, field.default)
                         values[key] = field.default
-            # the same rule code as the dataclasses', on plain attributes (no validation)
-            constants = {k: getattr(cls, k) for k in ("DX_RANGE", "DX_RELATIVE", "MAX_ORDERS")
-                         if hasattr(cls, k)}
-            cls.check(SimpleNamespace(**constants, **{k: v for k, v in values.items()
-                                                      if k != "from"}))
+            # the same rule code as the dataclasses', on an instance of the section class
+            # whose fields are set without its validation (its properties and helpers work)
+            plain = object.__new__(cls)
+            for key, value in values.items():
+                object.__setattr__(plain, cls.ATTRIBUTE.get(key, key) if hasattr(
+                    cls, "ATTRIBUTE") else ("restart" if key == "from" else key), value)
+            cls.check(plain)
             return self
 
         return create_model(
