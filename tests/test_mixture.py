@@ -545,3 +545,28 @@ def test_the_command_line_refuses_a_mixture_key_with_one_species(capsys, tmp_pat
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "parameters.repose_11" in err[0] and "species" in err[0]
     assert list(tmp_path.iterdir()) == []                    # nothing started or written
+
+
+@pytest.mark.slow
+def test_sweep_and_converge_run_on_a_mixture(dask_client, tmp_path):
+    """The studies take a mixture like any config: a sweep's members are the ordinary
+    runs (bitwise: same code, same inputs, one thread per worker), with the species'
+    fields; a grid ladder of the silo gives errors that fall with the grid (the
+    finest of three nested grids is the reference, so the coarse error must exceed the
+    middle one: a ladder that did not converge would fail)."""
+    from bcre_mol.studies import converge, member, sweep
+
+    cfg = load_config("silo-segregation").with_overrides(
+        {"grid.cells": 40, "time.t_end": 2.0, "time.outputs": 3})
+    tree = sweep(cfg, {"parameters.active_layer": [0.01, 0.02]}, client=dask_client,
+                 output=tmp_path / "s.nc", progress=False)
+    assert np.all(tree.ds["status"].values == "ok")
+    for layer in (0.01, 0.02):
+        got = member(tree, **{"parameters.active_layer": layer})
+        serial = bcre_mol.simulate(cfg.with_overrides({"parameters.active_layer": layer}))
+        for name in ("R1", "R2", "S1", "S2", "phi"):
+            np.testing.assert_array_equal(got[name].values, serial[name].values)
+    study = converge(cfg, cells=[20, 40, 80], client=dask_client, progress=False)
+    assert list(study["status"].values) == ["ok"] * 3
+    errors = study["error"].sel(field="S", norm="L1").values
+    assert errors[0] > errors[1] > 0.0, errors
