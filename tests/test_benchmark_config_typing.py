@@ -8,13 +8,10 @@ import os
 import tomllib
 
 import pytest
+from pydantic import ValidationError   # a test dependency: the benchmark's other design
 
-pytest.importorskip("pydantic")
-
-from pydantic import ValidationError  # noqa: E402
-
-from bcre_mol.config import FIELDS, ConfigError, load_config  # noqa: E402
-from bcre_mol.examples import example_text, list_examples  # noqa: E402
+from bcre_mol.config import FIELDS, ConfigError, load_config
+from bcre_mol.examples import example_text, list_examples
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 
