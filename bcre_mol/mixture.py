@@ -37,7 +37,7 @@ from .capture import MixtureParameters
 from .kernels import (LEFT_INFLOW, LEFT_PERIODIC, LEFT_WALL, RIGHT_OUTFLOW,
                       RIGHT_PERIODIC, RIGHT_WALL, SLOPE_CENTRAL, SLOPE_UPWIND)
 from .parameters import Parameters
-from .system import GHOSTS, LIMITER_THRESHOLD, POSITIVITY_FLOOR
+from .system import GHOSTS, LIMITER_THRESHOLD, POSITIVITY_FLOOR, CompiledRHS
 from .velocity import VELOCITY_LAWS
 
 FIELDS = ("R1", "R2", "s1", "s2", "phi")
@@ -109,7 +109,7 @@ def _structure(rolling: str, velocity_needs: tuple[str, ...], advection: str, sl
     return used, qout
 
 
-class MixtureSystem:
+class MixtureSystem(CompiledRHS):
     """``dy/dt`` and its Jacobian for a two-species run on one grid (module doc)."""
 
     species = 2
@@ -279,23 +279,6 @@ class MixtureSystem:
         for k, fn in self._dynamic:
             self._view(k)[:] = fn(t)
         self._rhs_k(float(t), y, ydot, self._fw, self._iw)
-
-    def rhs_function(self) -> Callable[[float, np.ndarray, np.ndarray], None]:
-        """:meth:`rhs` as a bare function (the cheapest callback for CVODE)."""
-        if self._dynamic:
-            return self.rhs
-        kernel, fw, iw = self._rhs_k, self._fw, self._iw
-
-        def rhs(t, y, ydot):
-            kernel(t, y, ydot, fw, iw)
-
-        return rhs
-
-    def __call__(self, t, y):
-        y = np.ascontiguousarray(y, dtype=float)
-        out = np.empty_like(y)
-        self.rhs(t, y, out)
-        return out
 
     # ------------------------------------------------------------ jacobian
     @property

@@ -46,7 +46,7 @@ except ImportError:  # pragma: no cover - another xarray: its own writer then
     _NETCDF_LOCKS = None
 
 __all__ = ["atomic_path", "build_dataset", "history_line", "last_state", "open_dataset",
-           "to_netcdf4", "versions", "with_current_names", "write_netcdf"]
+           "netcdf_attr", "to_netcdf4", "versions", "with_current_names", "write_netcdf"]
 
 CONVENTIONS = "CF-1.10"
 
@@ -79,7 +79,7 @@ def _installed_versions() -> tuple[tuple[str, str], ...]:
             ("numpy", np.__version__))
 
 
-def _netcdf_attr(value: Any) -> str | int | float:
+def netcdf_attr(value: Any) -> str | int | float:
     """One attribute value as netCDF can store it: str, int or float."""
     if value is None:
         return ""
@@ -196,7 +196,7 @@ def build_dataset(
                              _attrs("cell edges along the pile (downhill +x)")),
     }
     ds = xr.Dataset(data_vars, coords=coords)
-    ds.attrs = {key: _netcdf_attr(value) for key, value in attrs.items()}
+    ds.attrs = {key: netcdf_attr(value) for key, value in attrs.items()}
     ds.attrs.update(Conventions=CONVENTIONS, **versions())
     return ds
 

@@ -44,7 +44,7 @@ from . import surface_kernels as K
 from .exchange import EXCHANGE_LAWS
 from .parameters import Parameters
 from .rolling import rolling_law
-from .system import LIMITER_THRESHOLD, POSITIVITY_FLOOR
+from .system import LIMITER_THRESHOLD, POSITIVITY_FLOOR, CompiledRHS
 from .velocity import VELOCITY_LAWS
 
 FIELDS = ("R", "s")
@@ -80,7 +80,7 @@ def _blocks(rolling_reach=(1, 2)):
     return blocks
 
 
-class SurfaceSystem:
+class SurfaceSystem(CompiledRHS):
     """``dy/dt`` and its Jacobian for one model variant on one surface (module doc).
 
     ``edges`` maps ``left, right, bottom, top`` to the rolling edge kind (``outflow``,
@@ -229,15 +229,6 @@ class SurfaceSystem:
             self._source_view(name)[:] = np.asarray(fn(t), float).ravel()
         K.surface_rhs(y, ydot, self._fw, self._iw, self._Re, self._Se, self._S_ref,
                       self._on, self._sR, self._sS, self._px, self._py, self._rules)
-
-    def rhs_function(self):
-        return self.rhs
-
-    def __call__(self, t, y):
-        y = np.ascontiguousarray(y, dtype=float)
-        out = np.empty_like(y)
-        self.rhs(t, y, out)
-        return out
 
     # ---------------------------------------------------------- jacobian
     @property

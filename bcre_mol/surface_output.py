@@ -22,7 +22,7 @@ import numpy as np
 import xarray as xr
 
 from .errors import ConfigError
-from .output import CONVENTIONS, open_dataset, versions
+from .output import CONVENTIONS, netcdf_attr, open_dataset, versions
 
 __all__ = ["build_surface_dataset", "last_surface_state", "is_surface_dataset"]
 
@@ -39,18 +39,6 @@ _NAMES = {
 
 def _attrs(long_name: str, **extra: str) -> dict[str, str]:
     return {"units": "1", "long_name": long_name, **extra}
-
-
-def _netcdf(value: Any):
-    if value is None:
-        return ""
-    if isinstance(value, (bool, np.bool_)):
-        return int(value)
-    if isinstance(value, (int, np.integer)):
-        return int(value)
-    if isinstance(value, (float, np.floating)):
-        return float(value)
-    return str(value)
 
 
 def build_surface_dataset(*, x, y, x_edges, y_edges, t, R, S, v_x, v_y, exchange, table,
@@ -114,7 +102,7 @@ def build_surface_dataset(*, x, y, x_edges, y_edges, t, R, S, v_x, v_y, exchange
         "y_edges": ("y_face", np.asarray(y_edges, float), _attrs("cell edges along y")),
     }
     ds = xr.Dataset(data_vars, coords=coords)
-    ds.attrs = {key: _netcdf(value) for key, value in attrs.items()}
+    ds.attrs = {key: netcdf_attr(value) for key, value in attrs.items()}
     ds.attrs.update(Conventions=CONVENTIONS, **versions())
     return ds
 

@@ -184,7 +184,37 @@ def jacobian_shape(structure: JacobianStructure, ghost_R: GhostCells,
     return lower, upper, len(entries) + interior * len(structure.cells)
 
 
-class SemiDiscreteSystem:
+class CompiledRHS:
+    """What every semi-discrete system (a line, a mixture, a surface) offers on top of its
+    ``rhs(t, y, ydot)``: the cheapest callback for CVODE and ``f(t, y)`` as a function.
+
+    A system whose right-hand side is one compiled kernel ``_rhs_k(t, y, ydot, fw, iw)``
+    and whose ``_dynamic`` list of time-dependent sources is empty hands CVODE the bare
+    kernel call; any other system hands its :meth:`rhs`."""
+
+    _dynamic: list = []
+    _rhs_k = None
+
+    def rhs_function(self) -> Callable[[float, np.ndarray, np.ndarray], None]:
+        """:meth:`rhs` as a bare function (the cheapest callback for CVODE)."""
+        if self._dynamic or self._rhs_k is None:
+            return self.rhs
+        kernel, fw, iw = self._rhs_k, self._fw, self._iw
+
+        def rhs(t, y, ydot):
+            kernel(t, y, ydot, fw, iw)
+
+        return rhs
+
+    def __call__(self, t, y):
+        """``f(t, y)`` as a new array (tests, finite differences)."""
+        y = np.ascontiguousarray(y, dtype=float)
+        out = np.empty_like(y)
+        self.rhs(t, y, out)
+        return out
+
+
+class SemiDiscreteSystem(CompiledRHS):
     """``dy/dt`` and its Jacobian for one BCRE variant on one grid (see module doc)."""
 
     def __init__(self, *, grid: UniformGrid, params: Parameters, rolling: str, exchange: str,
@@ -367,23 +397,6 @@ class SemiDiscreteSystem:
         for name, fn in self._dynamic:
             self._source_view(name)[:] = fn(t)
         self._rhs_k(float(t), y, ydot, self._fw, self._iw)
-
-    def rhs_function(self) -> Callable[[float, np.ndarray, np.ndarray], None]:
-        """:meth:`rhs` as a bare function (the cheapest callback for CVODE)."""
-        if self._dynamic:
-            return self.rhs
-        kernel, fw, iw = self._rhs_k, self._fw, self._iw
-
-        def rhs(t, y, ydot):
-            kernel(t, y, ydot, fw, iw)
-
-        return rhs
-
-    def __call__(self, t, y):
-        y = np.ascontiguousarray(y, dtype=float)
-        out = np.empty_like(y)
-        self.rhs(t, y, out)
-        return out
 
     # ------------------------------------------------------------ jacobian
     @property
