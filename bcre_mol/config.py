@@ -737,7 +737,9 @@ class SolverSection(Section):
 
     NAME = "solver"
     MAX_ORDERS = {"bdf": 5, "adams": 12}        # the highest order of each method
-    RULES = ("`solver.max_order` <= 5 with `solver.method = \"bdf\"`, <= 12 with `\"adams\"`.",)
+    RULES = ("`solver.max_order` <= 5 with `solver.method = \"bdf\"`, <= 12 with `\"adams\"`.",
+             "`solver.preconditioner` other than `auto` only with `solver.linear_solver` "
+             "`gmres` or `auto`, and `lines` only on a surface.")
 
     rtol: float = _number(1e-6, "relative tolerance of CVODE", lower=0.0, lower_open=True,
                           upper=1.0, upper_open=True)
@@ -749,6 +751,9 @@ class SolverSection(Section):
                             "sparse and as gmres' preconditioner; fd: difference quotients "
                             "(gmres without preconditioner); band always uses difference "
                             "quotients")
+    preconditioner: str = _choice("auto", ("auto", "lines", "lu"), "what factorises I - gamma "
+                                  "J for gmres: lines (line relaxation, surfaces only), lu "
+                                  "(sparse LU); auto: lines on a surface, lu on a line")
     max_steps: int = _key("int", 1_000_000, "most CVODE steps before the run is stopped as "
                           "failed", lower=1)
     method: str = _choice("bdf", ("bdf", "adams"),
@@ -761,6 +766,10 @@ class SolverSection(Section):
         if self.max_order is not None and self.max_order > top:
             raise ConfigError(f"solver.max_order = {self.max_order}: must be an integer in "
                               f"[1, {top}] for solver.method = '{self.method}'")
+        if self.preconditioner != "auto" and self.linear_solver not in ("gmres", "auto"):
+            raise ConfigError(f"solver.preconditioner = '{self.preconditioner}': only with "
+                              f"solver.linear_solver = 'gmres' or 'auto' (it is "
+                              f"'{self.linear_solver}', which needs no preconditioner)")
 
 
 #: the sections in the order of a written config: ``{name: section class}``
@@ -876,6 +885,10 @@ class Config:
                     if getattr(getattr(self, section), key) is not None:
                         raise ConfigError(f"{section}.{key}: only on a surface (grid.cells = "
                                           f"[nx, ny]); grid.cells is {self.grid.cells}")
+            if self.solver.preconditioner == "lines":
+                raise ConfigError("solver.preconditioner = 'lines': only on a surface "
+                                  "(grid.cells = [nx, ny]); a line's Jacobian is a band, "
+                                  "which 'lu' (or auto) factorises exactly")
             if boundary.left == "outflow":
                 raise ConfigError("boundary.left = 'outflow': on a line the left end is "
                                   "wall, inflow or periodic (outflow at x_min: surfaces only)")

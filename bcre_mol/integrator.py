@@ -108,6 +108,8 @@ class IntegrationResult:
     linear_setups: int = 0
     wall_time_s: float = 0.0
     linear_solver: str = ""
+    preconditioner: str = ""      # the factorisation preconditioning gmres ("" for none)
+    preconditioner_solves: int = 0
     stats: dict = field(default_factory=dict)
     order_caps: tuple = ()        # the BDF order caps used, in order (automatic choice)
     status: str = ""              # derived from ``success`` when not given
@@ -184,6 +186,8 @@ class _Counted:
         self.nrhs = 0
         self.njac = 0
         self.nsetup = 0
+        self.npsolve = 0
+        self.preconditioner = ""
 
     def rhs(self, t, y, ydot):
         self.nrhs += 1
@@ -194,17 +198,38 @@ class _Counted:
         self.jac_fn(t, y, JJ)
 
 
-class _Preconditioner:
-    """``P = I - gamma J`` with the analytic sparse Jacobian, factorised by ``splu``."""
+class SparseLU:
+    """``I - gamma J`` factorised by SuperLU (``splu``, COLAMD ordering): the exact
+    preconditioner of ``gmres``.  Any object with the same ``setup(data, gamma)`` and
+    ``solve(r) -> z`` (e.g. :class:`discretisation.lines.LineRelaxation`) can take its
+    place (:func:`integrate`'s ``preconditioner``); ``name`` says which in the result."""
 
-    def __init__(self, counted: _Counted, pattern: sp.csc_matrix):
+    name = "lu"
+
+    def __init__(self, pattern: sp.spmatrix):
         from scipy.sparse.linalg import splu
         self._splu = splu
-        self.c = counted
-        self.pattern = pattern.tocsc()
-        self.data = np.zeros(self.pattern.nnz)
-        self.eye = sp.identity(pattern.shape[0], format="csc")
+        self.pattern = sp.csc_matrix(pattern)
+        self.eye = sp.identity(self.pattern.shape[0], format="csc")
         self.lu = None
+
+    def setup(self, data: np.ndarray, gamma: float) -> None:
+        J = sp.csc_matrix((data, self.pattern.indices, self.pattern.indptr),
+                          shape=self.pattern.shape)
+        self.lu = self._splu((self.eye - gamma * J).tocsc(), permc_spec="COLAMD")
+
+    def solve(self, r: np.ndarray) -> np.ndarray:
+        return self.lu.solve(r)
+
+
+class _Preconditioner:
+    """CVODE's ``psetup``/``psolve`` over a factorisation of ``I - gamma J``: the
+    analytic Jacobian is evaluated when CVODE asks (``jok`` false) and kept otherwise."""
+
+    def __init__(self, counted: _Counted, nnz: int, factor):
+        self.c = counted
+        self.data = np.zeros(nnz)
+        self.factor = factor
 
     def setup(self, t, y, yp, jok, jnew, gamma):
         if not jok:
@@ -214,23 +239,23 @@ class _Preconditioner:
         else:
             jnew[0] = 0
         self.c.nsetup += 1
-        J = sp.csc_matrix((self.data, self.pattern.indices, self.pattern.indptr),
-                          shape=self.pattern.shape)
-        self.lu = self._splu((self.eye - gamma * J).tocsc(), permc_spec="COLAMD")
+        self.factor.setup(self.data, gamma)
 
     def solve(self, t, y, yp, rvec, zvec, gamma, delta, lr):
-        zvec[:] = self.lu.solve(np.asarray(rvec))
+        self.c.npsolve += 1
+        zvec[:] = self.factor.solve(np.asarray(rvec))
 
 
 def cvode_options(size: int, counted: _Counted, *, linear_solver: str,
                   pattern: sp.spmatrix | None, bandwidth: tuple[int, int] | None,
                   rtol: float, atol: float | np.ndarray, nonnegative, max_steps: int,
-                  method: str, max_order: int | None, **extra) -> dict:
+                  method: str, max_order: int | None, preconditioner=None, **extra) -> dict:
     """The keyword arguments of ``sksundae.cvode.CVODE`` for one run: tolerances, the
     method and its order cap, the constraints and the linear solver (module doc).  With
     ``band`` neither ``jacfn`` nor ``sparsity`` is passed (scikit-sundae would allocate
     an ``N x N`` array); ``gmres`` is preconditioned when ``counted`` has a Jacobian and
-    ``pattern`` is given."""
+    ``pattern`` is given, by ``preconditioner`` (an object with ``setup(data, gamma)``
+    and ``solve(r)``) or else by :class:`SparseLU`."""
     if method not in METHODS:
         raise ValueError(f"unknown method {method!r}; allowed {tuple(METHODS)}")
     opts = dict(method=METHODS[method], rtol=rtol, atol=atol,
@@ -253,7 +278,9 @@ def cvode_options(size: int, counted: _Counted, *, linear_solver: str,
         opts.update(linsolver="gmres", krylov_dim=extra.pop("krylov_dim", 20))
         if counted.jac_fn is not None and pattern is not None:
             from sksundae.cvode import CVODEPrecond
-            pre = _Preconditioner(counted, pattern)
+            factor = preconditioner if preconditioner is not None else SparseLU(pattern)
+            pre = _Preconditioner(counted, pattern.nnz, factor)
+            counted.preconditioner = getattr(factor, "name", type(factor).__name__)
             opts["precond"] = CVODEPrecond(pre.setup, pre.solve, side="left")
     else:
         raise ValueError(f"unknown linear solver {linear_solver!r}; allowed {LINEAR_SOLVERS}")
@@ -337,7 +364,7 @@ def integrate(rhs: Callable, y0: np.ndarray, t_out: np.ndarray, *,
               monitor: Callable[[float, int, Callable[[], IntegrationResult]], bool]
               | None = None, method: str = "bdf", max_order: int | None = None,
               oscillation_rate: Callable[[float, np.ndarray], float] | None = None,
-              **cvode_extra) -> IntegrationResult:
+              preconditioner=None, **cvode_extra) -> IntegrationResult:
     """Integrate ``dy/dt = rhs(t, y)`` from ``t_out[0]`` through every ``t_out``.
 
     ``rhs(t, y, ydot)`` and ``jac(t, y, JJ)`` write in place.  ``nonnegative``
@@ -357,6 +384,10 @@ def integrate(rhs: Callable, y0: np.ndarray, t_out: np.ndarray, *,
     imaginary part of the Jacobian's eigenvalues, ``|v| / dx`` for advection) lets the
     driver choose the cap (:class:`OrderControl`).
 
+    ``preconditioner``: what factorises ``I - gamma J`` for ``gmres`` (``setup(data,
+    gamma)`` with the CSC values of ``jac`` on ``pattern``, ``solve(r) -> z``); default
+    :class:`SparseLU`.
+
     ``jac_evals`` counts the Jacobians the linear solver used: CVODE's own count for
     ``band`` (its difference quotients) and ``sparse``, the analytic evaluations for
     the preconditioner of ``gmres``.
@@ -370,7 +401,7 @@ def integrate(rhs: Callable, y0: np.ndarray, t_out: np.ndarray, *,
     opts = cvode_options(y0.size, counted, linear_solver=linear_solver, pattern=pattern,
                          bandwidth=bandwidth, rtol=rtol, atol=atol, nonnegative=nonnegative,
                          max_steps=max_steps, method=method, max_order=order.cap,
-                         **cvode_extra)
+                         preconditioner=preconditioner, **cvode_extra)
 
     def new_solver(t0: float, y_start: np.ndarray, **extra):
         with warnings.catch_warnings():
@@ -392,7 +423,8 @@ def integrate(rhs: Callable, y0: np.ndarray, t_out: np.ndarray, *,
             t=t, y=y, success=status == "ok", status=status, message=message,
             steps=steps, rhs_evals=counted.nrhs, jac_evals=njac,
             linear_setups=counted.nsetup, wall_time_s=_time.perf_counter() - start,
-            linear_solver=linear_solver, order_caps=tuple(order.caps))
+            linear_solver=linear_solver, preconditioner=counted.preconditioner,
+            preconditioner_solves=counted.npsolve, order_caps=tuple(order.caps))
 
     def stopped() -> str:
         return (f"stopped at t = {out.t_now:.6g} after {steps} steps, before t_end = "

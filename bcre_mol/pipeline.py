@@ -24,6 +24,7 @@ so far), :class:`OutputError` (the result could not be written at all), or
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 import os
 import sys
@@ -41,7 +42,8 @@ from .mixture_problem import is_mixture, mixture_dataset, problem_of
 from .problem import Problem, choose_linear_solver, choose_max_order
 from .resources import check_memory, check_output_path
 from .surface_problem import (build_surface_problem, check_surface_memory, is_surface,
-                              surface_dataset, surface_linear_solver)
+                              surface_dataset, surface_linear_solver,
+                              surface_preconditioner)
 from .runcontrol import (DEFAULT_CHECKPOINT_EVERY, Aborted, ProgressBar, RunControl,
                          exit_status, signal_name)
 
@@ -101,9 +103,12 @@ def solve(problem: Problem, progress: Progress | None = None,
                  if is_surface(problem.config) else
                  choose_linear_solver(problem.config, s.linear_solver))
     band = linsolver == "band"    # the band only: no full-size pattern (memory at 10^6 cells)
-    # a surface's GMRES is preconditioned by its first-order twin (SurfaceSystem)
-    pre = (system.preconditioner_system()
-           if linsolver == "gmres" and is_surface(problem.config) else system)
+    pre, factor = system, None
+    if linsolver == "gmres" and is_surface(problem.config):
+        # preconditioned with the Jacobian of the first-order twin (SurfaceSystem)
+        pre = system.preconditioner_system()
+        if surface_preconditioner(problem.config) == "lines":
+            factor = pre.line_relaxation()
     return integrate(
         system.rhs_function(), problem.y0, problem.t_out,
         jac=pre.jacobian if (s.jacobian == "analytic" and not band) else None,
@@ -112,6 +117,7 @@ def solve(problem: Problem, progress: Progress | None = None,
         rtol=s.rtol, atol=s.atol, nonnegative=system.nonnegative(),
         max_steps=s.max_steps, progress=progress, monitor=monitor, method=s.method,
         max_order=choose_max_order(problem.config), oscillation_rate=system.oscillation_rate,
+        preconditioner=factor,
     )
 
 
@@ -129,6 +135,8 @@ def to_dataset(problem: Problem, result: IntegrationResult, *, method: str = "mo
         "config": cfg.to_toml(),
         "status": result.status, "message": result.message,
         "method": method, "linear_solver": result.linear_solver,
+        "preconditioner": result.preconditioner or "none",
+        "preconditioner_solves": result.preconditioner_solves,
         "steps": result.steps, "rhs_evals": result.rhs_evals, "jac_evals": result.jac_evals,
         "linear_setups": result.linear_setups, "wall_time_s": result.wall_time_s,
         "max_order": ",".join(str(q) for q in result.order_caps),
@@ -174,13 +182,10 @@ def write_result(problem: Problem, result: IntegrationResult, path, *,
         first = exc
     note = (f"only the last state (t = {float(result.t[-1]):.6g}) was kept: writing the "
             f"whole result failed ({one_line(first)})")
-    last = IntegrationResult(
-        t=result.t[-1:], y=result.y[-1:], success=False,
+    last = dataclasses.replace(
+        result, t=result.t[-1:], y=result.y[-1:], success=False,
         status="failed" if result.status == "ok" else result.status,
-        message=f"{result.message}; {note}", steps=result.steps,
-        rhs_evals=result.rhs_evals, jac_evals=result.jac_evals,
-        linear_setups=result.linear_setups, wall_time_s=result.wall_time_s,
-        linear_solver=result.linear_solver, order_caps=result.order_caps)
+        message=f"{result.message}; {note}")
     try:
         ds = to_dataset(problem, last, extra_attrs=extra_attrs, history=history)
         write_netcdf(ds, path)

@@ -37,6 +37,7 @@ import scipy.sparse as sp
 
 from discretisation import GhostCells, StateLayout, SurfaceGrid
 from discretisation.jit import compile_notice
+from discretisation.lines import LineRelaxation
 from discretisation.reconstruction import LIMITERS_SMOOTH, limiter_index, scheme_index
 from discretisation.sparsity2d import SurfaceJacobianAssembler
 
@@ -278,6 +279,15 @@ class SurfaceSystem(CompiledRHS):
                                 "source_S": None})
         twin._S_ref = self._S_ref
         return twin
+
+    def line_relaxation(self) -> LineRelaxation:
+        """The line relaxation of ``I - gamma J`` on this system's Jacobian pattern
+        (:class:`discretisation.lines.LineRelaxation`): the preconditioner of GMRES that
+        ``solver.preconditioner = "lines"`` selects."""
+        asm = self.assembler
+        return LineRelaxation(asm.indptr, asm.indices, nx=self.nx, ny=self.ny,
+                              nfields=len(FIELDS), reach=2 if self.advection == "muscl"
+                              else 1, size=self.size)
 
     def jacobian_matrix(self, t: float, y: np.ndarray) -> sp.csc_matrix:
         a = self.assembler

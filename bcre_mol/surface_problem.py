@@ -24,8 +24,8 @@ from .surface import SurfaceSystem
 from .surface_output import build_surface_dataset, last_surface_state
 
 __all__ = ["is_surface", "surface_grid", "build_surface_system", "build_surface_problem",
-           "surface_linear_solver", "estimate_surface_memory", "check_surface_memory",
-           "surface_dataset", "RIM_VALUE"]
+           "surface_linear_solver", "surface_preconditioner", "estimate_surface_memory",
+           "check_surface_memory", "surface_dataset", "RIM_VALUE"]
 
 #: the static phase off the table (and the value a ``fixed`` table rim holds)
 RIM_VALUE = 0.0
@@ -146,12 +146,17 @@ def build_surface_problem(cfg: Config) -> Problem:
     return Problem(cfg, grid, system.p, system, system.pack(R, S), t_out)
 
 
-#: the linear solver ``auto`` picks on a surface: GMRES preconditioned by the sparse LU of
-#: ``I - gamma J`` (COLAMD ordering).  Measured on the Hadeler-Kuttler pile to t = 20
-#: (benchmarks/README.md, "Surfaces"): 64^2 cells gmres 21.9 s / 326 steps against
-#: SuperLU_MT (sparse) 24.2 s / 364 steps, 128^2 cells 412 s / 433 steps against 482 s /
-#: 546 steps; at 32^2 sparse is ahead (2.75 s against 3.3 s), where both are quick
+#: the linear solver ``auto`` picks on a surface: GMRES (SPGMR) preconditioned by the
+#: line relaxation of ``I - gamma J`` (:func:`surface_preconditioner`); SuperLU_MT
+#: (``sparse``) factorises the whole 2-D Jacobian, whose LU fills in many times its
+#: non-zeros (benchmarks/README.md, "Surfaces")
 AUTO_LINEAR_SOLVER = "gmres"
+#: the preconditioner ``auto`` picks on a surface: the alternating line Gauss-Seidel of
+#: :class:`discretisation.lines.LineRelaxation` on the Jacobian of the first-order twin.
+#: Measured on the Hadeler-Kuttler pile to t = 20 (benchmarks/README.md, "Surfaces"),
+#: against the sparse LU of the same matrix: 64^2 cells 0.92 s against 3.38 s, 128^2
+#: 4.9 s against 48.6 s, with the same steps; it needs ``O(N)`` memory and work
+AUTO_PRECONDITIONER = "lines"
 
 
 def surface_linear_solver(cfg: Config, requested: str | None = None) -> str:
@@ -175,6 +180,12 @@ def surface_linear_solver(cfg: Config, requested: str | None = None) -> str:
 BYTES_PER_CELL = 24_000.0
 #: bytes per cell and output time (the output array, then the Dataset's fields)
 BYTES_PER_CELL_OUTPUT = 2 * 8 + 8 * 8
+
+
+def surface_preconditioner(cfg: Config) -> str:
+    """``solver.preconditioner`` on a surface: ``auto`` is :data:`AUTO_PRECONDITIONER`."""
+    kind = cfg.solver.preconditioner
+    return AUTO_PRECONDITIONER if kind == "auto" else kind
 
 
 def estimate_surface_memory(cfg: Config) -> float:

@@ -43,6 +43,7 @@ KERNEL_SOURCES = (
     "discretisation/ghost.py",
     "discretisation/stencils.py",
     "discretisation/reconstruction.py",
+    "discretisation/lines.py",
     "bcre_mol/parameters.py",
     "bcre_mol/exchange.py",
     "bcre_mol/velocity.py",

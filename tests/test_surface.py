@@ -226,6 +226,34 @@ def test_mass_balance_at_round_off(edges, table):
     assert float(np.abs(ds.mass_error).max()) < 1e-11 * float(ds.mass.max())
 
 
+@pytest.mark.parametrize("edges,table", [
+    (dict(left="outflow", right="outflow", bottom="outflow", top="outflow"), None),
+    (dict(left="periodic", right="periodic", bottom="inflow", top="outflow"), None),
+    (dict(left="wall", right="wall", bottom="wall", top="wall"),
+     "(x - 0.5)**2 + (y - 0.5)**2 < 0.16"),
+])
+def test_line_relaxation_and_sparse_lu_precondition_the_same_run(edges, table):
+    """Only GMRES' preconditioner differs, so both runs meet the same tolerances: the
+    fields agree to ~10 rtol of their size (rtol = 1e-7 here), the steps within a
+    quarter.  The line relaxation is what ``auto`` picks on a surface."""
+    base = load_config(_mass_config(edges, table)).with_overrides(
+        {"solver.rtol": 1e-7, "solver.atol": 1e-10})
+    runs = {kind: simulate(base.with_overrides({"solver.preconditioner": kind}))
+            for kind in ("lines", "lu")}
+    auto = simulate(base)
+    assert auto.attrs["preconditioner"] == "lines"
+    assert runs["lu"].attrs["preconditioner"] == "lu"
+    assert runs["lines"].attrs["preconditioner_solves"] > runs["lines"].attrs["steps"]
+    for name in ("R", "S"):
+        a, b = runs["lines"][name].values, runs["lu"][name].values
+        assert np.abs(a - b).max() <= 1e-6 * max(np.abs(b).max(), 1.0)
+        assert np.array_equal(auto[name].values, a)
+    s1, s2 = runs["lines"].attrs["steps"], runs["lu"].attrs["steps"]
+    assert abs(s1 - s2) <= 0.25 * s2
+    assert float(np.abs(runs["lines"].mass_error).max()) < 1e-11 * float(
+        runs["lines"].mass.max())
+
+
 def test_bcre_rolling_breaks_the_balance_on_a_surface():
     ds = simulate(_mass_config(dict(left="wall", right="wall", bottom="wall", top="wall"),
                                rolling="bcre"))
@@ -279,6 +307,8 @@ def test_hadeler_kuttler_pile_converges_to_the_exact_steady_state():
     ({"model.velocity": "gradient"}, "model.velocity"),
     ({"boundary.bottom": "periodic"}, "boundary.bottom"),
     ({"solver.linear_solver": "band"}, "solver.linear_solver"),
+    ({"solver.linear_solver": "sparse", "solver.preconditioner": "lines"},
+     "solver.preconditioner"),
     ({"grid.cells": [100000, 100000]}, "grid.cells"),
 ])
 def test_bad_surface_input_is_one_line(override, key):
@@ -291,7 +321,7 @@ def test_bad_surface_input_is_one_line(override, key):
 
 def test_surface_keys_are_refused_on_a_line():
     for override in ({"grid.y_min": 0.0}, {"boundary.top": "wall"},
-                     {"grid.table": "x < 1"}):
+                     {"grid.table": "x < 1"}, {"solver.preconditioner": "lines"}):
         with pytest.raises(ConfigError, match="only on a surface"):
             load_config({}).with_overrides(override)
 
