@@ -213,6 +213,10 @@ class SparseLU:
         self.eye = sp.identity(self.pattern.shape[0], format="csc")
         self.lu = None
 
+    @property
+    def nnz(self) -> int:
+        return int(self.pattern.nnz)
+
     def setup(self, data: np.ndarray, gamma: float) -> None:
         J = sp.csc_matrix((data, self.pattern.indices, self.pattern.indptr),
                           shape=self.pattern.shape)
@@ -226,9 +230,9 @@ class _Preconditioner:
     """CVODE's ``psetup``/``psolve`` over a factorisation of ``I - gamma J``: the
     analytic Jacobian is evaluated when CVODE asks (``jok`` false) and kept otherwise."""
 
-    def __init__(self, counted: _Counted, nnz: int, factor):
+    def __init__(self, counted: _Counted, factor):
         self.c = counted
-        self.data = np.zeros(nnz)
+        self.data = np.zeros(factor.nnz)
         self.factor = factor
 
     def setup(self, t, y, yp, jok, jnew, gamma):
@@ -254,8 +258,9 @@ def cvode_options(size: int, counted: _Counted, *, linear_solver: str,
     method and its order cap, the constraints and the linear solver (module doc).  With
     ``band`` neither ``jacfn`` nor ``sparsity`` is passed (scikit-sundae would allocate
     an ``N x N`` array); ``gmres`` is preconditioned when ``counted`` has a Jacobian and
-    ``pattern`` is given, by ``preconditioner`` (an object with ``setup(data, gamma)``
-    and ``solve(r)``) or else by :class:`SparseLU`."""
+    ``pattern`` or ``preconditioner`` is given: by ``preconditioner`` (an object with
+    ``nnz``, ``setup(data, gamma)`` and ``solve(r)``) or else by :class:`SparseLU` of
+    ``pattern``."""
     if method not in METHODS:
         raise ValueError(f"unknown method {method!r}; allowed {tuple(METHODS)}")
     opts = dict(method=METHODS[method], rtol=rtol, atol=atol,
@@ -276,10 +281,10 @@ def cvode_options(size: int, counted: _Counted, *, linear_solver: str,
             opts["jacfn"] = counted.jac
     elif linear_solver == "gmres":
         opts.update(linsolver="gmres", krylov_dim=extra.pop("krylov_dim", 20))
-        if counted.jac_fn is not None and pattern is not None:
+        if counted.jac_fn is not None and (pattern is not None or preconditioner is not None):
             from sksundae.cvode import CVODEPrecond
             factor = preconditioner if preconditioner is not None else SparseLU(pattern)
-            pre = _Preconditioner(counted, pattern.nnz, factor)
+            pre = _Preconditioner(counted, factor)
             counted.preconditioner = getattr(factor, "name", type(factor).__name__)
             opts["precond"] = CVODEPrecond(pre.setup, pre.solve, side="left")
     else:
@@ -384,9 +389,9 @@ def integrate(rhs: Callable, y0: np.ndarray, t_out: np.ndarray, *,
     imaginary part of the Jacobian's eigenvalues, ``|v| / dx`` for advection) lets the
     driver choose the cap (:class:`OrderControl`).
 
-    ``preconditioner``: what factorises ``I - gamma J`` for ``gmres`` (``setup(data,
-    gamma)`` with the CSC values of ``jac`` on ``pattern``, ``solve(r) -> z``); default
-    :class:`SparseLU`.
+    ``preconditioner``: what factorises ``I - gamma J`` for ``gmres`` (``nnz``, the
+    length of ``jac``'s CSC values; ``setup(data, gamma)`` with those values; ``solve(r)
+    -> z``); default :class:`SparseLU` of ``pattern``.
 
     ``jac_evals`` counts the Jacobians the linear solver used: CVODE's own count for
     ``band`` (its difference quotients) and ``sparse``, the analytic evaluations for

@@ -42,7 +42,7 @@ from .mixture_problem import is_mixture, mixture_dataset, problem_of
 from .problem import Problem, choose_linear_solver, choose_max_order
 from .resources import check_memory, check_output_path
 from .surface_problem import (build_surface_problem, check_surface_memory, is_surface,
-                              surface_dataset, surface_linear_solver,
+                              SURFACE_KRYLOV_DIM, surface_dataset, surface_linear_solver,
                               surface_preconditioner)
 from .runcontrol import (DEFAULT_CHECKPOINT_EVERY, Aborted, ProgressBar, RunControl,
                          exit_status, signal_name)
@@ -103,21 +103,22 @@ def solve(problem: Problem, progress: Progress | None = None,
                  if is_surface(problem.config) else
                  choose_linear_solver(problem.config, s.linear_solver))
     band = linsolver == "band"    # the band only: no full-size pattern (memory at 10^6 cells)
-    pre, factor = system, None
+    pre, factor, extra = system, None, {}
     if linsolver == "gmres" and is_surface(problem.config):
         # preconditioned with the Jacobian of the first-order twin (SurfaceSystem)
         pre = system.preconditioner_system()
+        extra["krylov_dim"] = SURFACE_KRYLOV_DIM
         if surface_preconditioner(problem.config) == "lines":
             factor = pre.line_relaxation()
     return integrate(
         system.rhs_function(), problem.y0, problem.t_out,
         jac=pre.jacobian if (s.jacobian == "analytic" and not band) else None,
-        pattern=None if band else pre.assembler.pattern(),
+        pattern=None if band or factor is not None else pre.assembler.pattern(),
         bandwidth=system.bandwidths() if band else None, linear_solver=linsolver,
         rtol=s.rtol, atol=s.atol, nonnegative=system.nonnegative(),
         max_steps=s.max_steps, progress=progress, monitor=monitor, method=s.method,
         max_order=choose_max_order(problem.config), oscillation_rate=system.oscillation_rate,
-        preconditioner=factor,
+        preconditioner=factor, **extra,
     )
 
 

@@ -25,7 +25,7 @@ from .surface_output import build_surface_dataset, last_surface_state
 
 __all__ = ["is_surface", "surface_grid", "build_surface_system", "build_surface_problem",
            "surface_linear_solver", "surface_preconditioner", "estimate_surface_memory",
-           "check_surface_memory", "surface_dataset", "RIM_VALUE"]
+           "check_surface_memory", "surface_dataset", "RIM_VALUE", "SURFACE_KRYLOV_DIM"]
 
 #: the static phase off the table (and the value a ``fixed`` table rim holds)
 RIM_VALUE = 0.0
@@ -157,6 +157,12 @@ AUTO_LINEAR_SOLVER = "gmres"
 #: against the sparse LU of the same matrix: 64^2 cells 0.92 s against 3.38 s, 128^2
 #: 4.9 s against 48.6 s, with the same steps; it needs ``O(N)`` memory and work
 AUTO_PRECONDITIONER = "lines"
+#: the Krylov dimension of GMRES on a surface (SPGMR's ``maxl``; it allocates that many
+#: vectors of the state's size): with the line relaxation a Newton iteration takes one
+#: to three Krylov iterations; on the Hadeler-Kuttler pile (128^2, kappa 0 and 0.05) and
+#: the three surface examples 5 gives the steps and solves of 20, 3 lost steps with
+#: curvature (357 against 247): 8 leaves a margin and saves 12 vectors of 20
+SURFACE_KRYLOV_DIM = 8
 
 
 def surface_linear_solver(cfg: Config, requested: str | None = None) -> str:

@@ -7,7 +7,8 @@ reads).  A cell equation reads a cross of cells, so along a grid line (a row of 
 an *x-line*, or a column, a *y-line*) the part of ``A`` that couples the line to itself
 is a band matrix of half-width ``w = nfields (reach + 1) - 1``.  Its LU factors
 (partial pivoting, LAPACK's ``gbtf2`` in compiled form) cost ``O(w^2)`` per unknown and
-are what :meth:`LineRelaxation.setup` computes for both orientations.
+are what :meth:`LineRelaxation.setup` computes for both orientations; the entries off
+the bands are read from ``J`` itself through an index map made once.
 
 :meth:`LineRelaxation.solve` applies one *alternating symmetric line Gauss-Seidel*
 iteration from zero: x-lines bottom to top, then top to bottom, then y-lines left to
@@ -23,8 +24,8 @@ are taken with their latest values, like the neighbouring lines'.  The scalar st
 come last, by forward substitution.
 
 The matrix is read in the CSC form of :class:`~discretisation.sparsity2d.
-SurfaceJacobianAssembler`: nothing is converted, and the factors take ``2 (3 w + 1)``
-numbers per unknown.
+SurfaceJacobianAssembler`: nothing is converted; the factors take ``2 (3 w + 1)``
+numbers per unknown and the index map two integers per entry off a band.
 """
 from __future__ import annotations
 
@@ -164,11 +165,9 @@ def off_band_fill(indptr, indices, nf, nx, ny, orient, w, ptr, src, cols) -> Non
 
 
 @jit
-def line_setup(indptr, indices, data, gamma, nf, nx, ny, orient, ab, ipiv, src, vals
-               ) -> int:
-    """Fill and factor the band of every line of one orientation of ``I - gamma J`` and
-    the values of the entries off it; returns the first failed line's ``info`` (0 if
-    none)."""
+def line_setup(indptr, indices, data, gamma, nf, nx, ny, orient, ab, ipiv) -> int:
+    """Fill and factor the band of every line of one orientation of ``I - gamma J``;
+    returns the first failed line's ``info`` (0 if none)."""
     ncn = nf * nx * ny
     nl, m, ld = ab.shape
     w = (ld - 1) // 3
@@ -186,8 +185,6 @@ def line_setup(indptr, indices, data, gamma, nf, nx, ny, orient, ab, ipiv, src, 
             lu, iu = _place(u, nf, nx, orient)
             if lu == lv and abs(iu - jv) <= w:
                 ab[lv, jv, kv + iu - jv] -= gamma * data[k]
-    for e in range(src.shape[0]):
-        vals[e] = -gamma * data[src[e]]
     worst = 0
     for line in range(nl):
         info = band_factor(ab[line], ipiv[line])
@@ -197,10 +194,11 @@ def line_setup(indptr, indices, data, gamma, nf, nx, ny, orient, ab, ipiv, src, 
 
 
 @jit
-def line_sweep(nf, nx, orient, forward, ab, ipiv, ptr, cols, vals, r, z, b) -> None:
+def line_sweep(nf, nx, orient, forward, ab, ipiv, ptr, src, cols, data, gamma, r, z, b
+               ) -> None:
     """One Gauss-Seidel sweep over the lines of one orientation, in place on ``z``
     (``forward``: lines in increasing order): each line solved with the latest values
-    of the entries off its band."""
+    of the entries off its band (``-gamma data[src[e]]`` in column ``cols[e]``)."""
     nl, m, ld = ab.shape
     along = m // nf
     for step in range(nl):
@@ -212,7 +210,7 @@ def line_sweep(nf, nx, orient, forward, ab, ipiv, ptr, cols, vals, r, z, b) -> N
                 u = nf * c + a
                 acc = r[u]
                 for e in range(ptr[p], ptr[p + 1]):
-                    acc -= vals[e] * z[cols[e]]
+                    acc += gamma * data[src[e]] * z[cols[e]]
                 b[pos * nf + a] = acc
                 p += 1
         band_solve(ab[line], ipiv[line], b)
@@ -276,7 +274,7 @@ class LineRelaxation:
             src, cols = np.zeros(ptr[-1], itype), np.zeros(ptr[-1], itype)
             off_band_fill(self.indptr, self.indices, self.nf, self.nx, self.ny, orient,
                           w, ptr, src, cols)
-            self.off.append((ptr, src, cols, np.zeros(ptr[-1])))
+            self.off.append((ptr.astype(itype), src, cols))
         k = np.flatnonzero((self.indices >= ncn) & (cols_of < ncn))
         self.scalar = (self.indices[k].astype(np.int64), cols_of[k], k)
         diag = np.full(self.size - ncn, -1, np.int64)
@@ -288,6 +286,11 @@ class LineRelaxation:
         self.gamma = 0.0
 
     @property
+    def nnz(self) -> int:
+        """The non-zeros of the pattern (the length of the ``data`` of :meth:`setup`)."""
+        return int(self.indices.size)
+
+    @property
     def nbytes(self) -> int:
         """Bytes held by the factors and the entries off the bands."""
         arrays = self.ab + self.ipiv + [a for off in self.off for a in off]
@@ -295,14 +298,13 @@ class LineRelaxation:
 
     def setup(self, data: np.ndarray, gamma: float) -> None:
         """Factor the lines of ``I - gamma J`` (``data``: the CSC values of ``J``, kept by
-        reference for the scalar states: do not change them before the next setup)."""
+        reference for the entries off the bands: do not change them before the next
+        setup)."""
         self.data = np.ascontiguousarray(data, float)
         self.gamma = float(gamma)
         for orient in (0, 1):
-            ptr, src, cols, vals = self.off[orient]
             info = line_setup(self.indptr, self.indices, self.data, self.gamma, self.nf,
-                              self.nx, self.ny, orient, self.ab[orient], self.ipiv[orient],
-                              src, vals)
+                              self.nx, self.ny, orient, self.ab[orient], self.ipiv[orient])
             if info:
                 raise ZeroDivisionError(f"line relaxation: a line's band of I - gamma J "
                                         f"is singular (gamma = {gamma:g})")
@@ -315,10 +317,11 @@ class LineRelaxation:
             z = np.empty(self.size)
         z[:] = 0.0
         for orient in (0, 1):
-            ptr, src, cols, vals = self.off[orient]
+            ptr, src, cols = self.off[orient]
             for forward in (True, False):
                 line_sweep(self.nf, self.nx, orient, forward, self.ab[orient],
-                           self.ipiv[orient], ptr, cols, vals, r, z, self._b)
+                           self.ipiv[orient], ptr, src, cols, self.data, self.gamma, r, z,
+                           self._b)
         rows, cols, k = self.scalar
         scalar_rows(self.ncn, rows, cols, k, self.diag, self.data, self.gamma, r, z)
         return z
