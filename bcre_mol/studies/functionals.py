@@ -1,15 +1,20 @@
 """Scalar functionals of an output Dataset at one time, for studies.
 
 Each takes the snapshot at one output time (``ds.isel(t=k)`` or ``ds.sel(t=...)``) and the
-cell width, and returns one number:
+cell measure (:func:`cell_measure`: the width ``dx`` of a line's cells, the area ``dx dy``
+of a surface's), and returns one number.  On a surface the sums and maxima run over the
+cells on the table (``table(y, x)``; the cells off it hold ``R = S = 0`` and are not part
+of the state):
 
 ==================  ===============================================================
-``rolling_mass``    ``sum_i R_i dx``, the mass of the rolling phase
-``static_mass``     ``sum_i S_i dx``
+``rolling_mass``    ``sum_i R_i dx`` (a surface: ``sum R dx dy``), the rolling mass
+``static_mass``     ``sum_i S_i dx`` (a surface: ``sum S dx dy``)
 ``R_max``           ``max_i R_i``
-``R_centroid``      ``sum_i x_i R_i / sum_i R_i``, where the rolling grains are
+``R_centroid``      ``sum_i x_i R_i / sum_i R_i``, where the rolling grains are (a
+                    surface: the ``x`` coordinate of the centre of mass of ``R``)
 ``surface_max``     ``max_i (h_i + r_i)``, the top of the free surface
-``outflow``         cumulative mass out through the right face (``outflow(t)``)
+``outflow``         cumulative mass out through the right face (a surface: over every
+                    edge and the table's rim) (``outflow(t)``)
 ==================  ===============================================================
 """
 from __future__ import annotations
@@ -27,38 +32,72 @@ if TYPE_CHECKING:   # annotations only: the command line's --help imports no xar
 from ..errors import ConfigError
 
 __all__ = ["FUNCTIONALS", "DEFAULT_FUNCTIONALS", "Functionals", "cell_width",
-           "check_functionals"]
+           "cell_sizes", "cell_measure", "table_of", "check_functionals"]
 
 
 def cell_width(ds: xr.Dataset) -> float:
-    """The (uniform) cell width of an output Dataset."""
+    """The (uniform) cell width ``dx`` of an output Dataset."""
     edges = np.asarray(ds["x_edges"].values, float)
     return float(edges[1] - edges[0])
 
 
-def _rolling_mass(snap, dx):
-    return float(np.sum(snap["R"].values) * dx)
+def cell_sizes(ds: xr.Dataset) -> tuple[float, ...]:
+    """``(dx,)`` of a line's Dataset, ``(dx, dy)`` of a surface's (edges ``y_edges``)."""
+    if "y_edges" not in ds.variables:
+        return (cell_width(ds),)
+    edges = np.asarray(ds["y_edges"].values, float)
+    return cell_width(ds), float(edges[1] - edges[0])
 
 
-def _static_mass(snap, dx):
-    return float(np.sum(snap["S"].values) * dx)
+def cell_measure(ds: xr.Dataset) -> float:
+    """The width ``dx`` of a line's cells, the area ``dx dy`` of a surface's."""
+    return float(np.prod(cell_sizes(ds)))
 
 
-def _r_max(snap, dx):
-    return float(np.max(snap["R"].values))
+def table_of(ds: xr.Dataset) -> np.ndarray | None:
+    """The cells on the table of a surface's Dataset (booleans ``(ny, nx)``); ``None`` on
+    a line (every cell counts)."""
+    if "table" not in ds.variables:
+        return None
+    return np.asarray(ds["table"].values) != 0
 
 
-def _r_centroid(snap, dx):
+def _cells(snap, name: str) -> np.ndarray:
+    """The values of a field in the cells that count: every cell of a line, the cells on
+    the table of a surface (flattened)."""
+    u = np.asarray(snap[name].values, float)
+    on = table_of(snap)
+    return u if on is None else u[on]
+
+
+def _rolling_mass(snap, measure):
+    return float(np.sum(_cells(snap, "R")) * measure)
+
+
+def _static_mass(snap, measure):
+    return float(np.sum(_cells(snap, "S")) * measure)
+
+
+def _r_max(snap, measure):
+    return float(np.max(_cells(snap, "R")))
+
+
+def _r_centroid(snap, measure):
     R = np.asarray(snap["R"].values, float)
+    x = np.broadcast_to(np.asarray(snap["x"].values, float), R.shape)
+    on = table_of(snap)
+    if on is not None:
+        R, x = R[on], x[on]
     total = float(np.sum(R))
-    return float(np.sum(np.asarray(snap["x"].values) * R) / total) if total > 0 else np.nan
+    return float(np.sum(x * R) / total) if total > 0 else np.nan
 
 
-def _surface_max(snap, dx):
-    return float(np.max(snap["h"].values + snap["r"].values))
+def _surface_max(snap, measure):
+    # the rolling height r is stored as rolling_height (CF names ignore case: not r)
+    return float(np.max(_cells(snap, "h") + _cells(snap, "rolling_height")))
 
 
-def _outflow(snap, dx):
+def _outflow(snap, measure):
     return float(snap["outflow"].values)
 
 
@@ -88,5 +127,5 @@ class Functionals:
 
     def __call__(self, ds: xr.Dataset) -> dict[str, float]:
         snap = ds.isel(t=-1) if self.time is None else ds.sel(t=self.time, method="nearest")
-        dx = cell_width(ds)
-        return {name: FUNCTIONALS[name](snap, dx) for name in self.names}
+        measure = cell_measure(ds)
+        return {name: FUNCTIONALS[name](snap, measure) for name in self.names}
