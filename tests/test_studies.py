@@ -10,9 +10,18 @@ import xarray as xr
 
 import bcre_mol
 from bcre_mol.cli import main
+from bcre_mol.config import load_config
 from bcre_mol.errors import ConfigError
 from bcre_mol.studies import converge, member, parse_vary, plan_sweep, read_sweep, sweep
-from bcre_mol.studies.convergence import error_norms, observed_orders, restrict, richardson
+from bcre_mol.studies.convergence import (
+    compare_cells,
+    error_norms,
+    format_table,
+    observed_orders,
+    restrict,
+    richardson,
+)
+from bcre_mol.studies.functionals import FUNCTIONALS, cell_measure
 from bcre_mol.studies.engine import Outcome
 from bcre_mol.studies.sweeps import _tree, split_values, write_sweep
 
@@ -311,6 +320,225 @@ def test_tolerance_ladder(dask_client):
     assert np.all(np.diff(ds.steps.values) > 0)    # tighter tolerance, more steps
 
 
+# ------------------------------------------------------------ convergence on surfaces
+#: a smooth, genuinely 2-D periodic surface of one wavelength along x and y (the rolling
+#: layer advected by (v, v_y), the thermodynamic exchange: no |grad S| kink), on a
+#: rectangle of aspect ratio 1/2: the ladder 8,16,32,64 runs [8, 4] ... [64, 32] cells,
+#: 0.2 s for all four grids
+SMOOTH_SURFACE = {
+    "title": "smooth surface",
+    "grid": {"x_max": 1.0, "y_min": 0.0, "y_max": 0.5, "cells": [16, 8]},
+    "model": {"exchange": "thermodynamic", "velocity": "constant"},
+    "parameters": {"kappa": 0.0, "v": 0.7, "v_y": 0.3},
+    "boundary": {e: "periodic" for e in ("left", "right", "bottom", "top")},
+    "initial": {"R": "1 + 0.3 * sin(2 * pi * x) * (1 + 0.3 * cos(4 * pi * y))",
+                "S": "0.2 * cos(2 * pi * x)"},
+    "time": {"t_end": 0.2, "outputs": 2},
+    "numerics": {"slope": "central"},
+    "solver": {"rtol": 1e-9, "atol": 1e-11},
+}
+
+
+def _bilinear(x, y):
+    return 0.3 + 1.7 * x - 0.9 * y + 2.3 * x * y
+
+
+def test_restrict_of_a_surface_averages_blocks():
+    """The cell averages of a bilinear function are its values at the cell centres, so
+    restricting the fine averages must give the coarse ones exactly (1e-14: a sum of 4 or
+    16 values of size ~3)."""
+    for factor in (2, 4):
+        ny, nx = 3 * factor, 5 * factor                 # not square: the axes differ
+        xf, yf = (np.arange(nx) + 0.5) / nx, (np.arange(ny) + 0.5) * 0.6 / ny
+        xc, yc = (np.arange(5) + 0.5) / 5, (np.arange(3) + 0.5) * 0.6 / 3
+        fine = _bilinear(*np.meshgrid(xf, yf))
+        coarse = restrict(fine, factor)
+        assert coarse.shape == (3, 5)
+        np.testing.assert_allclose(coarse, _bilinear(*np.meshgrid(xc, yc)), rtol=0,
+                                   atol=1e-14)
+    with pytest.raises(ValueError, match="restrict"):
+        restrict(np.zeros((4, 6)), 4)                   # 6 is not a multiple of 4
+
+
+def test_restrict_of_a_table_averages_only_the_cells_on_it():
+    """Fine cells off the table never enter a mean (they are filled with 1e9 here); a
+    coarse block with none on the table is NaN; the means are those of the cells on the
+    table (exact: 1e-14)."""
+    u = np.arange(24.0).reshape(4, 6)
+    on = np.ones((4, 6), bool)
+    on[0, 0] = False                    # one cell off in the first block
+    on[2:, 4:] = False                  # the whole last block off
+    got = restrict(np.where(on, u, 1e9), 2, on)
+    want = np.array([[(1 + 6 + 7) / 3, (2 + 3 + 8 + 9) / 4, (4 + 5 + 10 + 11) / 4],
+                     [(12 + 13 + 18 + 19) / 4, (14 + 15 + 20 + 21) / 4, np.nan]])
+    np.testing.assert_allclose(got, want, rtol=0, atol=1e-14)
+
+
+def test_error_norms_of_a_surface():
+    """L1 = sum |e| dx dy, L2 = sqrt(sum e^2 dx dy), Linf = max |e| over the cells that
+    count; the others (NaN, huge) are left out.  Exact sums of 24 equal terms: approx's
+    default relative 1e-6 is far above their round-off."""
+    e = np.full((4, 6), -0.5)
+    L1, L2, Linf = error_norms(e, 0.25, 0.125)
+    area = 24 * 0.25 * 0.125                            # the rectangle's area, 0.75
+    assert L1 == pytest.approx(0.5 * area) and Linf == pytest.approx(0.5)
+    assert L2 == pytest.approx(0.5 * math.sqrt(area))
+    on = np.zeros((4, 6), bool)
+    on[1:3, 2:5] = True                                 # 6 cells count
+    e = np.where(on, e, np.nan)
+    e[0, 0] = 1e9
+    assert error_norms(e, 0.25, 0.125, on=on) == pytest.approx(
+        (0.5 * 6 * 0.25 * 0.125, 0.5 * math.sqrt(6 * 0.25 * 0.125), 0.5))
+    with pytest.raises(ValueError, match="dy"):
+        error_norms(np.ones((4, 6)), 0.25)              # a surface's field needs dy
+    with pytest.raises(ValueError, match="no dy"):
+        error_norms(np.ones(6), 0.25, 0.125)
+
+
+def _snapshot(field, table, width=1.0, height=0.5):
+    ny, nx = field.shape
+    return xr.Dataset({"R": (("y", "x"), field), "table": (("y", "x"), table.astype(np.int8))},
+                      coords={"x": (np.arange(nx) + 0.5) * width / nx,
+                              "y": (np.arange(ny) + 0.5) * height / ny,
+                              "x_edges": ("x_face", np.linspace(0, width, nx + 1)),
+                              "y_edges": ("y_face", np.linspace(0, height, ny + 1))})
+
+
+def test_compare_cells_on_shaped_tables():
+    """A coarse cell counts when it is on its own table and holds at least one fine cell
+    on the fine table; its fine value is the mean of those.  Fine cells off the fine table
+    (1e9 here) and coarse cells off the coarse table (-1e9) must not enter the norms: the
+    expected error is computed cell by cell (exact to 1e-14 relative)."""
+    coarse_on = np.array([[1, 1, 0], [1, 1, 1]], bool)
+    fine_on = np.kron(coarse_on, np.ones((2, 2), bool))
+    fine_on[0, 0] = False                    # a rim cell the fine table lost
+    fine_on[2:, 4:] = False                  # a coarse cell with no fine cell on the table
+    fine = np.where(fine_on, 1.0 + np.arange(24.0).reshape(4, 6) / 10, 1e9)
+    coarse = np.where(coarse_on, 2.0, -1e9)
+    got = compare_cells(_snapshot(coarse, coarse_on), _snapshot(fine, fine_on), "R")
+    means = restrict(np.where(fine_on, fine, 0), 2, fine_on)
+    counted = [(0, 0), (0, 1), (1, 0), (1, 1)]          # (1, 2): no fine cell on the table
+    e = np.array([2.0 - means[j, i] for j, i in counted])
+    area = (1.0 / 3) * (0.5 / 2)
+    want = (np.abs(e).sum() * area, math.sqrt((e * e).sum() * area), np.abs(e).max())
+    assert got == pytest.approx(want, rel=1e-14)
+    assert means[0, 0] == pytest.approx((1.1 + 1.6 + 1.7) / 3, rel=1e-14)
+
+
+def test_functionals_of_a_surface_run_over_the_table():
+    """The functionals' 2-D forms on a shaped table (rain on the strip |x - 0.5| < 0.375 of
+    the unit square, 6 of 8 columns): rolling_mass + static_mass is the Dataset's own mass
+    (sum over the table of R + S, dx dy), to round-off (1e-12 relative); table, rain and
+    stencils are mirror-symmetric about x = 0.5, so R_centroid is 0.5 up to rounding
+    (1e-12; measured 6e-17); R_max, surface_max are the maxima on the table."""
+    cfg = load_config("table-pile").with_overrides({
+        "grid.cells": [8, 8], "grid.table": "(x - 0.5)**2 < 0.140625", "time.t_end": 0.3,
+        "time.outputs": 2})
+    snap = bcre_mol.simulate(cfg).isel(t=-1)
+    measure = cell_measure(snap)
+    assert measure == pytest.approx(1 / 64, rel=1e-14)
+    f = {name: FUNCTIONALS[name](snap, measure) for name in FUNCTIONALS}
+    assert f["rolling_mass"] + f["static_mass"] == pytest.approx(float(snap.mass), rel=1e-12)
+    assert f["rolling_mass"] > 0 and f["static_mass"] > 0
+    assert f["R_centroid"] == pytest.approx(0.5, abs=1e-12)
+    assert 0 < np.count_nonzero(snap.table.values) < 64
+    on = snap.table.values == 1
+    assert f["R_max"] == float(snap.R.values[on].max())
+    assert f["surface_max"] == float((snap.h + snap.rolling_height).values[on].max())
+    assert f["outflow"] == float(snap.outflow)
+
+
+@pytest.mark.parametrize("cfg,cells,needle", [
+    # aspect ratio 2/3: 8 cells along x would need 5.33 along y
+    ({"grid": {"cells": [48, 32]}}, [6, 12, 24], None),
+    ({"grid": {"cells": [48, 32]}}, [8, 16, 32], "multiple of 3"),
+    ({"grid": {"cells": [48, 32]}}, [6, 12, 30], "nested"),
+    ({"grid": {"cells": [48, 24]}}, [4, 8, 16], "at least 3 cells along y"),
+])
+def test_surface_ladders_are_checked_before_anything_runs(cfg, cells, needle, monkeypatch):
+    """A surface's ladder keeps the aspect ratio of grid.cells: each grid's cells along y
+    must be an integer (nested in both directions follows from nesting along x)."""
+    from bcre_mol.studies import convergence
+    base = load_config("table-pile").with_overrides({"grid.cells": cfg["grid"]["cells"]})
+
+    def stop(*args, **kwargs):
+        stop.vary = args[1]
+        raise RuntimeError("planned")
+    monkeypatch.setattr(convergence, "sweep", stop)
+    if needle is None:
+        with pytest.raises(RuntimeError, match="planned"):
+            converge(base, cells=cells)
+        assert stop.vary == {"grid.cells": [[6, 4], [12, 8], [24, 16]]}
+    else:
+        with pytest.raises(ConfigError, match=needle) as info:
+            converge(base, cells=cells)
+        assert str(info.value).startswith("--cells") and "\n" not in str(info.value)
+
+
+def test_fields_of_the_other_kind_of_grid_are_refused():
+    with pytest.raises(ConfigError, match="--fields v: a field of a line only"):
+        converge("table-pile", cells=[8, 16, 32], fields=["R", "v"])
+    with pytest.raises(ConfigError, match="--fields v_x: a field of a surface only"):
+        converge(SMOOTH, cells=[25, 50, 100], fields=["v_x"])
+
+
+@pytest.fixture(scope="module")
+def surface_ladders(dask_client):
+    return {adv: converge(SMOOTH_SURFACE | {"numerics": {"slope": "central",
+                                                          "advection": adv}},
+                          cells=[8, 16, 32, 64], fields=["R", "S", "r", "v_x"],
+                          client=dask_client, progress=False)
+            for adv in ("upwind1", "muscl")}
+
+
+@pytest.mark.slow
+def test_converge_on_a_surface_orders(surface_ladders):
+    """Grids [8, 4] ... [64, 32] of the smooth surface, compared at t = 0.2.
+
+    Measured: upwind1, R: order against the finest in L1 1.00 (16 cells) and 1.48 (32:
+    biased up, by log2(3/2) = 0.58 for order 1), successive-difference orders in L2 0.67
+    (16) and 0.82 (32), rising towards 1 (the second-order part of upwind's error is not
+    negligible on 8-32 cells per wavelength); muscl, R: 1.96 (L1), 2.15 and 1.86 (L2);
+    S, muscl: 1.94, 1.82 and 1.91.  The bands [0.6, 1.3] (upwind1) and [1.6, 2.5] (muscl)
+    keep the two schemes apart; an error measured as on a line (no dy: L1 orders one
+    lower) or a wrong block average (errors that do not shrink) fails them.
+    """
+    up, mu = surface_ladders["upwind1"], surface_ladders["muscl"]
+    for ds in (up, mu):
+        assert list(ds.cells.values) == [8, 16, 32, 64]
+        assert list(ds.attrs["cells_y"]) == [4, 8, 16, 32] and np.all(ds.status == "ok")
+        assert np.all(np.isnan(ds.error.values[..., -1]))
+        for f in ("R", "S"):
+            e = ds.error.sel(field=f, norm="L1").values[:-1]
+            assert np.all(np.diff(e) < 0), (f, e)
+        # r = R / rho_r (rho_r = 1): the same errors as R; v_x is constant: no error
+        np.testing.assert_allclose(ds.error.sel(field="r").values,
+                                   ds.error.sel(field="R").values, rtol=1e-12)
+        assert np.all(ds.error.sel(field="v_x").values[..., :-1] < 1e-13)
+        assert np.all(np.isnan(ds.order.sel(field="v_x").values))      # round-off
+    q = up.order.sel(field="R", norm="L1").values[1]
+    assert 0.8 <= q <= 1.3, q
+    p = up.order_difference.sel(field="R", norm="L2").values[1:3]
+    assert np.all((0.6 <= p) & (p <= 1.2)) and p[1] > p[0], p
+    for f in ("R", "S"):
+        q = mu.order.sel(field=f, norm="L1").values[1]
+        assert 1.7 <= q <= 2.5, (f, q)
+        p = mu.order_difference.sel(field=f, norm="L2").values[1:3]
+        assert np.all((1.6 <= p) & (p <= 2.5)), (f, p)
+    # functionals: the thermodynamic exchange is pointwise and the periodic flux sums to
+    # zero, so the rolling mass is the same on every grid (the cell sums of a trigonometric
+    # polynomial's samples are exact) up to the solver's tolerance (rtol 1e-9: 1e-9
+    # relative); differences that do not shrink give no Richardson value.  Measured
+    # Richardson orders: R_centroid 2.33 (muscl), R_max 0.94 (upwind1)
+    for ds in (up, mu):
+        m = ds.value.sel(functional="rolling_mass").values
+        assert np.ptp(m) < 1e-9 * m[-1] and np.isnan(ds.richardson.sel(
+            functional="rolling_mass").item())
+    assert 1.8 <= mu.richardson_order.sel(functional="R_centroid").item() <= 2.8
+    assert 0.7 <= up.richardson_order.sel(functional="R_max").item() <= 1.3
+    assert "64x32" in format_table(mu) and "8x4" in format_table(mu)
+
+
 # ---------------------------------------------------------------------- the CLI
 def _files(folder):
     return sorted(p.name for p in folder.iterdir())
@@ -354,6 +582,33 @@ def test_cli_converge(dask_client, tmp_path, capsys):
         field="R", norm="L2").values[1] > 0
 
 
+@pytest.mark.slow
+def test_cli_converge_on_a_surface(dask_client, tmp_path, capsys):
+    """A surface ladder on a shaped table writes the same files, table and CSV as a line's
+    (the rain pile on the table x < 0.75: the table's edge lies on cell edges of every
+    grid, so the tables nest)."""
+    outdir = tmp_path / "conv"
+    code = main(["converge", "table-pile", "--set", "grid.cells=[8, 8]",
+                 "--set", 'grid.table="x < 0.75"', "--set", "time.t_end=0.5",
+                 "--set", "time.outputs=2", "--cells", "8,16,32",
+                 "--functionals", "rolling_mass,static_mass,outflow",
+                 "-o", str(outdir), "--scheduler", dask_client.scheduler.address])
+    io = capsys.readouterr()
+    assert code == 0, io.err
+    assert "against 32 x 32 cells" in io.out and "   16x16 " in io.out
+    assert _files(outdir) == ["convergence.csv", "convergence.nc", "convergence.png"]
+    rows = (outdir / "convergence.csv").read_text().splitlines()
+    assert rows[0].startswith("cells,dx,field,norm,error,order")
+    assert len(rows) == 1 + 3 * 2 * 3                 # 3 grids x 2 fields x 3 norms
+    ds = xr.load_dataset(outdir / "convergence.nc")
+    assert list(ds.cells.values) == [8, 16, 32] and list(ds.attrs["cells_y"]) == [8, 16, 32]
+    assert ds.attrs["grid"] == "surface"
+    e = ds.error.sel(field="R", norm="L2").values
+    assert e[0] > e[1] > 0
+    # measured: errors against the finest fall by 1.8x (R) and 1.5x (S) from 8 to 16
+    assert ds.order.sel(field="S", norm="L1").values[1] > 0.3
+
+
 @pytest.fixture
 def no_cluster(monkeypatch):
     """Records any attempt to start a LocalCluster (a bad argument must start nothing)."""
@@ -385,6 +640,9 @@ def no_cluster(monkeypatch):
     (["converge", "--cells", "100,200,400", "--fields", "R,Q"], "--fields"),
     (["converge", "--rtol", "1e-4,1e-5,1e-6", "--cells", "100,200,400"], "not both"),
     (["converge"], "--cells"),
+    (["converge", "surface-avalanche", "--cells", "9,18,36"], "multiple of 2"),
+    (["converge", "table-pile", "--cells", "8,16,30"], "nested"),
+    (["converge", "table-pile", "--cells", "8,16,32", "--fields", "R,v"], "--fields v"),
     pytest.param(["converge", "--cells", "100,200,400", "--scheduler", "tcp://127.0.0.1:9"],
                  "--scheduler", marks=pytest.mark.slow),                      # a 2 s connect
 ])

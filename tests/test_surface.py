@@ -37,7 +37,7 @@ from bcre_mol.cli import main
 from bcre_mol.output import write_netcdf
 from bcre_mol.pipeline import IntegrationError, run
 from bcre_mol.plotting import animate_dataset, plot_dataset
-from bcre_mol.studies import converge, member, sweep
+from bcre_mol.studies import member, sweep
 from bcre_mol.config import ConfigError, load_config
 from bcre_mol.parameters import Parameters
 from bcre_mol.problem import build_system, grid_of
@@ -408,10 +408,3 @@ def test_plot_and_animate_a_surface(tmp_path):
 def _written(ds, folder):
     return write_netcdf(ds, folder / "s.nc")
 
-
-def test_a_grid_ladder_of_a_surface_is_refused_in_one_line():
-    """converge --cells does not nest surfaces yet: refused up front (exit 2), before
-    any cluster starts."""
-    with pytest.raises(ConfigError, match="converge --cells: a grid ladder of a surface"):
-        converge("table-pile", cells=[8, 16])
-    assert main(["converge", "table-pile", "--cells", "8,16"]) == 2

@@ -2,6 +2,8 @@
 
 ``bcre-mol sweep [CONFIG] --vary KEY=V1,V2,... [--vary ...] [--zip] [-o OUT.nc] [--resume]``
 ``bcre-mol converge [CONFIG] --cells 100,200,400,800 | --rtol 1e-4,1e-6,1e-8 [-o DIR]``
+(on a surface ``--cells`` counts the cells along x; each grid keeps the config's aspect
+ratio, ``grid.cells = [N, N ny / nx]``)
 
 Both take ``--workers N`` (a local cluster of N worker processes, default the number
 of cores) or ``--scheduler tcp://host:port`` (an existing cluster), ``--set KEY=VALUE``
@@ -218,12 +220,14 @@ def register(subparsers) -> None:
     add_study_options(c)
     c.add_argument("--cells", metavar="N1,N2,...",
                    help="grid ladder, each a multiple of the one before, e.g. "
-                        "100,200,400,800")
+                        "100,200,400,800; on a surface the cells along x, each grid "
+                        "keeping the config's aspect ratio ([N, N ny/nx] cells)")
     c.add_argument("--rtol", metavar="R1,R2,...",
                    help="tolerance ladder on the config's grid, e.g. 1e-4,1e-6,1e-8 "
                         "(atol scaled alike)")
     c.add_argument("--fields", default="R,S", metavar="R,S",
-                   help="fields whose errors are measured (R, S, h, r, v, exchange)")
+                   help="fields whose errors are measured (R, S, h, r, v, exchange; "
+                        "a surface: v_x, v_y in place of v)")
     c.add_argument("--functionals", default=",".join(DEFAULT_FUNCTIONALS),
                    metavar="F1,F2", help="functionals to extrapolate: "
                                          + ", ".join(FUNCTIONALS))

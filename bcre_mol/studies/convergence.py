@@ -22,7 +22,22 @@ is kept); errors are against the tightest tolerance, ``order`` is the slope
 ``d log(error) / d log(rtol)``.
 
 Norms of a cell field ``e`` on cells of width ``dx``: ``L1 = sum |e| dx``,
-``L2 = sqrt(sum e^2 dx)``, ``Linf = max |e|``.
+``L2 = sqrt(sum e^2 dx)``, ``Linf = max |e|``; on a surface's cells ``dx x dy``:
+``L1 = sum |e| dx dy``, ``L2 = sqrt(sum e^2 dx dy)``, ``Linf = max |e|``, over the cells on
+the table.
+
+Surfaces (``grid.cells = [nx, ny]``).  The ladder gives the cells along ``x``; each grid
+keeps the config's aspect ratio, ``cells = [n_k, n_k ny / nx]`` (``--cells 16,32,64`` of
+a ``[48, 24]`` config runs ``[16, 8]``, ``[32, 16]``, ``[64, 32]``), so the grids are
+refined by the same factor along ``x`` and ``y`` and ``A`` averages blocks of ``f x f``
+fine cells; every ``n_k ny / nx`` must be an integer (at least 3).  ``dx`` (the ``h``
+of the orders) is the width along ``x``.  With a shaped table (``grid.table``) each grid
+has its own table (the cells whose centres the expression holds at): a coarse cell counts
+when it is on its own table, its fine value is the mean of the fine cells inside it that
+are on the fine table (fine cells off the table never enter it), and a coarse cell with
+no such fine cell is left out.  Where the table's edge cuts through cells the tables of
+two grids differ along the rim, and the errors there are those of the geometry (first
+order in ``dx``); a rim that lies on the coarsest grid's cell edges nests exactly.
 """
 from __future__ import annotations
 
@@ -30,6 +45,7 @@ import csv
 import math
 import pathlib
 from collections.abc import Sequence
+from fractions import Fraction
 
 import numpy as np
 import xarray as xr
@@ -39,31 +55,73 @@ from ..errors import ConfigError
 from ..output import atomic_path, last_state, write_netcdf
 from ..plotting import new_figure, save_figure
 from ..problem import output_times
-from .functionals import DEFAULT_FUNCTIONALS, FUNCTIONALS, cell_width, check_functionals
+from .functionals import (
+    DEFAULT_FUNCTIONALS,
+    FUNCTIONALS,
+    cell_measure,
+    cell_sizes,
+    check_functionals,
+    table_of,
+)
 from .sweeps import member, sweep
 
-__all__ = ["converge", "error_norms", "restrict", "observed_orders", "richardson",
-           "format_table", "write_outputs", "plot_convergence", "FIELDS", "NORMS"]
+__all__ = ["converge", "error_norms", "restrict", "compare_cells", "observed_orders",
+           "richardson", "format_table", "write_outputs", "plot_convergence", "FIELDS",
+           "NORMS"]
 
-FIELDS = ("R", "S", "h", "r", "v", "exchange")
+FIELDS = ("R", "S", "h", "r", "v", "v_x", "v_y", "exchange")
+#: a field of ``--fields`` -> its variable in the output Dataset (the rolling height ``r``
+#: is stored as ``rolling_height``: CF names ignore case)
+VARIABLES = {"r": "rolling_height"}
+#: the fields of one kind of grid only
+LINE_FIELDS = ("v",)
+SURFACE_FIELDS = ("v_x", "v_y")
 NORMS = ("L1", "L2", "Linf")
 #: errors at or below this fraction of the field's size are round-off: no order
 ROUND_OFF = 1e-13
 
 
 # ------------------------------------------------------------------------ measures
-def error_norms(e: np.ndarray, dx: float) -> tuple[float, float, float]:
-    """``(L1, L2, Linf)`` of a cell field ``e`` on cells of width ``dx``."""
+def error_norms(e: np.ndarray, dx: float, dy: float | None = None,
+                on: np.ndarray | None = None) -> tuple[float, float, float]:
+    """``(L1, L2, Linf)`` of a cell field ``e``: on a line's cells of width ``dx``, or
+    (``dy`` given, ``e`` of shape ``(ny, nx)``) on a surface's cells of area ``dx dy``.
+    ``on``: booleans of ``e``'s shape, the cells that count (a table; the others, whatever
+    they hold, are left out)."""
     e = np.asarray(e, float)
+    if (e.ndim == 2) != (dy is not None):
+        raise ValueError(f"error_norms: a field of shape {e.shape} needs "
+                         + ("dy (a surface's cells)" if e.ndim == 2 else "no dy (a line)"))
+    if on is not None:
+        e = e[np.broadcast_to(np.asarray(on, bool), e.shape)]
+    measure = dx if dy is None else dx * dy
     a = np.abs(e)
-    return float(a.sum() * dx), float(np.sqrt((e * e).sum() * dx)), float(a.max(initial=0.0))
+    return (float(a.sum() * measure), float(np.sqrt((e * e).sum() * measure)),
+            float(a.max(initial=0.0)))
 
 
-def restrict(u: np.ndarray, factor: int) -> np.ndarray:
-    """Averages of ``factor`` consecutive cells: fine cell averages onto a nested coarse
-    grid (``len(u)`` a multiple of ``factor``)."""
+def restrict(u: np.ndarray, factor: int, on: np.ndarray | None = None) -> np.ndarray:
+    """Fine cell averages onto a nested coarse grid: the means of ``factor`` consecutive
+    cells of a line (``u`` of length a multiple of ``factor``), or of blocks of ``factor x
+    factor`` cells of a surface (``u`` of shape ``(ny, nx)``, both multiples of ``factor``).
+    ``on`` (booleans of ``u``'s shape, the fine grid's table): the means of the cells on
+    it only; a coarse cell with none is ``NaN``."""
     u = np.asarray(u, float)
-    return u.reshape(-1, int(factor)).mean(axis=1)
+    f = int(factor)
+    if f < 1 or u.ndim not in (1, 2) or any(n % f for n in u.shape):
+        raise ValueError(f"restrict: cannot average cells of a grid of shape {u.shape} by "
+                         f"{factor} along each axis")
+    if u.ndim == 1:
+        shape, axes = (u.size // f, f), (1,)
+    else:
+        shape, axes = (u.shape[0] // f, f, u.shape[1] // f, f), (1, 3)
+    blocks = u.reshape(shape)
+    if on is None:
+        return blocks.mean(axis=axes)
+    w = np.asarray(on, bool).reshape(shape)
+    count = w.sum(axis=axes)
+    total = np.where(w, blocks, 0.0).sum(axis=axes)
+    return np.where(count > 0, total / np.maximum(count, 1), np.nan)
 
 
 def observed_orders(h: Sequence[float], e: np.ndarray, tiny: float = 0.0) -> np.ndarray:
@@ -142,14 +200,44 @@ def _check_rtols(rtols) -> list[float]:
     return rtols
 
 
-def _check_fields(fields) -> tuple[str, ...]:
+def _check_fields(fields, surface: bool = False) -> tuple[str, ...]:
     fields = tuple(fields)
+    other = LINE_FIELDS if surface else SURFACE_FIELDS
+    allowed = [f for f in FIELDS if f not in other]
     if not fields:
-        raise ConfigError(f"--fields: give at least one of {', '.join(FIELDS)}")
+        raise ConfigError(f"--fields: give at least one of {', '.join(allowed)}")
     for f in fields:
+        if f in other:
+            raise ConfigError(f"--fields {f}: a field of a {'line' if surface else 'surface'}"
+                              f" only; this config is a "
+                              f"{'surface' if surface else 'line'} (allowed: "
+                              f"{', '.join(allowed)})")
         if f not in FIELDS:
-            raise ConfigError(f"--fields {f}: unknown field (allowed: {', '.join(FIELDS)})")
+            raise ConfigError(f"--fields {f}: unknown field (allowed: {', '.join(allowed)})")
     return fields
+
+
+def _check_surface_cells(cells: list[int], grid_cells: tuple[int, int]) -> list[list[int]]:
+    """``[[n, n ny / nx], ...]`` of a surface's ladder ``cells`` (along x, already nested)
+    at the aspect ratio of ``grid.cells = [nx, ny]``."""
+    nx, ny = grid_cells
+    ratio = Fraction(ny, nx)
+    shown = ",".join(map(str, cells))
+    out = []
+    for n in cells:
+        m = n * ratio
+        if m.denominator != 1:
+            raise ConfigError(
+                f"--cells {shown}: {n} cells along x would need {float(m):.4g} along y to "
+                f"keep the aspect ratio of grid.cells = [{nx}, {ny}] (ny/nx = {ratio}); on "
+                f"this surface each number of cells must be a multiple of "
+                f"{ratio.denominator}")
+        if m < 3:
+            raise ConfigError(f"--cells {shown}: {n} cells along x give {m} along y (grid."
+                              f"cells = [{nx}, {ny}]); each grid needs at least 3 cells "
+                              f"along y")
+        out.append([n, int(m)])
+    return out
 
 
 def _time_index(ds: xr.Dataset, time: float) -> int | None:
@@ -178,16 +266,20 @@ def converge(config, *, cells: Sequence[int] | None = None,
     ``richardson_error``), the members' ``status``, ``steps``, ``rhs_evals`` and
     ``wall_time_s`` (module doc).  ``time``: an output time to compare at (default the
     last).  Bad input raises :class:`ConfigError` before anything runs.
+
+    On a surface (``grid.cells = [nx, ny]``) ``cells`` are the numbers of cells along
+    ``x``, the command line's ``--cells 16,32,64``; grid ``k`` has ``[n_k, n_k ny / nx]``
+    cells (the config's aspect ratio; ``n_k ny / nx`` must be an integer), the coordinate
+    ``cells`` holds the ``n_k`` and ``attrs["cells_y"]`` the cells along ``y``.  The
+    fields are those of a line, with ``v_x`` and ``v_y`` in place of ``v``; the norms and
+    functionals run over the cells on the table (module doc).
     """
     cfg = load_config(config)
     if (cells is None) == (rtols is None):
         raise ConfigError("converge: give either --cells (a grid ladder) or --rtol "
                           "(a tolerance ladder on one grid), not both")
-    if cells is not None and cfg.grid.surface:
-        raise ConfigError(f"converge --cells: a grid ladder of a surface (grid.cells = "
-                          f"{list(cfg.grid.cells)}) is not supported yet; run it as a sweep "
-                          f"of grid.cells lists, or use --rtol")
-    fields = _check_fields(fields)
+    surface = cfg.grid.surface
+    fields = _check_fields(fields, surface)
     functionals = check_functionals(functionals)
     times = _output_times(cfg)
     if time is None:
@@ -197,9 +289,15 @@ def converge(config, *, cells: Sequence[int] | None = None,
         if not np.any(np.abs(times - time) <= 1e-12 * max(1.0, abs(time))):
             raise ConfigError(f"--time {time:g}: not an output time of the config "
                               f"(time.outputs; the last is {times[-1]:g})")
+    grids = None
     if cells is not None:
         ladder, axis = _check_cells(cells), "cells"
-        vary, zipped = {"grid.cells": ladder}, False
+        if surface:
+            # one zipped key: its values are lists, the summary's dimension is "member"
+            grids = _check_surface_cells(ladder, cfg.grid.cells)
+            vary, zipped = {"grid.cells": grids}, True
+        else:
+            vary, zipped = {"grid.cells": ladder}, False
     else:
         ladder, axis = _check_rtols(rtols), "rtol"
         scale = cfg.solver.atol / cfg.solver.rtol
@@ -210,7 +308,7 @@ def converge(config, *, cells: Sequence[int] | None = None,
     summary = tree.ds
     snaps = []
     for k in range(len(ladder)):
-        where = {"grid.cells": ladder[k]} if axis == "cells" else {"member": k}
+        where = {"grid.cells": ladder[k]} if not zipped else {"member": k}
         status = str(np.asarray(summary["status"].sel(where).values).item())
         snap = None
         if status == "ok":
@@ -224,12 +322,41 @@ def converge(config, *, cells: Sequence[int] | None = None,
         ds[name] = (axis, np.asarray(summary[name].values).ravel(), summary[name].attrs)
     if axis == "rtol":
         ds["atol"] = ("rtol", np.asarray(vary["solver.atol"]), {"long_name": "solver.atol"})
+        reference = f"rtol = {ladder[-1]:g}"
+    elif grids is not None:
+        reference = f"{grids[-1][0]} x {grids[-1][1]} cells"
+        # the cells along y of each grid (the coordinate ``cells`` counts them along x)
+        ds.attrs["cells_y"] = np.asarray([g[1] for g in grids], np.int64)
+    else:
+        reference = f"{ladder[-1]} cells"
     ds.attrs.update(time=time, config=cfg.to_toml(), title=f"convergence of {cfg.title}",
-                    kind="grid" if axis == "cells" else "tolerance",
-                    reference=f"{ladder[-1]} cells" if axis == "cells"
-                    else f"rtol = {ladder[-1]:g}",
+                    kind="grid" if axis == "cells" else "tolerance", reference=reference,
+                    grid="surface" if surface else "line",
                     fields=" ".join(fields), description=__doc__.split("\n\n")[0])
     return ds
+
+
+def compare_cells(coarse: xr.Dataset, fine: xr.Dataset,
+                  name: str) -> tuple[float, float, float]:
+    """The norms of ``u - A w`` of variable ``name`` of two snapshots on nested grids (or on
+    the same grid, ``A`` the identity): ``A`` averages the fine cells onto the coarse ones,
+    a surface's over the fine cells on its table, and the norms run over the coarse cells
+    on the coarse table that hold at least one fine cell on the fine table."""
+    u = np.asarray(coarse[name].values, float)
+    w = np.asarray(fine[name].values, float)
+    factor, rest = divmod(w.shape[-1], u.shape[-1])
+    if rest or w.shape != tuple(factor * n for n in u.shape):
+        raise ValueError(f"compare_cells {name}: grids of shapes {u.shape} and {w.shape} are not "
+                         f"nested")
+    on, on_fine = table_of(coarse), table_of(fine)
+    if factor > 1:
+        w = restrict(w, factor, on_fine)
+        if on_fine is not None:
+            covered = restrict(on_fine.astype(float), factor) > 0
+            on = covered if on is None else on & covered
+    elif on is not None and on_fine is not None:
+        on = on & on_fine
+    return error_norms(u - w, *cell_sizes(coarse), on=on)
 
 
 def _analyse(ladder, axis, snaps, fields, functionals, cfg) -> xr.Dataset:
@@ -245,29 +372,24 @@ def _analyse(ladder, axis, snaps, fields, functionals, cfg) -> xr.Dataset:
     ref = snaps[-1]
     tiny = np.zeros(len(fields))
     for i, f in enumerate(fields):
+        name = VARIABLES.get(f, f)
         if ref is not None:
-            tiny[i] = ROUND_OFF * max(1.0, float(np.max(np.abs(ref[f].values))))
+            tiny[i] = ROUND_OFF * max(1.0, float(np.max(np.abs(ref[name].values))))
         for k in range(L - 1):
             a, b, fine = snaps[k], snaps[k + 1], snaps[-1]
             if a is None:
                 continue
-            dx = cell_width(a)
-
-            def onto(s):
-                u = np.asarray(s[f].values, float)
-                return restrict(u, u.size // a.sizes["x"]) if axis == "cells" else u
-
             if fine is not None:
-                error[i, :, k] = error_norms(a[f].values - onto(fine), dx)
+                error[i, :, k] = compare_cells(a, fine, name)
             if b is not None:
-                diff[i, :, k] = error_norms(a[f].values - onto(b), dx)
+                diff[i, :, k] = compare_cells(a, b, name)
     order = np.stack([observed_orders(h, error[i], tiny[i]) for i in range(len(fields))])
     order_diff = np.stack([observed_orders(h, diff[i], tiny[i]) for i in range(len(fields))])
     values = np.full((len(functionals), L), np.nan)
     for k, s in enumerate(snaps):
         if s is not None:
-            dx = cell_width(s)
-            values[:, k] = [FUNCTIONALS[name](s, dx) for name in functionals]
+            measure = cell_measure(s)
+            values[:, k] = [FUNCTIONALS[name](s, measure) for name in functionals]
     if axis == "cells":
         hl = {"dx": ("cells", h, {"long_name": "cell width", "units": "1"})}
         coord = np.asarray(ladder, np.int64)
@@ -320,13 +442,27 @@ def _fmt_order(v: float) -> str:
     return f"{'-':>8}" if not np.isfinite(v) else f"{v:>8.2f}"
 
 
+def _grid_labels(ds: xr.Dataset) -> list[str]:
+    """``"100"`` per grid of a line's ladder, ``"32x16"`` (nx x ny) of a surface's."""
+    if "cells" not in ds.dims:
+        return []
+    nx = [int(n) for n in ds.cells.values]
+    ny = ds.attrs.get("cells_y")
+    if ny is None:
+        return [str(n) for n in nx]
+    return [f"{a}x{int(b)}" for a, b in zip(nx, np.atleast_1d(ny))]
+
+
 def format_table(ds: xr.Dataset) -> str:
     """The study as a plain-text table (what ``bcre-mol converge`` prints)."""
     axis = "cells" if "cells" in ds.dims else "rtol"
     lines = [f"{ds.attrs['title']}: errors at t = {ds.attrs['time']:g} against "
              f"{ds.attrs['reference']}"
              + (" (fine cells averaged onto the coarse ones)" if axis == "cells" else "")]
-    head = (f"{'cells':>8} {'dx':>10}" if axis == "cells" else f"{'rtol':>8} {'atol':>10}")
+    labels = _grid_labels(ds)
+    width = max([8] + [len(label) for label in labels])
+    head = (f"{'cells':>{width}} {'dx':>10}" if axis == "cells"
+            else f"{'rtol':>8} {'atol':>10}")
     head += "".join(f" {n + ' error':>10}" for n in NORMS)
     head += "".join(f" {'p ' + n:>8}" for n in NORMS) + f" {'p succ L2':>9}  status"
     j2 = list(ds.norm.values).index("L2")
@@ -334,7 +470,7 @@ def format_table(ds: xr.Dataset) -> str:
         lines += ["", f"field {f}", head]
         for k in range(ds.sizes[axis]):
             c = ds[axis].values[k]
-            left = (f"{int(c):>8} {ds.dx.values[k]:>10.4g}" if axis == "cells"
+            left = (f"{labels[k]:>{width}} {ds.dx.values[k]:>10.4g}" if axis == "cells"
                     else f"{c:>8.0e} {ds.atol.values[k]:>10.1e}")
             e = ds.error.sel(field=f).values[:, k]
             p = ds.order.sel(field=f).values[:, k]
@@ -345,7 +481,8 @@ def format_table(ds: xr.Dataset) -> str:
     if ds.sizes.get("functional", 0):
         lines += ["", "functionals" + (" (Richardson from the three finest grids)"
                                        if axis == "cells" else "")]
-        head = f"{'':14}" + "".join(f" {str(c):>13}" for c in ds[axis].values)
+        head = f"{'':14}" + "".join(f" {str(c):>13}" for c in
+                                     (labels if axis == "cells" else ds[axis].values))
         if axis == "cells":
             head += f" {'order':>7} {'Richardson':>13} {'+-':>9}"
         lines.append(head)
@@ -413,7 +550,7 @@ def plot_convergence(ds: xr.Dataset, path) -> pathlib.Path:
             ax.loglog(hs, top * (hs / hs[0]) ** p, style, color="0.5", label=f"order {p}")
     ax.xaxis.set_minor_formatter(NullFormatter())
     if axis == "cells":
-        ax.set_xticks(h, [f"{dx:.3g}\n({n})" for dx, n in zip(h, ds.cells.values)])
+        ax.set_xticks(h, [f"{dx:.3g}\n({n})" for dx, n in zip(h, _grid_labels(ds))])
         ax.set_xlabel("dx (cells)")
     else:
         ax.set_xticks(h, [f"{r:.0e}" for r in h])
