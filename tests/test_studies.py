@@ -13,6 +13,7 @@ from bcre_mol.cli import main
 from bcre_mol.config import load_config
 from bcre_mol.errors import ConfigError
 from bcre_mol.studies import converge, member, parse_vary, plan_sweep, read_sweep, sweep
+from bcre_mol.studies import convergence as convergence_module
 from bcre_mol.studies.convergence import (
     compare_cells,
     error_norms,
@@ -21,8 +22,8 @@ from bcre_mol.studies.convergence import (
     restrict,
     richardson,
 )
-from bcre_mol.studies.functionals import FUNCTIONALS, cell_measure
 from bcre_mol.studies.engine import Outcome
+from bcre_mol.studies.functionals import FUNCTIONALS, cell_measure
 from bcre_mol.studies.sweeps import _tree, split_values, write_sweep
 
 #: a member of ~0.05 s: the default example, coarse and short
@@ -252,6 +253,19 @@ def test_measures():
     assert np.all(np.isnan(p[:, 0])) and np.allclose(p[:, 1:], [[2, 2], [1, 1]])
 
 
+def test_line_functionals_read_the_rolling_height():
+    """surface_max reads the rolling height, stored as rolling_height (there is no variable
+    r): on a line every functional is one finite number, surface_max the top of h + r; a
+    line's fine cells repeated twice restrict exactly onto the coarse ones (error 0)."""
+    snap = bcre_mol.simulate(SMALL).isel(t=-1)
+    values = {name: FUNCTIONALS[name](snap, cell_measure(snap)) for name in FUNCTIONALS}
+    assert all(math.isfinite(v) for v in values.values()), values
+    assert values["surface_max"] == float((snap.h + snap.rolling_height).max())
+    fine = xr.Dataset({"rolling_height": ("x", np.repeat(snap.rolling_height.values, 2))},
+                      coords={"x_edges": ("x_face", np.linspace(0, 1, 121))})
+    assert compare_cells(snap, fine, "rolling_height") == (0.0, 0.0, 0.0)
+
+
 @pytest.mark.parametrize("h", [(0.4, 0.2, 0.1), (0.3, 0.2, 0.05)])   # ratio 2; uneven
 def test_richardson_recovers_a_power_law(h):
     f = [1.5 - 0.7 * x ** 1.7 for x in h]
@@ -458,13 +472,12 @@ def test_functionals_of_a_surface_run_over_the_table():
 def test_surface_ladders_are_checked_before_anything_runs(cfg, cells, needle, monkeypatch):
     """A surface's ladder keeps the aspect ratio of grid.cells: each grid's cells along y
     must be an integer (nested in both directions follows from nesting along x)."""
-    from bcre_mol.studies import convergence
     base = load_config("table-pile").with_overrides({"grid.cells": cfg["grid"]["cells"]})
 
     def stop(*args, **kwargs):
         stop.vary = args[1]
         raise RuntimeError("planned")
-    monkeypatch.setattr(convergence, "sweep", stop)
+    monkeypatch.setattr(convergence_module, "sweep", stop)
     if needle is None:
         with pytest.raises(RuntimeError, match="planned"):
             converge(base, cells=cells)

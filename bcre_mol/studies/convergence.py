@@ -346,8 +346,8 @@ def compare_cells(coarse: xr.Dataset, fine: xr.Dataset,
     w = np.asarray(fine[name].values, float)
     factor, rest = divmod(w.shape[-1], u.shape[-1])
     if rest or w.shape != tuple(factor * n for n in u.shape):
-        raise ValueError(f"compare_cells {name}: grids of shapes {u.shape} and {w.shape} are not "
-                         f"nested")
+        raise ValueError(f"compare_cells {name}: grids of shapes {u.shape} and {w.shape} "
+                         f"are not nested")
     on, on_fine = table_of(coarse), table_of(fine)
     if factor > 1:
         w = restrict(w, factor, on_fine)
