@@ -7,14 +7,18 @@ The problem is the Hadeler-Kuttler pile (``docs/model.md``, "Surfaces"): uniform
 ``S = 0`` held at the rim, integrated to ``t = 20`` (near the steady state); the error is
 measured against the exact steady state (mean of ``|S - S_exact|`` and of
 ``|R - R_exact|`` over the cells).  ``--kappa 0.05`` adds the curvature term
-``kappa R lap S``, which limits the explicit step to ``~ dx^2 / (4 kappa R)``.
+``kappa R lap S``, which limits the explicit step to ``dx^2 / (4 kappa R)``.
 
 The hand-written scheme (as Falcone and Finzi Vita do for this model): first-order upwind
 face fluxes ``v R`` with face velocities ``v = -grad S``, the monotone Godunov (Rouy-Tourin)
-``|grad S|``, SSP-RK2 (Heun) at a CFL step ``dt = CFL min(dx / (2 (max|v| + max R)),
-1 / max rate, dx^2 / (4 kappa max R))`` (``max R`` the speed of the Hamilton-Jacobi
-equation of ``S``), compiled with numba.  Both schemes run side by side in one
-process, so the ratios (not the absolute seconds of a shared machine) are the figures.
+``|grad S|``, SSP-RK2 (Heun), compiled with numba, single-threaded.  Its step is
+``dt = CFL / c``, ``c`` the largest over the cells of the rate of the rolling phase
+(the speeds out of a cell's faces over ``dx``, plus ``|bracket|``) and of the static one
+(``R (sqrt 2 / dx + 4 kappa / dx^2)``), taken over both stages of a step (a step whose
+stages need a smaller one is redone): the bounds under which a forward-Euler stage keeps
+``R >= 0`` and ``S`` monotone (``_stage``).  Both schemes run in one
+process unless told otherwise; the ratios (not the absolute seconds of a shared machine)
+are the figures.
 
     python benchmarks/surfaces.py --sizes 32,64,128 --explicit-sizes 32,64 -o benchmarks/surfaces.json
     python benchmarks/surfaces.py --plot benchmarks/surfaces.json benchmarks/surfaces-kappa.json
@@ -50,92 +54,113 @@ def errors(S, R):
 
 
 @numba.njit(cache=True)
-def _rates(S, R, dS, dR, dx, kappa):
-    """The right-hand side of the explicit scheme; returns the largest face speed and
-    exchange rate (for the step)."""
-    n = S.shape[0]
-    vmax = 0.0
-    rmax = 0.0
-    for j in range(n):
-        for i in range(n):
-            dR[j, i] = F
-            dS[j, i] = 0.0
-    # x faces: face f between cells f-1 and f, ghosts: S odd (rim 0), R constant
-    for j in range(n):
-        for f in range(n + 1):
-            sl = S[j, f - 1] if f > 0 else -S[j, 0]
-            sr = S[j, f] if f < n else -S[j, n - 1]
-            rl = R[j, f - 1] if f > 0 else R[j, 0]
-            rr = R[j, f] if f < n else R[j, n - 1]
-            v = -(sr - sl) / dx
-            vmax = max(vmax, abs(v))
-            flux = v * (rl if v >= 0.0 else rr)
-            if f > 0:
-                dR[j, f - 1] -= flux / dx
-            if f < n:
-                dR[j, f] += flux / dx
-    for i in range(n):
-        for f in range(n + 1):
-            sl = S[f - 1, i] if f > 0 else -S[0, i]
-            sr = S[f, i] if f < n else -S[n - 1, i]
-            rl = R[f - 1, i] if f > 0 else R[0, i]
-            rr = R[f, i] if f < n else R[n - 1, i]
-            v = -(sr - sl) / dx
-            vmax = max(vmax, abs(v))
-            flux = v * (rl if v >= 0.0 else rr)
-            if f > 0:
-                dR[f - 1, i] -= flux / dx
-            if f < n:
-                dR[f, i] += flux / dx
-    for j in range(n):
-        for i in range(n):
-            s0 = S[j, i]
-            sxm = S[j, i - 1] if i > 0 else -s0
-            sxp = S[j, i + 1] if i < n - 1 else -s0
-            sym = S[j - 1, i] if j > 0 else -s0
-            syp = S[j + 1, i] if j < n - 1 else -s0
-            gx = max(max((s0 - sxm) / dx, 0.0), -min((sxp - s0) / dx, 0.0))
-            gy = max(max((s0 - sym) / dx, 0.0), -min((syp - s0) / dx, 0.0))
-            lap = (sxm + sxp + sym + syp - 4.0 * s0) / (dx * dx)
-            bracket = A - math.sqrt(gx * gx + gy * gy) + kappa * lap
-            r = max(R[j, i], 0.0)
-            E = r * bracket
-            rmax = max(rmax, abs(bracket))
-            dS[j, i] = E
-            dR[j, i] -= E
-    return vmax, rmax
+def _ghosts(S, R):
+    """Fill the ghost frame of the padded ``(n + 2)^2`` arrays: ``S`` odd about the rim
+    (the face value held at 0, as bcre-mol's ``fixed`` static edge), ``R`` constant (an
+    outflow: the ghost is only read where the flux enters, which it never does here)."""
+    n = S.shape[0] - 2
+    for k in range(1, n + 1):
+        S[k, 0], S[k, n + 1] = -S[k, 1], -S[k, n]
+        S[0, k], S[n + 1, k] = -S[1, k], -S[n, k]
+        R[k, 0], R[k, n + 1] = R[k, 1], R[k, n]
+        R[0, k], R[n + 1, k] = R[1, k], R[n, k]
+
+
+@numba.njit(cache=True)
+def _stage(S, R, S0, R0, w, dt, Sout, Rout, dx, kappa):
+    """One pass over the cells: the right-hand side ``L`` at ``(S, R)`` (padded arrays,
+    ghosts filled) and the stage ``out = w (S0, R0) + (1 - w) ((S, R) + dt L)``
+    (``w = 0``: the Euler stage; ``w = 1/2``: Heun's average), ``R`` clipped at 0, its
+    ghosts filled.  Returns the largest rate ``c`` over the cells, of
+
+    - the rolling phase (upwind transport and exchange): ``R_new >= 0`` needs
+      ``dt (sum of the speeds out of the cell's four faces / dx + |bracket|) <= 1``;
+    - the static phase (the Rouy-Tourin ``|grad S|`` is a monotone Hamilton-Jacobi
+      scheme; with the curvature's 5-point Laplacian): the weight of ``S_c`` in its update
+      stays >= 0 while ``dt R ((g_x + g_y) / (|g| dx) + 4 kappa / dx^2) <= 1``, and
+      ``(g_x + g_y) / |g| <= sqrt 2``;
+
+    so that a forward-Euler stage, hence an SSP-RK2 step, with ``dt c <= 1`` keeps
+    ``R >= 0`` and does not create new extrema of ``S``.  The upwind flux is written
+    ``v+ R_left + v- R_right`` and the largest rate is kept per column of a row buffer:
+    without branches and loop-carried maxima the loop vectorises (3-4x faster).
+    """
+    n = S.shape[0] - 2
+    inv = 1.0 / dx
+    hj = math.sqrt(2.0) * inv + 4.0 * kappa * inv * inv
+    kl = kappa * inv * inv
+    cb = np.zeros(n)
+    for j in range(1, n + 1):
+        Sc, Sd, Su = S[j], S[j - 1], S[j + 1]
+        Rc, Rd, Ru = R[j], R[j - 1], R[j + 1]
+        S0c, R0c, So, Ro = S0[j], R0[j], Sout[j], Rout[j]
+        for k in range(n):
+            i = k + 1
+            s0 = Sc[i]
+            r0 = Rc[i]
+            dxm = s0 - Sc[k]
+            dxp = Sc[i + 1] - s0
+            dym = s0 - Sd[i]
+            dyp = Su[i] - s0
+            # face velocities v = -grad S (positive along +x, +y), upwind fluxes v R
+            vl, vr, vb, vt = -dxm * inv, -dxp * inv, -dym * inv, -dyp * inv
+            div = (max(vr, 0.0) * r0 + min(vr, 0.0) * Rc[i + 1]
+                   - max(vl, 0.0) * Rc[k] - min(vl, 0.0) * r0
+                   + max(vt, 0.0) * r0 + min(vt, 0.0) * Ru[i]
+                   - max(vb, 0.0) * Rd[i] - min(vb, 0.0) * r0) * inv
+            out = max(vr, 0.0) - min(vl, 0.0) + max(vt, 0.0) - min(vb, 0.0)
+            # Rouy-Tourin |grad S|, the Laplacian, the exchange E = R bracket
+            gx = max(max(dxm, 0.0), -min(dxp, 0.0)) * inv
+            gy = max(max(dym, 0.0), -min(dyp, 0.0)) * inv
+            bracket = A - math.sqrt(gx * gx + gy * gy) + kl * (dxp - dxm + dyp - dym)
+            E = r0 * bracket
+            cb[k] = max(cb[k], max(out * inv + abs(bracket), r0 * hj))
+            So[i] = w * S0c[i] + (1.0 - w) * (s0 + dt * E)
+            Ro[i] = max(w * R0c[i] + (1.0 - w) * (r0 + dt * (F - div - E)), 0.0)
+    _ghosts(Sout, Rout)
+    return cb.max()
 
 
 @numba.njit(cache=True)
 def explicit_run(n, t_end, cfl, kappa):
-    """SSP-RK2 from the empty table to ``t_end``; returns ``(S, R, steps)``."""
+    """SSP-RK2 (Heun) from the empty table to ``t_end``; returns ``(S, R, steps,
+    rejected)``.  The step is ``dt = 0.9 CFL / c`` with ``c`` the largest rate of the
+    last accepted step's two stages (``_stage``); a step whose own stages need a smaller
+    one (``dt c > CFL``) is redone with ``dt = 0.9 CFL / c``, so every stage of every
+    accepted step satisfies ``dt c <= CFL``.  (The rates of the state at the start of a
+    step alone are not enough: on the empty table ``R = 0`` and ``v = 0`` allow a step of
+    ``CFL / tan_theta_r``, in which the rain piles ``S`` up to the rim.)"""
     dx = 1.0 / n
-    S, R = np.zeros((n, n)), np.zeros((n, n))
-    dS, dR = np.empty((n, n)), np.empty((n, n))
-    dS2, dR2 = np.empty((n, n)), np.empty((n, n))
-    S1, R1 = np.empty((n, n)), np.empty((n, n))
+    m = n + 2
+    S, R = np.zeros((m, m)), np.zeros((m, m))
+    S1, R1 = np.zeros((m, m)), np.zeros((m, m))
+    S2, R2 = np.zeros((m, m)), np.zeros((m, m))
     t = 0.0
     steps = 0
+    rejected = 0
+    c = A                                                 # the rates of the empty table
     while t < t_end:
-        vmax, rmax = _rates(S, R, dS, dR, dx, kappa)
-        # the flux (speed |v|) and the Hamilton-Jacobi equation of S (speed R |dH/dp| = R)
-        dt = dx / (2.0 * (vmax + R.max()) + 1e-300)
-        dt = min(dt, 1.0 / (rmax + 1e-300))
-        if kappa > 0.0:
-            dt = min(dt, dx * dx / (4.0 * kappa * (R.max() + 1e-300)))
-        dt = min(cfl * dt, t_end - t)
-        for j in range(n):
-            for i in range(n):
-                S1[j, i] = S[j, i] + dt * dS[j, i]
-                R1[j, i] = max(R[j, i] + dt * dR[j, i], 0.0)
-        _rates(S1, R1, dS2, dR2, dx, kappa)
-        for j in range(n):
-            for i in range(n):
-                S[j, i] = 0.5 * (S[j, i] + S1[j, i] + dt * dS2[j, i])
-                R[j, i] = max(0.5 * (R[j, i] + R1[j, i] + dt * dR2[j, i]), 0.0)
+        dt = min(0.9 * cfl / c, t_end - t)
+        c0 = _stage(S, R, S, R, 0.0, dt, S1, R1, dx, kappa)
+        if not c0 < 1e300:                                # blown up (inf or nan)
+            break
+        if dt * c0 > cfl:
+            rejected += 1
+            c = c0
+            continue
+        c1 = _stage(S1, R1, S, R, 0.5, dt, S2, R2, dx, kappa)
+        if not c1 < 1e300:
+            break
+        if dt * c1 > cfl:
+            rejected += 1
+            c = max(c0, c1)
+            continue
+        S, S2 = S2, S
+        R, R2 = R2, R
+        c = max(c0, c1)
         t += dt
         steps += 1
-    return S, R, steps
+    return S[1:-1, 1:-1].copy(), R[1:-1, 1:-1].copy(), steps, rejected
 
 
 def bcre_mol_run(n: int, t_end: float, kappa: float, rtol: float):
@@ -193,8 +218,8 @@ def main(argv=None) -> int:
     p.add_argument("--explicit-sizes", default="32,64,128")
     p.add_argument("--t-end", type=float, default=20.0)
     p.add_argument("--kappa", type=float, default=0.0)
-    p.add_argument("--cfl", type=float, default=0.3,
-                   help="CFL number of the explicit step (0.9 blows up at 32^2, measured)")
+    p.add_argument("--cfl", type=float, default=1.0,
+                   help="CFL number of the explicit step, dt = CFL / c")
     p.add_argument("--rtol", type=float, default=1e-5)
     p.add_argument("-o", "--output", default=None)
     p.add_argument("--plot", nargs="+", metavar="JSON", default=None,
@@ -208,10 +233,12 @@ def main(argv=None) -> int:
     explicit_run(8, 0.01, a.cfl, a.kappa)                       # compile
     for n in map(int, a.explicit_sizes.split(",")):
         start = time.perf_counter()
-        S, R, steps = explicit_run(n, a.t_end, a.cfl, a.kappa)
+        S, R, steps, rejected = explicit_run(n, a.t_end, a.cfl, a.kappa)
         wall = time.perf_counter() - start
         eS, eR = errors(S, R)
-        row = dict(n=n, steps=int(steps), wall_s=wall, err_S=eS, err_R=eR)
+        row = dict(n=n, steps=int(steps), wall_s=wall, err_S=eS, err_R=eR, cfl=a.cfl,
+                   rejected=int(rejected),
+                   us_per_cell_step=1e6 * wall / (max(steps, 1) * n * n))
         out["explicit"].append(row)
         print("explicit ", json.dumps(row), flush=True)
     for n in map(int, a.sizes.split(",")):
