@@ -16,12 +16,18 @@ face fluxes ``v R`` with face velocities ``v = -grad S``, the monotone Godunov (
 (the speeds out of a cell's faces over ``dx``, plus ``|bracket|``) and of the static one
 (``R (sqrt 2 / dx + 4 kappa / dx^2)``), taken over both stages of a step (a step whose
 stages need a smaller one is redone): the bounds under which a forward-Euler stage keeps
-``R >= 0`` and ``S`` monotone (``_stage``).  Both schemes run in one
+``R >= 0`` and ``S`` monotone (``_stage``).  ``CFL`` defaults to the largest measured
+stable on 32^2 to 256^2: 1.5 without curvature, 1 with it.  Both schemes run in one
 process unless told otherwise; the ratios (not the absolute seconds of a shared machine)
 are the figures.
 
     python benchmarks/surfaces.py --sizes 32,64,128 --explicit-sizes 32,64 -o benchmarks/surfaces.json
-    python benchmarks/surfaces.py --plot benchmarks/surfaces.json benchmarks/surfaces-kappa.json
+    python benchmarks/surfaces.py --explicit-only --explicit-sizes 16,32,64,128,256 -o benchmarks/surfaces-explicit.json
+    python benchmarks/surfaces.py --plot benchmarks/surfaces.json benchmarks/surfaces-kappa.json benchmarks/surfaces-explicit.json
+    python benchmarks/surfaces.py --table benchmarks/surfaces.json benchmarks/surfaces-explicit.json
+
+(``--plot`` and ``--table`` merge the rows of several files, a later file's row replacing
+an earlier one's of the same scheme, ``kappa`` and size.)
 """
 from __future__ import annotations
 
@@ -184,24 +190,39 @@ def bcre_mol_run(n: int, t_end: float, kappa: float, rtol: float):
     return ds.S.values[-1], ds.R.values[-1], int(ds.attrs["steps"]), wall, ds
 
 
+SCHEMES = ("explicit", "bcre_mol")
+
+
+def merge_results(results: list[dict]) -> dict:
+    """The rows of several result files, ``{(scheme, kappa): [rows by n]}``: a row of a
+    later file replaces the row of the same scheme, ``kappa`` and ``n`` of an earlier one
+    (so that explicit-only and bcre-mol-only files combine, newest last)."""
+    merged: dict = {}
+    for res in results:
+        for scheme in SCHEMES:
+            for row in res.get(scheme, []):
+                merged.setdefault((scheme, float(res["kappa"])), {})[row["n"]] = row
+    order = sorted(merged, key=lambda key: (SCHEMES.index(key[0]), key[1]))
+    return {key: [merged[key][n] for n in sorted(merged[key])] for key in order}
+
+
 def plot_work_precision(results: list[dict], path: str) -> None:
     """Wall time against the mean error of ``S`` and of ``R``, both schemes, one panel
-    per field (the rows of one or more result files)."""
+    per field (the rows of one or more result files, ``merge_results``)."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
     fig = Figure(figsize=(8.0, 3.4), layout="constrained")
     FigureCanvasAgg(fig)
     axes = fig.subplots(1, 2)
-    for res in results:
-        tag = f"kappa = {res['kappa']:g}"
-        for scheme, style in (("explicit", "s--"), ("bcre_mol", "o-")):
-            rows = [r for r in res[scheme] if math.isfinite(r["err_S"])]
-            for ax, field in zip(axes, ("err_S", "err_R")):
-                ax.loglog([r[field] for r in rows], [r["wall_s"] for r in rows], style,
-                          label=f"{scheme.replace('_', '-')}, {tag}")
-                for r in rows:
-                    ax.annotate(f"{r['n']}", (r[field], r["wall_s"]), fontsize=6)
+    style = {"explicit": "s--", "bcre_mol": "o-"}
+    for (scheme, kappa), rows in merge_results(results).items():
+        rows = [r for r in rows if math.isfinite(r["err_S"])]
+        for ax, field in zip(axes, ("err_S", "err_R")):
+            ax.loglog([r[field] for r in rows], [r["wall_s"] for r in rows], style[scheme],
+                      label=f"{scheme.replace('_', '-')}, kappa = {kappa:g}")
+            for r in rows:
+                ax.annotate(f"{r['n']}", (r[field], r["wall_s"]), fontsize=6)
     for ax, name in zip(axes, ("S", "R")):
         ax.set_xlabel(f"mean |{name} - {name}_exact|")
         ax.set_ylabel("wall time (s)")
@@ -212,36 +233,86 @@ def plot_work_precision(results: list[dict], path: str) -> None:
     fig.savefig(path, dpi=110)
 
 
+def _e(x: float) -> str:
+    return f"{x:.2e}".replace("e-0", "e-").replace("e+0", "e")
+
+
+def markdown_table(results: list[dict]) -> str:
+    """The README's table of the rows of one or more result files (``merge_results``)."""
+    lines = ["| scheme | kappa | cells | steps | wall s | err S | err R | us per cell and step "
+             "| peak RSS MB |", "|---|---|---|---|---|---|---|---|---|"]
+    for (scheme, kappa), rows in merge_results(results).items():
+        for r in rows:
+            name = (f"explicit SSP-RK2, CFL {r['cfl']:g}" if scheme == "explicit"
+                    and "cfl" in r else scheme.replace("_", "-"))
+            us = r.get("us_per_cell_step")
+            rss = r.get("peak_rss_MB")
+            lines.append(f"| {name} | {kappa:g} | {r['n']}^2 | {r['steps']} | {r['wall_s']:.3g} "
+                         f"| {_e(r['err_S'])} | {_e(r['err_R'])} "
+                         f"| {'' if us is None else f'{us:.3g}'} "
+                         f"| {'' if rss is None else f'{rss:.0f}'} |")
+    return "\n".join(lines)
+
+
+def default_cfl(kappa: float) -> float:
+    """The largest CFL number measured stable on every grid from 32^2 to 256^2 (README,
+    "Surfaces"): 1.5 without curvature; 1 with it, the diffusion limit of SSP-RK2, which
+    the curvature's rate ``4 kappa R / dx^2`` approaches as the grid is refined."""
+    return 1.5 if kappa == 0.0 else 1.0
+
+
+def sizes(text: str) -> list[int]:
+    return [int(s) for s in text.split(",") if s.strip()]
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--sizes", default="32,64", help="bcre-mol grids (cells per side)")
-    p.add_argument("--explicit-sizes", default="32,64,128")
+    p.add_argument("--sizes", default="32,64",
+                   help="bcre-mol grids (cells per side); '' runs none")
+    p.add_argument("--explicit-sizes", default="32,64,128",
+                   help="explicit-scheme grids; '' runs none")
+    p.add_argument("--explicit-only", action="store_true",
+                   help="run only the explicit scheme (the same as --sizes '')")
     p.add_argument("--t-end", type=float, default=20.0)
     p.add_argument("--kappa", type=float, default=0.0)
-    p.add_argument("--cfl", type=float, default=1.0,
-                   help="CFL number of the explicit step, dt = CFL / c")
+    p.add_argument("--cfl", type=float, default=None,
+                   help="CFL number of the explicit step, dt = CFL / c (default: 1.5 "
+                        "without curvature, 1 with it: the largest measured stable)")
     p.add_argument("--rtol", type=float, default=1e-5)
     p.add_argument("-o", "--output", default=None)
     p.add_argument("--plot", nargs="+", metavar="JSON", default=None,
                    help="only draw benchmarks/surfaces-work-precision.png from result files")
+    p.add_argument("--table", nargs="+", metavar="JSON", default=None,
+                   help="only print the Markdown table of the rows of result files")
     a = p.parse_args(argv)
-    if a.plot:
-        results = [json.load(open(path)) for path in a.plot]
-        plot_work_precision(results, "benchmarks/surfaces-work-precision.png")
+    if a.plot or a.table:
+        if a.plot:
+            plot_work_precision([json.load(open(path)) for path in a.plot],
+                                "benchmarks/surfaces-work-precision.png")
+        if a.table:
+            print(markdown_table([json.load(open(path)) for path in a.table]))
         return 0
+    cfl = default_cfl(a.kappa) if a.cfl is None else a.cfl
     out = {"t_end": a.t_end, "kappa": a.kappa, "explicit": [], "bcre_mol": []}
-    explicit_run(8, 0.01, a.cfl, a.kappa)                       # compile
-    for n in map(int, a.explicit_sizes.split(",")):
+
+    def save():
+        if a.output:
+            with open(a.output, "w") as fh:
+                json.dump(out, fh, indent=1)
+
+    explicit_run(8, 0.01, cfl, a.kappa)                         # compile
+    for n in sizes(a.explicit_sizes):
         start = time.perf_counter()
-        S, R, steps, rejected = explicit_run(n, a.t_end, a.cfl, a.kappa)
+        S, R, steps, rejected = explicit_run(n, a.t_end, cfl, a.kappa)
         wall = time.perf_counter() - start
         eS, eR = errors(S, R)
-        row = dict(n=n, steps=int(steps), wall_s=wall, err_S=eS, err_R=eR, cfl=a.cfl,
+        row = dict(n=n, steps=int(steps), wall_s=wall, err_S=eS, err_R=eR, cfl=cfl,
                    rejected=int(rejected),
                    us_per_cell_step=1e6 * wall / (max(steps, 1) * n * n))
         out["explicit"].append(row)
         print("explicit ", json.dumps(row), flush=True)
-    for n in map(int, a.sizes.split(",")):
+        save()
+    for n in [] if a.explicit_only else sizes(a.sizes):
         S, R, steps, wall, ds = bcre_mol_run(n, a.t_end, a.kappa, a.rtol)
         eS, eR = errors(S, R)
         row = dict(n=n, steps=steps, wall_s=wall, err_S=eS, err_R=eR,
@@ -250,9 +321,8 @@ def main(argv=None) -> int:
                    mass_error=float(np.abs(ds.mass_error).max()))
         out["bcre_mol"].append(row)
         print("bcre-mol ", json.dumps(row), flush=True)
-    if a.output:
-        with open(a.output, "w") as fh:
-            json.dump(out, fh, indent=1)
+        save()
+    save()
     return 0
 
 
