@@ -42,7 +42,8 @@ def band_factor(ab, ipiv) -> int:
 
     ``ab[j, kv + i - j]`` holds ``A[i, j]`` (``kv = kl + ku``; one column per row of
     ``ab``, ``2 kl + ku + 1`` entries, the first ``kl`` for the fill-in), with ``kl = ku =
-    (ab.shape[1] - 1) // 3``.  Returns 0, or ``j + 1`` for the first zero pivot."""
+    (ab.shape[1] - 1) // 3``.  The diagonal of ``U`` is stored as its reciprocals (the
+    solve multiplies).  Returns 0, or ``j + 1`` for the first zero pivot."""
     n, ld = ab.shape
     kl = (ld - 1) // 3
     ku = kl
@@ -68,14 +69,15 @@ def band_factor(ab, ipiv) -> int:
                 a = ab[c, kv + j + jp - c]
                 ab[c, kv + j + jp - c] = ab[c, kv + j - c]
                 ab[c, kv + j - c] = a
-        piv = ab[j, kv]
+        inv = 1.0 / ab[j, kv]
         for p in range(1, km + 1):
-            ab[j, kv + p] /= piv
+            ab[j, kv + p] *= inv
         for c in range(j + 1, ju + 1):
             a = ab[c, kv + j - c]
             if a != 0.0:
                 for p in range(1, km + 1):
                     ab[c, kv + j + p - c] -= ab[j, kv + p] * a
+        ab[j, kv] = inv
     return info
 
 
@@ -97,8 +99,8 @@ def band_solve(ab, ipiv, b) -> None:
             for p in range(1, km + 1):
                 b[j + p] -= ab[j, kv + p] * bj
     for j in range(n - 1, -1, -1):
-        b[j] /= ab[j, kv]
-        bj = b[j]
+        bj = b[j] * ab[j, kv]
+        b[j] = bj
         if bj != 0.0:
             for i in range(max(0, j - kv), j):
                 b[i] -= ab[j, kv + i - j] * bj
