@@ -25,35 +25,7 @@ import sys
 import time
 from pathlib import Path
 
-HERE = Path(__file__).resolve().parent
-A, F = 0.5, 1.0                                       # tan_theta_r, rain
-
-
-def hk_config(n: int, *, t_end: float = 20.0, kappa: float = 0.0, rtol: float = 1e-5,
-              preconditioner: str = "auto") -> dict:
-    """The Hadeler-Kuttler pile on ``n x n`` cells (``docs/model.md``, "Surfaces")."""
-    return {
-        "title": "Hadeler-Kuttler pile benchmark",
-        "grid": {"x_min": 0.0, "x_max": 1.0, "y_min": 0.0, "y_max": 1.0, "cells": [n, n]},
-        "model": {"exchange": "bcre", "velocity": "descent"},
-        "parameters": {"gamma": 1.0, "mu": 1.0, "kappa": kappa, "tan_theta_r": A},
-        "boundary": {e: "outflow" for e in ("left", "right", "bottom", "top")}
-        | {f"static_{e}": "fixed" for e in ("left", "right", "bottom", "top")},
-        "initial": {"S": "0", "R": "0"}, "source": {"R": repr(F)},
-        "time": {"t_end": t_end, "outputs": 2},
-        "solver": {"rtol": rtol, "atol": 1e-8, "preconditioner": preconditioner},
-    }
-
-
-def exact_steady_state(n: int):
-    """``(S, R)`` of the Hadeler-Kuttler pile on the unit square, at cell centres."""
-    import numpy as np
-    c = (np.arange(n) + 0.5) / n
-    X, Y = np.meshgrid(c, c)
-    ex, ey = np.minimum(X, 1 - X), np.minimum(Y, 1 - Y)
-    d = np.minimum(ex, ey)
-    m = np.where(ey <= ex, ex, ey)
-    return A * d, F * (m - d) / A
+from surfaces import exact_steady_state, hk_config
 
 
 def rss_now_kb() -> int:

@@ -169,11 +169,11 @@ def explicit_run(n, t_end, cfl, kappa):
     return S[1:-1, 1:-1].copy(), R[1:-1, 1:-1].copy(), steps, rejected
 
 
-def bcre_mol_run(n: int, t_end: float, kappa: float, rtol: float):
-    from bcre_mol.pipeline import run
-
-    cfg = {
-        "title": "table pile benchmark",
+def hk_config(n: int, *, t_end: float = 20.0, kappa: float = 0.0, rtol: float = 1e-5,
+              preconditioner: str = "auto") -> dict:
+    """The Hadeler-Kuttler pile on ``n x n`` cells as a bcre-mol config (module doc)."""
+    return {
+        "title": "Hadeler-Kuttler pile benchmark",
         "grid": {"x_min": 0.0, "x_max": 1.0, "y_min": 0.0, "y_max": 1.0, "cells": [n, n]},
         "model": {"exchange": "bcre", "velocity": "descent"},
         "parameters": {"gamma": 1.0, "mu": 1.0, "kappa": kappa, "tan_theta_r": A},
@@ -181,13 +181,51 @@ def bcre_mol_run(n: int, t_end: float, kappa: float, rtol: float):
         | {f"static_{e}": "fixed" for e in ("left", "right", "bottom", "top")},
         "initial": {"S": "0", "R": "0"}, "source": {"R": repr(F)},
         "time": {"t_end": t_end, "outputs": 2},
-        "solver": {"rtol": rtol, "atol": 1e-8},
+        "solver": {"rtol": rtol, "atol": 1e-8, "preconditioner": preconditioner},
     }
-    run(dict(cfg, time={"t_end": 1e-3, "outputs": 2}), notify=None)   # compile, load
+
+
+def bcre_mol_run(n: int, t_end: float, kappa: float, rtol: float):
+    from bcre_mol.pipeline import run
+
+    run(hk_config(8, t_end=1e-3, kappa=kappa), notify=None)        # compile, load
     start = time.perf_counter()
-    ds = run(cfg, notify=None)
+    ds = run(hk_config(n, t_end=t_end, kappa=kappa, rtol=rtol), notify=None)
     wall = time.perf_counter() - start
     return ds.S.values[-1], ds.R.values[-1], int(ds.attrs["steps"]), wall, ds
+
+
+def equal_error_ratios(results: list[dict], tolerance: float = 0.01) -> list[str]:
+    """The explicit scheme's wall time over bcre-mol's at equal error (``merge_results``
+    rows): in ``S`` on the same grid (bcre-mol's fastest tolerance whose error in ``S``
+    is within ``tolerance`` of the explicit scheme's there); in ``R`` the explicit
+    scheme's time interpolated (log-log, between its grids) at each bcre-mol row's error
+    in ``R``, or ``None`` beyond its finest grid."""
+    merged = merge_results(results)
+    out = []
+    for kappa in sorted({k for _, k in merged}):
+        ex = merged.get(("explicit", kappa), [])
+        mol = merged.get(("bcre_mol", kappa), [])
+        for r in ex:
+            same = [m for m in mol if m["n"] == r["n"]
+                    and abs(m["err_S"] - r["err_S"]) <= tolerance * r["err_S"]]
+            if same:
+                best = min(same, key=lambda m: m["wall_s"])
+                out.append(f"kappa = {kappa:g}, {r['n']}^2, equal error in S ({_e(r['err_S'])}): "
+                           f"explicit {r['wall_s']:.3g} s / bcre-mol {best['wall_s']:.3g} s "
+                           f"(rtol {best.get('rtol', 0):g}) = {r['wall_s'] / best['wall_s']:.3g}x")
+        pts = sorted((r["err_R"], r["wall_s"], r["n"]) for r in ex)
+        for m in mol:
+            for (e1, w1, n1), (e2, w2, n2) in zip(pts, pts[1:]):
+                if e1 <= m["err_R"] <= e2:
+                    q = math.log(m["err_R"] / e1) / math.log(e2 / e1)
+                    w = math.exp(math.log(w1) + q * (math.log(w2) - math.log(w1)))
+                    out.append(f"kappa = {kappa:g}, equal error in R ({_e(m['err_R'])}): "
+                               f"explicit ~{w:.3g} s (between {n1}^2 and {n2}^2) / bcre-mol "
+                               f"{m['n']}^2 {m['wall_s']:.3g} s (rtol {m.get('rtol', 0):g}) "
+                               f"= {w / m['wall_s']:.3g}x")
+                    break
+    return out
 
 
 SCHEMES = ("explicit", "bcre_mol")
@@ -196,14 +234,16 @@ SCHEMES = ("explicit", "bcre_mol")
 def merge_results(results: list[dict]) -> dict:
     """The rows of several result files, ``{(scheme, kappa): [rows by n]}``: a row of a
     later file replaces the row of the same scheme, ``kappa`` and ``n`` of an earlier one
-    (so that explicit-only and bcre-mol-only files combine, newest last)."""
+    (so that explicit-only and bcre-mol-only files combine, newest last); bcre-mol's rows
+    are told apart by their ``rtol`` as well."""
     merged: dict = {}
     for res in results:
         for scheme in SCHEMES:
             for row in res.get(scheme, []):
-                merged.setdefault((scheme, float(res["kappa"])), {})[row["n"]] = row
+                rtol = float(row.get("rtol", 0.0))
+                merged.setdefault((scheme, float(res["kappa"])), {})[(row["n"], rtol)] = row
     order = sorted(merged, key=lambda key: (SCHEMES.index(key[0]), key[1]))
-    return {key: [merged[key][n] for n in sorted(merged[key])] for key in order}
+    return {key: [merged[key][k] for k in sorted(merged[key])] for key in order}
 
 
 def plot_work_precision(results: list[dict], path: str) -> None:
@@ -218,11 +258,16 @@ def plot_work_precision(results: list[dict], path: str) -> None:
     style = {"explicit": "s--", "bcre_mol": "o-"}
     for (scheme, kappa), rows in merge_results(results).items():
         rows = [r for r in rows if math.isfinite(r["err_S"])]
-        for ax, field in zip(axes, ("err_S", "err_R")):
-            ax.loglog([r[field] for r in rows], [r["wall_s"] for r in rows], style[scheme],
-                      label=f"{scheme.replace('_', '-')}, kappa = {kappa:g}")
-            for r in rows:
-                ax.annotate(f"{r['n']}", (r[field], r["wall_s"]), fontsize=6)
+        for rtol in sorted({r.get("rtol") for r in rows}, key=lambda v: -(v or 0.0)):
+            series = [r for r in rows if r.get("rtol") == rtol]
+            label = f"{scheme.replace('_', '-')}, kappa = {kappa:g}"
+            if rtol is not None:
+                label += f", rtol {rtol:g}"
+            for ax, field in zip(axes, ("err_S", "err_R")):
+                ax.loglog([r[field] for r in series], [r["wall_s"] for r in series],
+                          style[scheme], label=label)
+                for r in series:
+                    ax.annotate(f"{r['n']}", (r[field], r["wall_s"]), fontsize=6)
     for ax, name in zip(axes, ("S", "R")):
         ax.set_xlabel(f"mean |{name} - {name}_exact|")
         ax.set_ylabel("wall time (s)")
@@ -240,17 +285,17 @@ def _e(x: float) -> str:
 def markdown_table(results: list[dict]) -> str:
     """The README's table of the rows of one or more result files (``merge_results``)."""
     lines = ["| scheme | kappa | cells | steps | wall s | err S | err R | us per cell and step "
-             "| peak RSS MB |", "|---|---|---|---|---|---|---|---|---|"]
+             "|", "|---|---|---|---|---|---|---|---|"]
     for (scheme, kappa), rows in merge_results(results).items():
         for r in rows:
-            name = (f"explicit SSP-RK2, CFL {r['cfl']:g}" if scheme == "explicit"
-                    and "cfl" in r else scheme.replace("_", "-"))
+            if scheme == "explicit":
+                name = f"explicit SSP-RK2, CFL {r['cfl']:g}" if "cfl" in r else "explicit"
+            else:
+                name = f"bcre-mol, rtol {r['rtol']:g}" if "rtol" in r else "bcre-mol"
             us = r.get("us_per_cell_step")
-            rss = r.get("peak_rss_MB")
             lines.append(f"| {name} | {kappa:g} | {r['n']}^2 | {r['steps']} | {r['wall_s']:.3g} "
                          f"| {_e(r['err_S'])} | {_e(r['err_R'])} "
-                         f"| {'' if us is None else f'{us:.3g}'} "
-                         f"| {'' if rss is None else f'{rss:.0f}'} |")
+                         f"| {'' if us is None else f'{us:.3g}'} |")
     return "\n".join(lines)
 
 
@@ -278,7 +323,8 @@ def main(argv=None) -> int:
     p.add_argument("--cfl", type=float, default=None,
                    help="CFL number of the explicit step, dt = CFL / c (default: 1.5 "
                         "without curvature, 1 with it: the largest measured stable)")
-    p.add_argument("--rtol", type=float, default=1e-5)
+    p.add_argument("--rtols", default="1e-5",
+                   help="bcre-mol's tolerances (solver.rtol), each size at each")
     p.add_argument("-o", "--output", default=None)
     p.add_argument("--plot", nargs="+", metavar="JSON", default=None,
                    help="only draw benchmarks/surfaces-work-precision.png from result files")
@@ -290,7 +336,10 @@ def main(argv=None) -> int:
             plot_work_precision([json.load(open(path)) for path in a.plot],
                                 "benchmarks/surfaces-work-precision.png")
         if a.table:
-            print(markdown_table([json.load(open(path)) for path in a.table]))
+            tables = [json.load(open(path)) for path in a.table]
+            print(markdown_table(tables))
+            for line in equal_error_ratios(tables):
+                print(line)
         return 0
     cfl = default_cfl(a.kappa) if a.cfl is None else a.cfl
     out = {"t_end": a.t_end, "kappa": a.kappa, "explicit": [], "bcre_mol": []}
@@ -312,10 +361,11 @@ def main(argv=None) -> int:
         out["explicit"].append(row)
         print("explicit ", json.dumps(row), flush=True)
         save()
-    for n in [] if a.explicit_only else sizes(a.sizes):
-        S, R, steps, wall, ds = bcre_mol_run(n, a.t_end, a.kappa, a.rtol)
+    rtols = [float(r) for r in a.rtols.split(",")]
+    for n, rtol in [] if a.explicit_only else [(n, r) for n in sizes(a.sizes) for r in rtols]:
+        S, R, steps, wall, ds = bcre_mol_run(n, a.t_end, a.kappa, rtol)
         eS, eR = errors(S, R)
-        row = dict(n=n, steps=steps, wall_s=wall, err_S=eS, err_R=eR,
+        row = dict(n=n, rtol=rtol, steps=steps, wall_s=wall, err_S=eS, err_R=eR,
                    us_per_cell_step=1e6 * wall / (steps * n * n),
                    peak_rss_MB=resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1e3,
                    mass_error=float(np.abs(ds.mass_error).max()))
@@ -323,6 +373,8 @@ def main(argv=None) -> int:
         print("bcre-mol ", json.dumps(row), flush=True)
         save()
     save()
+    for line in equal_error_ratios([out]):
+        print(line)
     return 0
 
 

@@ -118,3 +118,27 @@ def test_solver_setup_measures_both_solvers_and_refuses_bad_sizes(capsys):
     assert ss.main(["--sizes", "2"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 2 and all(line.startswith("--sizes") for line in err), err
+
+
+def test_surface_equal_error_ratios_pick_the_matching_rows():
+    """Synthetic rows: equal error in S pairs the same grid (the fastest bcre-mol
+    tolerance within 1 % of the explicit error); equal error in R interpolates the
+    explicit times log-log between the grids that bracket bcre-mol's error."""
+    sf = _benchmark("surfaces")
+    res = {"kappa": 0.0,
+           "explicit": [dict(n=64, wall_s=1.0, err_S=1e-4, err_R=1e-2, steps=1),
+                        dict(n=128, wall_s=8.0, err_S=2.5e-5, err_R=5e-3, steps=1)],
+           "bcre_mol": [dict(n=64, rtol=1e-3, wall_s=0.5, err_S=1.001e-4, err_R=7.07e-3,
+                             steps=1),
+                        dict(n=64, rtol=1e-5, wall_s=0.8, err_S=1e-4, err_R=7.07e-3,
+                             steps=1),
+                        dict(n=128, rtol=1e-3, wall_s=4.0, err_S=3e-5, err_R=1e-3,
+                             steps=1)]}
+    lines = sf.equal_error_ratios([res])
+    assert any("64^2, equal error in S" in s and "= 2x" in s and "rtol 0.001" in s
+               for s in lines)
+    assert not any("128^2, equal error in S" in s for s in lines)      # 20 % apart
+    # 7.07e-3 is the geometric mean of 1e-2 and 5e-3: explicit time sqrt(1 * 8)
+    r = [s for s in lines if "equal error in R (7.07e-3)" in s and "rtol 0.001" in s]
+    assert r and f"~{math.sqrt(8.0):.3g} s" in r[0]
+    assert not any("equal error in R (1.00e-3)" in s for s in lines)   # beyond 128^2
