@@ -200,7 +200,8 @@ def equal_error_ratios(results: list[dict], tolerance: float = 0.01) -> list[str
     rows): in ``S`` on the same grid (bcre-mol's fastest tolerance whose error in ``S``
     is within ``tolerance`` of the explicit scheme's there); in ``R`` the explicit
     scheme's time interpolated (log-log, between its grids) at each bcre-mol row's error
-    in ``R``, or ``None`` beyond its finest grid."""
+    in ``R``, and a lower bound (the finest explicit grid's time) where bcre-mol's error
+    is below all of the explicit scheme's."""
     merged = merge_results(results)
     out = []
     for kappa in sorted({k for _, k in merged}):
@@ -216,6 +217,13 @@ def equal_error_ratios(results: list[dict], tolerance: float = 0.01) -> list[str
                            f"(rtol {best.get('rtol', 0):g}) = {r['wall_s'] / best['wall_s']:.3g}x")
         pts = sorted((r["err_R"], r["wall_s"], r["n"]) for r in ex)
         for m in mol:
+            if pts and m["err_R"] < pts[0][0]:
+                e1, w1, n1 = pts[0]
+                out.append(f"kappa = {kappa:g}, error in R {_e(m['err_R'])} (bcre-mol "
+                           f"{m['n']}^2, {m['wall_s']:.3g} s, rtol {m.get('rtol', 0):g}) is "
+                           f"below the explicit scheme's finest ({_e(e1)} on {n1}^2, "
+                           f"{w1:.3g} s): > {w1 / m['wall_s']:.3g}x")
+                continue
             for (e1, w1, n1), (e2, w2, n2) in zip(pts, pts[1:]):
                 if e1 <= m["err_R"] <= e2:
                     q = math.log(m["err_R"] / e1) / math.log(e2 / e1)

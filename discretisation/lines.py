@@ -7,8 +7,10 @@ reads).  A cell equation reads a cross of cells, so along a grid line (a row of 
 an *x-line*, or a column, a *y-line*) the part of ``A`` that couples the line to itself
 is a band matrix of half-width ``w = nfields (reach + 1) - 1``.  Its LU factors
 (partial pivoting, LAPACK's ``gbtf2`` in compiled form) cost ``O(w^2)`` per unknown and
-are what :meth:`LineRelaxation.setup` computes for both orientations; the entries off
-the bands are read from ``J`` itself through an index map made once.
+are what :meth:`LineRelaxation.setup` computes for both orientations, with the values
+of the entries off the bands in the order the sweeps read them (an index map into ``J``
+made once).  The columns' sweeps run on copies of the vectors in column order, so that
+every line, rows and columns alike, is contiguous in memory.
 
 :meth:`LineRelaxation.solve` applies one *alternating symmetric line Gauss-Seidel*
 iteration from zero: x-lines bottom to top, then top to bottom, then y-lines left to
@@ -24,8 +26,8 @@ are taken with their latest values, like the neighbouring lines'.  The scalar st
 come last, by forward substitution.
 
 The matrix is read in the CSC form of :class:`~discretisation.sparsity2d.
-SurfaceJacobianAssembler`: nothing is converted; the factors take ``2 (3 w + 1)``
-numbers per unknown and the index map two integers per entry off a band.
+SurfaceJacobianAssembler`; the factors take ``2 (3 w + 1)`` numbers per unknown, each
+entry off a band a value and two integers.
 """
 from __future__ import annotations
 
@@ -119,15 +121,6 @@ def _place(u, nf, nx, orient):
 
 
 @jit
-def _unknown(line, loc, nf, nx, orient):
-    pos = loc // nf
-    a = loc - pos * nf
-    if orient == 0:
-        return nf * (line * nx + pos) + a
-    return nf * (pos * nx + line) + a
-
-
-@jit
 def off_band_count(indptr, indices, nf, nx, ny, orient, w, counts) -> None:
     """``counts[p]``: the entries off the band in the row of line position ``p`` (``p =
     line m + loc``)."""
@@ -147,8 +140,9 @@ def off_band_count(indptr, indices, nf, nx, ny, orient, w, counts) -> None:
 
 @jit
 def off_band_fill(indptr, indices, nf, nx, ny, orient, w, ptr, src, cols) -> None:
-    """The CSC index ``src`` and column ``cols`` of every entry off the band, by rows in
-    line order (``ptr`` from :func:`off_band_count`)."""
+    """The CSC index ``src`` and the column ``cols`` (as a line position, ``line m +
+    loc``) of every entry off the band, by rows in line order (``ptr`` from
+    :func:`off_band_count`)."""
     ncn = nf * nx * ny
     m = (nx if orient == 0 else ny) * nf
     fill = ptr[:-1].copy()
@@ -162,14 +156,16 @@ def off_band_fill(indptr, indices, nf, nx, ny, orient, w, ptr, src, cols) -> Non
             if not (lu == lv and abs(iu - jv) <= w):
                 p = lu * m + iu
                 src[fill[p]] = k
-                cols[fill[p]] = v
+                cols[fill[p]] = lv * m + jv
                 fill[p] += 1
 
 
 @jit
-def line_setup(indptr, indices, data, gamma, nf, nx, ny, orient, ab, ipiv) -> int:
-    """Fill and factor the band of every line of one orientation of ``I - gamma J``;
-    returns the first failed line's ``info`` (0 if none)."""
+def line_setup(indptr, indices, data, gamma, nf, nx, ny, orient, ab, ipiv, src, vals
+               ) -> int:
+    """Fill and factor the band of every line of one orientation of ``I - gamma J`` and
+    the values ``vals`` of the entries off it (in line order); returns the first failed
+    line's ``info`` (0 if none)."""
     ncn = nf * nx * ny
     nl, m, ld = ab.shape
     w = (ld - 1) // 3
@@ -187,6 +183,8 @@ def line_setup(indptr, indices, data, gamma, nf, nx, ny, orient, ab, ipiv) -> in
             lu, iu = _place(u, nf, nx, orient)
             if lu == lv and abs(iu - jv) <= w:
                 ab[lv, jv, kv + iu - jv] -= gamma * data[k]
+    for e in range(src.shape[0]):
+        vals[e] = -gamma * data[src[e]]
     worst = 0
     for line in range(nl):
         info = band_factor(ab[line], ipiv[line])
@@ -196,30 +194,24 @@ def line_setup(indptr, indices, data, gamma, nf, nx, ny, orient, ab, ipiv) -> in
 
 
 @jit
-def line_sweep(nf, nx, orient, forward, ab, ipiv, ptr, src, cols, data, gamma, r, z, b
-               ) -> None:
+def line_sweep(forward, ab, ipiv, ptr, cols, vals, r, z, b) -> None:
     """One Gauss-Seidel sweep over the lines of one orientation, in place on ``z``
     (``forward``: lines in increasing order): each line solved with the latest values
-    of the entries off its band (``-gamma data[src[e]]`` in column ``cols[e]``)."""
+    of the entries off its band.  ``r`` and ``z`` are in the orientation's line order
+    (``line m + loc``), so every line is contiguous."""
     nl, m, ld = ab.shape
-    along = m // nf
     for step in range(nl):
         line = step if forward else nl - 1 - step
-        p = line * m
-        for pos in range(along):
-            c = line * nx + pos if orient == 0 else pos * nx + line
-            for a in range(nf):
-                u = nf * c + a
-                acc = r[u]
-                for e in range(ptr[p], ptr[p + 1]):
-                    acc += gamma * data[src[e]] * z[cols[e]]
-                b[pos * nf + a] = acc
-                p += 1
+        p0 = line * m
+        for loc in range(m):
+            p = p0 + loc
+            acc = r[p]
+            for e in range(ptr[p], ptr[p + 1]):
+                acc -= vals[e] * z[cols[e]]
+            b[loc] = acc
         band_solve(ab[line], ipiv[line], b)
-        for pos in range(along):
-            c = line * nx + pos if orient == 0 else pos * nx + line
-            for a in range(nf):
-                z[nf * c + a] = b[pos * nf + a]
+        for loc in range(m):
+            z[p0 + loc] = b[loc]
 
 
 @jit
@@ -276,7 +268,7 @@ class LineRelaxation:
             src, cols = np.zeros(ptr[-1], itype), np.zeros(ptr[-1], itype)
             off_band_fill(self.indptr, self.indices, self.nf, self.nx, self.ny, orient,
                           w, ptr, src, cols)
-            self.off.append((ptr.astype(itype), src, cols))
+            self.off.append((ptr.astype(itype), src, cols, np.zeros(src.size)))
         k = np.flatnonzero((self.indices >= ncn) & (cols_of < ncn))
         self.scalar = (self.indices[k].astype(np.int64), cols_of[k], k)
         diag = np.full(self.size - ncn, -1, np.int64)
@@ -284,6 +276,7 @@ class LineRelaxation:
         diag[cols_of[k] - ncn] = k
         self.diag = diag
         self._b = np.zeros(max(self.nx, self.ny) * self.nf)
+        self._rt, self._zt = np.zeros(ncn), np.zeros(ncn)
         self.data = np.zeros(self.indices.size)
         self.gamma = 0.0
 
@@ -295,8 +288,9 @@ class LineRelaxation:
     @property
     def nbytes(self) -> int:
         """Bytes held by the factors and the entries off the bands."""
-        arrays = self.ab + self.ipiv + [a for off in self.off for a in off]
-        return int(sum(a.nbytes for a in arrays) + self._b.nbytes)
+        arrays = (self.ab + self.ipiv + [a for off in self.off for a in off]
+                  + [self._b, self._rt, self._zt])
+        return int(sum(a.nbytes for a in arrays))
 
     def setup(self, data: np.ndarray, gamma: float) -> None:
         """Factor the lines of ``I - gamma J`` (``data``: the CSC values of ``J``, kept by
@@ -305,8 +299,10 @@ class LineRelaxation:
         self.data = np.ascontiguousarray(data, float)
         self.gamma = float(gamma)
         for orient in (0, 1):
+            ptr, src, cols, vals = self.off[orient]
             info = line_setup(self.indptr, self.indices, self.data, self.gamma, self.nf,
-                              self.nx, self.ny, orient, self.ab[orient], self.ipiv[orient])
+                              self.nx, self.ny, orient, self.ab[orient], self.ipiv[orient],
+                              src, vals)
             if info:
                 raise ZeroDivisionError(f"line relaxation: a line's band of I - gamma J "
                                         f"is singular (gamma = {gamma:g})")
@@ -317,13 +313,21 @@ class LineRelaxation:
         r = np.ascontiguousarray(r, float)
         if z is None:
             z = np.empty(self.size)
-        z[:] = 0.0
-        for orient in (0, 1):
-            ptr, src, cols = self.off[orient]
-            for forward in (True, False):
-                line_sweep(self.nf, self.nx, orient, forward, self.ab[orient],
-                           self.ipiv[orient], ptr, src, cols, self.data, self.gamma, r, z,
-                           self._b)
+        ncn = self.ncn
+        cells = z[:ncn]
+        cells[:] = 0.0
+        ptr, src, cols, vals = self.off[0]                  # x-lines: the natural order
+        for forward in (True, False):
+            line_sweep(forward, self.ab[0], self.ipiv[0], ptr, cols, vals, r, cells, self._b)
+        # y-lines: r and z in column order, each column contiguous
+        shape = (self.ny, self.nx, self.nf)
+        rt, zt = self._rt, self._zt
+        rt.reshape(self.nx, self.ny, self.nf)[:] = r[:ncn].reshape(shape).transpose(1, 0, 2)
+        zt.reshape(self.nx, self.ny, self.nf)[:] = cells.reshape(shape).transpose(1, 0, 2)
+        ptr, src, cols, vals = self.off[1]
+        for forward in (True, False):
+            line_sweep(forward, self.ab[1], self.ipiv[1], ptr, cols, vals, rt, zt, self._b)
+        cells.reshape(shape)[:] = zt.reshape(self.nx, self.ny, self.nf).transpose(1, 0, 2)
         rows, cols, k = self.scalar
         scalar_rows(self.ncn, rows, cols, k, self.diag, self.data, self.gamma, r, z)
         return z

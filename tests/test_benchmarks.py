@@ -142,3 +142,5 @@ def test_surface_equal_error_ratios_pick_the_matching_rows():
     r = [s for s in lines if "equal error in R (7.07e-3)" in s and "rtol 0.001" in s]
     assert r and f"~{math.sqrt(8.0):.3g} s" in r[0]
     assert not any("equal error in R (1.00e-3)" in s for s in lines)   # beyond 128^2
+    bound = [s for s in lines if "error in R 1.00e-3" in s]
+    assert bound and "below the explicit scheme's finest" in bound[0] and "> 2x" in bound[0]
