@@ -179,12 +179,13 @@ def surface_linear_solver(cfg: Config, requested: str | None = None) -> str:
 
 
 #: bytes per cell of a surface run, outputs aside: the peak resident memory of the
-#: Hadeler-Kuttler pile above that of the loaded package, 2057, 1962, 1940 and 1812 bytes
-#: per cell at 64^2, 128^2, 256^2 and 512^2 cells (benchmarks/README.md, "Surfaces"), with a
-#: tenth added: CVODE's vectors and GMRES' 8 Krylov vectors (~420), the first-order
+#: Hadeler-Kuttler pile above that of the loaded package, 2211, 2090, 2045 and 1983 bytes
+#: per cell at 64^2, 128^2, 256^2 and 512^2 cells (benchmarks/README.md, "Surfaces"), with
+#: a margin: CVODE's vectors and GMRES' 8 Krylov vectors (~420), the first-order
 #: Jacobian, its assembler's maps and the copy the preconditioner evaluates into (~640),
-#: the line relaxation's band factors and index maps (~480)
-BYTES_PER_CELL = 2_300.0
+#: the line relaxation's band factors, the values and index maps of the entries off the
+#: bands and its column-order vectors (~640)
+BYTES_PER_CELL = 2_400.0
 #: bytes per cell and output time (the output array, then the Dataset's fields)
 BYTES_PER_CELL_OUTPUT = 2 * 8 + 8 * 8
 
