@@ -65,6 +65,11 @@ UNSUPPORTED_VELOCITY = {
 ROLLING_GHOSTS = {"wall": "even", "inflow": "constant", "outflow": "constant",
                   "periodic": "periodic"}
 STATIC_GHOSTS = {"free": "linear", "fixed": "odd"}
+#: the static phase off the table, and the value the table's rim holds it at
+RIM_VALUE = 0.0
+#: the ghost kinds of the table's rim, per field: an ``outflow`` edge with the static
+#: phase ``fixed`` at :data:`RIM_VALUE`
+RIM_GHOSTS = (ROLLING_GHOSTS["outflow"], STATIC_GHOSTS["fixed"])
 
 
 def _blocks(rolling_reach=(1, 2)):
@@ -145,6 +150,10 @@ class SurfaceSystem(CompiledRHS):
         self._sR, self._sS = np.zeros(self.n), np.zeros(self.n)
         self._rules = tuple(self._rule_arrays(self.ghosts[axis][field])
                             for axis, field in ((0, 0), (0, 1), (1, 0), (1, 1)))
+        self._edge = self.edge_rules()
+        self._runs = np.zeros((2, self.n, 4), np.int64)
+        K.table_runs(self._on, iw, self._runs)
+        self._work = K.work_arrays()
         self._assembler: SurfaceJacobianAssembler | None = None
         self._T = None
         self._dynamic = [(name, fn) for name, fn in (("R", source_R), ("S", source_S))
@@ -163,6 +172,41 @@ class SurfaceSystem(CompiledRHS):
         (klo, vlo), (khi, vhi) = self.static[lo], self.static[hi]
         return GhostCells(n, K.G, STATIC_GHOSTS[klo], STATIC_GHOSTS[khi], float(vlo),
                           float(vhi))
+
+    def edge_rules(self):
+        """The ghost rules of the ends of a run of table cells, relative to the end:
+        ``(m, w, const)`` indexed ``[axis, field, kind, side, k - 1]`` (``kind``
+        ``K.DOMAIN``: the domain edge's :class:`~discretisation.GhostCells`, ``K.RIM``:
+        the table rim's, :data:`RIM_GHOSTS` at :data:`RIM_VALUE`; ``side`` 0 the low
+        end, 1 the high end; ghost ``k`` outward): ghost ``k`` is ``const + sum_t w[t]
+        u[end -+ m[t]]`` (``m`` counts inward from the end).  The rules are the ghost
+        builder's own, read off its rules on a line."""
+        G, nw = K.G, K.W
+        m = np.zeros((2, 2, 2, 2, G, nw), np.int64)
+        w = np.zeros((2, 2, 2, 2, G, nw))
+        c = np.zeros((2, 2, 2, 2, G))
+        for axis in range(2):
+            for field in range(2):
+                rim = GhostCells(G, G, RIM_GHOSTS[field], RIM_GHOSTS[field], RIM_VALUE,
+                                 RIM_VALUE)
+                for kind, ghost in ((K.DOMAIN, self.ghosts[axis][field]), (K.RIM, rim)):
+                    if ghost.left == "periodic":
+                        continue                    # a periodic axis has no domain end
+                    dst, src, wt, const = ghost.rules()
+                    n = ghost.n
+                    for r in range(dst.size):
+                        if dst[r] < G:
+                            side, k, inward = 0, G - dst[r], src[r]
+                        else:
+                            side, k, inward = 1, dst[r] - (G + n - 1), n - 1 - src[r]
+                        inward = np.where(wt[r] != 0.0, inward, 0)   # padding terms
+                        if np.any((inward < 0) | (inward >= G)) or src.shape[1] > nw:
+                            raise AssertionError("a ghost rule reads beyond the reach")
+                        t = slice(0, src.shape[1])
+                        m[axis, field, kind, side, k - 1, t] = inward
+                        w[axis, field, kind, side, k - 1, t] = wt[r]
+                        c[axis, field, kind, side, k - 1] = const[r]
+        return m, w, c
 
     @staticmethod
     def _rule_arrays(ghost: GhostCells):
@@ -229,7 +273,8 @@ class SurfaceSystem(CompiledRHS):
         for name, fn in self._dynamic:
             self._source_view(name)[:] = np.asarray(fn(t), float).ravel()
         K.surface_rhs(y, ydot, self._fw, self._iw, self._Re, self._Se, self._S_ref,
-                      self._on, self._sR, self._sS, self._px, self._py, self._rules)
+                      self._on, self._sR, self._sS, self._px, self._py, self._rules,
+                      self._runs, self._edge, self._work)
 
     # ---------------------------------------------------------- jacobian
     @property
@@ -260,10 +305,11 @@ class SurfaceSystem(CompiledRHS):
         K.surface_jacobian(np.asarray(y, float), asm.flat_values, len(asm.blocks),
                            self._fw, self._iw,
                            self._Re, self._Se, self._S_ref, self._on, self._T, self._px,
-                           self._py, self._rules)
+                           self._py, self._rules, self._runs, self._edge, self._work)
         K.outflow_jacobian(np.asarray(y, float), asm.flat_values, asm.nblock_values,
                            self._out_faces, self._fw, self._iw, self._Re, self._Se,
-                           self._S_ref, self._px, self._py, self._rules)
+                           self._S_ref, self._on, self._px, self._py, self._rules,
+                           self._runs, self._edge, self._work)
         asm.assemble(out=JJ)
 
     def preconditioner_system(self) -> "SurfaceSystem":
@@ -304,7 +350,8 @@ class SurfaceSystem(CompiledRHS):
         vx, vy, E = np.empty(self.n), np.empty(self.n), np.empty(self.n)
         K.surface_diagnostics(np.ascontiguousarray(y, dtype=float), vx, vy, E, self._fw,
                               self._iw, self._Re, self._Se, self._S_ref, self._on,
-                              self._px, self._py, self._rules)
+                              self._px, self._py, self._rules, self._runs, self._edge,
+                              self._work)
         return vx, vy, E
 
     def oscillation_rate(self, t: float, y: np.ndarray) -> float:

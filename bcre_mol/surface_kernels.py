@@ -35,7 +35,18 @@ With data independent of ``y`` and ``v > 0`` each of these is the 1-D quantity, 
 bit in the fluxes: rows reproduce the 1-D system.
 
 Tables (``grid.table``): cells off the table keep ``dR/dt = dS/dt = 0`` (``R = 0``, ``S``
-at the rim value): a flux into one leaves the domain and is counted in ``Q_out``.
+at the rim value): a flux into one leaves the domain and is counted in ``Q_out``.  No
+stencil reads their stored values: the rim is an ``outflow`` edge with the static phase
+``fixed`` at the rim value, on the face between the last table cell and the first off
+it.  Every stencil reads a *window* (:func:`window`): the values at the cells it spans,
+seen from a table cell, with a cell beyond an end of that cell's run of table cells
+(along the line) replaced by the ghost cell of that end, by the ghost builder's rules
+(:func:`resolve`): the rim's, or the domain edge's where the run reaches it.  The
+right-hand side, the Jacobian (a partial by a ghost value goes to the cells the ghost
+is made of, with the rule's weights), the ``Q_out`` row and the diagnostics read the
+same windows, so a rim on a cell face gives the numbers of a domain edge there, bit for
+bit.  A run shorter than a stencil's reach (one cell) has the rule applied again at its
+other end (the mirror of the mirror).
 
 Boundary edges: ``wall`` no flux, ``inflow`` the flux ``inflow_flux`` per unit length
 into the domain, ``outflow`` and ``periodic`` the face stencil on the ghost cells.
@@ -49,6 +60,8 @@ to round-off through CVODE's Newton iterations, as on a line.
 from __future__ import annotations
 
 import math
+
+import numpy as np
 
 from discretisation.ghost import fill_ghosts
 from discretisation.jit import jit
@@ -96,11 +109,152 @@ def _extend(y, Re, Se, S_ref, nx, ny, rules):
         fill_ghosts(Se[:, i + G], ny, G, ryS[0], ryS[1], ryS[2], ryS[3])
 
 
+# the ends of a run of table cells along a line (:func:`table_runs`)
+DOMAIN, RIM, FAR = 0, 1, 2
+REACH = G + 1               # how far along a line a run's ends are looked for
+W = 2                       # terms per ghost rule (``linear`` has two)
+STACK = 16                  # the rule resolution's stack (depth <= 3, W terms each)
+
+
+@jit(inline="never")
+def table_runs(on, iw, runs):
+    """For every cell on the table and each axis, the ends of the run of table cells of
+    its line that holds it, looked for up to :data:`REACH` cells away:
+    ``runs[axis, c] = (s, kind_s, e, kind_e)``, the distances back to the first and on to
+    the last cell of the run and what lies beyond them: ``RIM`` (a cell off the table),
+    ``DOMAIN`` (the domain's edge; never on a periodic axis, where the run goes on through
+    the periodic neighbour) or ``FAR`` (nothing within reach)."""
+    nx, ny = iw[I_NX], iw[I_NY]
+    for axis in range(2):
+        n, m = (nx, ny) if axis == 0 else (ny, nx)
+        step = 1 if axis == 0 else nx
+        periodic = iw[I_LEFT if axis == 0 else I_BOTTOM] == PERIODIC
+        for line in range(m):
+            base = line * nx if axis == 0 else line
+            for r in range(n):
+                c = base + r * step
+                if on[c] != 1:
+                    continue
+                for side in range(2):
+                    sgn = -1 if side == 0 else 1
+                    dist, kind = REACH, FAR
+                    for k in range(1, REACH + 1):
+                        q = r + sgn * k
+                        if (q < 0 or q >= n) and not periodic:
+                            dist, kind = k - 1, DOMAIN
+                            break
+                        if on[base + (q % n) * step] != 1:
+                            dist, kind = k - 1, RIM
+                            break
+                    runs[axis, c, 2 * side] = dist
+                    runs[axis, c, 2 * side + 1] = kind
+
+
 @jit(inline="always")
-def line_flux(Rl, Sl, f, n, d, p, vel, sch, lim, eps, floor, lo, hi, D, inflow):
-    """Flux through face ``f`` of a line (a ghosted row or column ``Rl``, ``Sl`` of ``n``
-    cells), with its partials by the line's cells ``f-2 .. f+1``: the 1-D face flux,
-    or the edge's own flux at a ``wall`` or ``inflow`` edge (positive along the axis)."""
+def resolve(q, s, ks, e, ke, axis, field, edge, work, out_q, out_w):
+    """The value a stencil reads at position ``q`` of a line, for a cell of the run
+    ``s .. e`` (:func:`table_runs`), as ``const + sum_t out_w[t] u[out_q[t]]`` over
+    positions of the run (periodic ghost positions included): returns ``(count,
+    const)``.
+
+    A position beyond an end of the run is that end's ghost cell: the domain's ghost rule
+    (``DOMAIN``) or the table rim's (``RIM``: the ghosts of an ``outflow`` edge with the
+    static phase ``fixed`` at the rim value), ``edge = (m, w, const)`` indexed ``[axis,
+    field, kind, side, k - 1]`` for ghost ``k`` outward (:meth:`bcre_mol.surface.
+    SurfaceSystem.edge_rules`: inward offsets from the end and weights of the rule's
+    terms, and its constant).  A term beyond the run's other end (a run shorter than the
+    stencil) is resolved again at that end: the mirror of the mirror."""
+    rm, rw, rc = edge
+    stack_q, stack_w = work[0], work[1]
+    stack_q[0] = q
+    stack_w[0] = 1.0
+    top = 1
+    count = 0
+    const = 0.0
+    while top > 0:
+        top -= 1
+        p, a = stack_q[top], stack_w[top]
+        if p < s:
+            side, k, end, sgn, kind = 0, s - p, s, 1, ks
+        elif p > e:
+            side, k, end, sgn, kind = 1, p - e, e, -1, ke
+        else:
+            out_q[count] = p
+            out_w[count] = a
+            count += 1
+            continue
+        const += a * rc[axis, field, kind, side, k - 1]
+        for t in range(W - 1, -1, -1):           # pushed backwards: resolved in order
+            wt = rw[axis, field, kind, side, k - 1, t]
+            if wt != 0.0:
+                stack_q[top] = end + sgn * rm[axis, field, kind, side, k - 1, t]
+                stack_w[top] = a * wt
+                top += 1
+    return count, const
+
+
+@jit(inline="always")
+def window(line, r, c, first, size, axis, field, slot, runs, edge, work):
+    """Fill row ``slot`` of the window arrays of ``work`` (:func:`work_arrays`) with the
+    values of ``line`` (a ghosted row or column, field ``field``) that a stencil of cell
+    ``r`` of the line (state index ``c``, on the table) reads at positions ``first ..
+    first + size - 1``, each by :func:`resolve`, and with the positions and weights each
+    value is made of (the Jacobian folds a partial by the value onto them)."""
+    s = r - runs[axis, c, 0]
+    ks = runs[axis, c, 1]
+    e = r + runs[axis, c, 2]
+    ke = runs[axis, c, 3]
+    vals, out_q, out_w, out_n = work[2][slot], work[3][slot], work[4][slot], work[5][slot]
+    for t in range(size):
+        qt, wt = out_q[t], out_w[t]
+        count, acc = resolve(first + t, s, ks, e, ke, axis, field, edge, work, qt, wt)
+        for u in range(count):
+            acc += wt[u] * line[G + qt[u]]
+        vals[t] = acc
+        out_n[t] = count
+
+
+@jit(inline="always")
+def face_window(Rl, Sl, f, n, on, base, step, axis, runs, edge, work):
+    """The windows of face ``f`` of a line (:func:`window` of ``R`` into slot 0 and of
+    ``S`` into slot 1, cells ``f-2 .. f+1``) seen from the table cell beside the face,
+    ``f - 1`` if it is on the table, else ``f``; returns that cell's position, or -1 when
+    neither is on the table (then nothing is filled)."""
+    on_l = f > 0 and on[base + (f - 1) * step] == 1
+    on_r = f < n and on[base + f * step] == 1
+    if not (on_l or on_r):
+        return -1
+    r = f - 1 if on_l else f
+    c = base + r * step
+    window(Rl, r, c, f - 2, 4, axis, 0, 0, runs, edge, work)
+    window(Sl, r, c, f - 2, 4, axis, 1, 1, runs, edge, work)
+    return r
+
+
+@jit(inline="always")
+def cell_windows(j, i, Se, nx, runs, edge, work):
+    """The static phase the cell stencils of cell ``(i, j)`` (on the table) read: its
+    :func:`window` along ``x`` (slot 2) and along ``y`` (slot 3), cells ``-1 .. 1``."""
+    c = j * nx + i
+    window(Se[j + G], i, c, i - 1, 3, 0, 1, 2, runs, edge, work)
+    window(Se[:, i + G], j, c, j - 1, 3, 1, 1, 3, runs, edge, work)
+
+
+def work_arrays():
+    """The scratch of the windows, allocated once per system: the resolution's stack,
+    then per slot (``R`` and ``S`` of a face, ``S`` of a cell along ``x`` and ``y``) the
+    values, their terms' positions and weights, and their counts."""
+    return (np.empty(STACK, np.int64), np.empty(STACK), np.empty((4, 4)),
+            np.empty((4, 4, STACK), np.int64), np.empty((4, 4, STACK)),
+            np.empty((4, 4), np.int64))
+
+
+@jit(inline="always")
+def line_flux(wR, wS, f, n, d, p, vel, sch, lim, eps, floor, lo, hi, D, inflow):
+    """Flux through face ``f`` of a line of ``n`` cells from its window ``wR``, ``wS``
+    (the values the face reads at cells ``f-2 .. f+1``, :func:`face_window`), with its
+    partials by those four values: the 1-D face flux, or the edge's own flux at a
+    ``wall`` or ``inflow`` edge (positive along the axis)."""
     z4 = (0.0, 0.0, 0.0, 0.0)
     if f == 0:
         if lo == WALL:
@@ -112,11 +266,10 @@ def line_flux(Rl, Sl, f, n, d, p, vel, sch, lim, eps, floor, lo, hi, D, inflow):
             return 0.0, z4, z4
         if hi == INFLOW:
             return -inflow, z4, z4
-    e = G + f
-    sl = cell_slope(sch, lim, eps, floor, Rl[e - 2], Rl[e - 1], Rl[e])
-    sr = cell_slope(sch, lim, eps, floor, Rl[e - 1], Rl[e], Rl[e + 1])
-    # codes 2 / 0 of the 1-D kernel: the stencil on the ghosts at both ends
-    return face_flux(f, Rl, Sl, p, sl, sr, vel, sch, 2, 0, n, d, D, inflow)
+    sl = cell_slope(sch, lim, eps, floor, wR[0], wR[1], wR[2])
+    sr = cell_slope(sch, lim, eps, floor, wR[1], wR[2], wR[3])
+    # the window is face 0 of the 1-D kernel, codes 2 / 0: the stencil on its values
+    return face_flux(G - 2, wR, wS, p, sl, sr, vel, sch, 2, 0, n, d, D, inflow)
 
 
 @jit(inline="always")
@@ -130,15 +283,14 @@ def _flow_difference(um, u0, up, d, vh, slope):
 
 
 @jit(inline="always")
-def cell_exchange2d(j, i, Re, Se, px, py, ex, vel, slope, dx, dy, vhx, vhy, thermo):
-    """Exchange ``E`` at cell ``(i, j)`` with its partials, and the cell velocity::
+def cell_exchange2d(r0, sxm, s0, sxp, sym, syp, px, py, ex, vel, slope, dx, dy, vhx, vhy,
+                    thermo):
+    """Exchange ``E`` at a cell of rolling value ``r0`` with its partials, and the cell
+    velocity, from the static phase its stencils read (the cell ``s0``, its neighbours
+    along ``x`` and ``y``, :func:`cell_windows`)::
 
         (E, dE/dR_c, (dE/dS at x-1, c, x+1, y-1, y+1), v_x, v_y)
     """
-    gj, gi = j + G, i + G
-    r0 = Re[gj, gi]
-    sxm, s0, sxp = Se[gj, gi - 1], Se[gj, gi], Se[gj, gi + 1]
-    sym, syp = Se[gj - 1, gi], Se[gj + 1, gi]
     if slope == SLOPE_UPWIND:
         ax, ax0, ax1, ax2 = godunov_abs(sxm, s0, sxp, dx)
         ay, ay0, ay1, ay2 = godunov_abs(sym, s0, syp, dy)
@@ -224,14 +376,14 @@ def _edge_out(F, f, n, lo, hi, on_l, on_r, on_first, on_last):
 
 
 @jit(inline="never")
-def surface_rhs(y, ydot, fw, iw, Re, Se, S_ref, on, sR, sS, px, py, rules):
+def surface_rhs(y, ydot, fw, iw, Re, Se, S_ref, on, sR, sS, px, py, rules, runs, edge,
+                work):
     """``ydot = f(t, y)`` on a surface (module doc); ``y = [R_0, s_0, ..., Q_out, Q_in,
     Q_src]`` with cells row by row."""
     nx, ny = iw[I_NX], iw[I_NY]
     ex, vel, sch, lim, slope = iw[I_EX], iw[I_VEL], iw[I_SCH], iw[I_LIM], iw[I_SLOPE]
-    left, right, bottom, top = iw[I_LEFT], iw[I_RIGHT], iw[I_BOTTOM], iw[I_TOP]
     thermo, has_sr, has_ss = iw[I_THERMO] == 1, iw[I_SR] == 1, iw[I_SS] == 1
-    dx, dy, epsx, epsy = fw[F_DX], fw[F_DY], fw[F_EPSX], fw[F_EPSY]
+    dx, dy = fw[F_DX], fw[F_DY]
     floor, phi, D, inflow = fw[F_FLOOR], fw[F_PHI], fw[F_D], fw[F_INFLOW]
     vhx, vhy = fw[F_VHX], fw[F_VHY]
     _extend(y, Re, Se, S_ref, nx, ny, rules)
@@ -240,46 +392,46 @@ def surface_rhs(y, ydot, fw, iw, Re, Se, S_ref, on, sR, sS, px, py, rules):
         ydot[k] = 0.0
     qout = 0.0
     qin = 0.0
-    for j in range(ny):                       # x faces, row by row
-        Rl, Sl = Re[j + G], Se[j + G]
-        first, last = on[j * nx] == 1, on[j * nx + nx - 1] == 1
-        for f in range(nx + 1):
-            F = line_flux(Rl, Sl, f, nx, dx, px, vel, sch, lim, epsx, floor, left, right,
-                          D, inflow)[0]
-            cl = j * nx + f - 1
-            on_l = f > 0 and on[cl] == 1
-            on_r = f < nx and on[cl + 1] == 1
-            if on_l:
-                ydot[NF * cl] -= F / dx
-            if on_r:
-                ydot[NF * (cl + 1)] += F / dx
-            o, q = _edge_out(F, f, nx, left, right, on_l, on_r, first, last)
-            qout += o * dy
-            qin += q * dy
-    for i in range(nx):                       # y faces, column by column
-        Rl, Sl = Re[:, i + G], Se[:, i + G]
-        first, last = on[i] == 1, on[(ny - 1) * nx + i] == 1
-        for f in range(ny + 1):
-            F = line_flux(Rl, Sl, f, ny, dy, py, vel, sch, lim, epsy, floor, bottom, top,
-                          D, inflow)[0]
-            cl = (f - 1) * nx + i
-            on_l = f > 0 and on[cl] == 1
-            on_r = f < ny and on[cl + nx] == 1
-            if on_l:
-                ydot[NF * cl] -= F / dy
-            if on_r:
-                ydot[NF * (cl + nx)] += F / dy
-            o, q = _edge_out(F, f, ny, bottom, top, on_l, on_r, first, last)
-            qout += o * dx
-            qin += q * dx
+    wR, wS = work[2][0], work[2][1]
+    for axis in range(2):                     # x faces row by row, y faces column by column
+        n, m = (nx, ny) if axis == 0 else (ny, nx)
+        d, length = (dx, dy) if axis == 0 else (dy, dx)
+        step = 1 if axis == 0 else nx
+        lo = iw[I_LEFT] if axis == 0 else iw[I_BOTTOM]
+        hi = iw[I_RIGHT] if axis == 0 else iw[I_TOP]
+        p = px if axis == 0 else py
+        eps = fw[F_EPSX] if axis == 0 else fw[F_EPSY]
+        for line in range(m):
+            if axis == 0:
+                Rl, Sl, base = Re[line + G], Se[line + G], line * nx
+            else:
+                Rl, Sl, base = Re[:, line + G], Se[:, line + G], line
+            first, last = on[base] == 1, on[base + (n - 1) * step] == 1
+            for f in range(n + 1):
+                if face_window(Rl, Sl, f, n, on, base, step, axis, runs, edge, work) < 0:
+                    continue
+                F = line_flux(wR, wS, f, n, d, p, vel, sch, lim, eps, floor, lo, hi, D,
+                              inflow)[0]
+                cl = base + (f - 1) * step
+                on_l = f > 0 and on[cl] == 1
+                on_r = f < n and on[cl + step] == 1
+                if on_l:
+                    ydot[NF * cl] -= F / d
+                if on_r:
+                    ydot[NF * (cl + step)] += F / d
+                o, q = _edge_out(F, f, n, lo, hi, on_l, on_r, first, last)
+                qout += o * length
+                qin += q * length
     total = 0.0
+    wx, wy = work[2][2], work[2][3]
     for j in range(ny):
         for i in range(nx):
             c = j * nx + i
             if on[c] != 1:
                 continue
-            E = cell_exchange2d(j, i, Re, Se, px, py, ex, vel, slope, dx, dy, vhx, vhy,
-                                thermo)[0]
+            cell_windows(j, i, Se, nx, runs, edge, work)
+            E = cell_exchange2d(Re[j + G, i + G], wx[0], wx[1], wx[2], wy[0], wy[2], px,
+                                py, ex, vel, slope, dx, dy, vhx, vhy, thermo)[0]
             dR = -phi * E
             dS = E
             if has_sr:
@@ -302,14 +454,28 @@ def _put(values, T, nb, c, a, b, axis, k, val):
         values[c * nb + t] += val
 
 
+@jit(inline="always")
+def _put_window(values, T, nb, c, pos, a, b, axis, slot, t, val, work):
+    """``_put`` of the partial ``val`` by value ``t`` of window ``slot`` (:func:`window`)
+    onto the cells that value is made of, for the equation of cell ``c`` at position
+    ``pos`` of the line."""
+    q, w = work[3][slot][t], work[4][slot][t]
+    for u in range(work[5][slot][t]):
+        k = q[u] - pos
+        if -2 <= k <= 2:
+            _put(values, T, nb, c, a, b, axis, k, val * w[u])
+
+
 @jit(inline="never")
-def surface_jacobian(y, values, nb, fw, iw, Re, Se, S_ref, on, T, px, py, rules):
+def surface_jacobian(y, values, nb, fw, iw, Re, Se, S_ref, on, T, px, py, rules, runs,
+                     edge, work):
     """The Jacobian blocks of every cell (:class:`discretisation.sparsity2d.
     SurfaceJacobianAssembler`, block numbers in ``T[a, b, axis, k + 2]``) written into
-    ``values`` (``nb`` per cell; zeroed here); the rows of cells off the table stay 0."""
+    ``values`` (``nb`` per cell; zeroed here); the rows of cells off the table stay 0.
+    A partial by a value a window resolved (:func:`resolve`) goes to the cells it is
+    made of, with the rule's weight."""
     nx, ny = iw[I_NX], iw[I_NY]
     ex, vel, sch, lim, slope = iw[I_EX], iw[I_VEL], iw[I_SCH], iw[I_LIM], iw[I_SLOPE]
-    left, right, bottom, top = iw[I_LEFT], iw[I_RIGHT], iw[I_BOTTOM], iw[I_TOP]
     thermo = iw[I_THERMO] == 1
     dx, dy, epsx, epsy = fw[F_DX], fw[F_DY], fw[F_EPSX], fw[F_EPSY]
     floor, phi, D, inflow = fw[F_FLOOR], fw[F_PHI], fw[F_D], fw[F_INFLOW]
@@ -317,6 +483,7 @@ def surface_jacobian(y, values, nb, fw, iw, Re, Se, S_ref, on, T, px, py, rules)
     _extend(y, Re, Se, S_ref, nx, ny, rules)
     for k in range(nb * nx * ny):
         values[k] = 0.0
+    wR, wS = work[2][0], work[2][1]
     for axis in range(2):
         n, m = (nx, ny) if axis == 0 else (ny, nx)
         d = dx if axis == 0 else dy
@@ -325,41 +492,47 @@ def surface_jacobian(y, values, nb, fw, iw, Re, Se, S_ref, on, T, px, py, rules)
             if axis == 0:
                 Rl, Sl = Re[line + G], Se[line + G]
                 base = line * nx
-                lo, hi, p, eps = left, right, px, epsx
+                lo, hi, p, eps = iw[I_LEFT], iw[I_RIGHT], px, epsx
             else:
                 Rl, Sl = Re[:, line + G], Se[:, line + G]
                 base = line
-                lo, hi, p, eps = bottom, top, py, epsy
+                lo, hi, p, eps = iw[I_BOTTOM], iw[I_TOP], py, epsy
             for f in range(n + 1):
-                _, dFR, dFS = line_flux(Rl, Sl, f, n, d, p, vel, sch, lim, eps, floor, lo,
+                if face_window(Rl, Sl, f, n, on, base, step, axis, runs, edge, work) < 0:
+                    continue
+                _, dFR, dFS = line_flux(wR, wS, f, n, d, p, vel, sch, lim, eps, floor, lo,
                                         hi, D, inflow)
-                if f > 0:                      # the cell before the face: -F / d
-                    c = base + (f - 1) * step
-                    if on[c] == 1:
-                        for q in range(4):
-                            _put(values, T, nb, c, 0, 0, axis, q - 1, -dFR[q] / d)
-                            _put(values, T, nb, c, 0, 1, axis, q - 1, -dFS[q] / d)
-                if f < n:                      # the cell after it: +F / d
-                    c = base + f * step
-                    if on[c] == 1:
-                        for q in range(4):
-                            _put(values, T, nb, c, 0, 0, axis, q - 2, dFR[q] / d)
-                            _put(values, T, nb, c, 0, 1, axis, q - 2, dFS[q] / d)
+                for side in range(2):          # the cells before (-F / d), after (+F / d)
+                    pos = f - 1 + side
+                    if pos < 0 or pos >= n:
+                        continue
+                    c = base + pos * step
+                    if on[c] != 1:
+                        continue
+                    sgn = 1.0 / d if side == 1 else -1.0 / d
+                    for q in range(4):
+                        _put_window(values, T, nb, c, pos, 0, 0, axis, 0, q,
+                                    sgn * dFR[q], work)
+                        _put_window(values, T, nb, c, pos, 0, 1, axis, 1, q,
+                                    sgn * dFS[q], work)
+    wx, wy = work[2][2], work[2][3]
     for j in range(ny):
         for i in range(nx):
             c = j * nx + i
             if on[c] != 1:
                 continue
-            _, eR, eS, _, _ = cell_exchange2d(j, i, Re, Se, px, py, ex, vel, slope, dx, dy,
-                                              vhx, vhy, thermo)
+            cell_windows(j, i, Se, nx, runs, edge, work)
+            _, eR, eS, _, _ = cell_exchange2d(Re[j + G, i + G], wx[0], wx[1], wx[2], wy[0],
+                                              wy[2], px, py, ex, vel, slope, dx, dy, vhx,
+                                              vhy, thermo)
             for a in range(2):
                 w = -phi if a == 0 else 1.0
                 _put(values, T, nb, c, a, 0, 0, 0, w * eR)
-                _put(values, T, nb, c, a, 1, 0, -1, w * eS[0])
                 _put(values, T, nb, c, a, 1, 0, 0, w * eS[1])
-                _put(values, T, nb, c, a, 1, 0, 1, w * eS[2])
-                _put(values, T, nb, c, a, 1, 1, -1, w * eS[3])
-                _put(values, T, nb, c, a, 1, 1, 1, w * eS[4])
+                for t in (0, 2):
+                    _put_window(values, T, nb, c, i, a, 1, 0, 2, t, w * eS[t], work)
+                    _put_window(values, T, nb, c, j, a, 1, 1, 3, t,
+                                w * eS[3 if t == 0 else 4], work)
 
 
 @jit(inline="never")
@@ -390,48 +563,68 @@ def out_faces(on, iw, dx, dy, out):
 
 
 @jit(inline="never")
-def outflow_jacobian(y, values, start, faces, fw, iw, Re, Se, S_ref, px, py, rules):
+def outflow_jacobian(y, values, start, faces, fw, iw, Re, Se, S_ref, on, px, py, rules,
+                     runs, edge, work):
     """``dQ_out/dt`` by the cells its faces read (the rows of ``faces`` from
     :func:`out_faces`): ``values[start + (8 k + 4 b + m)]`` the partial of face ``k`` by
-    field ``b`` of cell ``f - 2 + m`` of its line."""
+    field ``b`` of cell ``f - 2 + m`` of its line (a value its window resolved folded
+    onto the cells it is made of, as in :func:`surface_jacobian`)."""
     nx, ny = iw[I_NX], iw[I_NY]
     vel, sch, lim = iw[I_VEL], iw[I_SCH], iw[I_LIM]
     dx, dy, epsx, epsy = fw[F_DX], fw[F_DY], fw[F_EPSX], fw[F_EPSY]
     floor, D, inflow = fw[F_FLOOR], fw[F_D], fw[F_INFLOW]
     _extend(y, Re, Se, S_ref, nx, ny, rules)
+    wR, wS = work[2][0], work[2][1]
     for k in range(faces.shape[0]):
         axis, line, f, w = int(faces[k, 0]), int(faces[k, 1]), int(faces[k, 2]), faces[k, 3]
+        for m in range(8):
+            values[start + 8 * k + m] = 0.0
         if axis == 0:
-            _, dFR, dFS = line_flux(Re[line + G], Se[line + G], f, nx, dx, px, vel, sch,
-                                    lim, epsx, floor, iw[I_LEFT], iw[I_RIGHT], D, inflow)
+            n, step, base = nx, 1, line * nx
+            lo, hi, d, p, eps = iw[I_LEFT], iw[I_RIGHT], dx, px, epsx
+            Rl, Sl = Re[line + G], Se[line + G]
         else:
-            _, dFR, dFS = line_flux(Re[:, line + G], Se[:, line + G], f, ny, dy, py, vel,
-                                    sch, lim, epsy, floor, iw[I_BOTTOM], iw[I_TOP], D,
-                                    inflow)
-        for m in range(4):
-            values[start + 8 * k + m] = w * dFR[m]
-            values[start + 8 * k + 4 + m] = w * dFS[m]
+            n, step, base = ny, nx, line
+            lo, hi, d, p, eps = iw[I_BOTTOM], iw[I_TOP], dy, py, epsy
+            Rl, Sl = Re[:, line + G], Se[:, line + G]
+        if face_window(Rl, Sl, f, n, on, base, step, axis, runs, edge, work) < 0:
+            continue
+        _, dFR, dFS = line_flux(wR, wS, f, n, d, p, vel, sch, lim, eps, floor, lo, hi, D,
+                                inflow)
+        for b in range(2):
+            dF = dFR if b == 0 else dFS
+            for q in range(4):
+                pq, pw = work[3][b][q], work[4][b][q]
+                for u in range(work[5][b][q]):
+                    mm = pq[u] - (f - 2)
+                    if 0 <= mm <= 3:
+                        values[start + 8 * k + 4 * b + mm] += w * dF[q] * pw[u]
 
 
 @jit(inline="never")
-def surface_diagnostics(y, vx, vy, E, fw, iw, Re, Se, S_ref, on, px, py, rules):
+def surface_diagnostics(y, vx, vy, E, fw, iw, Re, Se, S_ref, on, px, py, rules, runs,
+                        edge, work):
     """Velocity ``(v_x, v_y)`` at cell centres and the exchange ``E = dS/dt`` (without
     sources; 0 off the table)."""
     nx, ny = iw[I_NX], iw[I_NY]
     ex, vel, slope = iw[I_EX], iw[I_VEL], iw[I_SLOPE]
     dx, dy, vhx, vhy = fw[F_DX], fw[F_DY], fw[F_VHX], fw[F_VHY]
     _extend(y, Re, Se, S_ref, nx, ny, rules)
+    wx, wy = work[2][2], work[2][3]
     for j in range(ny):
         for i in range(nx):
             c = j * nx + i
-            e, _, _, a, b = cell_exchange2d(j, i, Re, Se, px, py, ex, vel, slope, dx, dy,
-                                            vhx, vhy, iw[I_THERMO] == 1)
-            on_c = on[c] == 1
-            E[c] = e if on_c else 0.0
-            vx[c] = a if on_c else 0.0
-            vy[c] = b if on_c else 0.0
+            E[c], vx[c], vy[c] = 0.0, 0.0, 0.0
+            if on[c] != 1:
+                continue
+            cell_windows(j, i, Se, nx, runs, edge, work)
+            E[c], _, _, vx[c], vy[c] = cell_exchange2d(
+                Re[j + G, i + G], wx[0], wx[1], wx[2], wy[0], wy[2], px, py, ex, vel,
+                slope, dx, dy, vhx, vhy, iw[I_THERMO] == 1)
 
 
 __all__ = ["surface_rhs", "surface_jacobian", "surface_diagnostics", "out_faces",
-           "outflow_jacobian", "line_flux",
+           "outflow_jacobian", "line_flux", "table_runs", "resolve", "window",
+           "face_window", "cell_windows", "work_arrays", "DOMAIN", "RIM", "FAR", "REACH",
+           "W",
            "cell_exchange2d", "EDGE_KINDS", "G", "NF"]

@@ -20,16 +20,12 @@ from .expressions import compile_expression
 from .integrator import IntegrationResult
 from .problem import Problem, output_times, parameters_of
 from .resources import MEMORY_FRACTION, available_memory
-from .surface import SurfaceSystem
+from .surface import RIM_VALUE, SurfaceSystem
 from .surface_output import build_surface_dataset, last_surface_state
 
 __all__ = ["is_surface", "surface_grid", "build_surface_system", "build_surface_problem",
            "surface_linear_solver", "surface_preconditioner", "estimate_surface_memory",
            "check_surface_memory", "surface_dataset", "RIM_VALUE", "SURFACE_KRYLOV_DIM"]
-
-#: the static phase off the table (and the value a ``fixed`` table rim holds)
-RIM_VALUE = 0.0
-
 
 def is_surface(cfg: Config) -> bool:
     """Whether a config is a surface (``grid.cells`` a list ``[nx, ny]``)."""
