@@ -110,6 +110,115 @@ def test_jacobian_other_schemes_and_table_and_periodic(advection, slope):
     np.testing.assert_allclose(J, Jfd, rtol=0, atol=1e-6 * np.abs(Jfd).max())
 
 
+@pytest.mark.parametrize("periodic", [False, True])
+def test_jacobian_on_a_ragged_table_with_muscl(periodic):
+    """A table with rims along both axes, runs of one cell (beside the rim, at a domain
+    edge and across a periodic one) and MUSCL faces: every mirrored value's partials
+    reach the cells it is made of (tolerance as above)."""
+    table = np.array([[1, 0, 0, 0, 1, 1, 0],          # row j = 0 (y = 0) first
+                      [1, 1, 1, 1, 1, 1, 1],
+                      [0, 1, 0, 1, 1, 1, 1],
+                      [0, 1, 1, 1, 1, 0, 0],
+                      [1, 1, 0, 1, 1, 0, 0],
+                      [1, 1, 1, 1, 1, 1, 1]], dtype=bool)
+    edges = dict(left="periodic", right="periodic", bottom="wall", top="outflow") \
+        if periodic else None
+    for exchange, velocity in (("alamino-prado", "descent"), ("bcre", "constant"),
+                               ("thermodynamic", "descent")):
+        system = _system(exchange, velocity, table=table, edges=edges)
+        y = _state(system, seed=2)
+        on = np.repeat(table.ravel(), 2)
+        y[:2 * system.n][~on & (np.arange(2 * system.n) % 2 == 0)] = 0.0
+        J = system.jacobian_matrix(0.0, y).toarray()
+        Jfd = _fd_jacobian(system, y)
+        np.testing.assert_allclose(J, Jfd, rtol=0, atol=1e-6 * np.abs(Jfd).max())
+
+
+def _rim_or_edge(rim, swap, exchange, velocity, advection, n=16, m=8):
+    """The system on ``[0, 1] x [0, 1]`` with the table ``x < 0.75`` (``rim``: the rim on
+    the face after 3/4 of the ``n`` cells), or on ``[0, 0.75] x [0, 1]`` with no table and
+    that edge an outflow with the static phase fixed at the rim value; ``swap``: the same
+    along ``y``."""
+    k = 3 * n // 4
+    cells, length = (n, m), (1.0 if rim else 0.75, 1.0)
+    cells = cells if rim else (k, m)
+    edges = dict(left="inflow", right="outflow", bottom="wall", top="outflow")
+    static = dict(left=("free", 0.0), right=("free", 0.0) if rim else ("fixed", 0.0),
+                  bottom=("free", 0.0), top=("fixed", 0.1))
+    if swap:
+        cells, length = cells[::-1], length[::-1]
+        edges = dict(bottom="inflow", top="outflow", left="wall", right="outflow")
+        static = dict(bottom=static["left"], top=static["right"], left=static["bottom"],
+                      right=static["top"])
+    grid = SurfaceGrid(0.0, length[0], 0.0, length[1], *cells)
+    if rim:
+        X, Y = grid.mesh()
+        grid = SurfaceGrid(0.0, length[0], 0.0, length[1], *cells,
+                           table=(Y if swap else X) < 0.75)
+    p = Parameters(v=0.3 if swap else 0.7, v_y=0.7 if swap else 0.3, mu=1.3, kappa=0.05,
+                   rho_s=1.4)
+    return SurfaceSystem(grid=grid, params=p, rolling="conservative", exchange=exchange,
+                         velocity=velocity, advection=advection, limiter="vanalbada",
+                         slope="upwind", edges=edges, static=static, inflow_flux=0.3)
+
+
+@pytest.mark.parametrize("exchange,velocity", [("alamino-prado", "descent"),
+                                               ("bcre", "constant"),
+                                               ("thermodynamic", "descent")])
+@pytest.mark.parametrize("advection", ["muscl", "upwind1", "central"])
+@pytest.mark.parametrize("swap", [False, True])
+def test_a_rim_on_a_cell_face_is_a_domain_edge(exchange, velocity, advection, swap):
+    """The table ``x < 0.75`` (``y < 0.75``) has its rim on a cell face: on the table,
+    the right-hand side, ``Q_out`` and the Jacobian equal those of the domain cut at the
+    rim with an outflow edge fixed at the rim value there, exactly (the same operations
+    on the same numbers: the rim's ghosts are the domain edge's)."""
+    a = _rim_or_edge(True, swap, exchange, velocity, advection)
+    b = _rim_or_edge(False, swap, exchange, velocity, advection)
+    on = a.grid.on_table
+    rng = np.random.default_rng(5)
+    Xb, Yb = b.grid.mesh()
+    R = 0.2 + 0.1 * rng.random(Xb.shape)
+    S = 0.6 - 0.4 * Xb - 0.2 * Yb + 0.05 * rng.random(Xb.shape)
+    Ra, Sa = np.zeros(on.shape), np.zeros(on.shape)
+    Ra[on], Sa[on] = R.ravel(), S.ravel()
+    a.set_reference(0.9 * Sa)
+    b.set_reference(0.9 * S)
+    ya, yb = a.pack(Ra, Sa), b.pack(R, S)
+    cells = np.flatnonzero(on.ravel())
+    rows = np.concatenate([np.stack([2 * cells, 2 * cells + 1], axis=1).ravel(),
+                           2 * a.n + np.arange(3)])
+    np.testing.assert_array_equal(a(0.0, ya)[rows], b(0.0, yb))
+    Ja = a.jacobian_matrix(0.0, ya).toarray()
+    np.testing.assert_array_equal(Ja[np.ix_(rows, rows)], b.jacobian_matrix(0.0, yb).toarray())
+    assert not Ja[rows][:, np.setdiff1d(np.arange(a.size), rows)].any()
+    for va, vb in zip(a.diagnostics(ya), b.diagnostics(yb)):
+        np.testing.assert_array_equal(va[cells], vb)
+
+
+@pytest.mark.slow
+def test_a_shaped_table_grows_the_pile_of_the_domain_cut_at_its_rim():
+    """``table-pile`` on the table ``x < 0.75`` of the unit square (16^2 cells, the rim on
+    a face; to t = 2): mirror-symmetric about x = 0.375 and equal, row by row, to the
+    pile on ``[0, 0.75] x [0, 1]`` with four outflow edges.  Both runs take CVODE's
+    ``rtol = 1e-8`` on other norms (more unknowns on the table), so they agree to the
+    solver's tolerance: asserted at 1e-6 of the field's size (measured 5e-8 for R, 2e-9
+    for S; the mirror to round-off, 1e-15).  Before the rim was a face, R differed by
+    0.1 of its size between mirrored cells."""
+    base = load_config("table-pile").with_overrides({
+        "grid.cells": [16, 16], "time.t_end": 2.0, "time.outputs": 2, "solver.rtol": 1e-8,
+        "solver.atol": 1e-10})
+    a = simulate(base.with_overrides({"grid.table": "x < 0.75"}))
+    b = simulate(base.with_overrides({"grid.x_max": 0.75, "grid.cells": [12, 16]}))
+    for name in ("R", "S"):
+        A, B = a[name].values[-1], b[name].values[-1]
+        scale = np.abs(B).max()
+        assert scale > 0.1                                   # the pile has grown
+        np.testing.assert_allclose(A[:, :12], A[:, 11::-1], rtol=0, atol=1e-6 * scale)
+        np.testing.assert_allclose(A[:, :12], B, rtol=0, atol=1e-6 * scale)
+        assert not A[:, 12:].any()
+    assert float(np.abs(a.mass_error).max()) < 1e-11 * float(a.mass.max())
+
+
 def _line_config(exchange, velocity, rolling, n=12):
     return load_config({
         "grid": {"x_min": 0.0, "x_max": 1.0, "cells": n},
@@ -384,13 +493,17 @@ def cone_metrics(ds, a=0.5, r0=0.45, xc=0.5, yc=0.5):
 
 @pytest.mark.slow
 def test_round_table_grows_a_cone_whose_anisotropy_shrinks_with_the_grid():
-    """Measured: 24^2 cells error 8.4e-3, anisotropy 1.7e-2; 48^2 cells 2.7e-3, 7.0e-3
-    (the staircase rim: errors of order dx).  Asserted: both shrink by at least 1.6x
-    when dx halves, and the 48^2 values stay below twice the measured ones."""
+    """Measured with the rim on the table cells' faces: 24^2 cells error 3.4e-3,
+    anisotropy 1.4e-2; 48^2 cells 2.3e-3, 8.6e-3 (96^2: 1.1e-3, 6.9e-3; the staircase
+    rim: errors of order dx, the 24^2 error small by luck of where the staircase falls).
+    With the rim at the centres of the cells off the table (before) they were 8.4e-3,
+    1.7e-2; 2.7e-3, 7.0e-3 (96^2: 1.4e-3, 6.2e-3).  Asserted: both shrink by at least
+    1.3x when dx halves, the 48^2 error stays below twice its measured value, the
+    anisotropy below twice the earlier bound, 7.0e-3."""
     e = [cone_metrics(simulate(load_config("round-table").with_overrides(
         {"grid.cells": [n, n], "time.outputs": 2}))) for n in (24, 48)]
-    assert e[1][0] < e[0][0] / 1.6 and e[1][1] < e[0][1] / 1.6
-    assert e[1][0] < 2 * 2.7e-3 and e[1][1] < 2 * 7.0e-3
+    assert e[1][0] < e[0][0] / 1.3 and e[1][1] < e[0][1] / 1.3
+    assert e[1][0] < 2 * 2.3e-3 and e[1][1] < 2 * 7.0e-3
 
 
 @pytest.mark.slow
