@@ -205,6 +205,13 @@ def window(line, r, c, first, size, axis, field, slot, runs, edge, work):
     e = r + runs[axis, c, 2]
     ke = runs[axis, c, 3]
     vals, out_q, out_w, out_n = work[2][slot], work[3][slot], work[4][slot], work[5][slot]
+    if s <= first and first + size - 1 <= e:    # inside the run: the cells themselves
+        for t in range(size):
+            vals[t] = line[G + first + t]
+            out_q[t, 0] = first + t
+            out_w[t, 0] = 1.0
+            out_n[t] = 1
+        return
     for t in range(size):
         qt, wt = out_q[t], out_w[t]
         count, acc = resolve(first + t, s, ks, e, ke, axis, field, edge, work, qt, wt)
@@ -215,29 +222,49 @@ def window(line, r, c, first, size, axis, field, slot, runs, edge, work):
 
 
 @jit(inline="always")
-def face_window(Rl, Sl, f, n, on, base, step, axis, runs, edge, work):
-    """The windows of face ``f`` of a line (:func:`window` of ``R`` into slot 0 and of
-    ``S`` into slot 1, cells ``f-2 .. f+1``) seen from the table cell beside the face,
-    ``f - 1`` if it is on the table, else ``f``; returns that cell's position, or -1 when
-    neither is on the table (then nothing is filled)."""
+def face_side(f, n, on, base, step, axis, runs):
+    """The table cell beside face ``f`` of a line whose windows the face reads
+    (:func:`fill_face_window`): ``f - 1`` if it is on the table, else ``f``.  Returns
+    ``(r, c, inside)``: its position (-1 when neither is on the table), its state index
+    and whether the four cells ``f-2 .. f+1`` are all in its run (then the line itself is
+    the window)."""
     on_l = f > 0 and on[base + (f - 1) * step] == 1
     on_r = f < n and on[base + f * step] == 1
     if not (on_l or on_r):
-        return -1
+        return -1, 0, False
     r = f - 1 if on_l else f
     c = base + r * step
+    return r, c, runs[axis, c, 0] >= r - f + 2 and runs[axis, c, 2] >= f + 1 - r
+
+
+@jit(inline="never")
+def fill_face_window(Rl, Sl, r, c, f, axis, runs, edge, work):
+    """The windows of face ``f`` of a line seen from its table cell ``r`` (state index
+    ``c``, :func:`face_side`): :func:`window` of ``R`` into slot 0 and of ``S`` into
+    slot 1, cells ``f-2 .. f+1`` (not inlined: the loops that call it run fastest
+    without its code)."""
     window(Rl, r, c, f - 2, 4, axis, 0, 0, runs, edge, work)
     window(Sl, r, c, f - 2, 4, axis, 1, 1, runs, edge, work)
-    return r
 
 
 @jit(inline="always")
-def cell_windows(j, i, Se, nx, runs, edge, work):
-    """The static phase the cell stencils of cell ``(i, j)`` (on the table) read: its
-    :func:`window` along ``x`` (slot 2) and along ``y`` (slot 3), cells ``-1 .. 1``."""
-    c = j * nx + i
+def cell_inside(c, runs):
+    """Whether the cell stencils of cell ``c`` (on the table) read only cells of its runs
+    (else they read :func:`fill_cell_windows`)."""
+    return runs[0, c, 0] >= 1 and runs[0, c, 2] >= 1 and runs[1, c, 0] >= 1 \
+        and runs[1, c, 2] >= 1
+
+
+@jit(inline="never")
+def fill_cell_windows(j, i, c, Se, runs, edge, work):
+    """The static phase the cell stencils of cell ``(i, j)`` (state index ``c``, on the
+    table) read, ``(S at x-1, S, S at x+1, S at y-1, S at y+1)``, from its
+    :func:`window` along ``x`` (slot 2) and along ``y`` (slot 3), cells ``-1 .. 1``
+    (not inlined, as :func:`fill_face_window`)."""
     window(Se[j + G], i, c, i - 1, 3, 0, 1, 2, runs, edge, work)
     window(Se[:, i + G], j, c, j - 1, 3, 1, 1, 3, runs, edge, work)
+    wx, wy = work[2][2], work[2][3]
+    return wx[0], wx[1], wx[2], wy[0], wy[2]
 
 
 def work_arrays():
@@ -250,9 +277,10 @@ def work_arrays():
 
 
 @jit(inline="always")
-def line_flux(wR, wS, f, n, d, p, vel, sch, lim, eps, floor, lo, hi, D, inflow):
-    """Flux through face ``f`` of a line of ``n`` cells from its window ``wR``, ``wS``
-    (the values the face reads at cells ``f-2 .. f+1``, :func:`face_window`), with its
+def line_flux(wR, wS, o, f, n, d, p, vel, sch, lim, eps, floor, lo, hi, D, inflow):
+    """Flux through face ``f`` of a line of ``n`` cells from the values the face reads at
+    cells ``f-2 .. f+1``, ``wR[o:o + 4]``, ``wS[o:o + 4]`` (its window,
+    :func:`fill_face_window`, or the ghosted line itself with ``o = G + f - 2``), with its
     partials by those four values: the 1-D face flux, or the edge's own flux at a
     ``wall`` or ``inflow`` edge (positive along the axis)."""
     z4 = (0.0, 0.0, 0.0, 0.0)
@@ -266,10 +294,10 @@ def line_flux(wR, wS, f, n, d, p, vel, sch, lim, eps, floor, lo, hi, D, inflow):
             return 0.0, z4, z4
         if hi == INFLOW:
             return -inflow, z4, z4
-    sl = cell_slope(sch, lim, eps, floor, wR[0], wR[1], wR[2])
-    sr = cell_slope(sch, lim, eps, floor, wR[1], wR[2], wR[3])
-    # the window is face 0 of the 1-D kernel, codes 2 / 0: the stencil on its values
-    return face_flux(G - 2, wR, wS, p, sl, sr, vel, sch, 2, 0, n, d, D, inflow)
+    sl = cell_slope(sch, lim, eps, floor, wR[o], wR[o + 1], wR[o + 2])
+    sr = cell_slope(sch, lim, eps, floor, wR[o + 1], wR[o + 2], wR[o + 3])
+    # face o + 2 - G of the 1-D kernel on these arrays, codes 2 / 0: the stencil on them
+    return face_flux(o + 2 - G, wR, wS, p, sl, sr, vel, sch, 2, 0, n, d, D, inflow)
 
 
 @jit(inline="always")
@@ -287,7 +315,7 @@ def cell_exchange2d(r0, sxm, s0, sxp, sym, syp, px, py, ex, vel, slope, dx, dy, 
                     thermo):
     """Exchange ``E`` at a cell of rolling value ``r0`` with its partials, and the cell
     velocity, from the static phase its stencils read (the cell ``s0``, its neighbours
-    along ``x`` and ``y``, :func:`cell_windows`)::
+    along ``x`` and ``y``, :func:`fill_cell_windows`)::
 
         (E, dE/dR_c, (dE/dS at x-1, c, x+1, y-1, y+1), v_x, v_y)
     """
@@ -376,6 +404,47 @@ def _edge_out(F, f, n, lo, hi, on_l, on_r, on_first, on_last):
 
 
 @jit(inline="never")
+def line_faces(Rl, Sl, base, step, axis, ydot, fw, iw, on, p, runs, edge, work):
+    """Add the face fluxes of one line (a ghosted row or column, first cell ``base``,
+    ``step`` between its cells) to ``ydot``; returns what left and what came in through
+    its faces, ``(out, in)``, times the faces' length."""
+    nx, ny = iw[I_NX], iw[I_NY]
+    vel, sch, lim = iw[I_VEL], iw[I_SCH], iw[I_LIM]
+    floor, D, inflow = fw[F_FLOOR], fw[F_D], fw[F_INFLOW]
+    n = nx if axis == 0 else ny
+    d, length = (fw[F_DX], fw[F_DY]) if axis == 0 else (fw[F_DY], fw[F_DX])
+    lo = iw[I_LEFT] if axis == 0 else iw[I_BOTTOM]
+    hi = iw[I_RIGHT] if axis == 0 else iw[I_TOP]
+    eps = fw[F_EPSX] if axis == 0 else fw[F_EPSY]
+    wR, wS = work[2][0], work[2][1]
+    first, last = on[base] == 1, on[base + (n - 1) * step] == 1
+    qout = 0.0
+    qin = 0.0
+    for f in range(n + 1):
+        r, c, inside = face_side(f, n, on, base, step, axis, runs)
+        if r < 0:
+            continue
+        if inside:                             # the line itself is the window
+            F = line_flux(Rl, Sl, G + f - 2, f, n, d, p, vel, sch, lim, eps, floor, lo, hi,
+                          D, inflow)[0]
+        else:
+            fill_face_window(Rl, Sl, r, c, f, axis, runs, edge, work)
+            F = line_flux(wR, wS, 0, f, n, d, p, vel, sch, lim, eps, floor, lo, hi, D,
+                          inflow)[0]
+        cl = base + (f - 1) * step
+        on_l = f > 0 and on[cl] == 1
+        on_r = f < n and on[cl + step] == 1
+        if on_l:
+            ydot[NF * cl] -= F / d
+        if on_r:
+            ydot[NF * (cl + step)] += F / d
+        o, q = _edge_out(F, f, n, lo, hi, on_l, on_r, first, last)
+        qout += o * length
+        qin += q * length
+    return qout, qin
+
+
+@jit(inline="never")
 def surface_rhs(y, ydot, fw, iw, Re, Se, S_ref, on, sR, sS, px, py, rules, runs, edge,
                 work):
     """``ydot = f(t, y)`` on a surface (module doc); ``y = [R_0, s_0, ..., Q_out, Q_in,
@@ -395,43 +464,29 @@ def surface_rhs(y, ydot, fw, iw, Re, Se, S_ref, on, sR, sS, px, py, rules, runs,
     wR, wS = work[2][0], work[2][1]
     for axis in range(2):                     # x faces row by row, y faces column by column
         n, m = (nx, ny) if axis == 0 else (ny, nx)
-        d, length = (dx, dy) if axis == 0 else (dy, dx)
-        step = 1 if axis == 0 else nx
-        lo = iw[I_LEFT] if axis == 0 else iw[I_BOTTOM]
-        hi = iw[I_RIGHT] if axis == 0 else iw[I_TOP]
-        p = px if axis == 0 else py
-        eps = fw[F_EPSX] if axis == 0 else fw[F_EPSY]
         for line in range(m):
             if axis == 0:
-                Rl, Sl, base = Re[line + G], Se[line + G], line * nx
+                o, q = line_faces(Re[line + G], Se[line + G], line * nx, 1, axis, ydot, fw,
+                                  iw, on, px, runs, edge, work)
             else:
-                Rl, Sl, base = Re[:, line + G], Se[:, line + G], line
-            first, last = on[base] == 1, on[base + (n - 1) * step] == 1
-            for f in range(n + 1):
-                if face_window(Rl, Sl, f, n, on, base, step, axis, runs, edge, work) < 0:
-                    continue
-                F = line_flux(wR, wS, f, n, d, p, vel, sch, lim, eps, floor, lo, hi, D,
-                              inflow)[0]
-                cl = base + (f - 1) * step
-                on_l = f > 0 and on[cl] == 1
-                on_r = f < n and on[cl + step] == 1
-                if on_l:
-                    ydot[NF * cl] -= F / d
-                if on_r:
-                    ydot[NF * (cl + step)] += F / d
-                o, q = _edge_out(F, f, n, lo, hi, on_l, on_r, first, last)
-                qout += o * length
-                qin += q * length
+                o, q = line_faces(Re[:, line + G], Se[:, line + G], line, nx, axis, ydot,
+                                  fw, iw, on, py, runs, edge, work)
+            qout += o
+            qin += q
     total = 0.0
-    wx, wy = work[2][2], work[2][3]
     for j in range(ny):
         for i in range(nx):
             c = j * nx + i
             if on[c] != 1:
                 continue
-            cell_windows(j, i, Se, nx, runs, edge, work)
-            E = cell_exchange2d(Re[j + G, i + G], wx[0], wx[1], wx[2], wy[0], wy[2], px,
-                                py, ex, vel, slope, dx, dy, vhx, vhy, thermo)[0]
+            gj, gi = j + G, i + G
+            if cell_inside(c, runs):
+                sxm, s0, sxp = Se[gj, gi - 1], Se[gj, gi], Se[gj, gi + 1]
+                sym, syp = Se[gj - 1, gi], Se[gj + 1, gi]
+            else:
+                sxm, s0, sxp, sym, syp = fill_cell_windows(j, i, c, Se, runs, edge, work)
+            E = cell_exchange2d(Re[j + G, i + G], sxm, s0, sxp, sym, syp, px, py, ex, vel,
+                                slope, dx, dy, vhx, vhy, thermo)[0]
             dR = -phi * E
             dS = E
             if has_sr:
@@ -498,10 +553,12 @@ def surface_jacobian(y, values, nb, fw, iw, Re, Se, S_ref, on, T, px, py, rules,
                 base = line
                 lo, hi, p, eps = iw[I_BOTTOM], iw[I_TOP], py, epsy
             for f in range(n + 1):
-                if face_window(Rl, Sl, f, n, on, base, step, axis, runs, edge, work) < 0:
+                r, c, _ = face_side(f, n, on, base, step, axis, runs)
+                if r < 0:
                     continue
-                _, dFR, dFS = line_flux(wR, wS, f, n, d, p, vel, sch, lim, eps, floor, lo,
-                                        hi, D, inflow)
+                fill_face_window(Rl, Sl, r, c, f, axis, runs, edge, work)
+                _, dFR, dFS = line_flux(wR, wS, 0, f, n, d, p, vel, sch, lim, eps, floor,
+                                        lo, hi, D, inflow)
                 for side in range(2):          # the cells before (-F / d), after (+F / d)
                     pos = f - 1 + side
                     if pos < 0 or pos >= n:
@@ -515,16 +572,14 @@ def surface_jacobian(y, values, nb, fw, iw, Re, Se, S_ref, on, T, px, py, rules,
                                     sgn * dFR[q], work)
                         _put_window(values, T, nb, c, pos, 0, 1, axis, 1, q,
                                     sgn * dFS[q], work)
-    wx, wy = work[2][2], work[2][3]
     for j in range(ny):
         for i in range(nx):
             c = j * nx + i
             if on[c] != 1:
                 continue
-            cell_windows(j, i, Se, nx, runs, edge, work)
-            _, eR, eS, _, _ = cell_exchange2d(Re[j + G, i + G], wx[0], wx[1], wx[2], wy[0],
-                                              wy[2], px, py, ex, vel, slope, dx, dy, vhx,
-                                              vhy, thermo)
+            sxm, s0, sxp, sym, syp = fill_cell_windows(j, i, c, Se, runs, edge, work)
+            _, eR, eS, _, _ = cell_exchange2d(Re[j + G, i + G], sxm, s0, sxp, sym, syp, px,
+                                              py, ex, vel, slope, dx, dy, vhx, vhy, thermo)
             for a in range(2):
                 w = -phi if a == 0 else 1.0
                 _put(values, T, nb, c, a, 0, 0, 0, w * eR)
@@ -587,9 +642,11 @@ def outflow_jacobian(y, values, start, faces, fw, iw, Re, Se, S_ref, on, px, py,
             n, step, base = ny, nx, line
             lo, hi, d, p, eps = iw[I_BOTTOM], iw[I_TOP], dy, py, epsy
             Rl, Sl = Re[:, line + G], Se[:, line + G]
-        if face_window(Rl, Sl, f, n, on, base, step, axis, runs, edge, work) < 0:
+        r, c, _ = face_side(f, n, on, base, step, axis, runs)
+        if r < 0:
             continue
-        _, dFR, dFS = line_flux(wR, wS, f, n, d, p, vel, sch, lim, eps, floor, lo, hi, D,
+        fill_face_window(Rl, Sl, r, c, f, axis, runs, edge, work)
+        _, dFR, dFS = line_flux(wR, wS, 0, f, n, d, p, vel, sch, lim, eps, floor, lo, hi, D,
                                 inflow)
         for b in range(2):
             dF = dFR if b == 0 else dFS
@@ -610,21 +667,21 @@ def surface_diagnostics(y, vx, vy, E, fw, iw, Re, Se, S_ref, on, px, py, rules, 
     ex, vel, slope = iw[I_EX], iw[I_VEL], iw[I_SLOPE]
     dx, dy, vhx, vhy = fw[F_DX], fw[F_DY], fw[F_VHX], fw[F_VHY]
     _extend(y, Re, Se, S_ref, nx, ny, rules)
-    wx, wy = work[2][2], work[2][3]
     for j in range(ny):
         for i in range(nx):
             c = j * nx + i
             E[c], vx[c], vy[c] = 0.0, 0.0, 0.0
             if on[c] != 1:
                 continue
-            cell_windows(j, i, Se, nx, runs, edge, work)
+            sxm, s0, sxp, sym, syp = fill_cell_windows(j, i, c, Se, runs, edge, work)
             E[c], _, _, vx[c], vy[c] = cell_exchange2d(
-                Re[j + G, i + G], wx[0], wx[1], wx[2], wy[0], wy[2], px, py, ex, vel,
-                slope, dx, dy, vhx, vhy, iw[I_THERMO] == 1)
+                Re[j + G, i + G], sxm, s0, sxp, sym, syp, px, py, ex, vel, slope, dx, dy,
+                vhx, vhy, iw[I_THERMO] == 1)
 
 
 __all__ = ["surface_rhs", "surface_jacobian", "surface_diagnostics", "out_faces",
            "outflow_jacobian", "line_flux", "table_runs", "resolve", "window",
-           "face_window", "cell_windows", "work_arrays", "DOMAIN", "RIM", "FAR", "REACH",
+           "face_side", "fill_face_window", "cell_inside",
+           "fill_cell_windows", "line_faces", "work_arrays", "DOMAIN", "RIM", "FAR", "REACH",
            "W",
            "cell_exchange2d", "EDGE_KINDS", "G", "NF"]
