@@ -209,6 +209,9 @@ _RULE_SCHEMAS: dict[str, list[dict[str, Any]]] = {
     "solver": [
         {"if": _given("method", "adams"), "then": _then("max_order", {"maximum": 12}),
          "else": _then("max_order", {"maximum": 5})},
+        {"if": {"properties": {"preconditioner": {"enum": ["lines", "lu"]}},
+                "required": ["preconditioner"]},
+         "then": _then("linear_solver", {"enum": ["gmres", "auto"]})},
     ],
     "model": [
         {"if": {"not": _given("species", 2)},
@@ -258,7 +261,8 @@ _CONFIG_RULES: list[dict[str, Any]] = [
              {"properties": {"left": {"not": {"const": "outflow"}},
                              "right": {"not": {"const": "inflow"}}}},
              {"if": {"not": _given("left", "inflow")},
-              "then": _then("inflow_flux", {"const": 0})}]}}}},
+              "then": _then("inflow_flux", {"const": 0})}]},
+         "solver": _then("preconditioner", {"not": {"const": "lines"}})}}},
     {"if": _SURFACE,
      "then": {"properties": {
          "model": {"properties": {"velocity": {"not": {"enum": list(Config.SURFACE_VELOCITY)}},
