@@ -151,7 +151,7 @@ class SurfaceSystem(CompiledRHS):
         self._rules = tuple(self._rule_arrays(self.ghosts[axis][field])
                             for axis, field in ((0, 0), (0, 1), (1, 0), (1, 1)))
         self._edge = self.edge_rules()
-        self._runs = np.zeros((2, self.n, 4), np.int64)
+        self._runs = np.zeros((2, self.n, 4), np.int8)   # distances <= REACH, kinds
         K.table_runs(self._on, iw, self._runs)
         self._work = K.work_arrays()
         self._assembler: SurfaceJacobianAssembler | None = None

@@ -8,8 +8,8 @@ an *x-line*, or a column, a *y-line*) the part of ``A`` that couples the line to
 is a band matrix of half-width ``w = nfields (reach + 1) - 1``.  Its LU factors
 (partial pivoting, LAPACK's ``gbtf2`` in compiled form) cost ``O(w^2)`` per unknown and
 are what :meth:`LineRelaxation.setup` computes for both orientations, with the values
-of the entries off the bands in the order the sweeps read them (an index map into ``J``
-made once).  The columns' sweeps run on copies of the vectors in column order, so that
+of the entries off the bands in the order the sweeps read them (their columns found
+once).  The columns' sweeps run on copies of the vectors in column order, so that
 every line, rows and columns alike, is contiguous in memory.
 
 :meth:`LineRelaxation.solve` applies one *alternating symmetric line Gauss-Seidel*
@@ -27,7 +27,7 @@ come last, by forward substitution.
 
 The matrix is read in the CSC form of :class:`~discretisation.sparsity2d.
 SurfaceJacobianAssembler`; the factors take ``2 (3 w + 1)`` numbers per unknown, each
-entry off a band a value and two integers.
+entry off a band a value and an integer.
 """
 from __future__ import annotations
 
@@ -139,10 +139,9 @@ def off_band_count(indptr, indices, nf, nx, ny, orient, w, counts) -> None:
 
 
 @jit
-def off_band_fill(indptr, indices, nf, nx, ny, orient, w, ptr, src, cols) -> None:
-    """The CSC index ``src`` and the column ``cols`` (as a line position, ``line m +
-    loc``) of every entry off the band, by rows in line order (``ptr`` from
-    :func:`off_band_count`)."""
+def off_band_fill(indptr, indices, nf, nx, ny, orient, w, ptr, cols) -> None:
+    """The column ``cols`` (as a line position, ``line m + loc``) of every entry off the
+    band, by rows in line order (``ptr`` from :func:`off_band_count`)."""
     ncn = nf * nx * ny
     m = (nx if orient == 0 else ny) * nf
     fill = ptr[:-1].copy()
@@ -155,22 +154,23 @@ def off_band_fill(indptr, indices, nf, nx, ny, orient, w, ptr, src, cols) -> Non
             lu, iu = _place(u, nf, nx, orient)
             if not (lu == lv and abs(iu - jv) <= w):
                 p = lu * m + iu
-                src[fill[p]] = k
                 cols[fill[p]] = lv * m + jv
                 fill[p] += 1
 
 
 @jit
-def line_setup(indptr, indices, data, gamma, nf, nx, ny, orient, ab, ipiv, src, vals
-               ) -> int:
+def line_setup(indptr, indices, data, gamma, nf, nx, ny, orient, ab, ipiv, ptr, vals,
+               fill) -> int:
     """Fill and factor the band of every line of one orientation of ``I - gamma J`` and
-    the values ``vals`` of the entries off it (in line order); returns the first failed
-    line's ``info`` (0 if none)."""
+    the values ``vals`` of the entries off it (in the order of :func:`off_band_fill`;
+    ``fill`` a work array of ``len(ptr) - 1``); returns the first failed line's ``info``
+    (0 if none)."""
     ncn = nf * nx * ny
     nl, m, ld = ab.shape
     w = (ld - 1) // 3
     kv = 2 * w
     ab[:] = 0.0
+    fill[:] = ptr[:-1]
     for line in range(nl):
         for j in range(m):
             ab[line, j, kv] = 1.0
@@ -183,8 +183,10 @@ def line_setup(indptr, indices, data, gamma, nf, nx, ny, orient, ab, ipiv, src, 
             lu, iu = _place(u, nf, nx, orient)
             if lu == lv and abs(iu - jv) <= w:
                 ab[lv, jv, kv + iu - jv] -= gamma * data[k]
-    for e in range(src.shape[0]):
-        vals[e] = -gamma * data[src[e]]
+            else:
+                p = lu * m + iu
+                vals[fill[p]] = -gamma * data[k]
+                fill[p] += 1
     worst = 0
     for line in range(nl):
         info = band_factor(ab[line], ipiv[line])
@@ -265,10 +267,10 @@ class LineRelaxation:
                            w, counts)
             ptr = np.zeros(ncn + 1, np.int64)
             np.cumsum(counts, out=ptr[1:])
-            src, cols = np.zeros(ptr[-1], itype), np.zeros(ptr[-1], itype)
+            cols = np.zeros(ptr[-1], itype)
             off_band_fill(self.indptr, self.indices, self.nf, self.nx, self.ny, orient,
-                          w, ptr, src, cols)
-            self.off.append((ptr.astype(itype), src, cols, np.zeros(src.size)))
+                          w, ptr, cols)
+            self.off.append((ptr.astype(itype), cols, np.zeros(cols.size)))
         k = np.flatnonzero((self.indices >= ncn) & (cols_of < ncn))
         self.scalar = (self.indices[k].astype(np.int64), cols_of[k], k)
         diag = np.full(self.size - ncn, -1, np.int64)
@@ -277,6 +279,7 @@ class LineRelaxation:
         self.diag = diag
         self._b = np.zeros(max(self.nx, self.ny) * self.nf)
         self._rt, self._zt = np.zeros(ncn), np.zeros(ncn)
+        self._fill = np.zeros(ncn, self.off[0][0].dtype)
         self.data = np.zeros(self.indices.size)
         self.gamma = 0.0
 
@@ -289,7 +292,7 @@ class LineRelaxation:
     def nbytes(self) -> int:
         """Bytes held by the factors and the entries off the bands."""
         arrays = (self.ab + self.ipiv + [a for off in self.off for a in off]
-                  + [self._b, self._rt, self._zt])
+                  + [self._b, self._rt, self._zt, self._fill])
         return int(sum(a.nbytes for a in arrays))
 
     def setup(self, data: np.ndarray, gamma: float) -> None:
@@ -299,10 +302,10 @@ class LineRelaxation:
         self.data = np.ascontiguousarray(data, float)
         self.gamma = float(gamma)
         for orient in (0, 1):
-            ptr, src, cols, vals = self.off[orient]
+            ptr, cols, vals = self.off[orient]
             info = line_setup(self.indptr, self.indices, self.data, self.gamma, self.nf,
                               self.nx, self.ny, orient, self.ab[orient], self.ipiv[orient],
-                              src, vals)
+                              ptr, vals, self._fill)
             if info:
                 raise ZeroDivisionError(f"line relaxation: a line's band of I - gamma J "
                                         f"is singular (gamma = {gamma:g})")
@@ -316,7 +319,7 @@ class LineRelaxation:
         ncn = self.ncn
         cells = z[:ncn]
         cells[:] = 0.0
-        ptr, src, cols, vals = self.off[0]                  # x-lines: the natural order
+        ptr, cols, vals = self.off[0]                       # x-lines: the natural order
         for forward in (True, False):
             line_sweep(forward, self.ab[0], self.ipiv[0], ptr, cols, vals, r, cells, self._b)
         # y-lines: r and z in column order, each column contiguous
@@ -324,7 +327,7 @@ class LineRelaxation:
         rt, zt = self._rt, self._zt
         rt.reshape(self.nx, self.ny, self.nf)[:] = r[:ncn].reshape(shape).transpose(1, 0, 2)
         zt.reshape(self.nx, self.ny, self.nf)[:] = cells.reshape(shape).transpose(1, 0, 2)
-        ptr, src, cols, vals = self.off[1]
+        ptr, cols, vals = self.off[1]
         for forward in (True, False):
             line_sweep(forward, self.ab[1], self.ipiv[1], ptr, cols, vals, rt, zt, self._b)
         cells.reshape(shape)[:] = zt.reshape(self.nx, self.ny, self.nf).transpose(1, 0, 2)
