@@ -175,7 +175,7 @@ def surface_linear_solver(cfg: Config, requested: str | None = None) -> str:
 
 
 #: bytes per cell of a surface run, outputs aside: the peak resident memory of the
-#: Hadeler-Kuttler pile above that of the loaded package, 2211, 2090, 2045 and 1983 bytes
+#: Hadeler-Kuttler pile above that of the loaded package, 2189, 2070, 2048 and 1944 bytes
 #: per cell at 64^2, 128^2, 256^2 and 512^2 cells (benchmarks/README.md, "Surfaces"), with
 #: a margin: CVODE's vectors and GMRES' 8 Krylov vectors (~420), the first-order
 #: Jacobian, its assembler's maps and the copy the preconditioner evaluates into (~640),

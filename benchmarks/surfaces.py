@@ -21,10 +21,11 @@ stable on 32^2 to 256^2: 1.5 without curvature, 1 with it.  Both schemes run in 
 process unless told otherwise; the ratios (not the absolute seconds of a shared machine)
 are the figures.
 
-    python benchmarks/surfaces.py --sizes 32,64,128 --explicit-sizes 32,64 -o benchmarks/surfaces.json
-    python benchmarks/surfaces.py --explicit-only --explicit-sizes 16,32,64,128,256 -o benchmarks/surfaces-explicit.json
-    python benchmarks/surfaces.py --plot benchmarks/surfaces.json benchmarks/surfaces-kappa.json benchmarks/surfaces-explicit.json
-    python benchmarks/surfaces.py --table benchmarks/surfaces.json benchmarks/surfaces-explicit.json
+    python benchmarks/surfaces.py --sizes 32,64,128,256 --explicit-sizes 32,64,128,256,512,1024 --rtols 1e-3,1e-5 -o benchmarks/surfaces.json
+    python benchmarks/surfaces.py --kappa 0.05 --sizes 32,64,128,256 --explicit-sizes 32,64,128,256 --rtols 1e-3,1e-5 -o benchmarks/surfaces-kappa.json
+    python benchmarks/surfaces.py --explicit-only --explicit-sizes 16,32 -o explicit.json
+    python benchmarks/surfaces.py --plot benchmarks/surfaces.json benchmarks/surfaces-kappa.json
+    python benchmarks/surfaces.py --table benchmarks/surfaces.json benchmarks/surfaces-kappa.json
 
 (``--plot`` and ``--table`` merge the rows of several files, a later file's row replacing
 an earlier one's of the same scheme, ``kappa`` and size.)
@@ -255,15 +256,17 @@ def merge_results(results: list[dict]) -> dict:
 
 
 def plot_work_precision(results: list[dict], path: str) -> None:
-    """Wall time against the mean error of ``S`` and of ``R``, both schemes, one panel
-    per field (the rows of one or more result files, ``merge_results``)."""
+    """Wall time against the mean error of ``S`` and of ``R`` without curvature, and
+    against the cells per side for every ``kappa`` (at equal error in ``S``: the same
+    grid), both schemes (the rows of one or more result files, ``merge_results``)."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
-    fig = Figure(figsize=(8.0, 3.4), layout="constrained")
+    fig = Figure(figsize=(11.0, 3.6), layout="constrained")
     FigureCanvasAgg(fig)
-    axes = fig.subplots(1, 2)
-    style = {"explicit": "s--", "bcre_mol": "o-"}
+    axes = fig.subplots(1, 3)
+    style = {"explicit": "--", "bcre_mol": "-"}
+    marker = {"explicit": "s", "bcre_mol": "o"}
     for (scheme, kappa), rows in merge_results(results).items():
         rows = [r for r in rows if math.isfinite(r["err_S"])]
         for rtol in sorted({r.get("rtol") for r in rows}, key=lambda v: -(v or 0.0)):
@@ -271,16 +274,24 @@ def plot_work_precision(results: list[dict], path: str) -> None:
             label = f"{scheme.replace('_', '-')}, kappa = {kappa:g}"
             if rtol is not None:
                 label += f", rtol {rtol:g}"
-            for ax, field in zip(axes, ("err_S", "err_R")):
-                ax.loglog([r[field] for r in series], [r["wall_s"] for r in series],
-                          style[scheme], label=label)
-                for r in series:
-                    ax.annotate(f"{r['n']}", (r[field], r["wall_s"]), fontsize=6)
+            fmt = marker[scheme] + style[scheme]
+            if kappa == 0.0:
+                for ax, field in zip(axes, ("err_S", "err_R")):
+                    ax.loglog([r[field] for r in series], [r["wall_s"] for r in series],
+                              fmt, label=label)
+                    for r in series:
+                        ax.annotate(f"{r['n']}", (r[field], r["wall_s"]), fontsize=6)
+            axes[2].loglog([r["n"] for r in series], [r["wall_s"] for r in series], fmt,
+                           label=label)
     for ax, name in zip(axes, ("S", "R")):
-        ax.set_xlabel(f"mean |{name} - {name}_exact|")
+        ax.set_xlabel(f"mean |{name} - {name}_exact| (kappa = 0)")
         ax.set_ylabel("wall time (s)")
+    axes[2].set_xlabel("cells per side (equal error in S)")
+    axes[2].set_ylabel("wall time (s)")
+    for ax in axes:
         ax.grid(True, which="both", alpha=0.3)
     axes[0].legend(fontsize="x-small")
+    axes[2].legend(fontsize="x-small")
     fig.suptitle("Hadeler-Kuttler pile to t = 20: bcre-mol against explicit SSP-RK2 "
                  "(labels: cells per side)", fontsize="small")
     fig.savefig(path, dpi=110)
