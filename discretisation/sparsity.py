@@ -45,7 +45,52 @@ def cell_blocks(n: int, nfields: int, offsets: dict[tuple[int, int], Sequence[in
     return keys, blocks
 
 
-class JacobianAssembler:
+class AssembledJacobian:
+    """What the line's and the surface's assemblers share: a fixed CSC pattern
+    (``indices``, ``indptr``, ``nnz``, ``size``) and the map that sums the block values a
+    kernel writes (:attr:`flat_values`) into its data.  A subclass builds the pattern and
+    hands the map to :meth:`_set_map`: ``pos`` the CSC position of every value (``nnz``
+    for a value that only reaches the matrix through ghost cells), and the ghost terms
+    ``data[g_pos] += g_w * values[g_src]``."""
+
+    nnz: int
+    size: int
+    indices: np.ndarray
+    indptr: np.ndarray
+
+    def _set_map(self, pos, g_pos, g_w, g_src, nvalues: int) -> None:
+        self._pos_main, self._g_pos = pos, np.asarray(g_pos, np.int64)
+        self._g_w, self._g_src = np.asarray(g_w, float), np.asarray(g_src, np.int64)
+        self._values = np.zeros(nvalues)
+
+    @property
+    def flat_values(self) -> np.ndarray:
+        """All block values in one array: what a compiled Jacobian kernel writes into."""
+        return self._values
+
+    def pattern(self) -> sp.csc_matrix:
+        """The sparsity pattern as a CSC matrix of ones (``size x size``)."""
+        return sp.csc_matrix((np.ones(self.nnz), self.indices, self.indptr),
+                             shape=(self.size, self.size))
+
+    def assemble(self, out: np.ndarray | None = None) -> np.ndarray:
+        """Sum the block values (already written into :attr:`flat_values`) into CSC data."""
+        data = np.bincount(self._pos_main, weights=self._values,
+                           minlength=self.nnz + 1)[:self.nnz]
+        if self._g_pos.size:
+            np.add.at(data, self._g_pos, self._g_w * self._values[self._g_src])
+        if out is not None:
+            out[:] = data
+            return out
+        return data
+
+    def matrix(self) -> sp.csc_matrix:
+        """The current values as a CSC matrix (for tests and preconditioners)."""
+        return sp.csc_matrix((self.assemble(), self.indices, self.indptr),
+                             shape=(self.size, self.size))
+
+
+class JacobianAssembler(AssembledJacobian):
     """Fixed CSC pattern plus a vectorised ``values -> CSC data`` map (see module doc)."""
 
     def __init__(self, n: int, nfields: int, ghosts: Sequence[GhostCells],
@@ -81,43 +126,13 @@ class JacobianAssembler:
         itype = np.int32 if self.nnz < 2**31 - 1 else np.int64
         pos_main = np.full(total, self.nnz, dtype=itype)     # ghost entries -> dummy bin
         pos_main[inner] = inv[:keys_inner.size]
-        self._pos_main = pos_main
-        self._g_pos = inv[keys_inner.size:].astype(np.int64)
-        self._g_w = np.asarray(g_w, float)
-        self._g_src = np.asarray(g_src, np.int64)
+        self._set_map(pos_main, inv[keys_inner.size:], g_w, g_src, total)
         cols = ukeys // self.size
         rows = ukeys - cols * self.size
         indptr = np.zeros(self.size + 1, np.int64)
         np.add.at(indptr, cols + 1, 1)
         self.indptr = np.cumsum(indptr)
         self.indices = rows
-        self._values = np.zeros(total)
-        self.values = [self._values[starts[k]:starts[k + 1]] for k in range(len(blocks))]
+        self.values = [self.flat_values[starts[k]:starts[k + 1]] for k in range(len(blocks))]
         self.lower = int(np.max(rows - cols)) if self.nnz else 0
         self.upper = int(np.max(cols - rows)) if self.nnz else 0
-
-    @property
-    def flat_values(self) -> np.ndarray:
-        """All block values in one array (block after block, as :attr:`values`): what a
-        compiled Jacobian kernel writes into."""
-        return self._values
-
-    def pattern(self) -> sp.csc_matrix:
-        """The sparsity pattern as a CSC matrix of ones (``size x size``)."""
-        return sp.csc_matrix((np.ones(self.nnz), self.indices, self.indptr),
-                             shape=(self.size, self.size))
-
-    def assemble(self, out: np.ndarray | None = None) -> np.ndarray:
-        """Sum the block values (already written into :attr:`values`) into CSC data."""
-        data = np.bincount(self._pos_main, weights=self._values, minlength=self.nnz + 1)[:self.nnz]
-        if self._g_pos.size:
-            np.add.at(data, self._g_pos, self._g_w * self._values[self._g_src])
-        if out is not None:
-            out[:] = data
-            return out
-        return data
-
-    def matrix(self) -> sp.csc_matrix:
-        """The current values as a CSC matrix (for tests and preconditioners)."""
-        return sp.csc_matrix((self.assemble(), self.indices, self.indptr),
-                             shape=(self.size, self.size))

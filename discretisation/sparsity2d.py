@@ -24,14 +24,14 @@ from __future__ import annotations
 from typing import Sequence
 
 import numpy as np
-import scipy.sparse as sp
 
 from .ghost import GhostCells
+from .sparsity import AssembledJacobian
 
 Block2D = tuple  # (a, b, axis | None, k)
 
 
-class SurfaceJacobianAssembler:
+class SurfaceJacobianAssembler(AssembledJacobian):
     """Fixed CSC pattern and a ``values -> CSC data`` map for a surface (module doc).
 
     ``ghosts[axis][field]`` is the :class:`GhostCells` of ``field`` along ``axis``;
@@ -114,22 +114,14 @@ class SurfaceJacobianAssembler:
         itype = np.int32 if self.nnz < 2**31 - 1 else np.int64
         pos_main = np.full(nb * ncell + nline, self.nnz, dtype=itype)  # -> dummy bin
         pos_main[:nb * ncell][has] = inv[:int(has.sum())]
-        self._pos_main = pos_main
-        self._g_pos = inv[int(has.sum()):].astype(np.int64)
-        self._g_w = np.concatenate(g_w)
-        self._g_src = np.concatenate(g_src)
+        self._set_map(pos_main, inv[int(has.sum()):], np.concatenate(g_w),
+                      np.concatenate(g_src), nb * ncell + nline)
         cols = ukeys // self.size
         self.indices = (ukeys - cols * self.size).astype(itype)
         indptr = np.zeros(self.size + 1, np.int64)
         np.add.at(indptr, cols + 1, 1)
         self.indptr = np.cumsum(indptr)
-        self._values = np.zeros(nb * ncell + nline)
         self.nblock_values = nb * ncell
-
-    @property
-    def flat_values(self) -> np.ndarray:
-        """The block values, ``values[c * nblocks + block]``: what a kernel writes into."""
-        return self._values
 
     def table(self, nfields_rows: int | None = None, reach: int = 2) -> np.ndarray:
         """``T[a, b, axis, k + reach]``: the block number of ``(a, b, axis, k)`` (``k = 0``:
@@ -143,24 +135,3 @@ class SurfaceJacobianAssembler:
             else:
                 T[a, b, axis, k + reach] = bi
         return T
-
-    def pattern(self) -> sp.csc_matrix:
-        """The sparsity pattern as a CSC matrix of ones (``size x size``)."""
-        return sp.csc_matrix((np.ones(self.nnz), self.indices, self.indptr),
-                             shape=(self.size, self.size))
-
-    def assemble(self, out: np.ndarray | None = None) -> np.ndarray:
-        """Sum the block values into the CSC data of :meth:`pattern`."""
-        data = np.bincount(self._pos_main, weights=self._values,
-                           minlength=self.nnz + 1)[:self.nnz]
-        if self._g_pos.size:
-            np.add.at(data, self._g_pos, self._g_w * self._values[self._g_src])
-        if out is not None:
-            out[:] = data
-            return out
-        return data
-
-    def matrix(self) -> sp.csc_matrix:
-        """The current values as a CSC matrix (tests, preconditioners)."""
-        return sp.csc_matrix((self.assemble(), self.indices, self.indptr),
-                             shape=(self.size, self.size))
