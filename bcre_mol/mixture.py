@@ -25,7 +25,6 @@ from dataclasses import dataclass
 from typing import Callable
 
 import numpy as np
-import scipy.sparse as sp
 
 from discretisation import GhostCells, JacobianAssembler, StateLayout, UniformGrid
 from discretisation.jit import compile_notice
@@ -310,16 +309,6 @@ class MixtureSystem(CompiledRHS):
         asm = self.assembler
         K.jacobian_blocks(float(t), y, asm.flat_values, self._fw, self._iw)
         asm.assemble(out=JJ)
-
-    def jacobian_matrix(self, t: float, y: np.ndarray):
-        """The analytic Jacobian as a scipy CSC matrix (tests)."""
-        a = self.assembler
-        data = np.empty(a.nnz)
-        self.jacobian(t, np.ascontiguousarray(y, dtype=float), data)
-        return sp.csc_matrix((data, a.indices, a.indptr), shape=(self.size, self.size))
-
-    def pattern(self):
-        return self.assembler.pattern()
 
     # --------------------------------------------------------- diagnostics
     def oscillation_rate(self, t: float, y: np.ndarray) -> float:

@@ -33,7 +33,6 @@ import math
 from typing import Callable
 
 import numpy as np
-import scipy.sparse as sp
 
 from discretisation import GhostCells, StateLayout, SurfaceGrid
 from discretisation.jit import compile_notice
@@ -334,15 +333,6 @@ class SurfaceSystem(CompiledRHS):
         return LineRelaxation(asm.indptr, asm.indices, nx=self.nx, ny=self.ny,
                               nfields=len(FIELDS), reach=2 if self.advection == "muscl"
                               else 1, size=self.size)
-
-    def jacobian_matrix(self, t: float, y: np.ndarray) -> sp.csc_matrix:
-        a = self.assembler
-        data = np.empty(a.nnz)
-        self.jacobian(t, np.ascontiguousarray(y, dtype=float), data)
-        return sp.csc_matrix((data, a.indices, a.indptr), shape=(self.size, self.size))
-
-    def pattern(self) -> sp.csc_matrix:
-        return self.assembler.pattern()
 
     # ------------------------------------------------------- diagnostics
     def diagnostics(self, y: np.ndarray):

@@ -213,6 +213,18 @@ class CompiledRHS:
         self.rhs(t, y, out)
         return out
 
+    def jacobian_matrix(self, t: float, y: np.ndarray) -> sp.csc_matrix:
+        """The analytic Jacobian (:meth:`jacobian` into the data of the system's
+        ``assembler``) as a scipy CSC matrix (tests, preconditioners)."""
+        a = self.assembler
+        data = np.empty(a.nnz)
+        self.jacobian(t, np.ascontiguousarray(y, dtype=float), data)
+        return sp.csc_matrix((data, a.indices, a.indptr), shape=(self.size, self.size))
+
+    def pattern(self) -> sp.csc_matrix:
+        """The sparsity pattern of :meth:`jacobian` (ones)."""
+        return self.assembler.pattern()
+
 
 class SemiDiscreteSystem(CompiledRHS):
     """``dy/dt`` and its Jacobian for one BCRE variant on one grid (see module doc)."""
@@ -434,16 +446,6 @@ class SemiDiscreteSystem(CompiledRHS):
                 K.jacobian_blocks(float(t), y, asm.flat_values, self._fw, self._iw)
             self._jacobian_ready = True
         asm.assemble(out=JJ)
-
-    def jacobian_matrix(self, t: float, y: np.ndarray):
-        """The analytic Jacobian as a scipy CSC matrix (tests, preconditioners)."""
-        a = self.assembler
-        data = np.empty(a.nnz)
-        self.jacobian(t, np.ascontiguousarray(y, dtype=float), data)
-        return sp.csc_matrix((data, a.indices, a.indptr), shape=(self.size, self.size))
-
-    def pattern(self):
-        return self.assembler.pattern()
 
     # --------------------------------------------------------- diagnostics
     def oscillation_rate(self, t: float, y: np.ndarray) -> float:

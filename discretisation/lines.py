@@ -121,30 +121,14 @@ def _place(u, nf, nx, orient):
 
 
 @jit
-def off_band_count(indptr, indices, nf, nx, ny, orient, w, counts) -> None:
-    """``counts[p]``: the entries off the band in the row of line position ``p`` (``p =
-    line m + loc``)."""
+def off_band(indptr, indices, nf, nx, ny, orient, w, slots, cols) -> None:
+    """The entries off the band, by rows in line order (row position ``p = line m +
+    loc``).  With ``cols`` empty: count them, ``slots[p] += 1``; else write the column of
+    each (as a line position) at ``cols[slots[p]]`` and advance ``slots[p]`` (``slots``
+    the row starts from the counts)."""
     ncn = nf * nx * ny
     m = (nx if orient == 0 else ny) * nf
-    counts[:] = 0
-    for v in range(ncn):
-        lv, jv = _place(v, nf, nx, orient)
-        for k in range(indptr[v], indptr[v + 1]):
-            u = indices[k]
-            if u >= ncn:
-                continue
-            lu, iu = _place(u, nf, nx, orient)
-            if not (lu == lv and abs(iu - jv) <= w):
-                counts[lu * m + iu] += 1
-
-
-@jit
-def off_band_fill(indptr, indices, nf, nx, ny, orient, w, ptr, cols) -> None:
-    """The column ``cols`` (as a line position, ``line m + loc``) of every entry off the
-    band, by rows in line order (``ptr`` from :func:`off_band_count`)."""
-    ncn = nf * nx * ny
-    m = (nx if orient == 0 else ny) * nf
-    fill = ptr[:-1].copy()
+    count = cols.shape[0] == 0
     for v in range(ncn):
         lv, jv = _place(v, nf, nx, orient)
         for k in range(indptr[v], indptr[v + 1]):
@@ -154,15 +138,16 @@ def off_band_fill(indptr, indices, nf, nx, ny, orient, w, ptr, cols) -> None:
             lu, iu = _place(u, nf, nx, orient)
             if not (lu == lv and abs(iu - jv) <= w):
                 p = lu * m + iu
-                cols[fill[p]] = lv * m + jv
-                fill[p] += 1
+                if not count:
+                    cols[slots[p]] = lv * m + jv
+                slots[p] += 1
 
 
 @jit
 def line_setup(indptr, indices, data, gamma, nf, nx, ny, orient, ab, ipiv, ptr, vals,
                fill) -> int:
     """Fill and factor the band of every line of one orientation of ``I - gamma J`` and
-    the values ``vals`` of the entries off it (in the order of :func:`off_band_fill`;
+    the values ``vals`` of the entries off it (in the order of :func:`off_band`;
     ``fill`` a work array of ``len(ptr) - 1``); returns the first failed line's ``info``
     (0 if none)."""
     ncn = nf * nx * ny
@@ -263,13 +248,13 @@ class LineRelaxation:
             self.ab.append(np.zeros((nl, m, ld)))
             self.ipiv.append(np.zeros((nl, m), np.int32))
             counts = np.zeros(ncn, np.int64)
-            off_band_count(self.indptr, self.indices, self.nf, self.nx, self.ny, orient,
-                           w, counts)
+            off_band(self.indptr, self.indices, self.nf, self.nx, self.ny, orient, w,
+                     counts, np.zeros(0, itype))
             ptr = np.zeros(ncn + 1, np.int64)
             np.cumsum(counts, out=ptr[1:])
             cols = np.zeros(ptr[-1], itype)
-            off_band_fill(self.indptr, self.indices, self.nf, self.nx, self.ny, orient,
-                          w, ptr, cols)
+            off_band(self.indptr, self.indices, self.nf, self.nx, self.ny, orient, w,
+                     ptr[:-1].copy(), cols)
             self.off.append((ptr.astype(itype), cols, np.zeros(cols.size)))
         k = np.flatnonzero((self.indices >= ncn) & (cols_of < ncn))
         self.scalar = (self.indices[k].astype(np.int64), cols_of[k], k)
