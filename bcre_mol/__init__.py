@@ -21,23 +21,23 @@ from typing import TYPE_CHECKING, Any
 
 #: public name -> the module that defines it
 _EXPORTS = {
-    "run": "pipeline",
-    "simulate": "pipeline",
-    "IntegrationError": "pipeline",
-    "Interrupted": "pipeline",
-    "load_config": "config",
-    "Config": "config",
+    "run": "pipeline.runner",
+    "simulate": "pipeline.runner",
+    "IntegrationError": "pipeline.runner",
+    "Interrupted": "pipeline.runner",
+    "load_config": "config.schema",
+    "Config": "config.schema",
     "ConfigError": "errors",
-    "open_dataset": "output",
+    "open_dataset": "io.dataset",
 }
 
 __all__ = [*_EXPORTS, "__version__"]
 
 if TYPE_CHECKING:  # pragma: no cover - for type checkers and editors
-    from .config import Config, load_config
-    from .errors import ConfigError
-    from .output import open_dataset
-    from .pipeline import IntegrationError, Interrupted, run, simulate
+    from bcre_mol.config.schema import Config, load_config
+    from bcre_mol.errors import ConfigError
+    from bcre_mol.io.dataset import open_dataset
+    from bcre_mol.pipeline.runner import IntegrationError, Interrupted, run, simulate
 
 
 def __getattr__(name: str) -> Any:

@@ -1,6 +1,6 @@
 """``python -m bcre_mol``: the same as the ``bcre-mol`` command."""
 import sys
 
-from .cli import main
+from bcre_mol.cli import main
 
 sys.exit(main())

@@ -6,7 +6,7 @@
 ``bcre-mol sweep`` | ``bcre-mol converge``: studies on Dask (:mod:`bcre_mol.studies.cli`)
 
 ``bcre-mol animate OUT.nc [-o OUT.gif|OUT.mp4|OUT.html] [--fps FPS] [--frames N]``
-``bcre-mol schema [-o FILE]``: the JSON Schema of a config file (:mod:`bcre_mol.configdoc`)
+``bcre-mol schema [-o FILE]``: the JSON Schema of a config file (:mod:`bcre_mol.config.docs`)
 
 Without ``-o``, ``run`` writes ``<name>.nc`` in the current folder: the example's name for a
 bundled example (``avalanche.nc`` for the default run), else the config file's name without
@@ -37,12 +37,12 @@ from pathlib import Path
 
 import numpy as np
 
-from . import examples
-from .config import parse_set_option, slug
-from .configdoc import json_schema
-from .errors import ConfigError, one_line
-from .runcontrol import DEFAULT_CHECKPOINT_EVERY
-from .studies.cli import register as register_studies
+from bcre_mol import examples
+from bcre_mol.config.schema import parse_set_option, slug
+from bcre_mol.config.docs import json_schema
+from bcre_mol.errors import ConfigError, one_line
+from bcre_mol.pipeline.control import DEFAULT_CHECKPOINT_EVERY
+from bcre_mol.studies.cli import register as register_studies
 
 DEFAULT_EXAMPLE = examples.DEFAULT
 
@@ -76,12 +76,12 @@ def _noted(exc) -> str:
 
 
 def cmd_run(args) -> int:
-    """``bcre-mol run``: the arguments to :func:`bcre_mol.pipeline.run`, its outcome to
+    """``bcre-mol run``: the arguments to :func:`bcre_mol.pipeline.runner.run`, its outcome to
     the terminal and the exit status."""
-    from .pipeline import IntegrationError, Interrupted, OutputError, run
-    from .plotting import animate_dataset, check_animation_path, plot_dataset
-    from .resources import check_output_path, check_writable
-    from .runcontrol import Aborted
+    from bcre_mol.pipeline.runner import IntegrationError, Interrupted, OutputError, run
+    from bcre_mol.plotting.figures import animate_dataset, check_animation_path, plot_dataset
+    from bcre_mol.pipeline.resources import check_output_path, check_writable
+    from bcre_mol.pipeline.control import Aborted
 
     out = Path(args.output) if args.output else _default_output(args.config)
     every = args.checkpoint_every
@@ -166,7 +166,7 @@ def cmd_schema(args) -> int:
 def _read_result(path: str, command: str):
     """The bcre-mol result in ``path`` (:func:`bcre_mol.open_dataset`), or a one-line
     :class:`ConfigError` naming ``command``."""
-    from .output import open_dataset
+    from bcre_mol.io.dataset import open_dataset
     src = Path(path)
     if not src.is_file():
         raise ConfigError(f"{command}: file '{src}' not found")
@@ -182,7 +182,7 @@ def _read_result(path: str, command: str):
 
 
 def cmd_plot(args) -> int:
-    from .plotting import plot_dataset
+    from bcre_mol.plotting.figures import plot_dataset
     src, ds = _read_result(args.file, "plot")
     out = Path(args.output) if args.output else src.with_suffix(".png")
     plot_dataset(ds, out)
@@ -191,7 +191,7 @@ def cmd_plot(args) -> int:
 
 
 def cmd_animate(args) -> int:
-    from .plotting import animate_dataset, check_animation_path
+    from bcre_mol.plotting.figures import animate_dataset, check_animation_path
     out = Path(args.output) if args.output else Path(args.file).with_suffix(".gif")
     check_animation_path(out, "-o")                  # before reading or drawing anything
     if not (args.fps > 0 and args.fps <= 1000):

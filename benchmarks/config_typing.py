@@ -1,17 +1,17 @@
-"""Typed config sections: frozen dataclasses (``bcre_mol.config``) against pydantic v2 models,
+"""Typed config sections: frozen dataclasses (``bcre_mol.config.schema``) against pydantic v2 models,
 side by side in one run.
 
     pip install -e .[benchmarks]                  # pydantic (imported by this script only)
     python benchmarks/config_typing.py            # --repeats N, --json FILE
 
-Both designs are built from the same field table (``bcre_mol.config.FIELDS``) and check the
+Both designs are built from the same field table (``bcre_mol.config.schema.FIELDS``) and check the
 same things: types (an integer is a number, a float is never an integer, a boolean is
 neither), ranges, finiteness, choices, unknown keys, the exclusive pairs, the expressions
 (with the same ``compile_expression``) and the rules between keys. The pydantic models are
 the ones :func:`pydantic_models` builds (strict, ``extra="forbid"``, frozen), with
 :func:`translate` turning pydantic's error into bcre-mol's one-line message. Measured:
 
-- import: the best wall time of a fresh ``python`` that imports ``bcre_mol.config`` (and,
+- import: the best wall time of a fresh ``python`` that imports ``bcre_mol.config.schema`` (and,
   for pydantic, imports pydantic and builds the models), the variants interleaved; once
   with the package's ``__init__`` (today it imports the whole solver, xarray, numba) and
   once without it (the config module by itself, as a light command line would import
@@ -43,15 +43,15 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 # the pydantic design, from the same field table
 # --------------------------------------------------------------------------------------
 def pydantic_models():
-    """``{section: model}`` and the config model, built from ``bcre_mol.config.FIELDS``."""
+    """``{section: model}`` and the config model, built from ``bcre_mol.config.schema.FIELDS``."""
     from types import SimpleNamespace
     from typing import Annotated, Literal, Optional, Union
 
     from pydantic import AfterValidator, BaseModel, ConfigDict, create_model, model_validator
     from pydantic import Field as PydanticField
 
-    from bcre_mol.config import FIELDS, SECTIONS, TITLE, ConfigError
-    from bcre_mol.expressions import compile_expression
+    from bcre_mol.config.schema import FIELDS, SECTIONS, TITLE, ConfigError
+    from bcre_mol.config.expressions import compile_expression
 
     strict = ConfigDict(strict=True, extra="forbid", frozen=True)
 
@@ -211,7 +211,7 @@ def _best(fn, repeats: int, number: int = 1) -> float:
 
 #: the processes timed for import: ``(design, alone)``; ``alone``: the package's
 #: ``__init__`` (which imports the whole solver, xarray and numba) is not run, so that
-#: ``bcre_mol.config`` is measured by itself, as a light command line would import it
+#: ``bcre_mol.config.schema`` is measured by itself, as a light command line would import it
 VARIANTS = [("python", False), ("dataclass", False), ("pydantic", False),
             ("dataclass", True), ("pydantic", True)]
 
@@ -225,7 +225,7 @@ def _child(design: str, alone: bool) -> None:
         package = types.ModuleType("bcre_mol")
         package.__path__ = [os.path.join(ROOT, "bcre_mol")]
         sys.modules["bcre_mol"] = package
-    import bcre_mol.config  # noqa: F401
+    import bcre_mol.config.schema  # noqa: F401
     if design == "pydantic":
         t0 = time.perf_counter()
         import pydantic.main  # noqa: F401
@@ -292,7 +292,7 @@ def _messages(models, config_model) -> list[dict]:
 
     from pydantic import ValidationError
 
-    from bcre_mol.config import ConfigError, load_config
+    from bcre_mol.config.schema import ConfigError, load_config
     rows = []
     for text in BAD:
         raw = tomllib.loads(text)
@@ -319,7 +319,7 @@ def _code_lines(source: str) -> int:
 
 
 def _machinery(config) -> str:
-    """The source of the dataclass design's machinery: ``bcre_mol/config.py`` from
+    """The source of the dataclass design's machinery: ``bcre_mol/config/schema.py`` from
     :class:`Field` (its checks, :class:`Section`) up to the first section."""
     lines = inspect.getsource(config).splitlines(keepends=True)
     first = inspect.getsourcelines(config.Field)[1]            # (its decorator's line)
@@ -330,8 +330,8 @@ def _machinery(config) -> str:
 def measure(repeats: int) -> dict:
     import tomllib
 
-    from bcre_mol import config
-    from bcre_mol.config import Config
+    from bcre_mol.config import schema as config
+    from bcre_mol.config.schema import Config
     from bcre_mol.examples import example_text, list_examples
 
     models, config_model = pydantic_models()
@@ -355,13 +355,13 @@ def measure(repeats: int) -> dict:
                                                  / wall[f"{where} dataclass"])
         wall[f"{where} pydantic - dataclass"] = (wall[f"{where} pydantic"]
                                                  - wall[f"{where} dataclass"])
-    ours = _importtime("import bcre_mol.config", repeats)
+    ours = _importtime("import bcre_mol.config.schema", repeats)
     theirs = _importtime("import pydantic.main", repeats)
     return {
         "import_wall_s": wall,
         "importtime_cumulative_s": {
-            "bcre_mol.config": ours["bcre_mol.config"],
-            "bcre_mol.expressions (numpy included)": ours["bcre_mol.expressions"],
+            "bcre_mol.config.schema": ours["bcre_mol.config.schema"],
+            "bcre_mol.config.expressions (numpy included)": ours["bcre_mol.config.expressions"],
             "pydantic.main": theirs["pydantic.main"],
             **{f"{name} (in a fresh process, timed inside)": t for name, t in inside.items()},
             "building the pydantic models again (warm)": _build_time(repeats)},
@@ -370,7 +370,7 @@ def measure(repeats: int) -> dict:
         "lines": {"dataclass (Field, checks, Section)": _code_lines(_machinery(config)),
                   "pydantic (models from the table, message translation)": sum(
                       _code_lines(inspect.getsource(f)) for f in (pydantic_models, translate)),
-                  "bcre_mol/config.py": sum(1 for _ in open(config.__file__,
+                  "bcre_mol/config/schema.py": sum(1 for _ in open(config.__file__,
                                                              encoding="utf-8"))},
     }
 
@@ -380,8 +380,8 @@ def report(results: dict) -> str:
     w = results["import_wall_s"]
     out.append("import: best wall time of a fresh python (python -c pass: "
                f"{w['package python']:.3f} s)")
-    for where, what in (("package", "import bcre_mol.config, the package's __init__ included"),
-                        ("alone", "import bcre_mol.config alone (the package's __init__ "
+    for where, what in (("package", "import bcre_mol.config.schema, the package's __init__ included"),
+                        ("alone", "import bcre_mol.config.schema alone (the package's __init__ "
                                   "not run)")):
         out.append(f"  {what}")
         out.append(f"    dataclass {w[f'{where} dataclass']:.3f} s   pydantic (+ building its "

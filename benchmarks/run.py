@@ -57,7 +57,7 @@ def _rss_kb() -> int:
 
 
 def _config(example: str | None, overrides: dict):
-    from bcre_mol.config import load_config
+    from bcre_mol.config.schema import load_config
 
     if example and example != "avalanche":
         from bcre_mol.examples import load_example
@@ -138,8 +138,8 @@ class _CvodeProbe:
 
 def _warm_up(example: str | None, overrides: dict) -> float:
     """One short run of the same config on 64 cells (compilation, first-call caches)."""
-    from bcre_mol.problem import build_problem
-    from bcre_mol.pipeline import solve
+    from bcre_mol.pipeline.problem import build_problem
+    from bcre_mol.pipeline.runner import solve
 
     cfg = _config(example, overrides)
     t0 = time.perf_counter()
@@ -153,8 +153,8 @@ def job_mol(spec: dict) -> dict:
     """One run of the solver: ``spec = {example, overrides}``."""
     warm = _warm_up(spec.get("example"), spec.get("overrides", {}))
     probe = _CvodeProbe()
-    from bcre_mol.problem import build_problem
-    from bcre_mol.pipeline import solve
+    from bcre_mol.pipeline.problem import build_problem
+    from bcre_mol.pipeline.runner import solve
 
     rss0 = _rss_kb()
     cfg = _config(spec.get("example"), spec.get("overrides", {}))
@@ -184,8 +184,8 @@ def job_scipy(spec: dict) -> dict:
     import numpy as np
     from scipy.integrate import solve_ivp
 
-    from bcre_mol.problem import build_problem
-    from bcre_mol.pipeline import solve
+    from bcre_mol.pipeline.problem import build_problem
+    from bcre_mol.pipeline.runner import solve
 
     cells = spec["cells"]
     over = {**spec.get("overrides", {}), "grid.cells": cells, "time.t_end": T_END,

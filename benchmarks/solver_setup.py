@@ -3,7 +3,7 @@
     python benchmarks/solver_setup.py                       # 200 ... 10^6 cells
     python benchmarks/solver_setup.py --sizes 200,1000 --repeats 20
 
-The driver (``bcre_mol.integrator.integrate``) creates a solver at the start of a run
+The driver (``bcre_mol.integrators.cvode.integrate``) creates a solver at the start of a run
 and again at each lower BDF order cap, with ``R >= 0`` as CVODE constraints.
 scikit-sundae validates the constraint indices and types and copies them into CVODE's
 vector one entry at a time in Python, and its vector is uninitialised, so every entry
@@ -41,9 +41,9 @@ def measure(cells: int, repeats: int, run: bool) -> dict:
     from sksundae.cvode import CVODE
 
     import bcre_mol
-    from bcre_mol.integrator import constraint_options
-    from bcre_mol.problem import build_problem
-    from bcre_mol.pipeline import solve
+    from bcre_mol.integrators.cvode import constraint_options
+    from bcre_mol.pipeline.problem import build_problem
+    from bcre_mol.pipeline.runner import solve
 
     cfg = bcre_mol.load_config(None).with_overrides(
         {"grid.cells": cells, "time.t_end": 1.0, "time.outputs": 2})

@@ -41,7 +41,7 @@ def child(n: int, preconditioner: str, kappa: float, rtol: float) -> dict:
     """One run in this process (the parent starts a fresh one per row)."""
     import numpy as np
 
-    from bcre_mol.pipeline import run
+    from bcre_mol.pipeline.runner import run
 
     run(hk_config(8, t_end=1e-3, kappa=kappa, preconditioner=preconditioner), notify=None)
     baseline = rss_now_kb()

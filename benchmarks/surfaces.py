@@ -187,7 +187,7 @@ def hk_config(n: int, *, t_end: float = 20.0, kappa: float = 0.0, rtol: float = 
 
 
 def bcre_mol_run(n: int, t_end: float, kappa: float, rtol: float):
-    from bcre_mol.pipeline import run
+    from bcre_mol.pipeline.runner import run
 
     run(hk_config(8, t_end=1e-3, kappa=kappa), notify=None)        # compile, load
     start = time.perf_counter()

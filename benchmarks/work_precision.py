@@ -210,7 +210,7 @@ def fastest(points: list[dict], family: str, target: float, how: str = "interpol
 
 # ---------------------------------------------------------------------------- runs
 def _config(overrides: dict):
-    from bcre_mol.config import load_config
+    from bcre_mol.config.schema import load_config
 
     return load_config(None).with_overrides(overrides)
 
@@ -222,8 +222,8 @@ def _state(problem, result):
 
 def run_mol(overrides: dict):
     """One bcre-mol run from a config: ``(seconds, R, S, result)``."""
-    from bcre_mol.problem import build_problem
-    from bcre_mol.pipeline import solve
+    from bcre_mol.pipeline.problem import build_problem
+    from bcre_mol.pipeline.runner import solve
 
     cfg = _config(overrides)
     t0 = time.perf_counter()

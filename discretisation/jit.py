@@ -44,13 +44,13 @@ KERNEL_SOURCES = (
     "discretisation/stencils.py",
     "discretisation/reconstruction.py",
     "discretisation/lines.py",
-    "bcre_mol/parameters.py",
-    "bcre_mol/exchange.py",
-    "bcre_mol/velocity.py",
-    "bcre_mol/kernels.py",
-    "bcre_mol/surface_kernels.py",
-    "bcre_mol/capture.py",
-    "bcre_mol/mixture_kernels.py",
+    "bcre_mol/laws/parameters.py",
+    "bcre_mol/laws/exchange.py",
+    "bcre_mol/laws/velocity.py",
+    "bcre_mol/models/line/kernels.py",
+    "bcre_mol/models/surface/kernels.py",
+    "bcre_mol/laws/capture.py",
+    "bcre_mol/models/mixture/kernels.py",
 )
 
 _STAMP: str | None = None

@@ -8,7 +8,7 @@ Two families of locations:
 * faces ``f = 0 .. n`` (face ``f`` lies between cells ``f-1`` and ``f``): a *face stencil*
   reads ``(u_{f-2}, u_{f-1}, u_f, u_{f+1})`` and returns the value and its four partials.
 
-The scalar functions are what the compiled cell loops of :mod:`bcre_mol.kernels` call.
+The scalar functions are what the compiled cell loops of :mod:`bcre_mol.models.line.kernels` call.
 The array forms (``arrays.central(ue, g, dx)`` ...) take an *extended* array ``ue`` (interior
 ``ue[g:g+n]`` plus ``g`` ghost cells per side, see :mod:`discretisation.ghost`) and, with
 ``jac=True``, also return the partials as ``{offset: array}``; a cell stencil's offset

@@ -68,8 +68,8 @@ def main(argv=None) -> int:
     p.add_argument("--text", action="store_true", help="only write the markdown")
     a = p.parse_args(argv)
     if not a.text:
-        from bcre_mol.pipeline import run
-        from bcre_mol.plotting import plot_dataset
+        from bcre_mol.pipeline.runner import run
+        from bcre_mol.plotting.figures import plot_dataset
 
         PICTURES.mkdir(exist_ok=True)
         for name in list_examples():

@@ -11,7 +11,7 @@ import pytest
 from PIL import Image, ImageChops
 
 from bcre_mol.cli import main
-from bcre_mol.plotting import ANIMATION_DPI, ANIMATION_SIZE
+from bcre_mol.plotting.figures import ANIMATION_DPI, ANIMATION_SIZE
 
 TIMES = 6
 FAST = ["--quiet", "--set", "grid.cells=40", "--set", "time.t_end=0.6",

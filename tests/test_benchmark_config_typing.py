@@ -10,7 +10,7 @@ import tomllib
 import pytest
 from pydantic import ValidationError   # a test dependency: the benchmark's other design
 
-from bcre_mol.config import FIELDS, ConfigError, load_config
+from bcre_mol.config.schema import FIELDS, ConfigError, load_config
 from bcre_mol.examples import example_text, list_examples
 
 HERE = os.path.dirname(os.path.abspath(__file__))

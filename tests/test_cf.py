@@ -14,7 +14,7 @@ import pytest
 
 import bcre_mol
 from bcre_mol.cli import main
-from bcre_mol.output import write_netcdf
+from bcre_mol.io.dataset import write_netcdf
 
 SMALL = ["--quiet", "--set", "grid.cells=30", "--set", "time.t_end=0.4",
          "--set", "time.outputs=4"]

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from bcre_mol.cli import main
-from bcre_mol.output import open_dataset, write_netcdf
+from bcre_mol.io.dataset import open_dataset, write_netcdf
 
 FAST = ["--set", "grid.cells=80", "--set", "time.t_end=0.5", "--set", "time.outputs=3"]
 

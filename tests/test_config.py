@@ -8,7 +8,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from bcre_mol.config import DEFAULTS, Config, load_config, parse_set_option
+from bcre_mol.config.schema import DEFAULTS, Config, load_config, parse_set_option
 from bcre_mol.errors import ConfigError
 
 

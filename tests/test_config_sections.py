@@ -8,12 +8,12 @@ import pickle
 
 import pytest
 
-from bcre_mol.config import (DEFAULTS, FIELDS, SECTIONS, BoundarySection, Config, GridSection,
+from bcre_mol.config.schema import (DEFAULTS, FIELDS, SECTIONS, BoundarySection, Config, GridSection,
                              InitialSection, ParametersSection, SolverSection, TimeSection,
                              load_config)
 from bcre_mol.errors import ConfigError
 from bcre_mol.examples import example_path, list_examples
-from bcre_mol.parameters import Parameters
+from bcre_mol.laws.parameters import Parameters
 
 
 def test_sections_are_attributes_of_their_final_type():

@@ -10,9 +10,9 @@ import pytest
 import xarray as xr
 
 from bcre_mol.cli import main
-from bcre_mol.config import load_config
+from bcre_mol.config.schema import load_config
 from bcre_mol.errors import ConfigError
-from bcre_mol.problem import build_problem
+from bcre_mol.pipeline.problem import build_problem
 from validation.crosscheck import (CENTRAL, choose_mol_numerics, crosscheck_config,
                                    format_crosscheck, same_semidiscretisation)
 from validation.splitting import SplitScheme

@@ -10,12 +10,12 @@ from pathlib import Path
 
 import pytest
 
-from bcre_mol.config import FIELDS, Field, toml_value
-from bcre_mol.configdoc import reference_markdown
+from bcre_mol.config.schema import FIELDS, Field, toml_value
+from bcre_mol.config.docs import reference_markdown
 
 ROOT = Path(__file__).resolve().parents[1]
 REFERENCE = ROOT / "docs" / "config.md"
-REGENERATE = "python -m bcre_mol.configdoc -o docs/config.md"
+REGENERATE = "python -m bcre_mol.config.docs -o docs/config.md"
 
 
 # --------------------------------------------------------------------------------------
@@ -88,11 +88,11 @@ def test_renderer_takes_new_kinds_of_fields():
 
 
 def test_configdoc_command_writes_and_checks(tmp_path, capsys):
-    from bcre_mol import configdoc
+    from bcre_mol.config import docs as configdoc
 
     out = tmp_path / "config.md"
     # the command as documented (a subprocess), then its --check in this process
-    assert subprocess.run([sys.executable, "-m", "bcre_mol.configdoc", "-o", str(out)],
+    assert subprocess.run([sys.executable, "-m", "bcre_mol.config.docs", "-o", str(out)],
                           timeout=60).returncode == 0
     assert out.read_text(encoding="utf-8") == reference_markdown()
     assert configdoc.main(["--check", str(out)]) == 0

@@ -8,7 +8,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from bcre_mol.errors import ConfigError
-from bcre_mol.expressions import ALLOWED_FUNCTIONS, compile_expression
+from bcre_mol.config.expressions import ALLOWED_FUNCTIONS, compile_expression
 
 X = np.linspace(-3.0, 5.0, 33)
 

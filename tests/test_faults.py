@@ -5,7 +5,7 @@ import pytest
 
 import bcre_mol
 from bcre_mol.cli import main
-from bcre_mol.output import open_dataset
+from bcre_mol.io.dataset import open_dataset
 
 FAST = ["--set", "grid.cells=60", "--set", "time.t_end=0.5", "--set", "time.outputs=6"]
 
@@ -33,7 +33,7 @@ def test_a_source_that_turns_bad_during_the_run_keeps_the_partial_result(tmp_pat
 
 def test_when_the_whole_result_cannot_be_built_the_last_state_is_kept(tmp_path, capsys,
                                                                       monkeypatch):
-    import bcre_mol.pipeline as pipeline
+    import bcre_mol.pipeline.runner as pipeline
     build = pipeline.to_dataset
 
     def no_memory_for_many_rows(problem, result, **kw):
@@ -58,7 +58,7 @@ def test_when_the_whole_result_cannot_be_built_the_last_state_is_kept(tmp_path, 
 
 
 def test_when_nothing_can_be_written_it_says_so_in_one_line(tmp_path, capsys, monkeypatch):
-    import bcre_mol.output as output
+    import bcre_mol.io.dataset as output
 
     def full_disk(ds, path):
         raise OSError(28, "No space left on device")
@@ -71,7 +71,7 @@ def test_when_nothing_can_be_written_it_says_so_in_one_line(tmp_path, capsys, mo
 
 
 def test_a_plot_that_fails_after_the_run_keeps_the_result(tmp_path, capsys, monkeypatch):
-    import bcre_mol.plotting as plotting
+    import bcre_mol.plotting.figures as plotting
 
     def broken(ds, path, **kw):
         raise RuntimeError("font cache is corrupt")
@@ -87,7 +87,7 @@ def test_a_plot_that_fails_after_the_run_keeps_the_result(tmp_path, capsys, monk
 @pytest.mark.parametrize("argv", [["examples"], ["run", "--quiet", *FAST]])
 def test_an_unexpected_exception_is_one_line_and_exit_1(tmp_path, capsys, monkeypatch, argv):
     import bcre_mol.examples as examples
-    import bcre_mol.pipeline as pipeline
+    import bcre_mol.pipeline.runner as pipeline
 
     def bug(*args, **kwargs):
         raise TypeError("unsupported operand type(s) for +: 'int' and 'NoneType'")
@@ -134,7 +134,7 @@ def test_a_time_dependent_source_not_finite_at_the_start_is_refused_up_front(tmp
 _FAIL_AT_ONCE = """\
 import gc, sys
 import numpy as np, scipy.sparse as sp
-from bcre_mol.integrator import integrate
+from bcre_mol.integrators.cvode import integrate
 def rhs(t, y, yp):
     raise ValueError("no")
 for jac in (None, lambda t, y, JJ: JJ.fill(-1.0)):

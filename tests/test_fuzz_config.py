@@ -18,11 +18,11 @@ from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 
 import bcre_mol
-from bcre_mol.config import FIELDS, SECTIONS, Config, load_config, toml_value
+from bcre_mol.config.schema import FIELDS, SECTIONS, Config, load_config, toml_value
 from bcre_mol.errors import ConfigError
-from bcre_mol.expressions import ALLOWED_FUNCTIONS
-from bcre_mol.output import open_dataset, write_netcdf
-from bcre_mol.pipeline import IntegrationError
+from bcre_mol.config.expressions import ALLOWED_FUNCTIONS
+from bcre_mol.io.dataset import open_dataset, write_netcdf
+from bcre_mol.pipeline.runner import IntegrationError
 
 EXAMPLES = int(os.environ.get("BCRE_MOL_FUZZ_EXAMPLES", "60"))
 STATUSES = ("ok", "failed", "interrupted")

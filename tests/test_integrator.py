@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from bcre_mol.integrator import (BDF_ORDERS, STABLE_OSCILLATION, TRAP_FALL, TRAPPED,
+from bcre_mol.integrators.cvode import (BDF_ORDERS, STABLE_OSCILLATION, TRAP_FALL, TRAPPED,
                                  _Unconstrained, constraint_options, integrate, order_cap,
                                  trapped)
 

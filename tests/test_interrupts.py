@@ -1,5 +1,5 @@
 """Interrupts keep the result: real signals to a real ``bcre-mol run``, checkpoints,
-restarts from them, and the monitor behind them (:mod:`bcre_mol.runcontrol`)."""
+restarts from them, and the monitor behind them (:mod:`bcre_mol.pipeline.control`)."""
 import itertools
 import os
 import signal
@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 
 import bcre_mol
-from bcre_mol.output import open_dataset
-from bcre_mol.runcontrol import Aborted, RunControl
+from bcre_mol.io.dataset import open_dataset
+from bcre_mol.pipeline.control import Aborted, RunControl
 
 # A run that goes on for minutes: a bump carried round a periodic domain without
 # exchange, at a tight tolerance (t_end = 10 takes ~2 s, t_end = 1000 several minutes).
@@ -132,14 +132,14 @@ def test_kill_9_keeps_the_last_checkpoint_and_the_run_continues_from_it(tmp_path
 # while the result is being written
 _SLOW_WRITE = """\
 import sys, time
-import bcre_mol.output
-_write = bcre_mol.output.to_netcdf4
+import bcre_mol.io.dataset
+_write = bcre_mol.io.dataset.to_netcdf4
 def slow(ds, path):
     if not ds.attrs.get("message", "").startswith("checkpoint"):
         print("writer: temporary file created", file=sys.stderr, flush=True)
         time.sleep(60)
     return _write(ds, path)
-bcre_mol.output.to_netcdf4 = slow
+bcre_mol.io.dataset.to_netcdf4 = slow
 from bcre_mol.cli import main
 sys.exit(main(sys.argv[1:]))
 """

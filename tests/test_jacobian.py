@@ -9,8 +9,8 @@ import itertools
 import numpy as np
 import pytest
 
-from bcre_mol.config import load_config
-from bcre_mol.problem import build_problem
+from bcre_mol.config.schema import load_config
+from bcre_mol.pipeline.problem import build_problem
 
 EXCHANGES = ["bcre", "boutreux", "alamino-prado", "thermodynamic"]
 VELOCITIES = ["constant", "gradient", "slope", "equivalent"]

@@ -6,11 +6,11 @@ import itertools
 import pytest
 
 import bcre_mol
-from bcre_mol.exchange import EXCHANGE_LAWS
-from bcre_mol.problem import build_system, grid_of
-from bcre_mol.resources import estimate_memory, jacobian_shape_of
-from bcre_mol.system import SemiDiscreteSystem, jacobian_shape
-from bcre_mol.velocity import VELOCITY_LAWS
+from bcre_mol.laws.exchange import EXCHANGE_LAWS
+from bcre_mol.pipeline.problem import build_system, grid_of
+from bcre_mol.pipeline.resources import estimate_memory, jacobian_shape_of
+from bcre_mol.models.line.system import SemiDiscreteSystem, jacobian_shape
+from bcre_mol.laws.velocity import VELOCITY_LAWS
 
 ROLLING = [("conservative", 0.0), ("bcre", 0.0), ("bcre", 0.1)]
 ADVECTION = ("upwind1", "central", "muscl")
@@ -49,7 +49,7 @@ def test_shape_from_the_structure_equals_the_built_pattern(exchange, velocity):
 def test_bandwidths_of_a_large_system_without_its_pattern(monkeypatch):
     """The band of a large grid comes without building its pattern, and equals the
     pattern's once built."""
-    import bcre_mol.system as system_module
+    import bcre_mol.models.line.system as system_module
 
     cfg = bcre_mol.load_config(None).with_overrides({"grid.cells": 2000})
     system = build_system(cfg, grid_of(cfg))

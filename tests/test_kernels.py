@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 import bcre_mol
-from bcre_mol.problem import build_problem
+from bcre_mol.pipeline.problem import build_problem
 from discretisation import jit as jitmod
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
@@ -33,7 +33,7 @@ _EVALUATE = """
 import json, sys
 import numpy as np
 import bcre_mol
-from bcre_mol.problem import build_problem
+from bcre_mol.pipeline.problem import build_problem
 out = []
 for over in json.loads(sys.argv[1]):
     pb = build_problem(bcre_mol.load_config(None).with_overrides({"grid.cells": 9, **over}))
@@ -81,7 +81,7 @@ def test_every_module_with_compiled_functions_is_stamped():
                 using.add(path.relative_to(ROOT).as_posix())
     assert using, "no compiled function found"
     assert using <= set(jitmod.KERNEL_SOURCES), using - set(jitmod.KERNEL_SOURCES)
-    assert "bcre_mol/parameters.py" in jitmod.KERNEL_SOURCES   # the layout of Parameters
+    assert "bcre_mol/laws/parameters.py" in jitmod.KERNEL_SOURCES   # the layout of Parameters
 
 
 def test_kernel_stamp_follows_every_source(tmp_path, monkeypatch):
@@ -97,7 +97,7 @@ def test_kernel_stamp_follows_every_source(tmp_path, monkeypatch):
     monkeypatch.setattr(jitmod, "_ROOT", tmp_path)
     monkeypatch.setattr(jitmod, "_STAMP", None)
     assert jitmod.kernel_stamp() == before
-    law = tmp_path / "bcre_mol" / "exchange.py"
+    law = tmp_path / "bcre_mol" / "laws" / "exchange.py"
     law.write_bytes(law.read_bytes() + b"\n")
     monkeypatch.setattr(jitmod, "_STAMP", None)
     assert jitmod.kernel_stamp() != before
@@ -107,7 +107,7 @@ _ALLOCATION_PROBE = """
 import json, tracemalloc
 import numpy as np
 import bcre_mol
-from bcre_mol.problem import build_problem
+from bcre_mol.pipeline.problem import build_problem
 pb = build_problem(bcre_mol.load_config(None).with_overrides({"grid.cells": 100_000}))
 f = pb.system.rhs_function()
 y = pb.y0.copy()
@@ -193,7 +193,7 @@ def test_the_compile_notice_speaks_once_and_only_for_a_compilation(capsys, monke
 _LOADED = """
 import json
 import bcre_mol
-from bcre_mol import kernels as K
+from bcre_mol.models.line import kernels as K
 bcre_mol.simulate(bcre_mol.load_config(None).with_overrides(
     {"grid.cells": 30, "time.t_end": 0.1, "time.outputs": 3}))
 print(json.dumps({"diagnostics": len(K.diagnostics.signatures),

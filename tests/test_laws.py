@@ -2,10 +2,10 @@
 import numpy as np
 import pytest
 
-from bcre_mol.exchange import EXCHANGE_LAWS, shielding_array as shielding
-from bcre_mol.parameters import Parameters
-from bcre_mol.rolling import rolling_law
-from bcre_mol.velocity import VELOCITY_LAWS
+from bcre_mol.laws.exchange import EXCHANGE_LAWS, shielding_array as shielding
+from bcre_mol.laws.parameters import Parameters
+from bcre_mol.laws.rolling import rolling_law
+from bcre_mol.laws.velocity import VELOCITY_LAWS
 
 P = Parameters(gamma=2.0, kappa=0.5, xi=0.1, rho_s=1.5, tan_theta_r=0.5, beta_e=0.5,
                alpha=-0.3, beta=0.5, delta=1.0, v_s=0.05, v=0.7)

@@ -69,7 +69,7 @@ def test_every_case_is_a_valid_config_with_exact_initial_state():
         cfg = bcre_mol.load_config(case.config(16))
         for name in ("R", "S"):
             assert len(cfg["source"][name]) <= 1000
-        from bcre_mol.problem import build_problem
+        from bcre_mol.pipeline.problem import build_problem
         pb = build_problem(cfg)
         R0, S0 = case.exact(pb.grid.centres, 0.0)
         n = pb.grid.cells

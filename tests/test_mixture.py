@@ -9,7 +9,7 @@ Tolerances, and why:
   the kinks of the upwind switches);
 * reductions (runs at ``rtol = 1e-9``, ``atol = 1e-12``): 1e-6 on ``R`` and ``S``; the two
   runs integrate the same semi-discrete equations (the reduction is exact in the
-  discrete system, see bcre_mol/capture.py and species_slope), so they differ only by
+  discrete system, see bcre_mol/laws/capture.py and species_slope), so they differ only by
   the solver's error control, which steps the two systems differently (measured:
   2e-9 on ``R``, 3e-8 on ``S``);
 * mass balances: 1e-9 of the mass (round-off of the sums and the Newton iteration's
@@ -30,7 +30,7 @@ import pytest
 
 import bcre_mol
 from bcre_mol import ConfigError, load_config
-from bcre_mol.mixture_problem import (build_mixture_problem, deposit_fraction,
+from bcre_mol.pipeline.mixture import (build_mixture_problem, deposit_fraction,
                                       mixture_parameters)
 
 TIGHT = {"rtol": 1e-9, "atol": 1e-12}
@@ -151,7 +151,7 @@ def test_an_inflow_of_one_species_is_the_single_species_run():
 def test_a_passive_tracer_makes_no_bands(advection):
     """Identical angles and one composition f everywhere (inflow, pile, surface layer):
     every deposit has the composition f, on the default smooth limiter too (its
-    threshold scales with a species' share, bcre_mol.mixture_kernels.species_slope)."""
+    threshold scales with a species' share, bcre_mol.models.mixture.kernels.species_slope)."""
     f = 0.3
     mix = _run(_silo(model={"species": 2}, boundary={"inflow_fraction": f},
                      initial={"R1": "0", "R2": "0", "S": "0", "phi": str(f)},
@@ -359,7 +359,7 @@ def silo_result(tmp_path_factory):
 def test_the_layers_stack_up_to_the_static_profile(silo_result):
     """The stratigraphy's layers of each cell, stacked, reach the static surface of the
     last time (nothing eroded in a filling silo), and each has a composition in [0, 1]."""
-    from bcre_mol.stratigraphy import layers
+    from bcre_mol.plotting.stratigraphy import layers
     ds = bcre_mol.open_dataset(silo_result)
     polygons, fractions = layers(ds)
     edges = ds["x_edges"].values
@@ -425,10 +425,10 @@ def _manufactured(n, rolling="conservative"):
     equations.  Returns the L1 error of each field at ``t = 0.4``."""
     import sympy as sp
     from discretisation import GhostCells, UniformGrid
-    from bcre_mol.capture import MixtureParameters, repose_slopes
-    from bcre_mol.integrator import integrate
-    from bcre_mol.mixture import MixtureBoundaries, MixtureSystem
-    from bcre_mol.parameters import Parameters
+    from bcre_mol.laws.capture import MixtureParameters, repose_slopes
+    from bcre_mol.integrators.cvode import integrate
+    from bcre_mol.models.mixture.system import MixtureBoundaries, MixtureSystem
+    from bcre_mol.laws.parameters import Parameters
 
     x, t = sp.symbols("x t")
     k = 2 * sp.pi
@@ -443,7 +443,7 @@ def _manufactured(n, rolling="conservative"):
     m = MixtureParameters(*slopes, L, eps, v1, v2)
     S = exact["S1"] + exact["S2"]
     sigma, d2S = -sp.diff(S, x), sp.diff(S, x, 2)
-    def p(z):                                   # bcre_mol.capture.smooth_positive
+    def p(z):                                   # bcre_mol.laws.capture.smooth_positive
         return (z + sp.sqrt(z ** 2 + eps ** 2)) / 2
 
     f = (exact["phi"], 1 - exact["phi"])

@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 import xarray as xr
 
-from bcre_mol import output
+from bcre_mol.io import dataset as output
 from bcre_mol.errors import ConfigError
-from bcre_mol.output import build_dataset, last_state, open_dataset, write_netcdf
+from bcre_mol.io.dataset import build_dataset, last_state, open_dataset, write_netcdf
 
 N, M = 20, 5
 RHO_S, RHO_R = 1.6, 0.8
@@ -243,8 +243,8 @@ def test_versions_are_read_once(monkeypatch):
 _WRITE_A_RESULT = """
 import sys
 import bcre_mol
-from bcre_mol.pipeline import solve, write_result
-from bcre_mol.problem import build_problem
+from bcre_mol.pipeline.runner import solve, write_result
+from bcre_mol.pipeline.problem import build_problem
 cfg = bcre_mol.load_config(None).with_overrides(
     {"grid.cells": 20, "time.t_end": 0.05, "time.outputs": 3})
 problem = build_problem(cfg)

@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 import xarray as xr
 
-from bcre_mol.output import build_dataset
-from bcre_mol.plotting import plot_comparison, plot_dataset
+from bcre_mol.io.dataset import build_dataset
+from bcre_mol.plotting.figures import plot_comparison, plot_dataset
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 

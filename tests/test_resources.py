@@ -10,12 +10,12 @@ import pytest
 import bcre_mol
 from bcre_mol.cli import main
 from bcre_mol.errors import ConfigError
-from bcre_mol.problem import build_problem
-from bcre_mol.resources import (MEMORY_FRACTION, available_memory, check_memory,
+from bcre_mol.pipeline.problem import build_problem
+from bcre_mol.pipeline.resources import (MEMORY_FRACTION, available_memory, check_memory,
                                 check_writable, estimate_memory)
-from bcre_mol.runcontrol import RunControl
-from bcre_mol.pipeline import write_result
-from bcre_mol.pipeline import solve
+from bcre_mol.pipeline.control import RunControl
+from bcre_mol.pipeline.runner import write_result
+from bcre_mol.pipeline.runner import solve
 
 
 def _config(cells, outputs, linear_solver, periodic=False):
@@ -64,11 +64,11 @@ def test_numpy_part_of_the_estimate_matches_the_tracemalloc_peak(
 _RSS = """\
 import itertools, sys, pathlib
 import bcre_mol, sksundae.cvode, scipy.sparse.linalg
-from bcre_mol.problem import build_problem
-from bcre_mol.pipeline import solve
-from bcre_mol.resources import estimate_memory
-from bcre_mol.runcontrol import RunControl
-from bcre_mol.pipeline import write_result
+from bcre_mol.pipeline.problem import build_problem
+from bcre_mol.pipeline.runner import solve
+from bcre_mol.pipeline.resources import estimate_memory
+from bcre_mol.pipeline.control import RunControl
+from bcre_mol.pipeline.runner import write_result
 def status(key):
     for line in open("/proc/self/status"):
         if line.startswith(key):
@@ -215,7 +215,7 @@ def test_a_file_name_too_long_is_refused(tmp_path, monkeypatch, capsys):
 def test_the_cgroup_files_are_found_once_and_read_every_time(monkeypatch, tmp_path):
     """Where this process's memory cgroup lives is looked up once; its limit and usage
     are read at every check (they change)."""
-    from bcre_mol import resources
+    from bcre_mol.pipeline import resources
 
     limit, used = tmp_path / "memory.max", tmp_path / "memory.current"
     limit.write_text("1000000\n")

@@ -1,7 +1,7 @@
 """Scale is part of correctness: memory linear in the number of cells.
 
 scikit-sundae allocates an N x N array whenever ``band``/``dense`` is combined with
-a ``jacfn`` or a ``sparsity`` argument (``bcre_mol.integrator``); at 10^5 cells that is
+a ``jacfn`` or a ``sparsity`` argument (``bcre_mol.integrators.cvode``); at 10^5 cells that is
 320 GB.
 numpy reports its allocations to tracemalloc, so the peak traced memory of a whole
 run catches such an allocation (and any other quadratic one).
@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 import bcre_mol
-from bcre_mol.problem import build_problem
+from bcre_mol.pipeline.problem import build_problem
 
 CELLS = 100_000
 

@@ -15,8 +15,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from bcre_mol.cli import main
-from bcre_mol.config import FIELDS, SECTIONS, ConfigError, load_config
-from bcre_mol.configdoc import json_schema
+from bcre_mol.config.schema import FIELDS, SECTIONS, ConfigError, load_config
+from bcre_mol.config.docs import json_schema
 from bcre_mol.examples import example_path, example_text, list_examples
 
 SCHEMA = json_schema()

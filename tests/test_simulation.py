@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 import bcre_mol
-from bcre_mol.output import open_dataset, write_netcdf
+from bcre_mol.io.dataset import open_dataset, write_netcdf
 
 SMALL = """
 title = "small avalanche"

@@ -10,7 +10,7 @@ import xarray as xr
 
 import bcre_mol
 from bcre_mol.cli import main
-from bcre_mol.config import load_config
+from bcre_mol.config.schema import load_config
 from bcre_mol.errors import ConfigError
 from bcre_mol.studies import converge, member, parse_vary, plan_sweep, read_sweep, sweep
 from bcre_mol.studies import convergence as convergence_module

@@ -34,15 +34,15 @@ from test_cf import ERROR, WARNING, cf_findings
 
 from bcre_mol import simulate
 from bcre_mol.cli import main
-from bcre_mol.output import write_netcdf
-from bcre_mol.pipeline import IntegrationError, run
-from bcre_mol.plotting import animate_dataset, plot_dataset
+from bcre_mol.io.dataset import write_netcdf
+from bcre_mol.pipeline.runner import IntegrationError, run
+from bcre_mol.plotting.figures import animate_dataset, plot_dataset
 from bcre_mol.studies import member, sweep
-from bcre_mol.config import ConfigError, load_config
-from bcre_mol.parameters import Parameters
-from bcre_mol.problem import build_system, grid_of
-from bcre_mol.surface import SurfaceSystem
-from bcre_mol.surface_problem import build_surface_problem, surface_grid
+from bcre_mol.config.schema import ConfigError, load_config
+from bcre_mol.laws.parameters import Parameters
+from bcre_mol.pipeline.problem import build_system, grid_of
+from bcre_mol.models.surface.system import SurfaceSystem
+from bcre_mol.pipeline.surface import build_surface_problem, surface_grid
 from discretisation import SurfaceGrid
 
 EXCHANGES = ("bcre", "boutreux", "alamino-prado", "thermodynamic")

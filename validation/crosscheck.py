@@ -48,10 +48,10 @@ import numpy as np
 import xarray as xr
 
 import bcre_mol
-from bcre_mol.config import Config, load_config
+from bcre_mol.config.schema import Config, load_config
 from bcre_mol.errors import ConfigError
-from bcre_mol.output import atomic_path, write_netcdf
-from bcre_mol.problem import build_problem
+from bcre_mol.io.dataset import atomic_path, write_netcdf
+from bcre_mol.pipeline.problem import build_problem
 from bcre_mol.studies import call_member, client_for, run_member, run_tasks
 from bcre_mol.studies import error_norms as norms   # (L1, L2, Linf) of a cell field
 from bcre_mol.studies import restrict               # fine cell averages -> coarse

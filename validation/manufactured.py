@@ -72,7 +72,7 @@ import numpy as np
 import sympy as sp
 from sympy.printing.str import StrPrinter
 
-from bcre_mol.expressions import compile_expression
+from bcre_mol.config.expressions import compile_expression
 
 __all__ = [
     "EXCHANGES", "VELOCITIES", "ROLLINGS", "SCHEMES", "BOUNDARIES", "PARAMETERS",
@@ -110,7 +110,7 @@ RTOL, ATOL = 1e-10, 1e-12
 
 # ----------------------------------------------------------------------------- printer
 class _WhitelistPrinter(StrPrinter):
-    """sympy -> the config's expression language (``bcre_mol.expressions``).
+    """sympy -> the config's expression language (``bcre_mol.config.expressions``).
 
     Floats keep all 17 digits, rationals stay ``p/q`` (one correctly rounded division),
     ``Abs Max Min Piecewise sign Heaviside Mod`` become ``abs maximum minimum where``
@@ -236,7 +236,7 @@ def to_expression(expr, variables=("x", "t")) -> str:
 
 def check_expression(expr, text: str, variables=("x", "t"), *, samples=None,
                      rtol: float = 1e-11) -> float:
-    """Evaluate ``text`` with :mod:`bcre_mol.expressions` and ``expr`` with sympy's
+    """Evaluate ``text`` with :mod:`bcre_mol.config.expressions` and ``expr`` with sympy's
     ``lambdify`` at ``samples`` (``{name: array}``, default a grid on the validation
     domain); raise ``AssertionError`` unless they agree to ``rtol`` (relative to the
     largest value); return the largest difference."""

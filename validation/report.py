@@ -31,7 +31,7 @@ import numpy as np
 import bcre_mol
 from bcre_mol import examples, load_config
 from bcre_mol.examples.comparisons import run_comparison
-from bcre_mol.plotting import plot_comparison
+from bcre_mol.plotting.figures import plot_comparison
 
 from .convergence import FIELDS, convergence, tolerance_sweep
 from .crosscheck import cross_check
@@ -440,7 +440,7 @@ def _figures(out: pathlib.Path, quick: bool, log: Callable) -> tuple[str, list, 
     available = examples.list_examples()
     text, files = [head], []
     text.append("Each panel: static phase `h` grey, rolling phase `h + r` on top, at the last "
-                "output time (`bcre_mol.plotting.plot_comparison` of "
+                "output time (`bcre_mol.plotting.figures.plot_comparison` of "
                 "`bcre_mol.examples.comparisons.run_comparison(name)`). The properties are asserted by "
                 "the examples' tests.\n")
     for name in PAPER_FIGURES:

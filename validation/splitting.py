@@ -4,7 +4,7 @@
 :func:`bcre_mol.simulate` and returns the same Dataset layout
 (``attrs["method"] = "splitting"``), so ``mol - split`` is one line of xarray.  It
 shares with the method-of-lines solver only the config, the ghost-cell builder
-(:func:`bcre_mol.problem.ghost_cells`), the stencils of :mod:`discretisation`, the
+(:func:`bcre_mol.pipeline.problem.ghost_cells`), the stencils of :mod:`discretisation`, the
 initial state, the sources and the output writer; the time integration is the
 appendix's, not CVODE.
 
@@ -67,7 +67,7 @@ Exchange law ``E = dS/dt`` (``-phi E`` in the rolling equation):
 ===================================  =======================  ====================================  ==========================
 
 (``thermodynamic`` uses the erosion sign ``E = -beta_e v R+`` of
-:func:`bcre_mol.exchange.thermodynamic`; with the ``equivalent`` velocity it *is* the
+:func:`bcre_mol.laws.exchange.thermodynamic`; with the ``equivalent`` velocity it *is* the
 ``alamino-prado`` law term for term, which is how it is split.)  ``sign(dS/dx)`` is
 frozen over the ``L2`` sub-step, as the appendix's constant ``b``.
 
@@ -126,7 +126,7 @@ every output interval holds a whole number of steps (``attrs["dt_used"]``).
 
 Boundaries
 ----------
-Ghost values come from :func:`bcre_mol.problem.ghost_cells`, as in the main solver
+Ghost values come from :func:`bcre_mol.pipeline.problem.ghost_cells`, as in the main solver
 (``outflow``: zero-gradient, ``periodic``, the static ``free`` / ``fixed``).  The main
 solver imposes ``wall`` and ``inflow`` as face *fluxes* (0, ``inflow_flux``); the
 non-conservative split has no face flux, so where the velocity at such a face points
@@ -171,15 +171,15 @@ import numpy as np
 import xarray as xr
 from scipy.linalg import solve_banded
 
-from bcre_mol.config import load_config
+from bcre_mol.config.schema import load_config
 from bcre_mol.errors import ConfigError
-from bcre_mol.exchange import positive_part_array as positive_part, shielding_array as shielding
-from bcre_mol.integrator import IntegrationResult
-from bcre_mol.parameters import Parameters
-from bcre_mol.problem import Problem, build_problem, ghost_cells
-from bcre_mol.pipeline import IntegrationError, to_dataset
-from bcre_mol.system import GHOSTS as G
-from bcre_mol.velocity import VELOCITY_LAWS
+from bcre_mol.laws.exchange import positive_part_array as positive_part, shielding_array as shielding
+from bcre_mol.integrators.cvode import IntegrationResult
+from bcre_mol.laws.parameters import Parameters
+from bcre_mol.pipeline.problem import Problem, build_problem, ghost_cells
+from bcre_mol.pipeline.runner import IntegrationError, to_dataset
+from bcre_mol.models.line.system import GHOSTS as G
+from bcre_mol.laws.velocity import VELOCITY_LAWS
 from discretisation import GhostCells, stencils
 
 __all__ = ["simulate", "SPLITTINGS", "SplitScheme", "crank_nicolson", "rk4", "ftcs",

@@ -33,7 +33,7 @@ import pathlib
 from importlib import resources
 from typing import Any
 
-from bcre_mol.config import Config, load_config
+from bcre_mol.config.schema import Config, load_config
 from bcre_mol.errors import ConfigError
 
 __all__ = ["DEFAULT", "EXAMPLE_VARIANTS", "example_path", "example_text", "list_examples",

@@ -3,8 +3,8 @@ from __future__ import annotations
 
 from typing import Any
 
-from ..pipeline import simulate
-from . import EXAMPLE_VARIANTS, load_example
+from bcre_mol.pipeline.runner import simulate
+from bcre_mol.examples import EXAMPLE_VARIANTS, load_example
 
 __all__ = ["run_comparison"]
 

@@ -21,10 +21,10 @@ import sys
 import time
 from pathlib import Path
 
-from ..config import load_config, parse_set_option, slug
-from ..errors import ConfigError
-from ..examples import DEFAULT as DEFAULT_EXAMPLE
-from ..runcontrol import exit_status, signal_name
+from bcre_mol.config.schema import load_config, parse_set_option, slug
+from bcre_mol.errors import ConfigError
+from bcre_mol.examples import DEFAULT as DEFAULT_EXAMPLE
+from bcre_mol.pipeline.control import exit_status, signal_name
 
 __all__ = ["register", "add_study_options", "study_config", "parse_list", "slug"]
 
@@ -101,8 +101,8 @@ def _point(summary, flat: int) -> str:
 def cmd_sweep(args) -> int:
     import numpy as np
 
-    from .functionals import Functionals, check_functionals
-    from .sweeps import SweepInterrupted, parse_vary, sweep
+    from bcre_mol.studies.functionals import Functionals, check_functionals
+    from bcre_mol.studies.sweeps import SweepInterrupted, parse_vary, sweep
 
     cfg = study_config(args)
     vary = parse_vary(args.vary)
@@ -155,8 +155,8 @@ def cmd_sweep(args) -> int:
 def cmd_converge(args) -> int:
     import numpy as np
 
-    from .convergence import converge, format_table, write_outputs
-    from .functionals import check_functionals
+    from bcre_mol.studies.convergence import converge, format_table, write_outputs
+    from bcre_mol.studies.functionals import check_functionals
 
     cfg = study_config(args)
     cells = parse_list(args.cells, "--cells", int) if args.cells is not None else None
@@ -184,7 +184,7 @@ def cmd_converge(args) -> int:
 
 def register(subparsers) -> None:
     """Add ``sweep`` and ``converge`` to ``bcre-mol``'s sub-commands."""
-    from .functionals import DEFAULT_FUNCTIONALS, FUNCTIONALS
+    from bcre_mol.studies.functionals import DEFAULT_FUNCTIONALS, FUNCTIONALS
 
     s = subparsers.add_parser(
         "sweep", help="run a config for every combination of some keys' values (Dask)",

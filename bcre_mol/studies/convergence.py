@@ -50,12 +50,12 @@ from fractions import Fraction
 import numpy as np
 import xarray as xr
 
-from ..config import load_config
-from ..errors import ConfigError
-from ..output import atomic_path, last_state, write_netcdf
-from ..plotting import new_figure, save_figure
-from ..problem import output_times
-from .functionals import (
+from bcre_mol.config.schema import load_config
+from bcre_mol.errors import ConfigError
+from bcre_mol.io.dataset import atomic_path, last_state, write_netcdf
+from bcre_mol.plotting.figures import new_figure, save_figure
+from bcre_mol.pipeline.problem import output_times
+from bcre_mol.studies.functionals import (
     DEFAULT_FUNCTIONALS,
     FUNCTIONALS,
     cell_measure,
@@ -63,7 +63,7 @@ from .functionals import (
     check_functionals,
     table_of,
 )
-from .sweeps import member, sweep
+from bcre_mol.studies.sweeps import member, sweep
 
 __all__ = ["converge", "error_norms", "restrict", "compare_cells", "observed_orders",
            "richardson", "format_table", "write_outputs", "plot_convergence", "FIELDS",

@@ -23,8 +23,8 @@ from typing import Any
 
 import xarray as xr
 
-from ..errors import ConfigError
-from ..pipeline import IntegrationError, run
+from bcre_mol.errors import ConfigError
+from bcre_mol.pipeline.runner import IntegrationError, run
 
 __all__ = ["CONNECT_TIMEOUT", "Outcome", "call_member", "client_for", "cluster", "run_member",
            "run_tasks"]

@@ -29,7 +29,7 @@ import numpy as np
 if TYPE_CHECKING:   # annotations only: the command line's --help imports no xarray
     import xarray as xr
 
-from ..errors import ConfigError
+from bcre_mol.errors import ConfigError
 
 __all__ = ["FUNCTIONALS", "DEFAULT_FUNCTIONALS", "Functionals", "cell_width",
            "cell_sizes", "cell_measure", "table_of", "check_functionals"]

@@ -34,10 +34,10 @@ from typing import Any
 import numpy as np
 import xarray as xr
 
-from ..config import Config, load_config, parse_set_option, toml_value
-from ..errors import ConfigError
-from ..output import CONVENTIONS, atomic_path
-from .engine import Outcome, client_for, run_member, run_tasks
+from bcre_mol.config.schema import Config, load_config, parse_set_option, toml_value
+from bcre_mol.errors import ConfigError
+from bcre_mol.io.dataset import CONVENTIONS, atomic_path
+from bcre_mol.studies.engine import Outcome, client_for, run_member, run_tasks
 
 __all__ = ["Member", "SweepPlan", "SweepInterrupted", "plan_sweep", "parse_vary", "split_values", "sweep",
            "member", "read_sweep", "write_sweep"]

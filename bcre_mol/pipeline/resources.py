@@ -53,12 +53,12 @@ from pathlib import Path
 
 from discretisation import UniformGrid
 
-from .config import Config
-from .errors import ConfigError
-from .mixture_problem import system_of
-from .problem import choose_linear_solver, ghost_cells, parameters_of
-from .rolling import rolling_law
-from .system import jacobian_shape, jacobian_structure
+from bcre_mol.config.schema import Config
+from bcre_mol.errors import ConfigError
+from bcre_mol.pipeline.mixture import system_of
+from bcre_mol.pipeline.problem import choose_linear_solver, ghost_cells, parameters_of
+from bcre_mol.laws.rolling import rolling_law
+from bcre_mol.models.line.system import jacobian_shape, jacobian_structure
 
 __all__ = ["MEMORY_FRACTION", "MemoryEstimate", "NETCDF_SUFFIXES", "available_memory",
            "check_memory", "check_output_path", "check_writable", "estimate_memory",
@@ -117,7 +117,7 @@ def _output_count(cfg: Config) -> int:
 
 def jacobian_shape_of(cfg: Config) -> tuple[int, int, int]:
     """``(lower, upper, nnz)`` of the Jacobian pattern of ``cfg``'s system, from the sizes
-    and the structure alone (:func:`bcre_mol.system.jacobian_shape`): nothing is built.
+    and the structure alone (:func:`bcre_mol.models.line.system.jacobian_shape`): nothing is built.
     Remembered for the last configs seen (a sweep asks for the same shape again)."""
     m, num, b, p = cfg.model, cfg.numerics, cfg.boundary, cfg.parameters
     key = (m.exchange, m.velocity, m.rolling, num.advection, num.slope, p.diffusion,
@@ -314,7 +314,7 @@ def check_writable(path: str | os.PathLike, option: str) -> None:
 
     Missing parent folders are fine when the nearest existing one is writable (the
     writers create them).  The check creates there a temporary file named as the atomic
-    writers name theirs (:func:`bcre_mol.output.atomic_path`) and removes it at once:
+    writers name theirs (:func:`bcre_mol.io.dataset.atomic_path`) and removes it at once:
     nothing is left behind.
     """
     target = Path(path)

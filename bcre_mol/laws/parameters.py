@@ -2,7 +2,7 @@
 
 A law (an exchange law ``dS/dt = E``, a velocity law ``v``) is written once, as a small
 compiled function of *local* quantities (floats) and the :class:`Parameters`, returning
-its value and its partial derivatives.  The cell loops of :mod:`bcre_mol.kernels` call
+its value and its partial derivatives.  The cell loops of :mod:`bcre_mol.models.line.kernels` call
 these functions through a dispatch on the law's number; :class:`Law` also applies the
 same function to numpy arrays (for diagnostics, tests and the splitting reference).
 """

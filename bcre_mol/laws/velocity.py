@@ -19,8 +19,8 @@ import math
 
 from discretisation.jit import jit
 
-from .exchange import positive_part
-from .parameters import LawFamily
+from bcre_mol.laws.exchange import positive_part
+from bcre_mol.laws.parameters import LawFamily
 
 VELOCITY_LAWS = LawFamily("velocity", ("R", "dRdx", "dhdx", "absdS", "d2S"))
 
@@ -78,7 +78,7 @@ def slope(p, R, dRdx, dhdx, absdS, d2S):
 @jit
 def equivalent(p, R, dRdx, dhdx, absdS, d2S):
     """The velocity that makes the thermodynamic exchange equal the Alamino-Prado law
-    (end of section 5, with the erosion sign of :func:`bcre_mol.exchange.thermodynamic`):
+    (end of section 5, with the erosion sign of :func:`bcre_mol.laws.exchange.thermodynamic`):
 
     ``v = -(xi' / beta_e) / (R + xi') [gamma (rho_s tan theta_r - |dS/dx|) + kappa d2S/dx2]``.
 

@@ -11,8 +11,8 @@ Finite volumes for cell ``i`` and species ``a = 1, 2`` (``docs/model.md``, "Mixt
 
 ``R*_a,f`` is species ``a``'s face state (reconstructed from its own cell values)
 upwinded by the sign of the face velocity; for ``conservative`` ``v_f`` is the velocity
-law of :mod:`bcre_mol.velocity` at the face values of the *total* ``R = R_1 + R_2`` and
-``S = S_1 + S_2``.  ``E_a`` is the capture law of :mod:`bcre_mol.capture` at the cell,
+law of :mod:`bcre_mol.laws.velocity` at the face values of the *total* ``R = R_1 + R_2`` and
+``S = S_1 + S_2``.  ``E_a`` is the capture law of :mod:`bcre_mol.laws.capture` at the cell,
 with ``sigma = -dS/dx`` of the total static phase (``slope``: forward or central
 difference) and ``d2S/dx2`` central.  Boundary faces: ``wall`` ``F = 0``, ``inflow``
 ``F_1 = f Q``, ``F_2 = (1 - f) Q`` (``inflow_fraction`` ``f``); ``outflow`` and
@@ -21,9 +21,9 @@ follow the rolling boundary, those of the *total* static phase the static one (a
 face value holds ``S``, not each species).
 
 No law and no stencil is written here: the stencils, reconstructions and ghost filling
-are :mod:`discretisation`'s, the velocity law :mod:`bcre_mol.velocity`'s, the exchange
-:mod:`bcre_mol.capture`'s.  Arguments are packed into one float and one int work array
-(:class:`bcre_mol.mixture.MixtureSystem`).
+are :mod:`discretisation`'s, the velocity law :mod:`bcre_mol.laws.velocity`'s, the exchange
+:mod:`bcre_mol.laws.capture`'s.  Arguments are packed into one float and one int work array
+(:class:`bcre_mol.models.mixture.system.MixtureSystem`).
 """
 from __future__ import annotations
 
@@ -36,11 +36,11 @@ from discretisation.reconstruction import MUSCL, cell_slope, face_states
 from discretisation.stencils import (central, face_difference, face_mean, face_second,
                                      forward, second)
 
-from .capture import MixtureParameters, capture, surface_layer
-from .kernels import G, LEFT_INFLOW, LEFT_WALL, RIGHT_OUTFLOW, RIGHT_WALL, SLOPE_UPWIND
-from .kernels import params as base_params
-from .parameters import Parameters
-from .velocity import velocity
+from bcre_mol.laws.capture import MixtureParameters, capture, surface_layer
+from bcre_mol.models.line.kernels import G, LEFT_INFLOW, LEFT_WALL, RIGHT_OUTFLOW, RIGHT_WALL, SLOPE_UPWIND
+from bcre_mol.models.line.kernels import params as base_params
+from bcre_mol.laws.parameters import Parameters
+from bcre_mol.laws.velocity import velocity
 
 #: fields per cell: ``R_1, R_2, s_1, s_2, phi`` (``s_a = S_a - S_a(0)``), then the scalar
 #: states ``Q_out1, Q_out2, Q_in1, Q_in2, Q_src1, Q_src2``
@@ -259,7 +259,7 @@ def mixture_cell(i, y, R1e, R2e, Se, p, m, slope, dx):
 @functools.lru_cache(maxsize=None)
 def rhs_kernel(variant: Variant):
     """The right-hand side compiled for one :class:`Variant` (its choices are constants
-    of the closure, as in :func:`bcre_mol.kernels.rhs_kernel`); ``(t, y, ydot, fw, iw)``."""
+    of the closure, as in :func:`bcre_mol.models.line.kernels.rhs_kernel`); ``(t, y, ydot, fw, iw)``."""
     VEL, SCH, LIM, SLOPE, LEFT, RIGHT, MAKSE, HAS_1, HAS_2, HAS_S = variant
 
     @jit(inline="never")

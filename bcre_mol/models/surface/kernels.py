@@ -8,7 +8,7 @@ Finite volumes on cells ``(i, j)`` of widths ``dx``, ``dy`` (``docs/model.md``,
     dS/dt = E + s^S
 
 ``F`` (``x`` faces) and ``G`` (``y`` faces) are the 1-D face flux of
-:func:`bcre_mol.kernels.face_flux` applied along each row and each column: the velocity
+:func:`bcre_mol.models.line.kernels.face_flux` applied along each row and each column: the velocity
 law at the face from face differences (``descent``: ``v_n = -mu dh/dn``; ``constant``:
 ``v`` on ``x`` faces, ``v_y`` on ``y`` faces), the rolling state upwinded by the sign of
 the face velocity (``upwind1`` or MUSCL along the axis), ``-D dR/dn`` for ``rolling =
@@ -16,7 +16,7 @@ the face velocity (``upwind1`` or MUSCL along the axis), ``-D dR/dn`` for ``roll
 lines the 1-D stencils read, and the ghost cells of each axis come from the one ghost
 builder (:func:`discretisation.ghost.fill_ghosts`).
 
-The exchange ``E`` is the 1-D law (:func:`bcre_mol.exchange.exchange_rate`) with its local
+The exchange ``E`` is the 1-D law (:func:`bcre_mol.laws.exchange.exchange_rate`) with its local
 quantities in their 2-D form:
 
 * ``|dS/dx|`` becomes ``|grad S| = sqrt(g_x^2 + g_y^2)`` with ``g_x``, ``g_y`` the monotone
@@ -69,9 +69,9 @@ from discretisation.reconstruction import cell_slope
 from discretisation.stencils import (backward, central, central_abs, forward, godunov_abs,
                                      second)
 
-from .exchange import exchange_rate
-from .kernels import face_flux
-from .velocity import DESCENT, velocity
+from bcre_mol.laws.exchange import exchange_rate
+from bcre_mol.models.line.kernels import face_flux
+from bcre_mol.laws.velocity import DESCENT, velocity
 
 G = 2                       # ghost cells per side along each axis
 NF = 2                      # fields per cell: R, s
@@ -160,7 +160,7 @@ def resolve(q, s, ks, e, ke, axis, field, edge, work, out_q, out_w):
     A position beyond an end of the run is that end's ghost cell: the domain's ghost rule
     (``DOMAIN``) or the table rim's (``RIM``: the ghosts of an ``outflow`` edge with the
     static phase ``fixed`` at the rim value), ``edge = (m, w, const)`` indexed ``[axis,
-    field, kind, side, k - 1]`` for ghost ``k`` outward (:meth:`bcre_mol.surface.
+    field, kind, side, k - 1]`` for ghost ``k`` outward (:meth:`bcre_mol.models.surface.system.
     SurfaceSystem.edge_rules`: inward offsets from the end and weights of the rule's
     terms, and its constant).  A term beyond the run's other end (a run shorter than the
     stencil) is resolved again at that end: the mirror of the mirror."""

@@ -9,7 +9,7 @@ edge and the table's rim::
     mass(t)       = sum over the table of (R + S) dx dy
     mass_error(t) = mass(t) - mass(0) - inflow(t) + outflow(t) - source(t)
 
-The attributes are those of :func:`bcre_mol.output.build_dataset` (CF-1.10, versions,
+The attributes are those of :func:`bcre_mol.io.dataset.build_dataset` (CF-1.10, versions,
 ``history``, the resolved config).
 """
 from __future__ import annotations
@@ -21,8 +21,8 @@ from typing import Any
 import numpy as np
 import xarray as xr
 
-from .errors import ConfigError
-from .output import CONVENTIONS, netcdf_attr, open_dataset, versions
+from bcre_mol.errors import ConfigError
+from bcre_mol.io.dataset import CONVENTIONS, netcdf_attr, open_dataset, versions
 
 __all__ = ["build_surface_dataset", "last_surface_state", "is_surface_dataset"]
 

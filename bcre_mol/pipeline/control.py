@@ -1,7 +1,7 @@
 """Stopping a run cleanly and saving it while it runs: signals and checkpoints.
 
 The CVODE driver knows no files and no signals; it calls a *monitor* after every step
-(:func:`bcre_mol.integrator.integrate`).  :class:`RunControl` is such a monitor:
+(:func:`bcre_mol.integrators.cvode.integrate`).  :class:`RunControl` is such a monitor:
 
 - **Signals.**  Inside ``with RunControl(...)``, the first ``SIGINT`` or ``SIGTERM`` only
   records the signal; the monitor then stops the integration after the current step,
@@ -28,7 +28,7 @@ import time
 from typing import TYPE_CHECKING, Callable
 
 if TYPE_CHECKING:  # only named in annotations: no solver import for the command line
-    from .integrator import IntegrationResult
+    from bcre_mol.integrators.cvode import IntegrationResult
 
 __all__ = ["Aborted", "DEFAULT_CHECKPOINT_EVERY", "ProgressBar", "RunControl", "exit_status",
            "signal_name"]
@@ -53,7 +53,7 @@ def exit_status(signum: int) -> int:
 
 class ProgressBar:
     """A tqdm bar on stderr over simulated time, with the solver's step count: a
-    ``progress(t, steps)`` callback for :func:`bcre_mol.integrator.integrate`."""
+    ``progress(t, steps)`` callback for :func:`bcre_mol.integrators.cvode.integrate`."""
 
     def __init__(self, t0: float, t_end: float):
         from tqdm import tqdm     # only when a bar is shown
@@ -80,11 +80,11 @@ class Aborted(BaseException):
         super().__init__(f"aborted by a second {signal_name(signum)}")
         self.signum = signum
         self.exit_status = exit_status(signum)
-        self.kept = ""          # what the run left behind (set by bcre_mol.pipeline.run)
+        self.kept = ""          # what the run left behind (set by bcre_mol.pipeline.runner.run)
 
 
 class RunControl:
-    """A monitor for :func:`bcre_mol.integrator.integrate` that stops on signals and
+    """A monitor for :func:`bcre_mol.integrators.cvode.integrate` that stops on signals and
     checkpoints (module doc).  Use it as a context manager around the integration *and*
     the writing of its result, then read :attr:`signal` (``None``, or the number of the
     signal that interrupted the run).

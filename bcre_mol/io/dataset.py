@@ -37,7 +37,7 @@ from typing import Any
 import numpy as np
 import xarray as xr
 
-from .errors import ConfigError
+from bcre_mol.errors import ConfigError
 
 try:                                     # the locks xarray's netCDF4 store holds
     from xarray.backends.locks import HDF5_LOCK, NETCDFC_LOCK
@@ -233,7 +233,7 @@ def atomic_path(path: str | os.PathLike, suffix: str) -> Iterator[pathlib.Path]:
     ``path`` is left untouched and the exception propagates. The final file gets the usual
     permissions (0666 minus the umask), not mkstemp's 0600. ``SIGINT``/``SIGTERM`` are held
     back while the temporary file is created and named, so that an abort by a signal
-    (:class:`bcre_mol.runcontrol.Aborted`) never leaves one behind.
+    (:class:`bcre_mol.pipeline.control.Aborted`) never leaves one behind.
     """
     target = pathlib.Path(path)
     target.parent.mkdir(parents=True, exist_ok=True)

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from .parameters import Parameters
+from bcre_mol.laws.parameters import Parameters
 
 
 @dataclass(frozen=True)

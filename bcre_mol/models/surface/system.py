@@ -5,13 +5,13 @@ State, cells row by row (``c = j nx + i``) and fields interleaved as on a line::
 
     y = [R_0, s_0, R_1, s_1, ..., R_{N-1}, s_{N-1}, Q_out, Q_in, Q_src]
 
-``s = S - S_ref`` as in :class:`bcre_mol.system.SemiDiscreteSystem`; ``Q_out`` is the
+``s = S - S_ref`` as in :class:`bcre_mol.models.line.system.SemiDiscreteSystem`; ``Q_out`` is the
 cumulative mass that left through every outflow edge and over the table's rim,
 ``Q_in`` what came in through inflow edges, ``Q_src`` what the sources added.
 
-The equations are those of :mod:`bcre_mol.surface_kernels`: the rolling equation in flux
+The equations are those of :mod:`bcre_mol.models.surface.kernels`: the rolling equation in flux
 form (eq. MC, or eq. B1 with ``div(D grad R)`` and ``-dh/dt``), the exchange laws of
-:mod:`bcre_mol.exchange` with ``|grad S|``, the Laplacian and the slope along the flow in
+:mod:`bcre_mol.laws.exchange` with ``|grad S|``, the Laplacian and the slope along the flow in
 place of their 1-D quantities, and the velocity laws that have a direction:
 
 ``constant``  the uniform vector ``(v, v_y)``;
@@ -40,12 +40,12 @@ from discretisation.lines import LineRelaxation
 from discretisation.reconstruction import LIMITERS_SMOOTH, limiter_index, scheme_index
 from discretisation.sparsity2d import SurfaceJacobianAssembler
 
-from . import surface_kernels as K
-from .exchange import EXCHANGE_LAWS
-from .parameters import Parameters
-from .rolling import rolling_law
-from .system import LIMITER_THRESHOLD, POSITIVITY_FLOOR, CompiledRHS
-from .velocity import VELOCITY_LAWS
+import bcre_mol.models.surface.kernels as K
+from bcre_mol.laws.exchange import EXCHANGE_LAWS
+from bcre_mol.laws.parameters import Parameters
+from bcre_mol.laws.rolling import rolling_law
+from bcre_mol.models.line.system import LIMITER_THRESHOLD, POSITIVITY_FLOOR, CompiledRHS
+from bcre_mol.laws.velocity import VELOCITY_LAWS
 
 FIELDS = ("R", "s")
 EXTRAS = ("Q_out", "Q_in", "Q_src")
@@ -346,7 +346,7 @@ class SurfaceSystem(CompiledRHS):
 
     def oscillation_rate(self, t: float, y: np.ndarray) -> float:
         """``max(|v_x| / dx + |v_y| / dy)``: the fastest advected grid mode (the BDF order
-        cap of :class:`bcre_mol.integrator.OrderControl`)."""
+        cap of :class:`bcre_mol.integrators.cvode.OrderControl`)."""
         if self.velocity_law.name == "constant":
             return abs(self.p.v) / self.dx + abs(self.p.v_y) / self.dy
         vx, vy, _ = self.diagnostics(y)

@@ -1,7 +1,7 @@
 """The compiled cell loops of the semi-discrete system: right-hand side, Jacobian and
 diagnostics, one pass over the faces and cells each.
 
-They apply the laws of :mod:`bcre_mol.exchange` and :mod:`bcre_mol.velocity` (through
+They apply the laws of :mod:`bcre_mol.laws.exchange` and :mod:`bcre_mol.laws.velocity` (through
 their dispatch functions) to the stencils and reconstructions of :mod:`discretisation`;
 no law and no stencil is written here.  Finite volumes, for cell ``i``::
 
@@ -18,7 +18,7 @@ cell velocity.  Boundary faces: ``wall`` ``F = 0``, ``inflow`` ``F = inflow_flux
 ``outflow`` and ``periodic`` use the stencil on the ghost cells.
 
 Arguments are packed into one float and one int work array (see
-:class:`bcre_mol.system.SemiDiscreteSystem`): a call from Python costs well under a
+:class:`bcre_mol.models.line.system.SemiDiscreteSystem`): a call from Python costs well under a
 microsecond of dispatch whatever the number of settings.
 """
 from __future__ import annotations
@@ -32,13 +32,13 @@ from discretisation.reconstruction import cell_slope, face_states
 from discretisation.stencils import (central, central_abs, face_difference, face_mean,
                                      face_second, forward, godunov_abs, second)
 
-from .exchange import exchange_rate
-from .parameters import Parameters
-from .velocity import DESCENT, velocity
+from bcre_mol.laws.exchange import exchange_rate
+from bcre_mol.laws.parameters import Parameters
+from bcre_mol.laws.velocity import DESCENT, velocity
 
 G = 2                      # ghost cells per side (MUSCL and face_second read two)
 #: fields per cell in the state, ``y[NF * i + k]`` field ``k`` of cell ``i`` (the order of
-#: :data:`bcre_mol.system.FIELDS`), then the scalar states ``Q_out, Q_in, Q_src``
+#: :data:`bcre_mol.models.line.system.FIELDS`), then the scalar states ``Q_out, Q_in, Q_src``
 NF = 2
 
 # --- layout of the int work array ``iw`` -------------------------------------------------
@@ -76,7 +76,7 @@ def params(fw):
 @jit(inline="always")
 def _extend_fields(y, fw, iw):
     """The extended arrays of ``R`` and ``S = S_ref + s`` (the state holds the change ``s``
-    of the static phase, see :class:`bcre_mol.system.SemiDiscreteSystem`)."""
+    of the static phase, see :class:`bcre_mol.models.line.system.SemiDiscreteSystem`)."""
     n, nr, width = iw[I_N], iw[I_NRULE], iw[I_RWIDTH]
     m = n + 2 * G
     Re = fw[iw[I_O_RE]:iw[I_O_RE] + m]
@@ -201,7 +201,7 @@ def rhs_kernel(variant: Variant):
     The choices are constants of the closure, so numba compiles (and caches on disk,
     keyed by them) only the laws and stencils a run uses, with no branch on the law
     inside the cell loop: the hot loop of every step.  It takes ``(t, y, ydot, fw,
-    iw)``, with the work arrays of :class:`bcre_mol.system.SemiDiscreteSystem`.
+    iw)``, with the work arrays of :class:`bcre_mol.models.line.system.SemiDiscreteSystem`.
     """
     EX, VEL, SCH, LIM, SLOPE, LEFT, RIGHT, THERMO, HAS_SR, HAS_SS = variant
 

@@ -1,7 +1,7 @@
 """Pictures of a surface result: maps of the static height ``h`` (with contours) and of the
 rolling layer ``R`` at a few times, a 3-D view of ``h + r`` at the last time, and the mass
-balance; the animation plays the maps.  :func:`bcre_mol.plotting.plot_dataset` and
-:func:`bcre_mol.plotting.animation` hand a surface (fields on ``(t, y, x)``) to these.
+balance; the animation plays the maps.  :func:`bcre_mol.plotting.figures.plot_dataset` and
+:func:`bcre_mol.plotting.figures.animation` hand a surface (fields on ``(t, y, x)``) to these.
 """
 from __future__ import annotations
 
@@ -11,7 +11,7 @@ import pathlib
 import numpy as np
 import xarray as xr
 
-from .output import atomic_path, with_current_names
+from bcre_mol.io.dataset import atomic_path, with_current_names
 
 __all__ = ["plot_surface", "surface_animation"]
 

@@ -33,7 +33,7 @@ composition.  At ``phi = 0`` species 1 is not eroded (``E_1 >= 0``), at ``phi = 
 species 2 is not, so ``phi`` stays in ``[0, 1]`` (without curvature term).
 
 Each function returns its value and its partial derivatives (the compiled cell loops of
-:mod:`bcre_mol.mixture_kernels` call them; :func:`capture_array` applies them to arrays).
+:mod:`bcre_mol.models.mixture.kernels` call them; :func:`capture_array` applies them to arrays).
 """
 from __future__ import annotations
 
@@ -44,14 +44,14 @@ import numpy as np
 
 from discretisation.jit import jit
 
-from .exchange import positive_part
+from bcre_mol.laws.exchange import positive_part
 
 __all__ = ["MixtureParameters", "smooth_positive", "capture", "surface_layer",
            "capture_array", "repose_slopes"]
 
 
 class MixtureParameters(NamedTuple):
-    """The parameters of a mixture beyond :class:`bcre_mol.parameters.Parameters`.
+    """The parameters of a mixture beyond :class:`bcre_mol.laws.parameters.Parameters`.
 
     ``t11 .. t22`` the repose slopes ``rho_s tan(theta_ab)`` of rolling species ``a`` on
     static species ``b``; ``active_layer`` ``L_a``; ``switch_width`` the ``eps`` of

@@ -1,4 +1,4 @@
-"""From a validated :class:`~bcre_mol.config.Config` to a ready-to-integrate problem:
+"""From a validated :class:`~bcre_mol.config.schema.Config` to a ready-to-integrate problem:
 the grid, the ghost cells of each boundary kind, the semi-discrete system, the
 initial state (expressions or a restart file) and the output times.
 """
@@ -10,12 +10,12 @@ import numpy as np
 
 from discretisation import GhostCells, UniformGrid
 
-from .config import Config
-from .errors import ConfigError
-from .expressions import compile_expression
-from .output import last_state
-from .parameters import Parameters
-from .system import GHOSTS, Boundaries, SemiDiscreteSystem
+from bcre_mol.config.schema import Config
+from bcre_mol.errors import ConfigError
+from bcre_mol.config.expressions import compile_expression
+from bcre_mol.io.dataset import last_state
+from bcre_mol.laws.parameters import Parameters
+from bcre_mol.models.line.system import GHOSTS, Boundaries, SemiDiscreteSystem
 
 #: ghost kind of the rolling phase for each boundary name (``discretisation.ghost``)
 ROLLING_GHOSTS = {"wall": "even", "inflow": "constant", "outflow": "constant",
@@ -202,6 +202,6 @@ def choose_linear_solver(cfg: Config, requested: str | None = None) -> str:
 
 def choose_max_order(cfg: Config) -> int | None:
     """``solver.max_order``, or ``None`` when it is absent: then the driver chooses the BDF
-    order cap from the advection frequency of the system (:class:`bcre_mol.integrator.
+    order cap from the advection frequency of the system (:class:`bcre_mol.integrators.cvode.
     OrderControl`), and Adams runs up to its own maximum."""
     return cfg.solver.max_order

@@ -4,7 +4,7 @@ A config is a TOML file: a top-level ``title`` and the sections ``[grid] [model]
 [parameters] [boundary] [initial] [source] [time] [numerics] [solver]``, each a frozen
 dataclass below whose fields are its keys, declared with a :class:`Field` (kind, default,
 limits, meaning). That table is the one source of the defaults, the checks and their
-messages, ``docs/config.md`` and the JSON Schema (:mod:`bcre_mol.configdoc`). Every key has
+messages, ``docs/config.md`` and the JSON Schema (:mod:`bcre_mol.config.docs`). Every key has
 a default, so an empty file is a valid run. A section is validated once, when it is built:
 a bad key or value raises :class:`ConfigError`, one line naming the dotted key and what is
 allowed. A :class:`Config` holds the sections as attributes of their final type
@@ -30,7 +30,7 @@ from types import MappingProxyType
 from typing import Any, Callable, ClassVar, Mapping
 
 from bcre_mol.errors import ConfigError
-from bcre_mol.expressions import compile_expression
+from bcre_mol.config.expressions import compile_expression
 
 __all__ = ["Config", "ConfigError", "DEFAULTS", "FIELDS", "Field", "SECTIONS", "TITLE",
            "Section", "GridSection", "ModelSection", "ParametersSection", "BoundarySection",
@@ -480,7 +480,7 @@ class ModelSection(Section):
 @dataclass(frozen=True)
 class ParametersSection(Section):
     """``[parameters]``: the physical parameters (the names of
-    :class:`bcre_mol.parameters.Parameters`); ``repose_angle_deg`` may be given instead of
+    :class:`bcre_mol.laws.parameters.Parameters`); ``repose_angle_deg`` may be given instead of
     ``tan_theta_r`` and is kept as its tangent."""
 
     NAME = "parameters"
@@ -836,7 +836,7 @@ class Config:
     SURFACE_KEYS: ClassVar[dict[str, tuple[str, ...]]] = {
         "boundary": ("bottom", "top", "static_bottom", "static_top", "static_bottom_value",
                      "static_top_value")}
-    #: velocity laws refused on a surface (kept in step with bcre_mol.surface)
+    #: velocity laws refused on a surface (kept in step with bcre_mol.models.surface.system)
     SURFACE_VELOCITY: ClassVar[tuple[str, ...]] = ("gradient", "slope", "equivalent")
     #: the keys of a mixture, by section (absent unless given, see RULES)
     MIXTURE_KEYS: ClassVar[dict[str, tuple[str, ...]]] = {
@@ -1064,7 +1064,7 @@ def _parse_toml(text: str, where: str) -> dict:
 def _load_example(name: str) -> Config:
     """The bundled example ``name``: ``bcre_mol/examples/<name>.toml``, found through
     :mod:`importlib.resources` (this module does not import :mod:`bcre_mol.examples`)."""
-    folder = resources.files(__package__) / "examples"
+    folder = resources.files("bcre_mol") / "examples"
     if not (folder / f"{name}.toml").is_file():
         names = sorted(entry.name[:-5] for entry in folder.iterdir()
                        if entry.name.endswith(".toml"))

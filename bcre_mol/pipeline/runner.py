@@ -6,11 +6,11 @@ run``), the members of a study and the cross-checks all call it, so a feature of
 (the memory check, checkpoints, interrupts, progress, history) exists once:
 
 1. the config is read and validated (a path, TOML text, a mapping, a
-   :class:`~bcre_mol.config.Config` or the name of a bundled example), overrides applied;
+   :class:`~bcre_mol.config.schema.Config` or the name of a bundled example), overrides applied;
 2. a run that cannot fit in memory, or an output path that cannot be written, is
    refused before anything is built (:class:`ConfigError`);
 3. the problem is built (grid, ghost cells, semi-discrete system, initial state,
-   output times) and integrated by CVODE under a :class:`~bcre_mol.runcontrol.RunControl`:
+   output times) and integrated by CVODE under a :class:`~bcre_mol.pipeline.control.RunControl`:
    the first SIGINT / SIGTERM stops after the current step, checkpoints rewrite the
    output every ``checkpoint_every`` seconds;
 4. the result becomes the output Dataset (``docs/model.md``, "Output"), written
@@ -20,7 +20,7 @@ How a run ends: it returns the Dataset (``status = "ok"``), or raises
 :class:`IntegrationError` (the integrator stopped; ``.dataset`` is the partial result,
 also written), :class:`Interrupted` (a signal; ``.dataset`` and the file hold the result
 so far), :class:`OutputError` (the result could not be written at all), or
-:class:`~bcre_mol.runcontrol.Aborted` (a second signal: stopped at once).
+:class:`~bcre_mol.pipeline.control.Aborted` (a second signal: stopped at once).
 """
 from __future__ import annotations
 
@@ -34,17 +34,17 @@ from pathlib import Path
 import numpy as np
 import xarray as xr
 
-from .config import Config, load_config
-from .errors import ConfigError, one_line
-from .integrator import IntegrationResult, integrate
-from .output import build_dataset, history_line, write_netcdf
-from .mixture_problem import is_mixture, mixture_dataset, problem_of
-from .problem import Problem, choose_linear_solver, choose_max_order
-from .resources import check_memory, check_output_path
-from .surface_problem import (build_surface_problem, check_surface_memory, is_surface,
+from bcre_mol.config.schema import Config, load_config
+from bcre_mol.errors import ConfigError, one_line
+from bcre_mol.integrators.cvode import IntegrationResult, integrate
+from bcre_mol.io.dataset import build_dataset, history_line, write_netcdf
+from bcre_mol.pipeline.mixture import is_mixture, mixture_dataset, problem_of
+from bcre_mol.pipeline.problem import Problem, choose_linear_solver, choose_max_order
+from bcre_mol.pipeline.resources import check_memory, check_output_path
+from bcre_mol.pipeline.surface import (build_surface_problem, check_surface_memory, is_surface,
                               SURFACE_KRYLOV_DIM, surface_dataset, surface_linear_solver,
                               surface_preconditioner)
-from .runcontrol import (DEFAULT_CHECKPOINT_EVERY, Aborted, ProgressBar, RunControl,
+from bcre_mol.pipeline.control import (DEFAULT_CHECKPOINT_EVERY, Aborted, ProgressBar, RunControl,
                          exit_status, signal_name)
 
 __all__ = ["IntegrationError", "Interrupted", "OutputError", "run", "simulate", "solve",
@@ -95,8 +95,8 @@ def solve(problem: Problem, progress: Progress | None = None,
           monitor: Monitor | None = None) -> IntegrationResult:
     """Integrate a built problem with the solver settings of its config.
 
-    ``progress`` and ``monitor`` go to :func:`bcre_mol.integrator.integrate` (a monitor
-    may stop the run or checkpoint it: :mod:`bcre_mol.runcontrol`)."""
+    ``progress`` and ``monitor`` go to :func:`bcre_mol.integrators.cvode.integrate` (a monitor
+    may stop the run or checkpoint it: :mod:`bcre_mol.pipeline.control`)."""
     s = problem.config.solver
     system = problem.system
     linsolver = (surface_linear_solver(problem.config, s.linear_solver)
@@ -227,14 +227,14 @@ def run(config: str | os.PathLike | Mapping | Config | None = None, *,
     of the run's time goes into checkpoints).  ``progress``: ``True`` for a progress bar
     on stderr (simulated time and steps), or a callable ``progress(t, steps)`` called
     after every step.  ``monitor(t, steps, snapshot)``: called after every step, may stop
-    the run by returning True (:func:`bcre_mol.integrator.integrate`).  ``history``: the
+    the run by returning True (:func:`bcre_mol.integrators.cvode.integrate`).  ``history``: the
     command or call recorded in the output (default ``bcre_mol.run(<config 'title'>)``).
     ``notify(line)``: told in one line when a signal is being handled or a checkpoint
     failed (default: printed to stderr; ``None``: silent).
 
     In the main thread, the first SIGINT (Ctrl-C) or SIGTERM stops the run after the
     current step and :class:`Interrupted` is raised, carrying the result so far (written
-    to ``output`` first); a second one raises :class:`~bcre_mol.runcontrol.Aborted` at
+    to ``output`` first); a second one raises :class:`~bcre_mol.pipeline.control.Aborted` at
     once, leaving the last checkpoint.  Bad input (including a run too big for the
     memory, an output that cannot be written) raises :class:`ConfigError` before anything
     is computed or written; an integrator failure :class:`IntegrationError` with the

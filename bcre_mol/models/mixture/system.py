@@ -6,16 +6,16 @@ State, ordered cell by cell through :class:`discretisation.StateLayout`::
          Q_src1, Q_src2]
 
 ``s_a = S_a - S_a(0)`` the change of species ``a``'s static phase (for the reason given in
-:mod:`bcre_mol.system`), ``phi`` the fraction of species 1 in the static surface layer,
+:mod:`bcre_mol.models.line.system`), ``phi`` the fraction of species 1 in the static surface layer,
 and the cumulative masses of each species through the left and right faces and from
 the sources (each species' mass balance, integrated as ODE states).
 
-The equations are those of :mod:`bcre_mol.mixture_kernels`: the rolling form
+The equations are those of :mod:`bcre_mol.models.mixture.kernels`: the rolling form
 ``conservative`` (eq. MC for each species with the one velocity of the mixture) or
-``makse`` (eq. Mak), the capture exchange of :mod:`bcre_mol.capture`.  This class packs a
+``makse`` (eq. Mak), the capture exchange of :mod:`bcre_mol.laws.capture`.  This class packs a
 run's settings into the kernels' work arrays, derives the Jacobian's structure from the
 stencils' reach, and folds the blocks through the ghost cells into CSC order
-(:class:`discretisation.JacobianAssembler`), as :class:`bcre_mol.system.SemiDiscreteSystem`
+(:class:`discretisation.JacobianAssembler`), as :class:`bcre_mol.models.line.system.SemiDiscreteSystem`
 does for one species.  ``source_static``, sources of ``S_1``, ``S_2`` and ``phi`` (three
 functions of ``t``), serves manufactured solutions; a config has the rolling sources only.
 """
@@ -31,13 +31,13 @@ from discretisation.jit import compile_notice
 from discretisation.reconstruction import LIMITERS_SMOOTH, limiter_index, scheme_index
 from discretisation.sparsity import Block
 
-from . import mixture_kernels as K
-from .capture import MixtureParameters
-from .kernels import (LEFT_INFLOW, LEFT_PERIODIC, LEFT_WALL, RIGHT_OUTFLOW,
+import bcre_mol.models.mixture.kernels as K
+from bcre_mol.laws.capture import MixtureParameters
+from bcre_mol.models.line.kernels import (LEFT_INFLOW, LEFT_PERIODIC, LEFT_WALL, RIGHT_OUTFLOW,
                       RIGHT_PERIODIC, RIGHT_WALL, SLOPE_CENTRAL, SLOPE_UPWIND)
-from .parameters import Parameters
-from .system import GHOSTS, LIMITER_THRESHOLD, POSITIVITY_FLOOR, CompiledRHS
-from .velocity import VELOCITY_LAWS
+from bcre_mol.laws.parameters import Parameters
+from bcre_mol.models.line.system import GHOSTS, LIMITER_THRESHOLD, POSITIVITY_FLOOR, CompiledRHS
+from bcre_mol.laws.velocity import VELOCITY_LAWS
 
 FIELDS = ("R1", "R2", "s1", "s2", "phi")
 EXTRAS = ("Q_out1", "Q_out2", "Q_in1", "Q_in2", "Q_src1", "Q_src2")
@@ -65,10 +65,10 @@ class MixtureBoundaries:
 def _structure(rolling: str, velocity_needs: tuple[str, ...], advection: str, slope: str,
                kappa: float, right: str):
     """The Jacobian blocks that can be non-zero: ``(cell blocks {(a, b, k)}, Q_out
-    blocks {(a, b, m)})`` (numbering of :mod:`bcre_mol.mixture_kernels`)."""
+    blocks {(a, b, m)})`` (numbering of :mod:`bcre_mol.models.mixture.kernels`)."""
     own = {"upwind1": {0, 1}, "central": {0, 1}, "muscl": {-1, 0, 1, 2}}[advection]
     # face offsets m (cell f - 1 + m) of the other species: its share in the slopes of
-    # muscl (bcre_mol.mixture_kernels.species_slope), the velocity of the total
+    # muscl (bcre_mol.models.mixture.kernels.species_slope), the velocity of the total
     cross: set[int] = {0, 1} if advection == "muscl" else set()
     fs: set[int] = set()
     if rolling == "conservative":

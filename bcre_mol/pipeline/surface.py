@@ -1,10 +1,10 @@
 """From a validated surface config (``grid.cells = [nx, ny]``) to a ready-to-integrate
 problem, its linear solver, its memory estimate and its output Dataset.
 
-The counterpart of :mod:`bcre_mol.problem` for surfaces (``docs/model.md``, "Surfaces"):
+The counterpart of :mod:`bcre_mol.pipeline.problem` for surfaces (``docs/model.md``, "Surfaces"):
 the grid and its table, the ghost cells of each edge, the
-:class:`~bcre_mol.surface.SurfaceSystem`, the initial state (expressions of ``x, y`` or a
-surface restart file), and the output Dataset (:mod:`bcre_mol.surface_output`).  Cells off
+:class:`~bcre_mol.models.surface.system.SurfaceSystem`, the initial state (expressions of ``x, y`` or a
+surface restart file), and the output Dataset (:mod:`bcre_mol.io.surface`).  Cells off
 the table start (and stay) at ``R = 0`` and ``S = 0``, the rim value.
 """
 from __future__ import annotations
@@ -14,14 +14,14 @@ import xarray as xr
 
 from discretisation import SurfaceGrid
 
-from .config import Config
-from .errors import ConfigError
-from .expressions import compile_expression
-from .integrator import IntegrationResult
-from .problem import Problem, output_times, parameters_of
-from .resources import MEMORY_FRACTION, available_memory
-from .surface import RIM_VALUE, SurfaceSystem
-from .surface_output import build_surface_dataset, last_surface_state
+from bcre_mol.config.schema import Config
+from bcre_mol.errors import ConfigError
+from bcre_mol.config.expressions import compile_expression
+from bcre_mol.integrators.cvode import IntegrationResult
+from bcre_mol.pipeline.problem import Problem, output_times, parameters_of
+from bcre_mol.pipeline.resources import MEMORY_FRACTION, available_memory
+from bcre_mol.models.surface.system import RIM_VALUE, SurfaceSystem
+from bcre_mol.io.surface import build_surface_dataset, last_surface_state
 
 __all__ = ["is_surface", "surface_grid", "build_surface_system", "build_surface_problem",
            "surface_linear_solver", "surface_preconditioner", "estimate_surface_memory",
@@ -216,7 +216,7 @@ def check_surface_memory(cfg: Config, available: tuple[int, str] | None = None) 
 
 def surface_dataset(problem: Problem, result: IntegrationResult, attrs: dict
                     ) -> xr.Dataset:
-    """The output Dataset of a surface run (:mod:`bcre_mol.surface_output`)."""
+    """The output Dataset of a surface run (:mod:`bcre_mol.io.surface`)."""
     system, grid, p = problem.system, problem.grid, problem.params
     Y = result.y
     m = Y.shape[0]

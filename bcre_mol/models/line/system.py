@@ -19,7 +19,7 @@ it reads the last cells, so next to them it keeps the lower half-bandwidth at th
 stencil's (4 instead of 5: a smaller band LU and one difference quotient less per
 Jacobian).
 
-The finite-volume equations are those of :mod:`bcre_mol.kernels`, whose compiled loops
+The finite-volume equations are those of :mod:`bcre_mol.models.line.kernels`, whose compiled loops
 evaluate them in one pass over the cells (right-hand side, Jacobian blocks,
 diagnostics).  This class packs a variant's settings into the kernels' work arrays,
 derives the Jacobian's sparsity structure from the local quantities its laws read
@@ -42,11 +42,11 @@ from discretisation.jit import compile_notice
 from discretisation.reconstruction import LIMITERS_SMOOTH, limiter_index, scheme_index
 from discretisation.sparsity import Block
 
-from . import kernels as K
-from .exchange import EXCHANGE_LAWS
-from .parameters import Parameters
-from .rolling import rolling_law
-from .velocity import VELOCITY_LAWS
+import bcre_mol.models.line.kernels as K
+from bcre_mol.laws.exchange import EXCHANGE_LAWS
+from bcre_mol.laws.parameters import Parameters
+from bcre_mol.laws.rolling import rolling_law
+from bcre_mol.laws.velocity import VELOCITY_LAWS
 
 #: the fields of a cell, in the order of the state (the compiled kernels read them so:
 #: field ``k`` of cell ``i`` at ``y[NF * i + k]``), and the scalar states after the cells
@@ -114,7 +114,7 @@ def _cell_reach(needs: tuple[str, ...], slope: str):
 class JacobianStructure(NamedTuple):
     """Which Jacobian entries can be non-zero, whatever the grid: the cell blocks
     ``(a, b, k)`` (row field ``a`` of cell ``i`` reads field ``b`` of cell ``i + k``,
-    numbered as :data:`bcre_mol.kernels.CELL_BLOCKS`) and, for each field ``b``, the
+    numbered as :data:`bcre_mol.models.line.kernels.CELL_BLOCKS`) and, for each field ``b``, the
     offsets ``m`` of the cells ``n - 1 + m`` that the ``Q_out`` row reads."""
 
     cells: frozenset

@@ -1,8 +1,8 @@
-"""The config's documents, written from its schema (the sections of :mod:`bcre_mol.config`):
+"""The config's documents, written from its schema (the sections of :mod:`bcre_mol.config.schema`):
 the reference ``docs/config.md`` (:func:`reference_markdown`) and a JSON Schema (draft
 2020-12, :func:`json_schema`) that editors use to complete and check a TOML config.
 
-``python -m bcre_mol.configdoc -o docs/config.md`` regenerates the reference (without
+``python -m bcre_mol.config.docs -o docs/config.md`` regenerates the reference (without
 ``-o`` it goes to standard output; ``--check FILE`` exits 1 when ``FILE`` differs from what
 the schema gives, a stale reference). ``bcre-mol schema -o bcre-mol.schema.json`` writes
 the JSON Schema.
@@ -15,8 +15,8 @@ import sys
 from pathlib import Path
 from typing import Any, Mapping
 
-from bcre_mol.config import FIELDS, SECTIONS, TITLE, Config, Field, toml_value
-from bcre_mol.expressions import ALLOWED_CONSTANTS, ALLOWED_FUNCTIONS, MAX_LENGTH
+from bcre_mol.config.schema import FIELDS, SECTIONS, TITLE, Config, Field, toml_value
+from bcre_mol.config.expressions import ALLOWED_CONSTANTS, ALLOWED_FUNCTIONS, MAX_LENGTH
 
 __all__ = ["json_schema", "reference_markdown", "main"]
 
@@ -84,7 +84,7 @@ def _row(key: str, field: Field) -> str:
 def reference_markdown(fields: Mapping[str, Mapping[str, Field]] | None = None) -> str:
     """The config reference, ``docs/config.md``: every key of every section with its type,
     default, allowed values and meaning, and the rules between keys, from
-    :data:`bcre_mol.config.FIELDS` (``fields``, for tests: the same layout)."""
+    :data:`bcre_mol.config.schema.FIELDS` (``fields``, for tests: the same layout)."""
     fields = FIELDS if fields is None else fields
     for section in fields:
         if section not in SECTIONS:
@@ -94,8 +94,8 @@ def reference_markdown(fields: Mapping[str, Mapping[str, Field]] | None = None) 
     lines = [
         "# Config reference",
         "",
-        "<!-- generated from the schema in bcre_mol/config.py by",
-        "     `python -m bcre_mol.configdoc -o docs/config.md`: edit the schema, not this file -->",
+        "<!-- generated from the schema in bcre_mol/config/schema.py by",
+        "     `python -m bcre_mol.config.docs -o docs/config.md`: edit the schema, not this file -->",
         "",
         "A run is described by a TOML file. Every key has a default, so an empty file is a "
         "valid run (the `avalanche` example); unknown sections and keys are errors. A bad "
@@ -301,10 +301,10 @@ def json_schema() -> dict[str, Any]:
 
 
 # --------------------------------------------------------------------------------------
-# python -m bcre_mol.configdoc
+# python -m bcre_mol.config.docs
 # --------------------------------------------------------------------------------------
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m bcre_mol.configdoc",
+    parser = argparse.ArgumentParser(prog="python -m bcre_mol.config.docs",
                                      description="write the config reference (markdown)")
     group = parser.add_mutually_exclusive_group()
     group.add_argument("-o", "--output", help="file to write (default: standard output)")
@@ -315,7 +315,7 @@ def main(argv: list[str] | None = None) -> int:
         path = Path(args.check)
         current = path.read_text(encoding="utf-8") if path.is_file() else None
         if current != text:
-            print(f"{path} is stale: run python -m bcre_mol.configdoc -o {path}",
+            print(f"{path} is stale: run python -m bcre_mol.config.docs -o {path}",
                   file=sys.stderr)
             return 1
         return 0

@@ -18,11 +18,11 @@ from collections.abc import Mapping
 import numpy as np
 import xarray as xr
 
-from .errors import ConfigError
-from .output import atomic_path, with_current_names
-from .surface_output import is_surface_dataset
-from .surface_plotting import plot_surface, surface_animation
-from .stratigraphy import draw_stratigraphy, is_mixture_dataset
+from bcre_mol.errors import ConfigError
+from bcre_mol.io.dataset import atomic_path, with_current_names
+from bcre_mol.io.surface import is_surface_dataset
+from bcre_mol.plotting.surface import plot_surface, surface_animation
+from bcre_mol.plotting.stratigraphy import draw_stratigraphy, is_mixture_dataset
 
 __all__ = ["ANIMATION_FORMATS", "animate_dataset", "animation", "check_animation_path",
            "plot_comparison", "plot_dataset"]
@@ -101,7 +101,7 @@ def plot_dataset(ds: xr.Dataset, path: str | os.PathLike, *, times: int = 4) -> 
     """Profiles of ``h`` and ``h + r`` at ``times`` output times, a space-time map of ``R`` and
     the mass balance error ``mass_error(t)`` (with ``mass(t)`` when it changes); PNG at 120 dpi.
     """
-    if is_surface_dataset(ds):                    # maps and a 3-D view (surface_plotting)
+    if is_surface_dataset(ds):                    # maps and a 3-D view (plotting.surface)
         return plot_surface(ds, path)
     ds = with_current_names(ds)
     x = np.asarray(ds["x"].values, dtype=float)
@@ -263,7 +263,7 @@ def _animation(ds: xr.Dataset, frames: int | None, fps: float):
     if frames is not None and frames < 1:
         raise ValueError(f"animation: frames = {frames}: must be >= 1")
     picks = _time_indices(t.size, frames if frames is not None else MAX_FRAMES)
-    if is_surface_dataset(ds):                    # the maps (surface_plotting)
+    if is_surface_dataset(ds):                    # the maps (plotting.surface)
         return surface_animation(ds, picks, fps, ANIMATION_SIZE)
     x = np.asarray(ds["x"].values, dtype=float)
     h, r = ds["h"].values, ds["rolling_height"].values

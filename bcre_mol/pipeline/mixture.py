@@ -2,7 +2,7 @@
 
 :func:`problem_of` and :func:`system_of` are the dispatch on ``cfg.model.species`` that
 the pipeline and the memory estimate use: one species goes to
-:func:`bcre_mol.problem.build_problem` / :func:`~bcre_mol.problem.build_system`
+:func:`bcre_mol.pipeline.problem.build_problem` / :func:`~bcre_mol.pipeline.problem.build_system`
 unchanged, two to :func:`build_mixture_problem` / :func:`build_mixture_system`.
 
 The mixture's Dataset (:func:`mixture_dataset`) holds everything a single-species result
@@ -19,14 +19,14 @@ import xarray as xr
 
 from discretisation import UniformGrid
 
-from .capture import MixtureParameters, repose_slopes
-from .config import Config
-from .errors import ConfigError
-from .expressions import compile_expression
-from .mixture import MixtureBoundaries, MixtureSystem
-from .output import build_dataset, last_state, open_dataset
-from . import problem as single
-from .problem import (Problem, ghost_cells, grid_of, output_times, parameters_of,
+from bcre_mol.laws.capture import MixtureParameters, repose_slopes
+from bcre_mol.config.schema import Config
+from bcre_mol.errors import ConfigError
+from bcre_mol.config.expressions import compile_expression
+from bcre_mol.models.mixture.system import MixtureBoundaries, MixtureSystem
+from bcre_mol.io.dataset import build_dataset, last_state, open_dataset
+import bcre_mol.pipeline.problem as single
+from bcre_mol.pipeline.problem import (Problem, ghost_cells, grid_of, output_times, parameters_of,
                       source_function)
 
 __all__ = ["build_mixture_problem", "build_mixture_system", "deposit_fraction",
@@ -68,7 +68,7 @@ def inflow_fraction(cfg: Config) -> float:
 def build_mixture_system(cfg: Config, grid: UniformGrid, *, sources: bool = True,
                          ) -> MixtureSystem:
     """The two-species system of ``cfg`` on ``grid`` (``sources=False``: a structural
-    copy, as :func:`bcre_mol.problem.build_system`)."""
+    copy, as :func:`bcre_mol.pipeline.problem.build_system`)."""
     gR, gS = ghost_cells(cfg, grid.cells)
     b, m, num = cfg.boundary, cfg.model, cfg.numerics
     return MixtureSystem(

@@ -21,7 +21,7 @@ import numpy as np
 
 from discretisation.jit import jit
 
-from .parameters import LawFamily
+from bcre_mol.laws.parameters import LawFamily
 
 EXCHANGE_LAWS = LawFamily("exchange", ("R", "dSdx", "absdS", "d2S", "v"))
 
