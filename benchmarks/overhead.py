@@ -89,7 +89,7 @@ def measure_simulate(cells: int, calls: int) -> dict:
     import bcre_mol
     from bcre_mol.pipeline.runner import solve, to_dataset
     from bcre_mol.pipeline.problem import build_problem
-    from bcre_mol.pipeline.resources import check_memory
+    from bcre_mol.pipeline.variants import check_memory
 
     cfg = bcre_mol.load_config(None).with_overrides({"grid.cells": cells})
     bcre_mol.simulate(cfg)                         # kernels, imports, first-call caches

@@ -216,8 +216,8 @@ def _config(overrides: dict):
 
 
 def _state(problem, result):
-    R, S = problem.system.split(result.y[-1])
-    return R.copy(), S
+    f = problem.system.fields(result.y[-1])
+    return f["R"].copy(), f["S"]
 
 
 def run_mol(overrides: dict):

@@ -36,7 +36,7 @@ def _split_rate_gap(cfg, h):
     mol = build_problem(cfg.with_overrides(CENTRAL))
     f = mol.system(0.0, mol.y0)
     n = mol.system.n
-    R, S = (np.array(a) for a in mol.system.split(mol.y0))
+    R, S = (np.array(mol.system.fields(mol.y0)[name]) for name in ("R", "S"))
     scheme = SplitScheme(build_problem(cfg.with_overrides({"numerics.slope": "central"})))
     R1, S1 = scheme.step(R.copy(), S.copy(), 0.0, h)
     rate = np.concatenate([(R1 - R) / h, (S1 - S) / h])

@@ -1,5 +1,7 @@
 """Faults after the start: what was computed is written and said in one line, exit 1,
 never a traceback from the command line."""
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -87,13 +89,14 @@ def test_a_plot_that_fails_after_the_run_keeps_the_result(tmp_path, capsys, monk
 @pytest.mark.parametrize("argv", [["examples"], ["run", "--quiet", *FAST]])
 def test_an_unexpected_exception_is_one_line_and_exit_1(tmp_path, capsys, monkeypatch, argv):
     import bcre_mol.examples as examples
-    import bcre_mol.pipeline.runner as pipeline
+    import bcre_mol.pipeline.variants as variants
 
     def bug(*args, **kwargs):
         raise TypeError("unsupported operand type(s) for +: 'int' and 'NoneType'")
 
     monkeypatch.setattr(examples, "list_examples", bug)
-    monkeypatch.setattr(pipeline, "problem_of", bug)
+    monkeypatch.setitem(variants.VARIANTS, (1, 1),
+                        dataclasses.replace(variants.LINE, build_problem=bug))
     monkeypatch.chdir(tmp_path)
     assert main(argv) == 1
     line = _one_line(capsys)

@@ -40,7 +40,7 @@ def _check(cfg):
     rng = np.random.default_rng(0)
     R = 0.5 + 0.3 * np.sin(x) + 0.05 * rng.random(x.size)
     S = 3 - 0.7 * x + 0.3 * np.sin(2 * x) + 0.05 * rng.random(x.size)
-    y = system.pack(R, S, (0.1, 0.2, 0.3))
+    y = system.pack({"R": R, "S": S}, {"Q_in": 0.1, "Q_out": 0.2, "Q_src": 0.3})
     J = system.jacobian_matrix(0.0, y).toarray()
     Jfd = np.empty_like(J)
     for j in range(y.size):

@@ -8,7 +8,8 @@ import pytest
 import bcre_mol
 from bcre_mol.laws.exchange import EXCHANGE_LAWS
 from bcre_mol.pipeline.problem import build_system, grid_of
-from bcre_mol.pipeline.resources import estimate_memory, jacobian_shape_of
+from bcre_mol.pipeline.problem import jacobian_shape_of
+from bcre_mol.pipeline.variants import estimate_memory
 from bcre_mol.models.line.system import SemiDiscreteSystem, jacobian_shape
 from bcre_mol.laws.velocity import VELOCITY_LAWS
 

@@ -38,8 +38,10 @@ out = []
 for over in json.loads(sys.argv[1]):
     pb = build_problem(bcre_mol.load_config(None).with_overrides({"grid.cells": 9, **over}))
     x = pb.grid.centres
-    y = pb.system.pack(0.4 + 0.3 * np.sin(x), 5 - 0.6 * x + 0.2 * np.cos(3 * x), (0.1, 0.2, 0.3))
-    v, E = pb.system.diagnostics(y)
+    y = pb.system.pack({"R": 0.4 + 0.3 * np.sin(x), "S": 5 - 0.6 * x + 0.2 * np.cos(3 * x)},
+                       {"Q_in": 0.1, "Q_out": 0.2, "Q_src": 0.3})
+    d = pb.system.diagnostics(y)
+    v, E = d["v"], d["E"]
     out.append({"rhs": pb.system(0.0, y).tolist(),
                 "jac": pb.system.jacobian_matrix(0.0, y).toarray().tolist(),
                 "v": v.tolist(), "E": E.tolist()})

@@ -74,7 +74,7 @@ def test_every_case_is_a_valid_config_with_exact_initial_state():
         R0, S0 = case.exact(pb.grid.centres, 0.0)
         n = pb.grid.cells
         np.testing.assert_allclose(pb.y0[0:2 * n:2], R0, rtol=1e-14, atol=1e-14)
-        np.testing.assert_allclose(pb.system.split(pb.y0)[1], S0, rtol=1e-14, atol=1e-14)
+        np.testing.assert_allclose(pb.system.fields(pb.y0)["S"], S0, rtol=1e-14, atol=1e-14)
 
 
 def test_case_matrix_covers_every_law_and_boundary():

@@ -72,7 +72,7 @@ def _check_jacobian(cfg):
     R2 = 0.4 + 0.2 * np.cos(x) + 0.05 * rng.random(x.size)
     S = 3 - 0.6 * x + 0.3 * np.sin(2 * x) + 0.05 * rng.random(x.size)
     phi = 0.4 + 0.2 * np.sin(x)
-    y = system.pack(R1, R2, 0.45 * S, 0.55 * S, phi)
+    y = system.pack({"R1": R1, "R2": R2, "S1": 0.45 * S, "S2": 0.55 * S, "phi": phi})
     J = system.jacobian_matrix(0.0, y).toarray()
     Jfd = np.empty_like(J)
     for j in range(y.size):
@@ -186,7 +186,7 @@ def single_velocity_residual(cfg) -> float:
     ds = _run(cfg)
     pb = build_mixture_problem(cfg)
     last = [ds[k].values[-1] for k in ("R1", "R2", "S1", "S2", "phi")]
-    ydot = pb.system(float(ds.t[-1]), pb.system.pack(*last))
+    ydot = pb.system(float(ds.t[-1]), pb.system.pack(dict(zip(pb.system.field_names, last))))
     q = sum(pb.system.layout.field(ydot, k) for k in ("R1", "R2", "s1", "s2"))
     Rx = np.gradient(last[0] + last[1], pb.grid.dx)
     v = -float(q @ Rx) / float(Rx @ Rx)
@@ -473,14 +473,14 @@ def _manufactured(n, rolling="conservative"):
         source_R1=function(src["R1"]), source_R2=function(src["R2"]),
         source_static=tuple(function(src[key]) for key in ("S1", "S2", "phi")))
     at = {key: function(expr) for key, expr in exact.items()}
-    system.set_reference(at["S1"](0.0), at["S2"](0.0))
-    y0 = system.pack(*(at[key](0.0) for key in ("R1", "R2", "S1", "S2", "phi")))
+    system.set_reference({key: at[key](0.0) for key in ("S1", "S2")})
+    y0 = system.pack({key: at[key](0.0) for key in ("R1", "R2", "S1", "S2", "phi")})
     t_end = 0.4
     res = integrate(system.rhs_function(), y0, np.array([0.0, t_end]),
                     jac=system.jacobian, pattern=system.pattern(), linear_solver="sparse",
                     rtol=1e-10, atol=1e-12, nonnegative=system.nonnegative())
     assert res.success, res.message
-    fields = system.split(res.y[-1])
+    fields = system.fields(res.y[-1])
     return {key: float(np.abs(fields[key] - at[key](t_end)).mean()) for key in exact}
 
 

@@ -11,8 +11,8 @@ import bcre_mol
 from bcre_mol.cli import main
 from bcre_mol.errors import ConfigError
 from bcre_mol.pipeline.problem import build_problem
-from bcre_mol.pipeline.resources import (MEMORY_FRACTION, available_memory, check_memory,
-                                check_writable, estimate_memory)
+from bcre_mol.pipeline.resources import MEMORY_FRACTION, available_memory, check_writable
+from bcre_mol.pipeline.variants import check_memory, estimate_memory
 from bcre_mol.pipeline.control import RunControl
 from bcre_mol.pipeline.runner import write_result
 from bcre_mol.pipeline.runner import solve
@@ -66,7 +66,7 @@ import itertools, sys, pathlib
 import bcre_mol, sksundae.cvode, scipy.sparse.linalg
 from bcre_mol.pipeline.problem import build_problem
 from bcre_mol.pipeline.runner import solve
-from bcre_mol.pipeline.resources import estimate_memory
+from bcre_mol.pipeline.variants import estimate_memory
 from bcre_mol.pipeline.control import RunControl
 from bcre_mol.pipeline.runner import write_result
 def status(key):

@@ -70,8 +70,8 @@ def _state(system, seed=0):
     X, Y = system.grid.mesh()
     R = 0.2 + 0.1 * rng.random(X.shape)
     S = 0.6 - 0.4 * X - 0.2 * Y + 0.05 * rng.random(X.shape)
-    system.set_reference(0.9 * S)
-    return system.pack(R, S, Q=(0.1, 0.2, 0.3))
+    system.set_reference({"S": 0.9 * S})
+    return system.pack({"R": R, "S": S}, {"Q_in": 0.1, "Q_out": 0.2, "Q_src": 0.3})
 
 
 def _fd_jacobian(system, y, eps=1e-7):
@@ -181,9 +181,9 @@ def test_a_rim_on_a_cell_face_is_a_domain_edge(exchange, velocity, advection, sw
     S = 0.6 - 0.4 * Xb - 0.2 * Yb + 0.05 * rng.random(Xb.shape)
     Ra, Sa = np.zeros(on.shape), np.zeros(on.shape)
     Ra[on], Sa[on] = R.ravel(), S.ravel()
-    a.set_reference(0.9 * Sa)
-    b.set_reference(0.9 * S)
-    ya, yb = a.pack(Ra, Sa), b.pack(R, S)
+    a.set_reference({"S": 0.9 * Sa})
+    b.set_reference({"S": 0.9 * S})
+    ya, yb = a.pack({"R": Ra, "S": Sa}), b.pack({"R": R, "S": S})
     cells = np.flatnonzero(on.ravel())
     rows = np.concatenate([np.stack([2 * cells, 2 * cells + 1], axis=1).ravel(),
                            2 * a.n + np.arange(3)])
@@ -191,8 +191,10 @@ def test_a_rim_on_a_cell_face_is_a_domain_edge(exchange, velocity, advection, sw
     Ja = a.jacobian_matrix(0.0, ya).toarray()
     np.testing.assert_array_equal(Ja[np.ix_(rows, rows)], b.jacobian_matrix(0.0, yb).toarray())
     assert not Ja[rows][:, np.setdiff1d(np.arange(a.size), rows)].any()
-    for va, vb in zip(a.diagnostics(ya), b.diagnostics(yb)):
-        np.testing.assert_array_equal(va[cells], vb)
+    da, db = a.diagnostics(ya), b.diagnostics(yb)
+    assert list(da) == list(db) == ["v_x", "v_y", "E"]
+    for name in da:
+        np.testing.assert_array_equal(da[name].ravel()[cells], db[name].ravel())
 
 
 @pytest.mark.slow
@@ -266,8 +268,8 @@ def test_reduction_to_the_line_rhs(exchange, velocity, rolling, swap):
     x = line.grid.centres
     R = 0.1 + 0.05 * np.cos(5 * x)
     S = 0.8 - 0.5 * x + 0.02 * np.sin(7 * x)
-    line.set_reference(S)
-    f1 = line(0.0, line.pack(R, S))
+    line.set_reference({"S": S})
+    f1 = line(0.0, line.pack({"R": R, "S": S}))
     for top_bottom in ("periodic", "wall"):
         surf_cfg = _surface_config(line_cfg, swap, top_bottom)
         problem = build_surface_problem(surf_cfg)

@@ -536,7 +536,7 @@ def choose_mol_numerics(cfg: Config, numerics: str = "auto", problem=None,
         return False, same, reason
     if problem is None:
         problem = build_problem(cfg)
-    R0 = problem.system.split(problem.y0)[0]
+    R0 = problem.system.fields(problem.y0)["R"]
     if R0.max() > 0 and R0.min() >= POSITIVE_FRACTION * R0.max():
         return True, same, reason
     return False, same, (f"{reason}; but the initial R comes near 0 (min {R0.min():.3g}, "

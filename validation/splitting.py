@@ -186,6 +186,8 @@ __all__ = ["simulate", "SPLITTINGS", "SplitScheme", "crank_nicolson", "rk4", "ft
            "lax_wendroff", "cyclic_tridiagonal_solve"]
 
 SPLITTINGS = ("lie", "strang")
+#: the cumulative masses of the state, in the order of ``SplitScheme.Q``
+MASSES = ("Q_in", "Q_out", "Q_src")
 
 
 # ---------------------------------------------------------------------- linear algebra
@@ -615,11 +617,11 @@ class SplitScheme:
         step actually used."""
         pr = self.problem
         system = pr.system
-        R, S = (np.array(a, copy=True) for a in system.split(pr.y0))
+        R, S = (np.array(system.fields(pr.y0)[name], copy=True) for name in ("R", "S"))
         t_out = pr.t_out
         t0 = float(t_out[0])
         self.Q = [0.0, 0.0, 0.0]
-        ys, ts = [system.pack(R, S, self.Q)], [t0]
+        ys, ts = [system.pack({"R": R, "S": S}, dict(zip(MASSES, self.Q)))], [t0]
         start = _time.perf_counter()
         steps, success, message, h_used = 0, True, "reached the final time", 0.0
         F_out = self.outflow_flux(R, S)
@@ -646,7 +648,7 @@ class SplitScheme:
             t = float(t_out[k])
             if self.left == "inflow":
                 self.Q[0] = self.inflow_flux * (t - t0)
-            ys.append(system.pack(R, S, self.Q))
+            ys.append(system.pack({"R": R, "S": S}, dict(zip(MASSES, self.Q))))
             ts.append(t)
         wall = _time.perf_counter() - start
         result = IntegrationResult(

@@ -1,9 +1,9 @@
 """A mixture (``model.species = 2``) from config to problem, and its result to a Dataset.
 
-:func:`problem_of` and :func:`system_of` are the dispatch on ``cfg.model.species`` that
-the pipeline and the memory estimate use: one species goes to
-:func:`bcre_mol.pipeline.problem.build_problem` / :func:`~bcre_mol.pipeline.problem.build_system`
-unchanged, two to :func:`build_mixture_problem` / :func:`build_mixture_system`.
+The counterpart of :mod:`bcre_mol.pipeline.problem` for two species: the system
+(:func:`build_mixture_system`), the problem (:func:`build_mixture_problem`), what the memory
+estimate needs (:func:`mixture_sizes`) and the Dataset (:func:`mixture_dataset`); the
+registry (:mod:`bcre_mol.pipeline.variants`) hands them to the run.
 
 The mixture's Dataset (:func:`mixture_dataset`) holds everything a single-species result
 holds, for the totals ``R = R_1 + R_2``, ``S = S_1 + S_2`` (so plots, sweeps and
@@ -22,15 +22,16 @@ from discretisation import UniformGrid
 from bcre_mol.laws.capture import MixtureParameters, repose_slopes
 from bcre_mol.config.schema import Config
 from bcre_mol.errors import ConfigError
-from bcre_mol.config.expressions import compile_expression
 from bcre_mol.models.mixture.system import MixtureBoundaries, MixtureSystem
+from bcre_mol.integrators.cvode import IntegrationResult
 from bcre_mol.io.dataset import build_dataset, last_state, open_dataset
-import bcre_mol.pipeline.problem as single
-from bcre_mol.pipeline.problem import (Problem, ghost_cells, grid_of, output_times, parameters_of,
-                      source_function)
+from bcre_mol.pipeline.resources import StateSizes
+from bcre_mol.pipeline.problem import (Problem, check_rolling, ghost_cells, grid_of,
+                                      initial_field, output_times, parameters_of,
+                                      source_function)
 
 __all__ = ["build_mixture_problem", "build_mixture_system", "deposit_fraction",
-           "mixture_dataset", "mixture_parameters", "problem_of", "system_of",
+           "mixture_dataset", "mixture_parameters", "mixture_sizes",
            "DEPOSIT_THRESHOLD"]
 
 #: ``deposit_fraction`` is left undefined (NaN) where a cell's deposit over an output
@@ -39,10 +40,6 @@ __all__ = ["build_mixture_problem", "build_mixture_system", "deposit_fraction",
 DEPOSIT_THRESHOLD = 1e-4
 #: the composition of an inflow when ``boundary.inflow_fraction`` is not given
 DEFAULT_INFLOW_FRACTION = 0.5
-
-
-def is_mixture(cfg: Config) -> bool:
-    return cfg.model.species == 2
 
 
 def mixture_parameters(cfg: Config) -> MixtureParameters:
@@ -76,38 +73,26 @@ def build_mixture_system(cfg: Config, grid: UniformGrid, *, sources: bool = True
         rolling=m.rolling, velocity=m.velocity, advection=num.advection,
         limiter=num.limiter, slope=num.slope, ghost_R=gR, ghost_S=gS,
         boundaries=MixtureBoundaries(b.left, b.right, b.inflow_flux, inflow_fraction(cfg)),
-        source_R1=source_function(cfg, "R1", grid.centres) if sources else None,
-        source_R2=source_function(cfg, "R2", grid.centres) if sources else None)
-
-
-def _field(cfg: Config, key: str, x: np.ndarray) -> np.ndarray:
-    expr = compile_expression(getattr(cfg.initial, key), key=f"initial.{key}",
-                              variables=("x",))
-    val = np.broadcast_to(expr(x=x), x.shape).astype(float)
-    if not np.all(np.isfinite(val)):
-        bad = x[~np.isfinite(val)][0]
-        raise ConfigError(f"initial.{key}: not finite at x = {bad:.6g} (NaN or inf)")
-    return val
+        source_R1=source_function(cfg, "R1", {"x": grid.centres}) if sources else None,
+        source_R2=source_function(cfg, "R2", {"x": grid.centres}) if sources else None)
 
 
 def initial_mixture(cfg: Config, grid: UniformGrid):
     """``(R1, R2, S1, S2, phi)`` of ``[initial]``: ``S1``, ``S2`` given, or ``S`` split
     by ``phi`` (``S_1 = phi S``)."""
     x = grid.centres
-    R1, R2, phi = (_field(cfg, key, x) for key in ("R1", "R2", "phi"))
+    mesh = {"x": x}
+    R1, R2, phi = (initial_field(cfg, key, mesh) for key in ("R1", "R2", "phi"))
     for key, R in (("R1", R1), ("R2", R2)):
-        if np.any(R < 0):
-            bad = x[np.argmax(R < 0)]
-            raise ConfigError(f"initial.{key}: the rolling phase must be >= 0, but is "
-                              f"{R.min():.3g} at x = {bad:.6g}")
+        check_rolling(key, R, mesh)
     if np.any((phi < 0) | (phi > 1)):
         bad = x[np.argmax((phi < 0) | (phi > 1))]
         raise ConfigError(f"initial.phi: a fraction must be in [0, 1], but is "
                           f"{phi[np.argmax((phi < 0) | (phi > 1))]:.3g} at x = {bad:.6g}")
     if cfg.initial.S1 is not None:
-        S1, S2 = _field(cfg, "S1", x), _field(cfg, "S2", x)
+        S1, S2 = initial_field(cfg, "S1", mesh), initial_field(cfg, "S2", mesh)
     else:
-        S = _field(cfg, "S", x)
+        S = initial_field(cfg, "S", mesh)
         S1, S2 = phi * S, (1.0 - phi) * S
     return R1, R2, S1, S2, phi
 
@@ -143,21 +128,37 @@ def build_mixture_problem(cfg: Config) -> Problem:
     for source in (system.source_R1, system.source_R2):
         if source is not None:
             source(t0)
-    system.set_reference(S1, S2)
+    system.set_reference({"S1": S1, "S2": S2})
     system.warm_up()
-    return Problem(cfg, grid, system.p, system, system.pack(R1, R2, S1, S2, phi), t_out)
+    return Problem(cfg, grid, system.p, system, system.pack({"R1": R1, "R2": R2, "S1": S1, "S2": S2,
+                                                     "phi": phi}), t_out)
 
 
-def problem_of(cfg: Config) -> Problem:
-    """The problem of ``cfg``: one species or a mixture (``model.species``)."""
-    return build_mixture_problem(cfg) if is_mixture(cfg) else single.build_problem(cfg)
+#: cells of the copies of a two-species system that give its band and density
+_SMALL_CELLS = 16
 
 
-def system_of(cfg: Config, grid: UniformGrid, *, sources: bool = True):
-    """The semi-discrete system of ``cfg`` on ``grid``, one species or a mixture."""
-    if is_mixture(cfg):
-        return build_mixture_system(cfg, grid, sources=sources)
-    return single.build_system(cfg, grid, sources=sources)
+def _small_system_shape(cfg: Config) -> tuple[tuple[int, int], float]:
+    """``((lower, upper), non-zeros per state)`` of a two-species Jacobian, read off copies
+    of the system on 16 and 32 cells (the single-species shape is a formula,
+    :func:`bcre_mol.pipeline.problem.jacobian_shape_of`): the band of a non-periodic system does not depend on the
+    number of cells, and its non-zeros grow linearly with it (the slope between the two
+    copies leaves out the ends)."""
+    shapes = []
+    for cells in (_SMALL_CELLS, 2 * _SMALL_CELLS):
+        grid = UniformGrid(cfg.grid.x_min, cfg.grid.x_max, cells)
+        system = build_mixture_system(cfg, grid, sources=False)
+        a = system.assembler
+        shapes.append(((int(a.lower), int(a.upper)), a.nnz, system.size))
+    (band, nnz0, size0), (_, nnz1, size1) = shapes
+    return band, (nnz1 - nnz0) / (size1 - size0)
+
+
+def mixture_sizes(cfg: Config) -> StateSizes:
+    """What the memory estimate needs of a mixture: 5 fields per cell, 6 masses, 13 Dataset
+    arrays per output time, the Jacobian's band and density read off small copies."""
+    (lower, upper), density = _small_system_shape(cfg)
+    return StateSizes(5, 6, 13, lower, upper, int(density * (5 * cfg.grid.cells + 6)) + 1)
 
 
 # ------------------------------------------------------------------------- output
@@ -188,17 +189,13 @@ def _attrs(long_name: str, description: str = "") -> dict:
     return a
 
 
-def mixture_dataset(problem: Problem, Y: np.ndarray, t: np.ndarray, attrs: dict,
-                    ) -> xr.Dataset:
-    """The Dataset of a mixture run (module doc) from the states ``Y`` at times ``t``."""
+def mixture_dataset(problem: Problem, result: IntegrationResult, attrs: dict) -> xr.Dataset:
+    """The Dataset of a mixture run (module doc)."""
     system, grid, p = problem.system, problem.grid, problem.params
-    f = system.split(Y)
-    n = system.n
-    v = np.empty((Y.shape[0], n))
-    E = np.empty((Y.shape[0], n))
-    for k, y in enumerate(Y):
-        v[k], E1, E2 = system.diagnostics(y)
-        E[k] = E1 + E2
+    Y, t = result.y, result.t
+    f = system.fields(Y)
+    d = system.diagnostics(Y)
+    v, E = d["v"], d["E1"] + d["E2"]
     Q = system.mass_states(Y)
     ds = build_dataset(
         x=grid.centres, x_edges=grid.edges, t=t, R=f["R1"] + f["R2"], S=f["S1"] + f["S2"],

@@ -4,6 +4,7 @@ initial state (expressions or a restart file) and the output times.
 """
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
@@ -13,9 +14,13 @@ from discretisation import GhostCells, UniformGrid
 from bcre_mol.config.schema import Config
 from bcre_mol.errors import ConfigError
 from bcre_mol.config.expressions import compile_expression
-from bcre_mol.io.dataset import last_state
+from bcre_mol.integrators.cvode import IntegrationResult
+from bcre_mol.io.dataset import build_dataset, last_state
 from bcre_mol.laws.parameters import Parameters
-from bcre_mol.models.line.system import GHOSTS, Boundaries, SemiDiscreteSystem
+from bcre_mol.laws.rolling import rolling_law
+from bcre_mol.models.line.system import (GHOSTS, Boundaries, SemiDiscreteSystem,
+                                        jacobian_shape, jacobian_structure)
+from bcre_mol.pipeline.resources import StateSizes
 
 #: ghost kind of the rolling phase for each boundary name (``discretisation.ghost``)
 ROLLING_GHOSTS = {"wall": "even", "inflow": "constant", "outflow": "constant",
@@ -46,50 +51,79 @@ def ghost_cells(cfg: Config, n: int) -> tuple[GhostCells, GhostCells]:
     return gR, gS
 
 
-def source_function(cfg: Config, name: str, x: np.ndarray):
-    """``s(t) -> array`` at the cell centres ``x`` for ``source.<name>``, or ``None``."""
+def _where(mesh: Mapping[str, np.ndarray], k: int) -> str:
+    """``"x = .., y = .."``: the coordinates of the cell of flat index ``k``."""
+    return ", ".join(f"{axis} = {c.flat[k]:.6g}" for axis, c in mesh.items())
+
+
+def source_function(cfg: Config, name: str, mesh: Mapping[str, np.ndarray]):
+    """``s(t) -> array`` at the cell centres ``mesh`` for ``source.<name>``, or ``None``.
+
+    ``mesh`` maps each axis to the coordinates of the cell centres (``{"x": x}`` on a line,
+    ``{"x": X, "y": Y}`` on a surface): the expression's variables are the axes and ``t``.
+    A source that does not depend on ``t`` is evaluated once and marked ``constant``, so
+    that the system hands CVODE its bare compiled kernel."""
     text = getattr(cfg.source, name)
     if text is None:
         return None
-    expr = compile_expression(text, key=f"source.{name}", variables=("x", "t"))
+    expr = compile_expression(text, key=f"source.{name}", variables=(*mesh, "t"))
+    shape = next(iter(mesh.values())).shape
 
-    def evaluate(t: float, _x=x) -> np.ndarray:
-        val = np.broadcast_to(expr(x=_x, t=np.float64(t)), _x.shape).astype(float)
+    def evaluate(t: float) -> np.ndarray:
+        val = np.broadcast_to(expr(**mesh, t=np.float64(t)), shape).astype(float)
         if not np.all(np.isfinite(val)):
-            bad = _x[~np.isfinite(val)][0]
-            raise ConfigError(f"source.{name}: not finite at x = {bad:.6g}, t = {t:.6g}")
+            k = int(np.argmax(~np.isfinite(val).ravel()))
+            raise ConfigError(f"source.{name}: not finite at {_where(mesh, k)}, t = {t:.6g}")
         return val
 
     if not expr.depends_on("t"):
         cached = evaluate(0.0)
-        return lambda t, _c=cached: _c
+        fn = lambda t, _c=cached: _c            # noqa: E731 - a constant source
+        fn.constant = True
+        return fn
     return evaluate
 
 
-def _initial_field(cfg: Config, x: np.ndarray, mass: str, height: str, rho: float):
-    init = cfg.initial
-    key = mass if getattr(init, mass) is not None else height
-    expr = compile_expression(getattr(init, key), key=f"initial.{key}", variables=("x",))
-    val = np.broadcast_to(expr(x=x), x.shape).astype(float)
+def initial_field(cfg: Config, key: str, mesh: Mapping[str, np.ndarray]) -> np.ndarray:
+    """``initial.<key>`` at the cell centres ``mesh`` (as :func:`source_function`)."""
+    expr = compile_expression(getattr(cfg.initial, key), key=f"initial.{key}",
+                              variables=tuple(mesh))
+    shape = next(iter(mesh.values())).shape
+    val = np.broadcast_to(expr(**mesh), shape).astype(float)
     if not np.all(np.isfinite(val)):
-        bad = x[~np.isfinite(val)][0]
-        raise ConfigError(f"initial.{key}: not finite at x = {bad:.6g} (NaN or inf)")
-    return val if key == mass else rho * val, key
+        k = int(np.argmax(~np.isfinite(val).ravel()))
+        raise ConfigError(f"initial.{key}: not finite at {_where(mesh, k)} (NaN or inf)")
+    return val
+
+
+def initial_phase(cfg: Config, mesh: Mapping[str, np.ndarray], mass: str, height: str,
+                  rho: float) -> tuple[np.ndarray, str]:
+    """A phase of ``[initial]`` as a mass: ``initial.<mass>``, or ``rho`` times
+    ``initial.<height>``; and the key it came from."""
+    key = mass if getattr(cfg.initial, mass) is not None else height
+    val = initial_field(cfg, key, mesh)
+    return (val if key == mass else rho * val), key
+
+
+def check_rolling(key: str, R: np.ndarray, mesh: Mapping[str, np.ndarray]) -> None:
+    """Refuse (one line naming ``initial.<key>``) a rolling phase with a negative value."""
+    if np.any(R < 0):
+        k = int(np.argmax((R < 0).ravel()))
+        raise ConfigError(f"initial.{key}: the rolling phase must be >= 0, but is "
+                          f"{R.min():.3g} at {_where(mesh, k)}")
 
 
 def initial_state(cfg: Config, grid: UniformGrid, params: Parameters):
     """``(t0, R, S)``: from the expressions, or from the last time of ``initial.from``."""
+    mesh = {"x": grid.centres}
     if cfg.initial.restart is not None:
         t0, R, S = last_state(cfg.initial.restart, x_expected=grid.centres)
         key_R = "from"
     else:
         t0 = 0.0
-        R, key_R = _initial_field(cfg, grid.centres, "R", "r", params.rho_r)
-        S, _ = _initial_field(cfg, grid.centres, "S", "h", params.rho_s)
-    if np.any(R < 0):
-        bad = grid.centres[np.argmax(R < 0)]
-        raise ConfigError(f"initial.{key_R}: the rolling phase must be >= 0, "
-                          f"but is {R.min():.3g} at x = {bad:.6g}")
+        R, key_R = initial_phase(cfg, mesh, "R", "r", params.rho_r)
+        S, _ = initial_phase(cfg, mesh, "S", "h", params.rho_s)
+    check_rolling(key_R, R, mesh)
     return t0, R, S
 
 
@@ -156,8 +190,8 @@ def build_system(cfg: Config, grid: UniformGrid, *, sources: bool = True,
         velocity=m.velocity, advection=num.advection, limiter=num.limiter,
         slope=num.slope, ghost_R=gR, ghost_S=gS,
         boundaries=Boundaries(b.left, b.right, b.inflow_flux),
-        source_R=source_function(cfg, "R", grid.centres) if sources else None,
-        source_S=source_function(cfg, "S", grid.centres) if sources else None,
+        source_R=source_function(cfg, "R", {"x": grid.centres}) if sources else None,
+        source_S=source_function(cfg, "S", {"x": grid.centres}) if sources else None,
     )
 
 
@@ -171,11 +205,11 @@ def build_problem(cfg: Config) -> Problem:
     for source in (system.source_R, system.source_S):   # refused now, not at the first step
         if source is not None:
             source(t0)
-    system.set_reference(S)          # the state holds the change of S from here
+    system.set_reference({"S": S})   # the state holds the change of S from here
     # the analytic Jacobian too where the linear solver uses it: loaded before the clock
     system.warm_up(jacobian=choose_linear_solver(cfg) != "band"
                    and cfg.solver.jacobian == "analytic")
-    return Problem(cfg, grid, params, system, system.pack(R, S), t_out)
+    return Problem(cfg, grid, params, system, system.pack({"R": R, "S": S}), t_out)
 
 
 def choose_linear_solver(cfg: Config, requested: str | None = None) -> str:
@@ -205,3 +239,46 @@ def choose_max_order(cfg: Config) -> int | None:
     order cap from the advection frequency of the system (:class:`bcre_mol.integrators.cvode.
     OrderControl`), and Adams runs up to its own maximum."""
     return cfg.solver.max_order
+
+
+def line_dataset(problem: Problem, result: IntegrationResult, attrs: dict):
+    """The output Dataset of a run on a line (``docs/model.md``, "Output")."""
+    system, grid, p = problem.system, problem.grid, problem.params
+    Y = result.y
+    f, d, Q = system.fields(Y), system.diagnostics(Y), system.mass_states(Y)
+    return build_dataset(
+        x=grid.centres, x_edges=grid.edges, t=result.t, R=f["R"], S=f["S"],
+        v=d["v"], exchange=d["E"], inflow=Q["Q_in"], outflow=Q["Q_out"],
+        source=Q["Q_src"], rho_s=p.rho_s, rho_r=p.rho_r, dx=grid.dx, attrs=attrs)
+
+
+def jacobian_shape_of(cfg: Config) -> tuple[int, int, int]:
+    """``(lower, upper, nnz)`` of the Jacobian pattern of ``cfg``'s system, from the sizes
+    and the structure alone (:func:`bcre_mol.models.line.system.jacobian_shape`): nothing is built.
+    Remembered for the last configs seen (a sweep asks for the same shape again)."""
+    m, num, b, p = cfg.model, cfg.numerics, cfg.boundary, cfg.parameters
+    key = (m.exchange, m.velocity, m.rolling, num.advection, num.slope, p.diffusion,
+           p.rho_s, b.left, b.right, b.static_left, b.static_right, b.static_left_value,
+           b.static_right_value, cfg.grid.cells)
+    shape = _SHAPES.get(key)
+    if shape is None:
+        structure = jacobian_structure(
+            exchange=m.exchange, velocity=m.velocity, advection=num.advection,
+            slope=num.slope, diffusion=rolling_law(m.rolling, parameters_of(cfg)).diffusion,
+            right=b.right)
+        shape = jacobian_shape(structure, *ghost_cells(cfg, cfg.grid.cells))
+        if len(_SHAPES) >= 256:
+            _SHAPES.clear()
+        _SHAPES[key] = shape
+    return shape
+
+
+#: the shapes of the configs seen last (:func:`jacobian_shape_of`)
+_SHAPES: dict[tuple, tuple[int, int, int]] = {}
+
+
+def line_sizes(cfg: Config) -> StateSizes:
+    """What the memory estimate needs of a line: 2 fields per cell (``R``, ``s``), 3 masses,
+    5 Dataset arrays per output (``R``, ``S``, ``v``, ``exchange`` and one temporary), the
+    Jacobian's shape (:func:`jacobian_shape_of`)."""
+    return StateSizes(2, 3, 5, *jacobian_shape_of(cfg))

@@ -51,18 +51,12 @@ import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from discretisation import UniformGrid
-
 from bcre_mol.config.schema import Config
 from bcre_mol.errors import ConfigError
-from bcre_mol.pipeline.mixture import system_of
-from bcre_mol.pipeline.problem import choose_linear_solver, ghost_cells, parameters_of
-from bcre_mol.laws.rolling import rolling_law
-from bcre_mol.models.line.system import jacobian_shape, jacobian_structure
 
-__all__ = ["MEMORY_FRACTION", "MemoryEstimate", "NETCDF_SUFFIXES", "available_memory",
-           "check_memory", "check_output_path", "check_writable", "estimate_memory",
-           "jacobian_shape_of"]
+__all__ = ["MEMORY_FRACTION", "MemoryEstimate", "NETCDF_SUFFIXES", "StateSizes",
+           "available_memory", "check_memory", "check_output_path", "check_writable",
+           "estimate_memory", "output_count"]
 
 #: a run is refused when its estimate exceeds this fraction of the available memory
 MEMORY_FRACTION = 0.9
@@ -109,67 +103,33 @@ class MemoryEstimate:
         return self.total - self.output_bytes + self.output_bytes * outputs // self.outputs
 
 
-def _output_count(cfg: Config) -> int:
+@dataclass(frozen=True)
+class StateSizes:
+    """What the estimate needs to know of a variant (its registry entry says it): the
+    state's fields per cell and scalar states, the Dataset's arrays per cell and output
+    time, and the Jacobian's half-bandwidths and non-zeros on the config's grid."""
+
+    fields: int
+    extras: int
+    dataset_fields: int
+    lower: int
+    upper: int
+    nnz: int
+
+
+def output_count(cfg: Config) -> int:
+    """The number of output times of ``cfg`` (a list gets the start time and ``t_end``)."""
     outputs = cfg.time.outputs
-    # a list gets the start time and t_end added when missing (problem.output_times)
     return int(outputs) if isinstance(outputs, int) else len(outputs) + 2
 
 
-def jacobian_shape_of(cfg: Config) -> tuple[int, int, int]:
-    """``(lower, upper, nnz)`` of the Jacobian pattern of ``cfg``'s system, from the sizes
-    and the structure alone (:func:`bcre_mol.models.line.system.jacobian_shape`): nothing is built.
-    Remembered for the last configs seen (a sweep asks for the same shape again)."""
-    m, num, b, p = cfg.model, cfg.numerics, cfg.boundary, cfg.parameters
-    key = (m.exchange, m.velocity, m.rolling, num.advection, num.slope, p.diffusion,
-           p.rho_s, b.left, b.right, b.static_left, b.static_right, b.static_left_value,
-           b.static_right_value, cfg.grid.cells)
-    shape = _SHAPES.get(key)
-    if shape is None:
-        structure = jacobian_structure(
-            exchange=m.exchange, velocity=m.velocity, advection=num.advection,
-            slope=num.slope, diffusion=rolling_law(m.rolling, parameters_of(cfg)).diffusion,
-            right=b.right)
-        shape = jacobian_shape(structure, *ghost_cells(cfg, cfg.grid.cells))
-        if len(_SHAPES) >= 256:
-            _SHAPES.clear()
-        _SHAPES[key] = shape
-    return shape
-
-
-#: cells of the copies of a two-species system that give its band and density
-_SMALL_CELLS = 16
-#: the shapes of the configs seen last (:func:`jacobian_shape_of`)
-_SHAPES: dict[tuple, tuple[int, int, int]] = {}
-
-
-def _small_system_shape(cfg: Config) -> tuple[tuple[int, int], float]:
-    """``((lower, upper), non-zeros per state)`` of a two-species Jacobian, read off copies
-    of the system on 16 and 32 cells (the single-species shape is a formula,
-    :func:`jacobian_shape_of`): the band of a non-periodic system does not depend on the
-    number of cells, and its non-zeros grow linearly with it (the slope between the two
-    copies leaves out the ends)."""
-    shapes = []
-    for cells in (_SMALL_CELLS, 2 * _SMALL_CELLS):
-        grid = UniformGrid(cfg.grid.x_min, cfg.grid.x_max, cells)
-        system = system_of(cfg, grid, sources=False)
-        a = system.assembler
-        shapes.append(((int(a.lower), int(a.upper)), a.nnz, system.size))
-    (band, nnz0, size0), (_, nnz1, size1) = shapes
-    return band, (nnz1 - nnz0) / (size1 - size0)
-
-
-def estimate_memory(cfg: Config) -> MemoryEstimate:
-    """The peak memory of running ``cfg``, estimated without building it (module doc)."""
+def estimate_memory(cfg: Config, sizes: StateSizes, solver: str) -> MemoryEstimate:
+    """The peak memory of running ``cfg`` (a variant of :class:`StateSizes` ``sizes``, with
+    the linear solver ``solver``), estimated without building it (module doc)."""
     n = cfg.grid.cells
-    m = _output_count(cfg)
-    mixture = cfg.model.species == 2          # 5 fields and 6 extras; 13 output fields
-    states = (5 * n + 6) if mixture else (2 * n + 3)
-    solver = choose_linear_solver(cfg)
-    if cfg.model.species == 2:
-        (lower, upper), density = _small_system_shape(cfg)
-        nnz = int(density * states) + 1
-    else:
-        lower, upper, nnz = jacobian_shape_of(cfg)
+    m = output_count(cfg)
+    states = sizes.fields * n + sizes.extras
+    lower, upper, nnz = sizes.lower, sizes.upper, sizes.nnz
     vector = states * _FLOAT
     est = MemoryEstimate(cells=n, outputs=m, linear_solver=solver)
     est.numpy_parts = {
@@ -177,7 +137,7 @@ def estimate_memory(cfg: Config) -> MemoryEstimate:
         "evaluation temporaries": 6 * n * _FLOAT,
         "steps": 2 * vector + states,          # + the constraint mask, a byte per state
         "outputs": m * vector,
-        "dataset": (13 if mixture else 5) * m * n * _FLOAT,
+        "dataset": sizes.dataset_fields * m * n * _FLOAT,
     }
     est.native_parts = {"CVODE vectors": _CVODE_VECTORS * vector}
     if solver == "band":
@@ -283,11 +243,12 @@ def _size(nbytes: float) -> str:
     raise AssertionError  # pragma: no cover
 
 
-def check_memory(cfg: Config, available: tuple[int, str] | None = None) -> MemoryEstimate:
-    """Refuse (ConfigError naming ``grid.cells`` or ``time.outputs``) a run whose
-    estimate exceeds :data:`MEMORY_FRACTION` of the available memory; return the
-    estimate.  ``available``: ``(bytes, where from)``, default :func:`available_memory`."""
-    est = estimate_memory(cfg)
+def check_memory(est: MemoryEstimate, cfg: Config,
+                 available: tuple[int, str] | None = None) -> MemoryEstimate:
+    """Refuse (ConfigError naming ``grid.cells`` or ``time.outputs``) a run of ``cfg``
+    whose estimate ``est`` exceeds :data:`MEMORY_FRACTION` of the available memory;
+    return the estimate.  ``available``: ``(bytes, where from)``, default
+    :func:`available_memory`."""
     available = available if available is not None else available_memory()
     if available is None or est.total <= MEMORY_FRACTION * available[0]:
         return est

@@ -31,19 +31,15 @@ import sys
 from collections.abc import Callable, Mapping
 from pathlib import Path
 
-import numpy as np
 import xarray as xr
 
 from bcre_mol.config.schema import Config, load_config
 from bcre_mol.errors import ConfigError, one_line
 from bcre_mol.integrators.cvode import IntegrationResult, integrate
-from bcre_mol.io.dataset import build_dataset, history_line, write_netcdf
-from bcre_mol.pipeline.mixture import is_mixture, mixture_dataset, problem_of
-from bcre_mol.pipeline.problem import Problem, choose_linear_solver, choose_max_order
-from bcre_mol.pipeline.resources import check_memory, check_output_path
-from bcre_mol.pipeline.surface import (build_surface_problem, check_surface_memory, is_surface,
-                              SURFACE_KRYLOV_DIM, surface_dataset, surface_linear_solver,
-                              surface_preconditioner)
+from bcre_mol.io.dataset import history_line, write_netcdf
+from bcre_mol.pipeline.problem import Problem, choose_max_order
+from bcre_mol.pipeline.resources import check_output_path
+from bcre_mol.pipeline.variants import variant_of
 from bcre_mol.pipeline.control import (DEFAULT_CHECKPOINT_EVERY, Aborted, ProgressBar, RunControl,
                          exit_status, signal_name)
 
@@ -99,17 +95,11 @@ def solve(problem: Problem, progress: Progress | None = None,
     may stop the run or checkpoint it: :mod:`bcre_mol.pipeline.control`)."""
     s = problem.config.solver
     system = problem.system
-    linsolver = (surface_linear_solver(problem.config, s.linear_solver)
-                 if is_surface(problem.config) else
-                 choose_linear_solver(problem.config, s.linear_solver))
+    variant = variant_of(problem.config)
+    linsolver = variant.linear_solver(problem.config, s.linear_solver)
     band = linsolver == "band"    # the band only: no full-size pattern (memory at 10^6 cells)
-    pre, factor, extra = system, None, {}
-    if linsolver == "gmres" and is_surface(problem.config):
-        # preconditioned with the Jacobian of the first-order twin (SurfaceSystem)
-        pre = system.preconditioner_system()
-        extra["krylov_dim"] = SURFACE_KRYLOV_DIM
-        if surface_preconditioner(problem.config) == "lines":
-            factor = pre.line_relaxation()
+    setup = variant.preconditioning(problem, linsolver)
+    pre, factor = setup.system, setup.factor
     return integrate(
         system.rhs_function(), problem.y0, problem.t_out,
         jac=pre.jacobian if (s.jacobian == "analytic" and not band) else None,
@@ -118,7 +108,7 @@ def solve(problem: Problem, progress: Progress | None = None,
         rtol=s.rtol, atol=s.atol, nonnegative=system.nonnegative(),
         max_steps=s.max_steps, progress=progress, monitor=monitor, method=s.method,
         max_order=choose_max_order(problem.config), oscillation_rate=system.oscillation_rate,
-        preconditioner=factor, **extra,
+        preconditioner=factor, **setup.options,
     )
 
 
@@ -127,8 +117,6 @@ def to_dataset(problem: Problem, result: IntegrationResult, *, method: str = "mo
     """The output Dataset (layout in ``docs/model.md``, "Output") of one integration.
     ``history`` is the command or call that made it (default: the Python call
     ``bcre_mol.run(<config 'title'>)``); a time stamp is put in front."""
-    system, grid, p = problem.system, problem.grid, problem.params
-    Y = result.y
     cfg = problem.config
     attrs = {
         "title": cfg.title,
@@ -143,20 +131,7 @@ def to_dataset(problem: Problem, result: IntegrationResult, *, method: str = "mo
         "max_order": ",".join(str(q) for q in result.order_caps),
         **(extra_attrs or {}),
     }
-    if is_surface(cfg):
-        return surface_dataset(problem, result, attrs)
-    if is_mixture(cfg):
-        return mixture_dataset(problem, Y, result.t, attrs)
-    R, S = system.split(Y)
-    v, exchange = np.empty((Y.shape[0], system.n)), np.empty((Y.shape[0], system.n))
-    for k, y in enumerate(Y):          # filled row by row: no list of per-row arrays
-        v[k], exchange[k] = system.diagnostics(y)
-    return build_dataset(
-        x=grid.centres, x_edges=grid.edges, t=result.t, R=R, S=S,
-        v=v, exchange=exchange,
-        **dict(zip(("inflow", "outflow", "source"), system.mass_states(Y))),
-        rho_s=p.rho_s, rho_r=p.rho_r, dx=grid.dx, attrs=attrs,
-    )
+    return variant_of(cfg).dataset(problem, result, attrs)
 
 
 def default_history(cfg: Config) -> str:
@@ -249,11 +224,10 @@ def run(config: str | os.PathLike | Mapping | Config | None = None, *,
                          else checkpoint_every)
     if path is not None:
         check_output_path(path, "output")          # before any work: refused, not lost
-    surface = is_surface(cfg)
+    variant = variant_of(cfg)
     if check_memory_first:                         # grid.cells / time.outputs too big
-        check_surface_memory(cfg) if surface else check_memory(cfg)
-    problem = (build_surface_problem(cfg) if surface   # every input error surfaces here
-               else problem_of(cfg))
+        variant.check_memory(cfg)
+    problem = variant.build_problem(cfg)           # every input error surfaces here
     history = history or default_history(cfg)
     bar = (ProgressBar(float(problem.t_out[0]), float(problem.t_out[-1]))
            if progress is True else None)

@@ -18,19 +18,15 @@ from bcre_mol.config.schema import Config
 from bcre_mol.errors import ConfigError
 from bcre_mol.config.expressions import compile_expression
 from bcre_mol.integrators.cvode import IntegrationResult
-from bcre_mol.pipeline.problem import Problem, output_times, parameters_of
+from bcre_mol.pipeline.problem import (Problem, check_rolling, initial_phase, output_times,
+                                      parameters_of, source_function)
 from bcre_mol.pipeline.resources import MEMORY_FRACTION, available_memory
 from bcre_mol.models.surface.system import RIM_VALUE, SurfaceSystem
 from bcre_mol.io.surface import build_surface_dataset, last_surface_state
 
-__all__ = ["is_surface", "surface_grid", "build_surface_system", "build_surface_problem",
+__all__ = ["surface_grid", "build_surface_system", "build_surface_problem",
            "surface_linear_solver", "surface_preconditioner", "estimate_surface_memory",
            "check_surface_memory", "surface_dataset", "RIM_VALUE", "SURFACE_KRYLOV_DIM"]
-
-def is_surface(cfg: Config) -> bool:
-    """Whether a config is a surface (``grid.cells`` a list ``[nx, ny]``)."""
-    return cfg.grid.surface
-
 
 def surface_grid(cfg: Config) -> SurfaceGrid:
     """The grid of ``[grid]``, with the cells of ``grid.table`` on the table."""
@@ -50,27 +46,9 @@ def surface_grid(cfg: Config) -> SurfaceGrid:
     return SurfaceGrid(g.x_min, g.x_max, y_min, y_max, nx, ny, table=on)
 
 
-def _source(cfg: Config, name: str, grid: SurfaceGrid):
-    text = getattr(cfg.source, name)
-    if text is None:
-        return None
-    expr = compile_expression(text, key=f"source.{name}", variables=("x", "y", "t"))
-    X, Y = grid.mesh()
-
-    def evaluate(t: float) -> np.ndarray:
-        val = np.broadcast_to(expr(x=X, y=Y, t=np.float64(t)), X.shape).astype(float)
-        if not np.all(np.isfinite(val)):
-            k = np.argmax(~np.isfinite(val))
-            raise ConfigError(f"source.{name}: not finite at x = {X.flat[k]:.6g}, "
-                              f"y = {Y.flat[k]:.6g}, t = {t:.6g}")
-        return val
-
-    if not expr.depends_on("t"):
-        cached = evaluate(0.0)
-        fn = lambda t, _c=cached: _c            # noqa: E731 - a constant source
-        fn.constant = True
-        return fn
-    return evaluate
+def _mesh(grid: SurfaceGrid) -> dict[str, np.ndarray]:
+    """The cell centres of a surface, ``{"x": X, "y": Y}`` (``(ny, nx)`` arrays)."""
+    return dict(zip(("x", "y"), grid.mesh()))
 
 
 def build_surface_system(cfg: Config, grid: SurfaceGrid, *, sources: bool = True
@@ -87,22 +65,8 @@ def build_surface_system(cfg: Config, grid: SurfaceGrid, *, sources: bool = True
         grid=grid, params=parameters_of(cfg), rolling=m.rolling, exchange=m.exchange,
         velocity=m.velocity, advection=num.advection, limiter=num.limiter,
         slope=num.slope, edges=edges, static=static, inflow_flux=b.inflow_flux,
-        source_R=_source(cfg, "R", grid) if sources else None,
-        source_S=_source(cfg, "S", grid) if sources else None)
-
-
-def _initial_field(cfg: Config, grid: SurfaceGrid, mass: str, height: str, rho: float):
-    init = cfg.initial
-    key = mass if getattr(init, mass) is not None else height
-    expr = compile_expression(getattr(init, key), key=f"initial.{key}",
-                              variables=("x", "y"))
-    X, Y = grid.mesh()
-    val = np.broadcast_to(expr(x=X, y=Y), X.shape).astype(float)
-    if not np.all(np.isfinite(val)):
-        k = np.argmax(~np.isfinite(val))
-        raise ConfigError(f"initial.{key}: not finite at x = {X.flat[k]:.6g}, "
-                          f"y = {Y.flat[k]:.6g} (NaN or inf)")
-    return (val if key == mass else rho * val), key
+        source_R=source_function(cfg, "R", _mesh(grid)) if sources else None,
+        source_S=source_function(cfg, "S", _mesh(grid)) if sources else None)
 
 
 def surface_initial_state(cfg: Config, grid: SurfaceGrid, params):
@@ -114,16 +78,12 @@ def surface_initial_state(cfg: Config, grid: SurfaceGrid, params):
         key = "from"
     else:
         t0 = 0.0
-        R, key = _initial_field(cfg, grid, "R", "r", params.rho_r)
-        S, _ = _initial_field(cfg, grid, "S", "h", params.rho_s)
+        R, key = initial_phase(cfg, _mesh(grid), "R", "r", params.rho_r)
+        S, _ = initial_phase(cfg, _mesh(grid), "S", "h", params.rho_s)
     on = grid.on_table
     R = np.where(on, R, 0.0)
     S = np.where(on, S, RIM_VALUE)
-    if np.any(R < 0):
-        X, Y = grid.mesh()
-        k = np.argmax(R < 0)
-        raise ConfigError(f"initial.{key}: the rolling phase must be >= 0, but is "
-                          f"{R.min():.3g} at x = {X.flat[k]:.6g}, y = {Y.flat[k]:.6g}")
+    check_rolling(key, R, _mesh(grid))
     return t0, R, S
 
 
@@ -137,9 +97,9 @@ def build_surface_problem(cfg: Config) -> Problem:
     for source in (system.source_R, system.source_S):
         if source is not None:
             source(t0)
-    system.set_reference(S)
+    system.set_reference({"S": S})
     system.warm_up()
-    return Problem(cfg, grid, system.p, system, system.pack(R, S), t_out)
+    return Problem(cfg, grid, system.p, system, system.pack({"R": R, "S": S}), t_out)
 
 
 #: the linear solver ``auto`` picks on a surface: GMRES (SPGMR) preconditioned by the
@@ -219,17 +179,12 @@ def surface_dataset(problem: Problem, result: IntegrationResult, attrs: dict
     """The output Dataset of a surface run (:mod:`bcre_mol.io.surface`)."""
     system, grid, p = problem.system, problem.grid, problem.params
     Y = result.y
-    m = Y.shape[0]
-    shape = (m,) + grid.shape
-    R, S = system.split(Y)
-    vx, vy, E = (np.empty(shape) for _ in range(3))
-    for k, y in enumerate(Y):
-        a, b, e = system.diagnostics(y)
-        vx[k], vy[k], E[k] = (q.reshape(grid.shape) for q in (a, b, e))
-    inflow, outflow, source = system.mass_states(Y)
+    f = system.fields(Y)
+    d = system.diagnostics(Y)
+    Q = system.mass_states(Y)
     ax, ay = grid.axes
     return build_surface_dataset(
         x=ax.centres, y=ay.centres, x_edges=ax.edges, y_edges=ay.edges, t=result.t,
-        R=np.reshape(R, shape), S=np.reshape(S, shape), v_x=vx, v_y=vy, exchange=E,
-        table=grid.on_table, inflow=inflow, outflow=outflow, source=source,
+        R=f["R"], S=f["S"], v_x=d["v_x"], v_y=d["v_y"], exchange=d["E"],
+        table=grid.on_table, inflow=Q["Q_in"], outflow=Q["Q_out"], source=Q["Q_src"],
         rho_s=p.rho_s, rho_r=p.rho_r, area=grid.area, attrs=attrs)

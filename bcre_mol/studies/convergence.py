@@ -55,6 +55,7 @@ from bcre_mol.errors import ConfigError
 from bcre_mol.io.dataset import atomic_path, last_state, write_netcdf
 from bcre_mol.plotting.figures import new_figure, save_figure
 from bcre_mol.pipeline.problem import output_times
+from bcre_mol.pipeline.variants import variant_key
 from bcre_mol.studies.functionals import (
     DEFAULT_FUNCTIONALS,
     FUNCTIONALS,
@@ -278,7 +279,7 @@ def converge(config, *, cells: Sequence[int] | None = None,
     if (cells is None) == (rtols is None):
         raise ConfigError("converge: give either --cells (a grid ladder) or --rtol "
                           "(a tolerance ladder on one grid), not both")
-    surface = cfg.grid.surface
+    surface = variant_key(cfg)[0] == 2                  # a ladder of [nx, ny] grids
     fields = _check_fields(fields, surface)
     functionals = check_functionals(functionals)
     times = _output_times(cfg)

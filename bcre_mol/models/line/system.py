@@ -35,7 +35,6 @@ from dataclasses import dataclass
 from typing import Callable, NamedTuple
 
 import numpy as np
-import scipy.sparse as sp
 
 from discretisation import GhostCells, JacobianAssembler, StateLayout, UniformGrid
 from discretisation.jit import compile_notice
@@ -47,6 +46,7 @@ from bcre_mol.laws.exchange import EXCHANGE_LAWS
 from bcre_mol.laws.parameters import Parameters
 from bcre_mol.laws.rolling import rolling_law
 from bcre_mol.laws.velocity import VELOCITY_LAWS
+from bcre_mol.models.base import ModelSystem, read_only
 
 #: the fields of a cell, in the order of the state (the compiled kernels read them so:
 #: field ``k`` of cell ``i`` at ``y[NF * i + k]``), and the scalar states after the cells
@@ -184,50 +184,12 @@ def jacobian_shape(structure: JacobianStructure, ghost_R: GhostCells,
     return lower, upper, len(entries) + interior * len(structure.cells)
 
 
-class CompiledRHS:
-    """What every semi-discrete system (a line, a mixture, a surface) offers on top of its
-    ``rhs(t, y, ydot)``: the cheapest callback for CVODE and ``f(t, y)`` as a function.
-
-    A system whose right-hand side is one compiled kernel ``_rhs_k(t, y, ydot, fw, iw)``
-    and whose ``_dynamic`` list of time-dependent sources is empty hands CVODE the bare
-    kernel call; any other system hands its :meth:`rhs`."""
-
-    _dynamic: list = []
-    _rhs_k = None
-
-    def rhs_function(self) -> Callable[[float, np.ndarray, np.ndarray], None]:
-        """:meth:`rhs` as a bare function (the cheapest callback for CVODE)."""
-        if self._dynamic or self._rhs_k is None:
-            return self.rhs
-        kernel, fw, iw = self._rhs_k, self._fw, self._iw
-
-        def rhs(t, y, ydot):
-            kernel(t, y, ydot, fw, iw)
-
-        return rhs
-
-    def __call__(self, t, y):
-        """``f(t, y)`` as a new array (tests, finite differences)."""
-        y = np.ascontiguousarray(y, dtype=float)
-        out = np.empty_like(y)
-        self.rhs(t, y, out)
-        return out
-
-    def jacobian_matrix(self, t: float, y: np.ndarray) -> sp.csc_matrix:
-        """The analytic Jacobian (:meth:`jacobian` into the data of the system's
-        ``assembler``) as a scipy CSC matrix (tests, preconditioners)."""
-        a = self.assembler
-        data = np.empty(a.nnz)
-        self.jacobian(t, np.ascontiguousarray(y, dtype=float), data)
-        return sp.csc_matrix((data, a.indices, a.indptr), shape=(self.size, self.size))
-
-    def pattern(self) -> sp.csc_matrix:
-        """The sparsity pattern of :meth:`jacobian` (ones)."""
-        return self.assembler.pattern()
-
-
-class SemiDiscreteSystem(CompiledRHS):
+class SemiDiscreteSystem(ModelSystem):
     """``dy/dt`` and its Jacobian for one BCRE variant on one grid (see module doc)."""
+
+    STATIC = {"s": "S"}
+    DIAGNOSTICS = ("v", "E")
+    NONNEGATIVE = NONNEGATIVE
 
     def __init__(self, *, grid: UniformGrid, params: Parameters, rolling: str, exchange: str,
                  velocity: str, advection: str, limiter: str, slope: str,
@@ -239,6 +201,7 @@ class SemiDiscreteSystem(CompiledRHS):
         self._init_kwargs = {k: v for k, v in locals().items() if k not in ("self", "n")}
         self.grid, self.p = grid, Parameters(*map(float, params))
         self.n = n = grid.cells
+        self.cell_shape = (n,)
         self.dx = dx = grid.dx
         self.rolling = rolling_law(rolling, self.p)
         self.exchange_law = EXCHANGE_LAWS[exchange]
@@ -316,9 +279,9 @@ class SemiDiscreteSystem(CompiledRHS):
         o = self._iw[K.I_O_SREF]
         return self._fw[o:o + self.n]
 
-    def set_reference(self, S_ref: np.ndarray) -> None:
-        """Make ``S_ref`` (the initial static phase) the reference of the state's ``s``."""
-        self.S_ref[:] = S_ref
+    def reference(self, stored: str) -> np.ndarray:
+        """The reference of ``s``: :attr:`S_ref`."""
+        return self.S_ref
 
     def _source_view(self, name: str) -> np.ndarray:
         o = self._iw[K.I_O_SR if name == "R" else K.I_O_SS]
@@ -363,7 +326,7 @@ class SemiDiscreteSystem(CompiledRHS):
         built only for its structure or pattern never runs, and a copy without sources
         is another compiled variant."""
         with compile_notice(self._kernel_name()):
-            y = _read_only(self.pack(np.zeros(self.n), np.zeros(self.n)))  # as CVODE's
+            y = read_only(self.pack({"R": np.zeros(self.n), "S": np.zeros(self.n)}))
             self.diagnostics(y)
             self._rhs_k(0.0, y, np.empty(self.size), self._fw, self._iw)
             if jacobian:
@@ -378,30 +341,6 @@ class SemiDiscreteSystem(CompiledRHS):
         return (f"the kernels of {kw['exchange']} exchange, {kw['velocity']} velocity, "
                 f"{scheme} advection, {self.slope} slope, {self.bc.left}/{self.bc.right} "
                 f"boundaries" + "".join(f", {s}" for s in sources))
-
-    # ------------------------------------------------------------------ fields
-    def split(self, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """``(R, S)`` of a state (``R`` a view; ``S = S_ref + s`` a new array), or of states
-        in the rows of ``y``."""
-        return self.layout.field(y, "R"), self.layout.field(y, "s") + self.S_ref
-
-    def pack(self, R: np.ndarray, S: np.ndarray, Q=(0.0, 0.0, 0.0)) -> np.ndarray:
-        """The state of fields ``R``, ``S`` and cumulative masses ``Q = (inflow, outflow,
-        source)``."""
-        y = np.empty(self.size)
-        lay = self.layout
-        lay.field(y, "R")[:], lay.field(y, "s")[:] = R, np.asarray(S) - self.S_ref
-        for name, value in zip(("Q_in", "Q_out", "Q_src"), Q):
-            y[lay.extra_index(name)] = value
-        return y
-
-    def nonnegative(self) -> np.ndarray:
-        """The state indices kept ``>= 0`` (the rolling phase)."""
-        return np.concatenate([self.layout.indices(name) for name in NONNEGATIVE])
-
-    def mass_states(self, Y: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """``(inflow, outflow, source)`` of a state, or of states in the rows of ``Y``."""
-        return tuple(self.layout.extra(Y, name) for name in ("Q_in", "Q_out", "Q_src"))
 
     # ----------------------------------------------------------------- rhs
     def rhs(self, t: float, y: np.ndarray, ydot: np.ndarray) -> None:
@@ -454,27 +393,10 @@ class SemiDiscreteSystem(CompiledRHS):
         order with it).  The constant velocity law needs no pass over the cells."""
         if not self.velocity_law.needs:
             return abs(self.p.v) / self.dx
-        v, _ = self.diagnostics(y)
+        v = self.diagnostics(y)["v"]
         return float(np.max(np.abs(v), initial=0.0)) / self.dx
 
-    def diagnostics(self, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Velocity at cell centres and exchange ``E = dS/dt`` (without sources) of a
-        state, or of states in the rows of ``y`` (then ``(m, n)`` arrays)."""
-        y = _read_only(np.ascontiguousarray(y, dtype=float))
-        if y.ndim == 1:
-            v, E = np.empty(self.n), np.empty(self.n)
-            K.diagnostics(y, v, E, self._fw, self._iw)
-            return v, E
-        v, E = np.empty((y.shape[0], self.n)), np.empty((y.shape[0], self.n))
-        for k in range(y.shape[0]):
-            K.diagnostics(y[k], v[k], E[k], self._fw, self._iw)
-        return v, E
-
-
-def _read_only(y: np.ndarray) -> np.ndarray:
-    """``y``, or a read-only view of it: the states the kernels see are read-only (as
-    CVODE passes them), so each kernel is compiled and loaded for one type of array."""
-    if y.flags.writeable:
-        y = y.view()
-        y.flags.writeable = False
-    return y
+    def diagnose(self, y: np.ndarray, v: np.ndarray, E: np.ndarray) -> None:
+        """Velocity at cell centres ``v`` and exchange ``E = dS/dt`` (without sources) of
+        one state (the protocol's :meth:`diagnostics` names them ``v``, ``E``)."""
+        K.diagnostics(read_only(y), v, E, self._fw, self._iw)

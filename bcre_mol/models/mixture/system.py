@@ -36,7 +36,8 @@ from bcre_mol.laws.capture import MixtureParameters
 from bcre_mol.models.line.kernels import (LEFT_INFLOW, LEFT_PERIODIC, LEFT_WALL, RIGHT_OUTFLOW,
                       RIGHT_PERIODIC, RIGHT_WALL, SLOPE_CENTRAL, SLOPE_UPWIND)
 from bcre_mol.laws.parameters import Parameters
-from bcre_mol.models.line.system import GHOSTS, LIMITER_THRESHOLD, POSITIVITY_FLOOR, CompiledRHS
+from bcre_mol.models.base import ModelSystem
+from bcre_mol.models.line.system import GHOSTS, LIMITER_THRESHOLD, POSITIVITY_FLOOR
 from bcre_mol.laws.velocity import VELOCITY_LAWS
 
 FIELDS = ("R1", "R2", "s1", "s2", "phi")
@@ -108,8 +109,12 @@ def _structure(rolling: str, velocity_needs: tuple[str, ...], advection: str, sl
     return used, qout
 
 
-class MixtureSystem(CompiledRHS):
+class MixtureSystem(ModelSystem):
     """``dy/dt`` and its Jacobian for a two-species run on one grid (module doc)."""
+
+    STATIC = {"s1": "S1", "s2": "S2"}
+    DIAGNOSTICS = ("v", "E1", "E2")
+    NONNEGATIVE = NONNEGATIVE
 
     species = 2
 
@@ -128,6 +133,7 @@ class MixtureSystem(CompiledRHS):
         self.p = Parameters(*map(float, params))
         self.m = MixtureParameters(*map(float, mixture))
         self.n = n = grid.cells
+        self.cell_shape = (n,)
         self.dx = dx = grid.dx
         self.rolling = rolling
         self.velocity_law = VELOCITY_LAWS[velocity]
@@ -225,52 +231,21 @@ class MixtureSystem(CompiledRHS):
         """The static references ``(S_1(0), S_2(0))``: the state holds the changes."""
         return self._view(K.I_O_REF1), self._view(K.I_O_REF2)
 
-    def set_reference(self, S1_ref: np.ndarray, S2_ref: np.ndarray) -> None:
-        """Make ``S1_ref``, ``S2_ref`` the references of the state's ``s1``, ``s2``."""
-        a, b = self.S_ref
-        a[:], b[:] = S1_ref, S2_ref
+    def reference(self, stored: str) -> np.ndarray:
+        """The reference of ``s1`` or ``s2`` (a view of the kernels' work array)."""
+        return self.S_ref[("s1", "s2").index(stored)]
 
     def warm_up(self) -> None:
         """Load (or, the first time this variant runs, compile) the kernels before the
         clock starts; a compilation says so in one line on stderr."""
         with compile_notice("the two-species kernels"):
             z = np.zeros(self.n)
-            y = self.pack(z, z, *self.S_ref, np.full(self.n, 0.5))
+            ref1, ref2 = self.S_ref
+            y = self.pack({"R1": z, "R2": z, "S1": ref1, "S2": ref2,
+                           "phi": np.full(self.n, 0.5)})
             self.diagnostics(y)
             y.flags.writeable = False
             self._rhs_k(0.0, y, np.empty(self.size), self._fw, self._iw)
-
-    # ------------------------------------------------------------------ fields
-    def split(self, y: np.ndarray) -> dict[str, np.ndarray]:
-        """``{R1, R2, S1, S2, phi}`` of a state, or of states in the rows of ``y``
-        (``S_a = S_a(0) + s_a``)."""
-        lay = self.layout
-        ref1, ref2 = self.S_ref
-        return {"R1": lay.field(y, "R1"), "R2": lay.field(y, "R2"),
-                "S1": lay.field(y, "s1") + ref1, "S2": lay.field(y, "s2") + ref2,
-                "phi": lay.field(y, "phi")}
-
-    def pack(self, R1, R2, S1, S2, phi, Q=None) -> np.ndarray:
-        """The state of the fields and of the cumulative masses ``Q`` (a mapping of
-        :data:`EXTRAS` names, default zero)."""
-        y = np.zeros(self.size)
-        lay = self.layout
-        ref1, ref2 = self.S_ref
-        lay.field(y, "R1")[:], lay.field(y, "R2")[:] = R1, R2
-        lay.field(y, "s1")[:] = np.asarray(S1) - ref1
-        lay.field(y, "s2")[:] = np.asarray(S2) - ref2
-        lay.field(y, "phi")[:] = phi
-        for name, value in (Q or {}).items():
-            y[lay.extra_index(name)] = value
-        return y
-
-    def nonnegative(self) -> np.ndarray:
-        """The state indices kept ``>= 0`` (the rolling masses)."""
-        return np.concatenate([self.layout.indices(name) for name in NONNEGATIVE])
-
-    def mass_states(self, Y: np.ndarray) -> dict[str, np.ndarray]:
-        """The cumulative masses ``{Q_out1, ..., Q_src2}`` of a state or of states."""
-        return {name: self.layout.extra(Y, name) for name in EXTRAS}
 
     # ----------------------------------------------------------------- rhs
     def rhs(self, t: float, y: np.ndarray, ydot: np.ndarray) -> None:
@@ -317,11 +292,9 @@ class MixtureSystem(CompiledRHS):
             return max(abs(self.m.v_1), abs(self.m.v_2)) / self.dx
         if not self.velocity_law.needs:
             return abs(self.p.v) / self.dx
-        v, _, _ = self.diagnostics(y)
+        v = self.diagnostics(y)["v"]
         return float(np.max(np.abs(v), initial=0.0)) / self.dx
 
-    def diagnostics(self, y: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Velocity at the cell centres and the exchanges ``E_1``, ``E_2``."""
-        v, E1, E2 = np.empty(self.n), np.empty(self.n), np.empty(self.n)
-        K.diagnostics(np.ascontiguousarray(y, dtype=float), v, E1, E2, self._fw, self._iw)
-        return v, E1, E2
+    def diagnose(self, y: np.ndarray, v: np.ndarray, E1: np.ndarray, E2: np.ndarray) -> None:
+        """Velocity at the cell centres and the exchanges ``E_1``, ``E_2`` of one state."""
+        K.diagnostics(y, v, E1, E2, self._fw, self._iw)

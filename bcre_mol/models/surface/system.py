@@ -44,7 +44,8 @@ import bcre_mol.models.surface.kernels as K
 from bcre_mol.laws.exchange import EXCHANGE_LAWS
 from bcre_mol.laws.parameters import Parameters
 from bcre_mol.laws.rolling import rolling_law
-from bcre_mol.models.line.system import LIMITER_THRESHOLD, POSITIVITY_FLOOR, CompiledRHS
+from bcre_mol.models.base import ModelSystem
+from bcre_mol.models.line.system import LIMITER_THRESHOLD, POSITIVITY_FLOOR
 from bcre_mol.laws.velocity import VELOCITY_LAWS
 
 FIELDS = ("R", "s")
@@ -85,12 +86,16 @@ def _blocks(rolling_reach=(1, 2)):
     return blocks
 
 
-class SurfaceSystem(CompiledRHS):
+class SurfaceSystem(ModelSystem):
     """``dy/dt`` and its Jacobian for one model variant on one surface (module doc).
 
     ``edges`` maps ``left, right, bottom, top`` to the rolling edge kind (``outflow``,
     ``wall``, ``inflow``, ``periodic``); ``static`` to ``(kind, value)`` with kind
     ``free`` or ``fixed``.  ``source_R`` / ``source_S``: ``s(t) -> (ny, nx)`` arrays."""
+
+    STATIC = {"s": "S"}
+    DIAGNOSTICS = ("v_x", "v_y", "E")
+    NONNEGATIVE = NONNEGATIVE
 
     def __init__(self, *, grid: SurfaceGrid, params: Parameters, rolling: str,
                  exchange: str, velocity: str, advection: str, limiter: str, slope: str,
@@ -106,6 +111,7 @@ class SurfaceSystem(CompiledRHS):
         self.grid, self.p = grid, Parameters(*map(float, params))
         self.nx, self.ny = nx, ny = grid.nx, grid.ny
         self.n = nx * ny
+        self.cell_shape = (ny, nx)
         self.dx, self.dy = grid.dx, grid.dy
         self.rolling = rolling_law(rolling, self.p)
         self.exchange_law = EXCHANGE_LAWS[exchange]
@@ -217,9 +223,9 @@ class SurfaceSystem(CompiledRHS):
     def S_ref(self) -> np.ndarray:
         return self._S_ref
 
-    def set_reference(self, S_ref: np.ndarray) -> None:
-        """Make ``S_ref`` (the initial static phase) the reference of the state's ``s``."""
-        self._S_ref[:] = np.asarray(S_ref, float).ravel()
+    def reference(self, stored: str) -> np.ndarray:
+        """The reference of ``s`` (flat over the cells)."""
+        return self._S_ref
 
     def _source_view(self, name: str) -> np.ndarray:
         return self._sR if name == "R" else self._sS
@@ -233,38 +239,11 @@ class SurfaceSystem(CompiledRHS):
             self.rhs(0.0, y, np.empty(self.size))
 
     # ------------------------------------------------------------ fields
-    def fields(self, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """``(R, S)`` of one state as ``(ny, nx)`` arrays."""
-        R, S = self.split(y)
-        return R.reshape(self.grid.shape), S.reshape(self.grid.shape)
-
-    def split(self, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """``(R, S)`` flat over the cells, of a state or of states in the rows of ``y``."""
-        return self.layout.field(y, "R"), self.layout.field(y, "s") + self._S_ref
-
-    def pack(self, R: np.ndarray, S: np.ndarray, Q=(0.0, 0.0, 0.0)) -> np.ndarray:
-        """The state of fields ``R``, ``S`` (``(ny, nx)`` or flat) and ``Q = (inflow,
-        outflow, source)``."""
-        y = np.empty(self.size)
-        lay = self.layout
-        lay.field(y, "R")[:] = np.asarray(R, float).ravel()
-        lay.field(y, "s")[:] = np.asarray(S, float).ravel() - self._S_ref
-        for name, value in zip(("Q_in", "Q_out", "Q_src"), Q):
-            y[lay.extra_index(name)] = value
-        return y
-
-    def nonnegative(self) -> np.ndarray:
-        return np.concatenate([self.layout.indices(name) for name in NONNEGATIVE])
-
-    def mass_states(self, Y: np.ndarray):
-        """``(inflow, outflow, source)`` of a state, or of states in the rows of ``Y``."""
-        return tuple(self.layout.extra(Y, name) for name in ("Q_in", "Q_out", "Q_src"))
-
     def mass(self, y: np.ndarray) -> float:
         """``sum (R + S) dx dy`` over the cells on the table."""
-        R, S = self.split(y)
-        on = self._on == 1
-        return float(np.sum((R + S)[..., on], axis=-1) * self.grid.area)
+        f = self.fields(y)
+        on = (self._on == 1).reshape(self.cell_shape)
+        return float(np.sum((f["R"] + f["S"])[..., on], axis=-1) * self.grid.area)
 
     # --------------------------------------------------------------- rhs
     def rhs(self, t: float, y: np.ndarray, ydot: np.ndarray) -> None:
@@ -274,6 +253,17 @@ class SurfaceSystem(CompiledRHS):
         K.surface_rhs(y, ydot, self._fw, self._iw, self._Re, self._Se, self._S_ref,
                       self._on, self._sR, self._sS, self._px, self._py, self._rules,
                       self._runs, self._edge, self._work)
+
+    def kernel_call(self):
+        """``f(t, y, ydot)`` as one call of the compiled surface kernel (its arrays bound)."""
+        kernel = K.surface_rhs
+        args = (self._fw, self._iw, self._Re, self._Se, self._S_ref, self._on, self._sR,
+                self._sS, self._px, self._py, self._rules, self._runs, self._edge, self._work)
+
+        def rhs(t, y, ydot):
+            kernel(y, ydot, *args)
+
+        return rhs
 
     # ---------------------------------------------------------- jacobian
     @property
@@ -335,19 +325,18 @@ class SurfaceSystem(CompiledRHS):
                               else 1, size=self.size)
 
     # ------------------------------------------------------- diagnostics
-    def diagnostics(self, y: np.ndarray):
-        """``(v_x, v_y, E)`` at the cell centres (flat over the cells)."""
-        vx, vy, E = np.empty(self.n), np.empty(self.n), np.empty(self.n)
-        K.surface_diagnostics(np.ascontiguousarray(y, dtype=float), vx, vy, E, self._fw,
-                              self._iw, self._Re, self._Se, self._S_ref, self._on,
-                              self._px, self._py, self._rules, self._runs, self._edge,
-                              self._work)
-        return vx, vy, E
+    def diagnose(self, y: np.ndarray, vx: np.ndarray, vy: np.ndarray, E: np.ndarray) -> None:
+        """``v_x``, ``v_y`` and the exchange ``E`` at the cell centres of one state (flat
+        over the cells)."""
+        K.surface_diagnostics(y, vx, vy, E, self._fw, self._iw, self._Re, self._Se,
+                              self._S_ref, self._on, self._px, self._py, self._rules,
+                              self._runs, self._edge, self._work)
 
     def oscillation_rate(self, t: float, y: np.ndarray) -> float:
         """``max(|v_x| / dx + |v_y| / dy)``: the fastest advected grid mode (the BDF order
         cap of :class:`bcre_mol.integrators.cvode.OrderControl`)."""
         if self.velocity_law.name == "constant":
             return abs(self.p.v) / self.dx + abs(self.p.v_y) / self.dy
-        vx, vy, _ = self.diagnostics(y)
+        d = self.diagnostics(y)
+        vx, vy = d["v_x"].ravel(), d["v_y"].ravel()
         return float(np.max(np.abs(vx) / self.dx + np.abs(vy) / self.dy, initial=0.0))
