@@ -144,14 +144,15 @@ def test_rhs_allocates_nothing_per_call():
 @pytest.mark.slow
 def test_first_run_with_an_empty_cache_compiles_once_and_says_so(tmp_path):
     """With ``NUMBA_CACHE_DIR`` a new folder, a run compiles into it and says so in one
-    line on stderr; the next process finds the kernels there and says nothing.  A
-    variant that no earlier run used (another exchange law) compiles its right-hand side
-    and says so in one line too, naming it, even though the other kernels are cached."""
+    line on stderr; the next process finds the kernels there and says nothing.  Other
+    boundaries compile nothing (the right-hand side reads them at run time); another
+    exchange law compiles its right-hand side, and says so in one line."""
     cache = tmp_path / "numba-cache"
     env = {**os.environ, "NUMBA_CACHE_DIR": str(cache), "BCRE_MOL_COMPILE_NOTICE": "1"}
     env.pop("NUMBA_DISABLE_JIT", None)
     lines = []
-    for k, extra in enumerate([[], [], ["--set", "model.exchange='bcre'"],
+    for k, extra in enumerate([[], [], ["--set", "boundary.right='wall'"],
+                               ["--set", "model.exchange='bcre'"],
                                ["--set", "model.exchange='bcre'"]]):
         p = subprocess.run([sys.executable, "-m", "bcre_mol", "run", "--quiet",
                             "--set", "grid.cells=40", "--set", "time.t_end=0.1", *extra,
@@ -162,9 +163,9 @@ def test_first_run_with_an_empty_cache_compiles_once_and_says_so(tmp_path):
         lines.append([line for line in p.stderr.splitlines() if line.strip()])
     assert len(lines[0]) == 1 and "compiling" in lines[0][0], lines[0]
     assert lines[1] == []
-    assert len(lines[2]) == 1 and "compiling" in lines[2][0], lines[2]
-    assert "bcre exchange" in lines[2][0] and "alamino-prado" not in lines[2][0]
-    assert lines[3] == []
+    assert lines[2] == [], lines[2]
+    assert len(lines[3]) == 1 and "compiling the line kernels" in lines[3][0], lines[3]
+    assert lines[4] == []
     assert list(cache.rglob("*.nbi")) and list(cache.rglob("*.nbc"))
 
 

@@ -226,7 +226,7 @@ class SemiDiscreteSystem(ModelSystem):
             thermodynamic="v" in self.exchange_law.needs,
             source_R=source_R is not None, source_S=source_S is not None)
         self._iw[K.I_VARIANT:K.I_VARIANT + len(self.variant)] = [int(x) for x in self.variant]
-        self._rhs_k = K.rhs_kernel(self.variant)
+        self._rhs_k = K.rhs_kernel(*K.law_key(self.variant))
         self._dynamic = [(name, fn) for name, fn in (("R", source_R), ("S", source_S))
                          if fn is not None and not getattr(fn, "constant", False)]
         for name, fn in (("R", source_R), ("S", source_S)):
@@ -325,22 +325,12 @@ class SemiDiscreteSystem(ModelSystem):
         (:func:`discretisation.jit.compile_notice`).  Not done on construction: a system
         built only for its structure or pattern never runs, and a copy without sources
         is another compiled variant."""
-        with compile_notice(self._kernel_name()):
+        with compile_notice("the line kernels"):
             y = read_only(self.pack({"R": np.zeros(self.n), "S": np.zeros(self.n)}))
             self.diagnostics(y)
             self._rhs_k(0.0, y, np.empty(self.size), self._fw, self._iw)
             if jacobian:
                 self.jacobian(0.0, y, np.empty(self.assembler.nnz))
-
-    def _kernel_name(self) -> str:
-        """The compiled kernels of this system, in words (for the compilation notice)."""
-        kw = self._init_kwargs
-        scheme = (f"{self.advection}/{self.limiter}" if self.advection == "muscl"
-                  else self.advection)
-        sources = [f"source {name}" for name in ("R", "S") if kw[f"source_{name}"]]
-        return (f"the kernels of {kw['exchange']} exchange, {kw['velocity']} velocity, "
-                f"{scheme} advection, {self.slope} slope, {self.bc.left}/{self.bc.right} "
-                f"boundaries" + "".join(f", {s}" for s in sources))
 
     # ----------------------------------------------------------------- rhs
     def rhs(self, t: float, y: np.ndarray, ydot: np.ndarray) -> None:

@@ -257,14 +257,18 @@ def mixture_cell(i, y, R1e, R2e, Se, p, m, slope, dx):
 
 
 @functools.lru_cache(maxsize=None)
-def rhs_kernel(variant: Variant):
-    """The right-hand side compiled for one :class:`Variant` (its choices are constants
-    of the closure, as in :func:`bcre_mol.models.line.kernels.rhs_kernel`); ``(t, y, ydot, fw, iw)``."""
-    VEL, SCH, LIM, SLOPE, LEFT, RIGHT, MAKSE, HAS_1, HAS_2, HAS_S = variant
+def rhs_kernel(velocity: int, scheme: int, limiter: int, slope: int, makse: bool):
+    """The right-hand side compiled for the laws and stencils of a :class:`Variant`
+    (:func:`law_key`), its boundaries and sources read from ``iw`` at run time (as
+    :func:`bcre_mol.models.line.kernels.rhs_kernel`); ``(t, y, ydot, fw, iw)``."""
+    VEL, SCH, LIM, SLOPE, MAKSE = velocity, scheme, limiter, slope, makse
 
     @jit(inline="never")
     def rhs(t, y, ydot, fw, iw):
         """``ydot = f(t, y)`` of the mixture (module doc)."""
+        o = I_VARIANT                  # the boundaries and sources, read at run time
+        LEFT, RIGHT = iw[o + 4], iw[o + 5]
+        HAS_1, HAS_2, HAS_S = iw[o + 7] == 1, iw[o + 8] == 1, iw[o + 9] == 1
         n = iw[I_N]
         p = base_params(fw)
         m = mixture_params(fw)
@@ -327,6 +331,13 @@ def rhs_kernel(variant: Variant):
         ydot[o + 5] = tot2 * dx
 
     return rhs
+
+
+def law_key(variant: "Variant") -> tuple:
+    """The fields of a :class:`Variant` that :func:`rhs_kernel` is compiled for."""
+    return (variant.velocity, variant.scheme, variant.limiter, variant.slope,
+            variant.makse)
+
 
 
 @jit(inline="always")

@@ -158,7 +158,7 @@ class MixtureSystem(ModelSystem):
             makse=rolling == "makse", source_1=source_R1 is not None,
             source_2=source_R2 is not None, source_static=source_static is not None)
         self._fw, self._iw = self._pack()
-        self._rhs_k = K.rhs_kernel(self.variant)
+        self._rhs_k = K.rhs_kernel(*K.law_key(self.variant))
         sources = [(K.I_O_SR1, source_R1), (K.I_O_SR2, source_R2)]
         if source_static is not None:
             sources += list(zip((K.I_O_SS1, K.I_O_SS2, K.I_O_SPHI), source_static))
