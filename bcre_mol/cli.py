@@ -30,6 +30,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import re
 import shlex
 import sys
 from importlib.metadata import entry_points
@@ -38,7 +39,7 @@ from pathlib import Path
 import numpy as np
 
 from bcre_mol import examples
-from bcre_mol.config.schema import parse_set_option, slug
+from bcre_mol.config.schema import did_you_mean, parse_set_option, slug
 from bcre_mol.config.docs import json_schema
 from bcre_mol.errors import ConfigError, one_line
 from bcre_mol.pipeline.control import DEFAULT_CHECKPOINT_EVERY
@@ -53,6 +54,11 @@ class _Parser(argparse.ArgumentParser):
     """argparse with one-line errors and exit status 2."""
 
     def error(self, message):  # noqa: D401 - argparse API
+        choice = re.search(r"invalid choice: '([^']*)' \(choose from (.*)\)", message)
+        if choice:       # a misspelt sub-command: the nearest one
+            hint = did_you_mean(choice[1], re.findall(r"'([^']*)'", choice[2]))
+            message = message.replace(f"'{choice[1]}' (", f"'{choice[1]}'"
+                                      f"{':' if hint else ''}{hint} (", 1)
         print(f"{PROG}: error: {message} (see '{self.prog} --help')", file=sys.stderr)
         raise SystemExit(2)
 

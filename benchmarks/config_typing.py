@@ -173,16 +173,23 @@ def translate(exc, models) -> str:
     loc = ["from" if p == "from_" else p for p in loc]
     dotted, kind, value = ".".join(loc), error["type"], error.get("input")
     ctx = error.get("ctx", {})
+    from bcre_mol.config.schema import did_you_mean    # (the same hint as the dataclasses')
     if kind == "extra_forbidden":
         if len(loc) == 1:
-            return f"unknown section '{dotted}' (allowed: title, {', '.join(models)})"
+            hint = did_you_mean(loc[0], ("title", *models))
+            return (f"unknown section '{dotted}'{':' if hint else ''}{hint} (allowed: title, "
+                    f"{', '.join(models)})")
         allowed = ["from" if k == "from_" else k for k in models[loc[0]].model_fields]
-        return f"unknown key '{dotted}' (allowed in [{loc[0]}]: {', '.join(allowed)})"
+        hint = did_you_mean(loc[-1], allowed)
+        return (f"unknown key '{dotted}'{':' if hint else ''}{hint} (allowed in [{loc[0]}]: "
+                f"{', '.join(allowed)})")
     if kind == "value_error":
         return " ".join(str(ctx.get("error", error["msg"])).split())
     if kind == "literal_error":
         choices = re.findall(r"'([^']*)'", ctx["expected"])
-        return f"{dotted} = {value!r}: must be one of {', '.join(choices)}"
+        hint = did_you_mean(value, choices)
+        return (f"{dotted} = {value!r}:{hint} (must be one of {', '.join(choices)})" if hint
+                else f"{dotted} = {value!r}: must be one of {', '.join(choices)}")
     bounds = {"greater_than_equal": (">=", "ge"), "greater_than": (">", "gt"),
               "less_than_equal": ("<=", "le"), "less_than": ("<", "lt")}
     if kind in bounds:

@@ -162,10 +162,12 @@ def test_bad_input_names_the_key(text, key):
 
 
 def test_messages_say_what_is_allowed():
-    with pytest.raises(ConfigError, match=r"^unknown key 'grid.cellz' \(allowed in \[grid\]: "
-                                          r"x_min, x_max, cells, y_min, y_max, table\)$"):
+    with pytest.raises(ConfigError, match=r"^unknown key 'grid.cellz': did you mean 'cells'\? "
+                                          r"\(allowed in \[grid\]: x_min, x_max, cells, "
+                                          r"y_min, y_max, table\)$"):
         load_config("[grid]\ncellz = 10")
-    with pytest.raises(ConfigError, match=r"^unknown section 'gird' \(allowed: title, grid, "):
+    with pytest.raises(ConfigError, match=r"^unknown section 'gird': did you mean 'grid'\? "
+                                          r"\(allowed: title, grid, "):
         load_config("[gird]\ncells = 10")
     with pytest.raises(ConfigError, match=r"^model.exchange = 'foo': must be one of bcre, "
                                           r"boutreux, alamino-prado, thermodynamic, capture$"):

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import ast
 import dataclasses
+import difflib
 import functools
 import inspect
 import math
@@ -27,7 +28,7 @@ from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
 from types import MappingProxyType
-from typing import Any, Callable, ClassVar, Mapping
+from typing import Any, Callable, ClassVar, Iterable, Mapping
 
 from bcre_mol.errors import ConfigError
 from bcre_mol.config.expressions import compile_expression
@@ -35,7 +36,8 @@ from bcre_mol.config.expressions import compile_expression
 __all__ = ["Config", "ConfigError", "DEFAULTS", "FIELDS", "Field", "SECTIONS", "TITLE",
            "Section", "GridSection", "ModelSection", "ParametersSection", "BoundarySection",
            "InitialSection", "SourceSection", "TimeSection", "NumericsSection",
-           "SolverSection", "load_config", "parse_set_option", "slug", "toml_value"]
+           "SolverSection", "did_you_mean", "load_config", "parse_set_option", "slug",
+           "toml_value"]
 
 
 # --------------------------------------------------------------------------------------
@@ -100,6 +102,26 @@ def _show(value: Any) -> str:
     return text if len(text) <= 60 else text[:57] + "..."
 
 
+def _closest(given: Any, allowed: Iterable[str]) -> str | None:
+    """The one of ``allowed`` closest to the misspelt ``given`` (ignoring case), if any is
+    close enough (:func:`difflib.get_close_matches`)."""
+    if not isinstance(given, str) or not given:
+        return None
+    names: dict[str, str] = {}
+    for name in allowed:
+        names.setdefault(name.lower(), name)
+    close = difflib.get_close_matches(given.lower(), list(names), n=1, cutoff=0.6)
+    return names[close[0]] if close else None
+
+
+def did_you_mean(given: Any, allowed: Iterable[str]) -> str:
+    """``" did you mean 'gamma'?"`` when one of ``allowed`` is close to the misspelt
+    ``given``, else ``""``: the hint every message about an unknown name or a choice not
+    allowed gives right after the name, before the list of what is allowed."""
+    close = _closest(given, allowed)
+    return f" did you mean '{close}'?" if close else ""
+
+
 def _kind_of(value: Any) -> str:
     if isinstance(value, bool):
         return "a boolean"
@@ -150,8 +172,10 @@ def _check_int(name: str, value: Any, field: Field) -> int:
 
 def _check_choice(name: str, value: Any, field: Field) -> str:
     if not isinstance(value, str) or value not in field.choices:
-        raise ConfigError(f"{name} = {_show(value)}: must be one of "
-                          f"{', '.join(field.choices)}")
+        allowed = f"must be one of {', '.join(field.choices)}"
+        hint = did_you_mean(value, field.choices)
+        raise ConfigError(f"{name} = {_show(value)}:{hint} ({allowed})" if hint
+                          else f"{name} = {_show(value)}: {allowed}")
     return value
 
 
@@ -310,8 +334,9 @@ class Section:
         fields = cls.key_fields()
         for key in table:
             if key not in fields:
-                raise ConfigError(f"unknown key '{cls.NAME}.{key}' (allowed in "
-                                  f"[{cls.NAME}]: {', '.join(fields)})")
+                hint = did_you_mean(key, fields)
+                raise ConfigError(f"unknown key '{cls.NAME}.{key}'{':' if hint else ''}"
+                                  f"{hint} (allowed in [{cls.NAME}]: {', '.join(fields)})")
         if not table:
             return _default(cls)
         cls._check_pairs(set(table))
@@ -852,8 +877,9 @@ class Config:
             raise ConfigError(f"config: must be a table of sections, not {_kind_of(data)}")
         for name in data:
             if name != "title" and name not in SECTIONS:
-                raise ConfigError(f"unknown section '{name}' (allowed: title, "
-                                  f"{', '.join(SECTIONS)})")
+                hint = did_you_mean(name, ("title", *SECTIONS))
+                raise ConfigError(f"unknown section '{name}'{':' if hint else ''}{hint} "
+                                  f"(allowed: title, {', '.join(SECTIONS)})")
         object.__setattr__(self, "title", _check_text("title", data["title"], TITLE)
                            if "title" in data else TITLE.default)
         for name, cls in SECTIONS.items():
@@ -971,9 +997,16 @@ class Config:
             section, *key = dotted.split(".")
             keys[dotted] = (section, *key)
             if keys[dotted] != ("title",) and not (len(key) == 1 and section and key[0]):
-                raise ConfigError(f"unknown key '{dotted}': expected 'section.key' or 'title'")
+                dotted_keys = {k: f"{name}.{k}" for name, cls in reversed(SECTIONS.items())
+                               for k in cls.key_fields()} | {"title": "title"}
+                close = _closest(dotted, dotted_keys) if not key else None
+                hint = f" did you mean '{dotted_keys[close]}'?" if close else ""
+                raise ConfigError(f"unknown key '{dotted}':{hint} expected 'section.key' or "
+                                  f"'title'")
             if key and section not in SECTIONS:
-                raise ConfigError(f"unknown section '{section}' in '{dotted}' (allowed: title, "
+                hint = did_you_mean(section, SECTIONS)
+                raise ConfigError(f"unknown section '{section}' in '{dotted}'"
+                                  f"{':' if hint else ''}{hint} (allowed: title, "
                                   f"{', '.join(SECTIONS)})")
         given = set(keys.values())
         for section, *key in given:
@@ -1068,8 +1101,9 @@ def _load_example(name: str) -> Config:
     if not (folder / f"{name}.toml").is_file():
         names = sorted(entry.name[:-5] for entry in folder.iterdir()
                        if entry.name.endswith(".toml"))
+        hint = did_you_mean(name, names)
         raise ConfigError(f"config file '{name}' not found, nor a bundled example of that "
-                          f"name (examples: {', '.join(names)})")
+                          f"name{':' if hint else ''}{hint} (examples: {', '.join(names)})")
     text = (folder / f"{name}.toml").read_text(encoding="utf-8")
     return Config(_parse_toml(text, f"example '{name}'"))
 

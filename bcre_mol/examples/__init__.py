@@ -33,7 +33,7 @@ import pathlib
 from importlib import resources
 from typing import Any
 
-from bcre_mol.config.schema import Config, load_config
+from bcre_mol.config.schema import Config, did_you_mean, load_config
 from bcre_mol.errors import ConfigError
 
 __all__ = ["DEFAULT", "EXAMPLE_VARIANTS", "example_path", "example_text", "list_examples",
@@ -86,7 +86,9 @@ def list_examples() -> list[str]:
 def _check(name: str) -> str:
     available = list_examples()
     if not isinstance(name, str) or name not in available:
-        raise ConfigError(f"unknown example {name!r} (available: {', '.join(available)})")
+        hint = did_you_mean(name, available)
+        raise ConfigError(f"unknown example {name!r}{':' if hint else ''}{hint} (available: "
+                          f"{', '.join(available)})")
     return name
 
 

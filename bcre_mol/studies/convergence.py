@@ -50,7 +50,7 @@ from fractions import Fraction
 import numpy as np
 import xarray as xr
 
-from bcre_mol.config.schema import load_config
+from bcre_mol.config.schema import did_you_mean, load_config
 from bcre_mol.errors import ConfigError
 from bcre_mol.io.dataset import atomic_path, last_state, write_netcdf
 from bcre_mol.plotting.figures import new_figure, save_figure
@@ -213,7 +213,9 @@ def _check_fields(fields, surface: bool = False) -> tuple[str, ...]:
                               f"{'surface' if surface else 'line'} (allowed: "
                               f"{', '.join(allowed)})")
         if f not in FIELDS:
-            raise ConfigError(f"--fields {f}: unknown field (allowed: {', '.join(allowed)})")
+            hint = did_you_mean(f, allowed)
+            raise ConfigError(f"--fields {f}: unknown field{';' if hint else ''}{hint} "
+                              f"(allowed: {', '.join(allowed)})")
     return fields
 
 

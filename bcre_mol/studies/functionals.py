@@ -29,6 +29,7 @@ import numpy as np
 if TYPE_CHECKING:   # annotations only: the command line's --help imports no xarray
     import xarray as xr
 
+from bcre_mol.config.schema import did_you_mean
 from bcre_mol.errors import ConfigError
 
 __all__ = ["FUNCTIONALS", "DEFAULT_FUNCTIONALS", "Functionals", "cell_width",
@@ -112,8 +113,9 @@ def check_functionals(names: Sequence[str], option: str = "--functionals") -> tu
     names = tuple(names)
     for name in names:
         if name not in FUNCTIONALS:
-            raise ConfigError(f"{option} {name}: unknown functional (allowed: "
-                              f"{', '.join(FUNCTIONALS)})")
+            hint = did_you_mean(name, FUNCTIONALS)
+            raise ConfigError(f"{option} {name}: unknown functional{';' if hint else ''}"
+                              f"{hint} (allowed: {', '.join(FUNCTIONALS)})")
     return names
 
 
