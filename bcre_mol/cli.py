@@ -144,10 +144,11 @@ def cmd_run(args) -> int:
 
 
 def cmd_examples(args) -> int:
-    for name in examples.list_examples():
-        first = next((ln.lstrip("# ").strip() for ln in examples.example_text(name).splitlines()
-                      if ln.startswith("#")), "")
-        print(f"{name:16s} {first}")
+    """``bcre-mol examples``: two columns, each example's name and its description."""
+    names = examples.list_examples()
+    width = max(map(len, names))
+    for name in names:
+        print(f"{name:<{width}}  {examples.describe_example(name)}")
     return 0
 
 

@@ -102,6 +102,31 @@ def test_examples_listed_and_printed(capsys):
     tomllib.loads(capsys.readouterr().out)      # valid TOML
 
 
+def test_examples_are_two_aligned_columns_of_whole_descriptions(capsys):
+    """`bcre-mol examples`: the name, then its whole description (the first paragraph of the
+    file's comment, in one line, not cut off), every description in one column, the name
+    not repeated in it."""
+    from bcre_mol.examples import example_text, list_examples
+    assert main(["examples"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    names = list_examples()
+    assert [line.split()[0] for line in lines] == names
+    column = max(map(len, names)) + 2
+    for name, line in zip(names, lines):
+        assert line[:column].rstrip() == name and line[column - 2:column] == "  "
+        description = line[column:]
+        assert description and description[0] != " " and description == description.strip()
+        assert f"{name}:" not in description
+        paragraph = []
+        for comment in example_text(name).splitlines():
+            if not comment.removeprefix("#").strip():
+                break
+            paragraph += comment.removeprefix("#").split()
+        assert description.split() == paragraph[1:], name    # all of it, name dropped
+    long = dict(zip(names, lines))["surface-avalanche"]
+    assert long.endswith("turns down the steepest slope.")
+
+
 def test_failing_integration_writes_partial_result(tmp_path, capsys):
     out = tmp_path / "f.nc"
     code = main(["run", "-o", str(out), "--quiet", *FAST, "--set", "solver.max_steps=10"])

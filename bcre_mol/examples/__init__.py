@@ -36,8 +36,8 @@ from typing import Any
 from bcre_mol.config.schema import Config, did_you_mean, load_config
 from bcre_mol.errors import ConfigError
 
-__all__ = ["DEFAULT", "EXAMPLE_VARIANTS", "example_path", "example_text", "list_examples",
-           "load_example"]
+__all__ = ["DEFAULT", "EXAMPLE_VARIANTS", "describe_example", "example_path", "example_text",
+           "list_examples", "load_example"]
 
 DEFAULT = "avalanche"
 """The example run when no config is given (it equals the built-in defaults)."""
@@ -100,6 +100,18 @@ def example_path(name: str) -> pathlib.Path:
 def example_text(name: str) -> str:
     """The TOML text of the example ``name``; :class:`ConfigError` if there is none."""
     return (_folder() / f"{_check(name)}.toml").read_text(encoding="utf-8")
+
+
+def describe_example(name: str) -> str:
+    """The one-line description of the example ``name``: the first paragraph of its file's
+    leading comment, joined into one line, without the ``name:`` it starts with."""
+    lines = []
+    for line in example_text(name).splitlines():
+        text = line.removeprefix("#").strip()
+        if not line.startswith("#") or not text:
+            break
+        lines.append(text)
+    return " ".join(lines).removeprefix(f"{name}:").strip()
 
 
 def load_example(name: str) -> Config:
