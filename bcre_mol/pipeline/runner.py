@@ -212,7 +212,7 @@ def run(config: str | os.PathLike | Mapping | Config | None = None, *,
         output: str | os.PathLike | None = None,
         overrides: Mapping[str, object] | None = None,
         progress: bool | Progress = False,
-        checkpoint_every: float | None = None,
+        checkpoint_every: float = DEFAULT_CHECKPOINT_EVERY,
         monitor: Monitor | None = None,
         history: str | None = None,
         notify: Callable[[str], None] | None = _stderr,
@@ -223,8 +223,9 @@ def run(config: str | os.PathLike | Mapping | Config | None = None, *,
     example, or ``None`` (the default example); ``overrides``: dotted keys replaced
     (``{"grid.cells": 800}``, as ``--set``).  ``output``: the file the result is written
     to, atomically; while the run goes on it is rewritten with the result so far every
-    ``checkpoint_every`` seconds of wall time (default 60, ``0``: never; at most a tenth
-    of the run's time goes into checkpoints).  ``progress``: ``True`` for a progress bar
+    ``checkpoint_every`` seconds of wall time (default
+    :data:`~bcre_mol.pipeline.control.DEFAULT_CHECKPOINT_EVERY`, 60; ``0``: never; at most
+    a tenth of the run's time goes into checkpoints).  ``progress``: ``True`` for a progress bar
     on stderr (simulated time and steps), or a callable ``progress(t, steps)`` called
     after every step.  ``monitor(t, steps, snapshot)``: called after every step, may stop
     the run by returning True (:func:`bcre_mol.integrators.cvode.integrate`).  ``history``: the
@@ -322,16 +323,18 @@ def _outcome(ds: xr.Dataset, result: IntegrationResult, note: str, path: Path | 
 
 
 def simulate(config: str | os.PathLike | Mapping | Config | None = None, *,
-             progress: bool | Progress | None = None,
+             overrides: Mapping[str, object] | None = None,
+             progress: bool | Progress = False,
              monitor: Monitor | None = None) -> xr.Dataset:
     """Run one simulation and return its Dataset: :func:`run` without an output file.
 
     ``config`` is a path, a TOML string, a dict, a :class:`Config` or the name of a
-    bundled example (``None``: the default example).  Raises :class:`ConfigError` for
-    bad input (including a run too big for the available memory) and
-    :class:`IntegrationError` (carrying the partial Dataset, whose ``status`` is
-    ``"failed"`` or ``"interrupted"``) if the run stopped before ``t_end``.
+    bundled example (``None``: the default example); ``overrides``, ``progress`` and
+    ``monitor`` are those of :func:`run`.  Raises :class:`ConfigError` for bad input
+    (including a run too big for the available memory) and :class:`IntegrationError`
+    (carrying the partial Dataset, whose ``status`` is ``"failed"`` or ``"interrupted"``)
+    if the run stopped before ``t_end``.
     """
     cfg = load_config(config)
-    return run(cfg, progress=progress or False, monitor=monitor,
+    return run(cfg, overrides=overrides, progress=progress, monitor=monitor,
                history=f"bcre_mol.simulate(<config {cfg.title!r}>)")
