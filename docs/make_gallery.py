@@ -3,6 +3,7 @@ drawn by ``bcre-mol plot``.
 
     python docs/make_gallery.py            # runs every example, writes docs/gallery/*.png
     python docs/make_gallery.py --text     # only the markdown (what the test compares)
+    python docs/make_gallery.py --only table-pile round-table   # these pictures only
 
 The page records a hash of each example's TOML text: ``tests/test_gallery.py`` fails when
 an example was added, removed or changed since the page was made.
@@ -14,7 +15,7 @@ import hashlib
 import pathlib
 import sys
 
-from bcre_mol.examples import example_text, list_examples
+from bcre_mol.examples import describe_example, example_text, list_examples
 
 HERE = pathlib.Path(__file__).resolve().parent
 PICTURES = HERE / "gallery"
@@ -23,12 +24,6 @@ PAGE = HERE / "gallery.md"
 
 def example_hash(name: str) -> str:
     return hashlib.sha256(example_text(name).encode()).hexdigest()[:12]
-
-
-def _summary(name: str) -> str:
-    """The first comment line of the example, without its name."""
-    first = example_text(name).splitlines()[0]
-    return first.split(":", 1)[1].strip() if ":" in first else first
 
 
 def page_text() -> str:
@@ -40,15 +35,17 @@ def page_text() -> str:
         "",
         "Each picture is what `bcre-mol plot` draws for the example's result; the commands",
         "below made it (`bcre-mol example NAME` prints the config). Lines: profiles of `h`",
-        "and `h + r`, a space-time map of `R` and the mass balance. Surfaces: maps of `h`",
-        "(with contours) and `R`, a 3-D view of `h + r` and the mass balance.",
+        "and `h + r`, a space-time map of `R` and the mass balance; a mixture's profile is",
+        "its deposit, coloured by composition. Surfaces: maps of `h` (with contours) and `R`,",
+        "a 3-D view of the pile `h` coloured by the rolling height `r` on it, and the mass",
+        "balance.",
         "",
     ]
     for name in list_examples():
         lines += [
             f"## {name}",
             "",
-            _summary(name),
+            describe_example(name),
             "",
             "```sh",
             f"bcre-mol run {name} -o {name}.nc --quiet",
@@ -66,13 +63,15 @@ def page_text() -> str:
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--text", action="store_true", help="only write the markdown")
+    p.add_argument("--only", nargs="+", metavar="NAME", choices=list_examples(),
+                   help="redraw the pictures of these examples only")
     a = p.parse_args(argv)
     if not a.text:
         from bcre_mol.pipeline.runner import run
         from bcre_mol.plotting.figures import plot_dataset
 
         PICTURES.mkdir(exist_ok=True)
-        for name in list_examples():
+        for name in a.only or list_examples():
             print(f"gallery: {name}", flush=True)
             plot_dataset(run(name, notify=None), PICTURES / f"{name}.png")
     PAGE.write_text(page_text(), encoding="utf-8")

@@ -22,7 +22,8 @@ from bcre_mol.errors import ConfigError
 from bcre_mol.io.dataset import atomic_path, with_current_names
 from bcre_mol.io.surface import is_surface_dataset
 from bcre_mol.plotting.surface import plot_surface, surface_animation
-from bcre_mol.plotting.stratigraphy import draw_stratigraphy, is_mixture_dataset
+from bcre_mol.plotting.stratigraphy import (COMPOSITION_LABEL, composition_scale,
+                                            draw_stratigraphy, is_mixture_dataset)
 
 __all__ = ["ANIMATION_FORMATS", "animate_dataset", "animation", "check_animation_path",
            "plot_comparison", "plot_dataset"]
@@ -70,10 +71,13 @@ def _vertical_range(surfaces: list[tuple[np.ndarray, np.ndarray]]) -> tuple[floa
     return lo - pad, hi + pad
 
 
-def _profile(ax, x, h, r, *, base: float, colour, label: str, alpha: float) -> None:
-    """Static phase filled grey from ``base`` up to ``h``; ``h + r`` as a line on top."""
+def _profile(ax, x, h, r, *, base: float, colour, label: str, alpha: float,
+             static_label: str = "h (static pile)") -> None:
+    """Static phase filled grey from ``base`` up to ``h``; ``h + r`` as a line on top.
+    ``static_label``: the legend's name of the grey line ``h`` (``"_nolegend_"`` for the
+    second and later profiles of one panel, drawn alike)."""
     ax.fill_between(x, base, h, color=_STATIC_GREY, alpha=alpha, linewidth=0)
-    ax.plot(x, h, color=_STATIC_GREY, linewidth=0.6)
+    ax.plot(x, h, color=_STATIC_GREY, linewidth=0.6, label=static_label)
     ax.plot(x, h + r, color=colour, linewidth=1.4, label=label)
 
 
@@ -127,9 +131,10 @@ def plot_dataset(ds: xr.Dataset, path: str | os.PathLike, *, times: int = 4) -> 
         lo, hi = _vertical_range(surfaces)
         colours = colormaps["viridis"](np.linspace(0.0, 0.9, len(picks)))
         alpha = max(0.12, 0.5 / len(picks))
-        for (h, r), i, colour in zip(surfaces, picks, colours):
-            _profile(ax_prof, x, h, r, base=lo, colour=colour, label=f"t = {t[i]:.4g}",
-                     alpha=alpha)
+        for n, ((h, r), i, colour) in enumerate(zip(surfaces, picks, colours)):
+            _profile(ax_prof, x, h, r, base=lo, colour=colour,
+                     label=f"h + r, t = {t[i]:.4g}", alpha=alpha,
+                     static_label="h (static pile)" if n == 0 else "_nolegend_")
         ax_prof.set_ylim(lo, hi)
         ax_prof.set_xlim(x[0], x[-1])
         ax_prof.set_xlabel("x")
@@ -152,8 +157,6 @@ def plot_dataset(ds: xr.Dataset, path: str | os.PathLike, *, times: int = 4) -> 
     for a in (1, 2) if is_mixture_dataset(ds) else ():
         ax_mass.plot(t, ds[f"mass_error_{a}"].values, linewidth=0.8, linestyle="--",
                      label=f"mass_error_{a}")
-    if is_mixture_dataset(ds):
-        ax_mass.legend(loc="best", fontsize="small")
     ax_mass.set_xlabel("t")
     ax_mass.set_ylabel("mass_error", color="tab:red")
     ax_mass.ticklabel_format(axis="y", style="sci", scilimits=(-3, 3))
@@ -165,6 +168,10 @@ def plot_dataset(ds: xr.Dataset, path: str | os.PathLike, *, times: int = 4) -> 
         ax_total.plot(t, mass, color="tab:blue", linewidth=1.0, label="mass")
         ax_total.set_ylabel("mass = sum (R + S) dx", color="tab:blue")
         ax_total.tick_params(axis="y", colors="tab:blue")
+        lines = ax_mass.get_lines()[1:] + ax_total.get_lines()   # (not the zero line)
+        ax_total.legend(handles=lines, loc="best", fontsize="small")
+    else:
+        ax_mass.legend(handles=ax_mass.get_lines()[1:], loc="best", fontsize="small")
     ax_mass.tick_params(axis="y", colors="tab:red")
 
     fig.suptitle(_title(ds))
@@ -200,6 +207,7 @@ def plot_comparison(
         _profile(ax, x, h, r, base=lo, colour="k", label="h + r", alpha=0.6)
         ax.set_title(f"{label} (t = {float(snap['t']):.4g})", fontsize="medium")
         ax.set_xlabel("x")
+        ax.legend(loc="best", fontsize="small")
     for ax in axes[len(shown):]:
         ax.set_visible(False)
     for ax in axes[::ncols]:
@@ -255,6 +263,7 @@ def animation(ds: xr.Dataset, *, frames: int | None = None, fps: float = 10.0):
 def _animation(ds: xr.Dataset, frames: int | None, fps: float):
     """``(figure, FuncAnimation)`` of :func:`animation`."""
     from matplotlib.animation import FuncAnimation
+    from matplotlib.cm import ScalarMappable
 
     ds = with_current_names(ds)
     t = np.asarray(ds["t"].values, dtype=float)
@@ -274,6 +283,9 @@ def _animation(ds: xr.Dataset, frames: int | None, fps: float):
     ax = fig.add_subplot()
 
     mixture = is_mixture_dataset(ds)
+    if mixture:                     # one scale of compositions for every frame
+        cmap, norm = composition_scale()
+        fig.colorbar(ScalarMappable(norm, cmap), ax=ax, label=COMPOSITION_LABEL)
 
     def draw(i: int):
         ax.cla()
@@ -285,6 +297,7 @@ def _animation(ds: xr.Dataset, frames: int | None, fps: float):
             ax.set_ylim(lo, hi)
             ax.set_xlabel("x")
             ax.set_ylabel("h (grey), h + r")
+            ax.legend(loc="upper right", fontsize="small")
         ax.set_title(f"{title}   t = {t[i]:.4g}" if title else f"t = {t[i]:.4g}")
         return []
 

@@ -14,10 +14,22 @@ from __future__ import annotations
 import numpy as np
 import xarray as xr
 
-__all__ = ["SPECIES_COLOURS", "draw_stratigraphy", "is_mixture_dataset", "layers"]
+__all__ = ["COMPOSITION_LABEL", "SPECIES_COLOURS", "composition_scale", "draw_stratigraphy",
+           "is_mixture_dataset", "layers"]
 
 #: species 1, species 2
 SPECIES_COLOURS = ("tab:orange", "tab:blue")
+#: the label of the colour bar of the compositions
+COMPOSITION_LABEL = "fraction of species 1 in the deposit"
+
+
+def composition_scale():
+    """``(colormap, norm)`` of the deposit's composition: from species 2's colour at 0 to
+    species 1's at 1 (one scale for a picture and every frame of an animation)."""
+    from matplotlib.colors import LinearSegmentedColormap, Normalize
+
+    return (LinearSegmentedColormap.from_list("species", SPECIES_COLOURS[::-1]),
+            Normalize(0.0, 1.0))
 
 
 def is_mixture_dataset(ds: xr.Dataset) -> bool:
@@ -58,27 +70,28 @@ def layers(ds: xr.Dataset, upto: int | None = None):
 
 def draw_stratigraphy(ax, ds: xr.Dataset, upto: int | None = None, *, colorbar_of=None):
     """Draw the stratigraphy (module doc) into ``ax``, with the free surface ``h + r`` of
-    time ``upto`` as a line; ``colorbar_of``: the figure to put the scale of
-    compositions on."""
+    time ``upto`` as a line named in a legend; ``colorbar_of``: the figure to put the scale
+    of compositions on (:func:`composition_scale`)."""
     from matplotlib.collections import PolyCollection
-    from matplotlib.colors import LinearSegmentedColormap, Normalize
 
     k = ds.sizes["t"] - 1 if upto is None else int(upto)
-    cmap = LinearSegmentedColormap.from_list("species", SPECIES_COLOURS[::-1])
+    cmap, norm = composition_scale()
     polygons, fractions = layers(ds, k)
-    coll = PolyCollection(polygons, array=fractions, cmap=cmap, norm=Normalize(0.0, 1.0),
+    coll = PolyCollection(polygons, array=fractions, cmap=cmap, norm=norm,
                           edgecolors="none", linewidths=0)
     ax.add_collection(coll)
     x = np.asarray(ds["x"].values, dtype=float)
     h = np.asarray(ds["h"].values, dtype=float)
     r = np.asarray(ds["rolling_height"].values, dtype=float)
-    ax.plot(x, h[k] + r[k], color="k", linewidth=1.0, label="h + r")
+    ax.plot(x, h[k] + r[k], color="k", linewidth=1.0,
+            label="h + r (the free surface)")
     lo = min(float(np.nanmin(h)), 0.0)
     hi = float(np.nanmax(h + r))
     ax.set_xlim(float(ds["x_edges"].values[0]), float(ds["x_edges"].values[-1]))
     ax.set_ylim(lo, hi + 0.05 * (hi - lo if hi > lo else 1.0))
     ax.set_xlabel("x")
     ax.set_ylabel("h: the deposit by its composition")
+    ax.legend(loc="upper right", fontsize="small")
     if colorbar_of is not None:
-        colorbar_of.colorbar(coll, ax=ax, label="fraction of species 1 in the deposit")
+        colorbar_of.colorbar(coll, ax=ax, label=COMPOSITION_LABEL)
     return coll
