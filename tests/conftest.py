@@ -9,6 +9,21 @@ import pytest
 os.environ["BCRE_MOL_COMPILE_NOTICE"] = "0"
 
 
+#: the line the test command starts with (the compile notice of a run is turned off above)
+COMPILE_LINE = ("bcre-mol: the numba kernels compile on first use and are then cached on "
+                "disk: the first run after an install or a change to a kernel takes about "
+                "10 minutes on two cores (mostly compiling), a rerun about 2 minutes")
+
+
+@pytest.hookimpl(trylast=True)          # after pytest's terminal reporter is set up
+def pytest_configure(config):
+    """Say once, before the dots, that a first run compiles kernels (shown with ``-q`` too,
+    unlike a report header)."""
+    reporter = config.pluginmanager.get_plugin("terminalreporter")
+    if reporter is not None:
+        reporter.write_line(COMPILE_LINE)
+
+
 @pytest.fixture(scope="session")
 def dask_client():
     """The study engine's LocalCluster of two worker processes (one thread each), shared by
