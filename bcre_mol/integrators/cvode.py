@@ -1,6 +1,7 @@
-"""CVODE (BDF) driver.  It knows nothing of the model: it takes ``rhs``, an
+"""CVODE (BDF, Adams) driver.  It knows nothing of the model: it takes ``rhs``, an
 optional analytic ``jac`` (CSC data of ``pattern``), the pattern's bandwidths and
-``y0``.
+``y0``; the inputs every integrator shares, the progress / monitor protocol and the
+:class:`~.base.IntegrationResult` are in :mod:`.base`.
 
 Linear solvers
 --------------
@@ -28,12 +29,15 @@ from __future__ import annotations
 
 import time as _time
 import warnings
-from dataclasses import dataclass, field
 from collections.abc import Sequence
 from typing import Callable
 
 import numpy as np
 import scipy.sparse as sp
+
+from bcre_mol.integrators.base import (IntegrationResult, Monitor, Outputs, Progress,
+                                     callback_failure_message, max_steps_message,
+                                     stopped_message)
 
 LINEAR_SOLVERS = ("band", "sparse", "gmres")
 
@@ -85,40 +89,6 @@ def trapped(mean_h_rate: float, fall: float, cap: int) -> bool:
     return cap in TRAPPED and mean_h_rate < TRAPPED[cap] and fall < TRAP_FALL
 #: CVODE's linear multistep methods: config name -> scikit-sundae's name
 METHODS = {"bdf": "BDF", "adams": "Adams"}
-
-
-STATUSES = ("ok", "failed", "interrupted")
-
-
-@dataclass
-class IntegrationResult:
-    """Every output time reached (``t``, rows of ``y``), plus the last state computed
-    when the run stopped between two output times.  ``status``: ``"ok"`` (reached the
-    last output time), ``"failed"`` (CVODE, ``max_steps`` or an exception of a
-    callback stopped it) or ``"interrupted"`` (the monitor stopped it); ``success``
-    is ``status == "ok"``."""
-
-    t: np.ndarray
-    y: np.ndarray                 # (len(t), size)
-    success: bool
-    message: str
-    steps: int = 0
-    rhs_evals: int = 0
-    jac_evals: int = 0
-    linear_setups: int = 0
-    wall_time_s: float = 0.0
-    linear_solver: str = ""
-    preconditioner: str = ""      # the factorisation preconditioning gmres ("" for none)
-    preconditioner_solves: int = 0
-    stats: dict = field(default_factory=dict)
-    order_caps: tuple = ()        # the BDF order caps used, in order (automatic choice)
-    status: str = ""              # derived from ``success`` when not given
-
-    def __post_init__(self):
-        if not self.status:
-            self.status = "ok" if self.success else "failed"
-        if self.status not in STATUSES:
-            raise ValueError(f"status {self.status!r}: must be one of {STATUSES}")
 
 
 class _Unconstrained(int):
@@ -331,43 +301,13 @@ class OrderControl:
         return lower
 
 
-class _Outputs:
-    """Every output time reached, in one preallocated array (no list + concatenation),
-    and the current state."""
-
-    def __init__(self, t_out: np.ndarray, y0: np.ndarray):
-        self.Y = np.empty((t_out.size, y0.size))
-        self.Y[0] = y0
-        self.ts = [float(t_out[0])]
-        self.t_now, self.y_now = float(t_out[0]), y0
-
-    def reached(self, t: float) -> None:
-        self.Y[len(self.ts)] = self.y_now
-        self.ts.append(float(t))
-
-    def arrays(self, complete: bool) -> tuple[np.ndarray, np.ndarray]:
-        """``(t, y)``: the outputs reached plus, unless ``complete`` or not later, the
-        current state.  No copy: the current state goes into the row of the next output
-        time (overwritten when the run goes on), so ``y`` is a read-only view."""
-        k = len(self.ts)
-        if not complete and self.t_now > self.ts[-1]:
-            self.Y[k] = self.y_now
-            t, y = np.append(np.asarray(self.ts), self.t_now), self.Y[:k + 1]
-        else:
-            t, y = np.asarray(self.ts), self.Y[:k]
-        y = y.view()
-        y.flags.writeable = False
-        return t, y
-
-
 def integrate(rhs: Callable, y0: np.ndarray, t_out: np.ndarray, *,
               jac: Callable | None = None, pattern: sp.spmatrix | None = None,
               bandwidth: tuple[int, int] | None = None, linear_solver: str = "sparse",
               rtol: float = 1e-6, atol: float | np.ndarray = 1e-9,
               nonnegative: np.ndarray | None = None, max_steps: int = 1_000_000,
-              progress: Callable[[float, int], None] | None = None,
-              monitor: Callable[[float, int, Callable[[], IntegrationResult]], bool]
-              | None = None, method: str = "bdf", max_order: int | None = None,
+              progress: Progress | None = None, monitor: Monitor | None = None,
+              method: str = "bdf", max_order: int | None = None,
               oscillation_rate: Callable[[float, np.ndarray], float] | None = None,
               preconditioner=None, **cvode_extra) -> IntegrationResult:
     """Integrate ``dy/dt = rhs(t, y)`` from ``t_out[0]`` through every ``t_out``.
@@ -417,7 +357,7 @@ def integrate(rhs: Callable, y0: np.ndarray, t_out: np.ndarray, *,
 
     start = _time.perf_counter()
     solver = new_solver(float(t_out[0]), y0)
-    out = _Outputs(t_out, y0)
+    out = Outputs(t_out, y0)
     steps, status, message = 0, "ok", "reached the final time"
     cvode_jacs = [0, 0]      # Jacobians of the solvers before the current one, and of it
 
@@ -429,11 +369,11 @@ def integrate(rhs: Callable, y0: np.ndarray, t_out: np.ndarray, *,
             steps=steps, rhs_evals=counted.nrhs, jac_evals=njac,
             linear_setups=counted.nsetup, wall_time_s=_time.perf_counter() - start,
             linear_solver=linear_solver, preconditioner=counted.preconditioner,
-            preconditioner_solves=counted.npsolve, order_caps=tuple(order.caps))
+            preconditioner_solves=counted.npsolve, order_caps=tuple(order.caps),
+            method=f"mol-cvode-{method}")
 
     def stopped() -> str:
-        return (f"stopped at t = {out.t_now:.6g} after {steps} steps, before t_end = "
-                f"{t_out[-1]:.6g}")
+        return stopped_message(out.t_now, steps, t_out[-1])
 
     def snapshot() -> IntegrationResult:
         # valid until the monitor returns: its last row is the live current state
@@ -444,8 +384,7 @@ def integrate(rhs: Callable, y0: np.ndarray, t_out: np.ndarray, *,
             while out.t_now < t_next:
                 if steps >= max_steps:
                     status = "failed"
-                    message = (f"reached solver.max_steps = {max_steps} at t = "
-                               f"{out.t_now:.6g} before t_end = {t_out[-1]:.6g}")
+                    message = max_steps_message(max_steps, out.t_now, t_out[-1])
                     break
                 res = solver.step(float(t_next), method="onestep", tstop=float(t_next))
                 if not res.success:
@@ -472,9 +411,8 @@ def integrate(rhs: Callable, y0: np.ndarray, t_out: np.ndarray, *,
                 break
             out.reached(t_next)
     except Exception as exc:       # a callback raised: keep what was computed
-        text = " ".join(str(exc).split()) or type(exc).__name__
         status = "failed"
-        message = f"stopped at t = {out.t_now:.6g} by {type(exc).__name__}: {text}"
+        message = callback_failure_message(out.t_now, exc)
     except BaseException:          # KeyboardInterrupt, an abort: on to the caller
         if linear_solver == "sparse" and steps == 0:
             _set_up_before_free(solver, counted, y0.size)
