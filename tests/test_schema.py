@@ -5,6 +5,7 @@ what bcre-mol checks (the gaps listed in ``docs/config.md``, pinned at the end).
 from __future__ import annotations
 
 import copy
+import importlib.util
 import json
 import math
 import tomllib
@@ -19,6 +20,11 @@ from bcre_mol.config.schema import FIELDS, SECTIONS, ConfigError, load_config
 from bcre_mol.config.docs import json_schema
 from bcre_mol.examples import example_path, example_text, list_examples
 
+#: whether this Python has ARKODE (sundials4py): the one rule that depends on the Python,
+#: not on the file, so the schema cannot state it (a config with an ARKODE method is valid
+#: against the schema everywhere, and load_config refuses it on Python 3.11)
+ARKODE = importlib.util.find_spec("sundials4py") is not None
+EXPLICIT = SECTIONS["solver"].EXPLICIT
 SCHEMA = json_schema()
 VALIDATOR = jsonschema.Draft202012Validator(SCHEMA)
 
@@ -120,6 +126,9 @@ WRONG = {
     "a surface of a size below 3": {"grid": {"cells": [2, 8]}},
     "periodic at the bottom alone": {"grid": {"cells": [8, 8]},
                                      "boundary": {"bottom": "periodic"}},
+    "a linear solver with erk": {"solver": {"method": "erk", "linear_solver": "band"}},
+    "an order cap with ssp": {"solver": {"method": "ssp", "max_order": 3}},
+    "fd Jacobians with erk": {"solver": {"method": "erk", "jacobian": "fd"}},
 }
 
 
@@ -139,6 +148,8 @@ RIGHT = [
     {"initial": {"h": "1 - 0.1 * x", "r": 0.05}},
     {"initial": {"from": "earlier.nc"}},
     {"solver": {"method": "adams", "max_order": 12}},
+    *([{"solver": {"method": "erk", "linear_solver": "auto"}},
+       {"solver": {"method": "ssp", "rtol": 1e-4}}] if ARKODE else []),
     {"model": {"velocity": "equivalent"}, "parameters": {"beta_e": 0.5}},
     {"time": {"outputs": [0.0, 1.0, 2.5]}},
     {"parameters": {"gamma": 2}},                     # an integer for a number
@@ -235,6 +246,10 @@ def configs(draw):
 @given(raw=configs())
 def test_the_schema_and_load_config_agree_on_a_sample_of_configs(raw):
     errors = sorted(VALIDATOR.iter_errors(raw), key=lambda e: list(e.absolute_path))
+    solver = raw.get("solver")
+    if not ARKODE and isinstance(solver, dict) and solver.get("method") in EXPLICIT:
+        assert not config_accepts(copy.deepcopy(raw))      # the gap pinned below
+        return
     try:
         load_config(copy.deepcopy(raw))
         refusal = None
@@ -255,6 +270,10 @@ GAPS = {
     "output times out of order": {"time": {"outputs": [2.0, 1.0]}},
     "an output time after t_end": {"time": {"t_end": 1.0, "outputs": [0.0, 2.0]}},
 }
+
+
+if not ARKODE:
+    GAPS["an ARKODE method on a Python without sundials4py"] = {"solver": {"method": "erk"}}
 
 
 @pytest.mark.parametrize("what", list(GAPS))

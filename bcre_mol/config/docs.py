@@ -199,6 +199,11 @@ def _then(key: str, schema: dict[str, Any]) -> dict[str, Any]:
     return {"properties": {key: schema}}
 
 
+def _none_of(keys) -> dict[str, Any]:
+    """A condition on a table: none of ``keys`` is given."""
+    return {"not": {"anyOf": [{"required": [key]} for key in keys]}}
+
+
 #: the rules of the sections' ``check()`` methods, as JSON Schema (the sections missing
 #: here have rules JSON cannot state: they are marked in the reference)
 _RULE_SCHEMAS: dict[str, list[dict[str, Any]]] = {
@@ -212,6 +217,16 @@ _RULE_SCHEMAS: dict[str, list[dict[str, Any]]] = {
         {"if": {"properties": {"preconditioner": {"enum": ["lines", "lu"]}},
                 "required": ["preconditioner"]},
          "then": _then("linear_solver", {"enum": ["gmres", "auto"]})},
+        # an explicit method takes none of CVODE's options but at their defaults (that
+        # it needs sundials4py depends on the Python, not on the file: not stated here)
+        {"if": {"properties": {"method": {"enum": list(SECTIONS["solver"].EXPLICIT)}},
+                "required": ["method"]},
+         "then": {"allOf": [
+             {"properties": {key: {"const": default}
+                             for key, default in SECTIONS["solver"].IMPLICIT_ONLY.items()
+                             if default is not None}},
+             _none_of([key for key, default in SECTIONS["solver"].IMPLICIT_ONLY.items()
+                       if default is None])]}},
     ],
     "model": [
         {"if": {"not": _given("species", 2)},
@@ -225,11 +240,6 @@ _RULE_SCHEMAS: dict[str, list[dict[str, Any]]] = {
     ],
     "initial": [{"dependentRequired": {"S1": ["S2"], "S2": ["S1"]}}],
 }
-
-
-def _none_of(keys) -> dict[str, Any]:
-    """A condition on a table: none of ``keys`` is given."""
-    return {"not": {"anyOf": [{"required": [key]} for key in keys]}}
 
 
 _MIXTURE = {"properties": {"model": _given("species", 2)}, "required": ["model"]}

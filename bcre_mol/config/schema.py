@@ -18,10 +18,12 @@ from __future__ import annotations
 import ast
 import dataclasses
 import functools
+import importlib.util
 import inspect
 import math
 import os
 import re
+import sys
 import tomllib
 from dataclasses import dataclass
 from importlib import resources
@@ -733,17 +735,26 @@ class NumericsSection(Section):
 
 @dataclass(frozen=True)
 class SolverSection(Section):
-    """``[solver]``: CVODE's tolerances, method and linear solver."""
+    """``[solver]``: the time integrator (CVODE or ARKODE), its tolerances and, for CVODE,
+    its linear solver."""
 
     NAME = "solver"
-    MAX_ORDERS = {"bdf": 5, "adams": 12}        # the highest order of each method
+    MAX_ORDERS = {"bdf": 5, "adams": 12}        # the highest order of each CVODE method
+    #: ARKODE's explicit methods: no Newton iteration, so none of CVODE's options
+    EXPLICIT = ("erk", "ssp")
+    #: the keys only CVODE's methods take, with their defaults
+    IMPLICIT_ONLY = {"linear_solver": "auto", "jacobian": "analytic",
+                     "preconditioner": "auto", "max_order": None}
     RULES = ("`solver.max_order` <= 5 with `solver.method = \"bdf\"`, <= 12 with `\"adams\"`.",
              "`solver.preconditioner` other than `auto` only with `solver.linear_solver` "
-             "`gmres` or `auto`, and `lines` only on a surface.")
+             "`gmres` or `auto`, and `lines` only on a surface.",
+             "`solver.method = \"erk\"` or `\"ssp\"` (ARKODE) needs Python >= 3.12 (the "
+             "`sundials4py` package) and takes none of `solver.linear_solver`, "
+             "`solver.jacobian`, `solver.preconditioner`, `solver.max_order`.")
 
-    rtol: float = _number(1e-6, "relative tolerance of CVODE", lower=0.0, lower_open=True,
-                          upper=1.0, upper_open=True)
-    atol: float = _number(1e-9, "absolute tolerance of CVODE", **_POSITIVE)
+    rtol: float = _number(1e-6, "relative tolerance of the integrator", lower=0.0,
+                          lower_open=True, upper=1.0, upper_open=True)
+    atol: float = _number(1e-9, "absolute tolerance of the integrator", **_POSITIVE)
     linear_solver: str = _choice("auto", ("auto", "band", "sparse", "gmres"), "linear solver "
                                  "of the Newton iteration (auto: band, or gmres for periodic "
                                  "grids)")
@@ -754,14 +765,30 @@ class SolverSection(Section):
     preconditioner: str = _choice("auto", ("auto", "lines", "lu"), "what factorises I - gamma "
                                   "J for gmres: lines (line relaxation, surfaces only), lu "
                                   "(sparse LU); auto: lines on a surface, lu on a line")
-    max_steps: int = _key("int", 1_000_000, "most CVODE steps before the run is stopped as "
-                          "failed", lower=1)
-    method: str = _choice("bdf", ("bdf", "adams"),
-                          "CVODE's linear multistep method: BDF (stiff) or Adams")
+    max_steps: int = _key("int", 1_000_000, "most integrator steps before the run is stopped "
+                          "as failed", lower=1)
+    method: str = _choice("bdf", ("bdf", "adams", "erk", "ssp"),
+                          "time integration: bdf (stiff) or adams, CVODE's linear multistep "
+                          "methods; erk (explicit Runge-Kutta, Dormand-Prince 5(4)) or ssp "
+                          "(strong-stability-preserving SSP(4,3)), ARKODE's, on Python >= "
+                          "3.12")
     max_order: int | None = _key("int", None, "highest order of the method (BDF 1..5, Adams "
                                  "1..12); chosen automatically when absent", lower=1)
 
     def check(self) -> None:
+        if self.method in self.EXPLICIT:
+            if importlib.util.find_spec("sundials4py") is None:
+                raise ConfigError(f"solver.method = '{self.method}': needs SUNDIALS ARKODE "
+                                  f"(the sundials4py package, Python >= 3.12; this is "
+                                  f"Python {sys.version_info[0]}.{sys.version_info[1]}); "
+                                  f"allowed here: 'bdf', 'adams'")
+            for key, default in self.IMPLICIT_ONLY.items():
+                if getattr(self, key) != default:
+                    raise ConfigError(f"solver.{key} = {_show(getattr(self, key))}: not "
+                                      f"taken by solver.method = '{self.method}' (an "
+                                      f"explicit method has no Newton iteration); remove it "
+                                      f"or use 'bdf' / 'adams'")
+            return
         top = self.MAX_ORDERS[self.method]
         if self.max_order is not None and self.max_order > top:
             raise ConfigError(f"solver.max_order = {self.max_order}: must be an integer in "
