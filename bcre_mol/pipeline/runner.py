@@ -36,6 +36,7 @@ import xarray as xr
 
 from bcre_mol.config.schema import Config, load_config
 from bcre_mol.errors import ConfigError, one_line
+from bcre_mol.integrators.arkode import METHODS as ARKODE_METHODS, integrate_arkode
 from bcre_mol.integrators.cvode import IntegrationResult, integrate
 from bcre_mol.io.dataset import build_dataset, history_line, write_netcdf
 from bcre_mol.pipeline.mixture import is_mixture, mixture_dataset, problem_of
@@ -99,6 +100,11 @@ def solve(problem: Problem, progress: Progress | None = None,
     may stop the run or checkpoint it: :mod:`bcre_mol.pipeline.control`)."""
     s = problem.config.solver
     system = problem.system
+    if integrator(s.method) is integrate_arkode:   # explicit: no Jacobian, no linear solver
+        return integrate_arkode(
+            system.rhs_function(), problem.y0, problem.t_out, method=s.method, rtol=s.rtol,
+            atol=s.atol, nonnegative=system.nonnegative(), max_steps=s.max_steps,
+            progress=progress, monitor=monitor)
     linsolver = (surface_linear_solver(problem.config, s.linear_solver)
                  if is_surface(problem.config) else
                  choose_linear_solver(problem.config, s.linear_solver))
@@ -122,7 +128,14 @@ def solve(problem: Problem, progress: Progress | None = None,
     )
 
 
-def to_dataset(problem: Problem, result: IntegrationResult, *, method: str = "mol-cvode-bdf",
+def integrator(method: str) -> Callable[..., IntegrationResult]:
+    """The integrator of ``solver.method``: CVODE's (:func:`bcre_mol.integrators.cvode.
+    integrate`) for ``bdf`` and ``adams``, ARKODE's (:func:`bcre_mol.integrators.arkode.
+    integrate_arkode`) for ``erk`` and ``ssp``."""
+    return integrate_arkode if method in ARKODE_METHODS else integrate
+
+
+def to_dataset(problem: Problem, result: IntegrationResult, *, method: str | None = None,
                extra_attrs: dict | None = None, history: str | None = None) -> xr.Dataset:
     """The output Dataset (layout in ``docs/model.md``, "Output") of one integration.
     ``history`` is the command or call that made it (default: the Python call
@@ -135,7 +148,8 @@ def to_dataset(problem: Problem, result: IntegrationResult, *, method: str = "mo
         "history": history_line(history or default_history(cfg)),
         "config": cfg.to_toml(),
         "status": result.status, "message": result.message,
-        "method": method, "linear_solver": result.linear_solver,
+        "method": method or result.method or "mol-cvode-bdf",
+        "linear_solver": result.linear_solver,
         "preconditioner": result.preconditioner or "none",
         "preconditioner_solves": result.preconditioner_solves,
         "steps": result.steps, "rhs_evals": result.rhs_evals, "jac_evals": result.jac_evals,
