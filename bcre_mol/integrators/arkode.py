@@ -127,12 +127,14 @@ def integrate_arkode(rhs: Callable, y0: np.ndarray, t_out: np.ndarray, *,
                      progress: Progress | None = None, monitor: Monitor | None = None,
                      positivity: str | None = None, table: str | None = None,
                      ssp_stages: int | None = None, max_step: float | None = None,
-                     first_step: float | None = None) -> IntegrationResult:
+                     first_step: float | None = None,
+                     fixed_step: float | None = None) -> IntegrationResult:
     """Integrate ``dy/dt = rhs(t, y)`` from ``t_out[0]`` through every ``t_out`` with an
     explicit ARKODE method (module doc): the contract of :func:`.cvode.integrate` and
     :mod:`.base`, without a Jacobian or a linear solver.  ``stats`` of the result: the
     method, ARKODE's step attempts, error-test and constraint failures, first and last
-    step."""
+    step.  ``fixed_step``: no adaptivity, every step of that size (the tolerances unused;
+    for measuring the order)."""
     if not available():
         raise ArkodeUnavailable(f"solver.method = '{method}' needs sundials4py (SUNDIALS "
                                 f"ARKODE), which needs Python >= 3.12")
@@ -171,6 +173,8 @@ def integrate_arkode(rhs: Callable, y0: np.ndarray, t_out: np.ndarray, *,
         _check(ark.ARKodeSetMaxStep(m, float(max_step)), "ARKodeSetMaxStep")
     if first_step is not None:
         _check(ark.ARKodeSetInitStep(m, float(first_step)), "ARKodeSetInitStep")
+    if fixed_step is not None:
+        _check(ark.ARKodeSetFixedStep(m, float(fixed_step)), "ARKodeSetFixedStep")
 
     start = _time.perf_counter()
     out = Outputs(t_out, y0)
