@@ -21,6 +21,7 @@ import xarray as xr
 from bcre_mol.errors import ConfigError
 from bcre_mol.io.dataset import atomic_path, with_current_names
 from bcre_mol.io.surface import is_surface_dataset
+from bcre_mol.plotting.canvas import new_figure, save_figure
 from bcre_mol.plotting.surface import plot_surface, surface_animation
 from bcre_mol.plotting.stratigraphy import (COMPOSITION_LABEL, composition_scale,
                                             draw_stratigraphy, is_mixture_dataset)
@@ -28,7 +29,6 @@ from bcre_mol.plotting.stratigraphy import (COMPOSITION_LABEL, composition_scale
 __all__ = ["ANIMATION_FORMATS", "animate_dataset", "animation", "check_animation_path",
            "plot_comparison", "plot_dataset"]
 
-DPI = 120
 _STATIC_GREY = "0.55"
 
 #: animation file suffix -> what writes it
@@ -36,25 +36,6 @@ ANIMATION_FORMATS = {".gif": "Pillow", ".mp4": "ffmpeg", ".html": "JavaScript pl
 ANIMATION_DPI = 100
 ANIMATION_SIZE = (8.0, 4.5)       # inches: 800 x 450 pixels at ANIMATION_DPI
 MAX_FRAMES = 300                  # default cap on the number of frames
-
-
-def new_figure(width: float, height: float):
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
-    fig = Figure(figsize=(width, height), layout="constrained")
-    FigureCanvasAgg(fig)
-    return fig
-
-
-def save_figure(fig, path: str | os.PathLike) -> pathlib.Path:
-    target = pathlib.Path(path)
-    try:
-        with atomic_path(target, ".png.tmp") as tmp:
-            fig.savefig(tmp, format="png", dpi=DPI)
-    finally:
-        fig.clear()
-    return target
 
 
 def _time_indices(n_times: int, wanted: int) -> np.ndarray:

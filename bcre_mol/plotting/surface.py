@@ -12,21 +12,10 @@ import pathlib
 import numpy as np
 import xarray as xr
 
-from bcre_mol.io.dataset import atomic_path, with_current_names
+from bcre_mol.io.dataset import with_current_names
+from bcre_mol.plotting.canvas import new_figure, save_figure
 
 __all__ = ["plot_surface", "surface_animation"]
-
-DPI = 120
-
-
-def _figure(width: float, height: float):
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
-    fig = Figure(figsize=(width, height), layout="constrained")
-    FigureCanvasAgg(fig)
-    return fig
-
 
 def _picks(n: int, wanted: int) -> np.ndarray:
     return np.unique(np.linspace(0, n - 1, min(wanted, n)).round().astype(int))
@@ -95,7 +84,7 @@ def plot_surface(ds: xr.Dataset, path: str | os.PathLike, *, times: int = 3
     r = _masked(ds, "rolling_height")
     picks = _picks(ds.sizes["t"], times)
     cols = len(picks)
-    fig = _figure(3.2 * (cols + 1), 6.4)
+    fig = new_figure(3.2 * (cols + 1), 6.4)
     grid = fig.add_gridspec(2, cols + 1)
     hmin, hmax = np.nanmin(h), np.nanmax(h)
     Rmax = max(float(np.nanmax(R)), 1e-300)
@@ -115,13 +104,7 @@ def plot_surface(ds: xr.Dataset, path: str | os.PathLike, *, times: int = 3
     title = str(ds.attrs.get("title", ""))
     if title:
         fig.suptitle(title)
-    target = pathlib.Path(path)
-    try:
-        with atomic_path(target, ".png.tmp") as tmp:
-            fig.savefig(tmp, format="png", dpi=DPI)
-    finally:
-        fig.clear()
-    return target
+    return save_figure(fig, path)
 
 
 def surface_animation(ds: xr.Dataset, picks, fps: float, size=(8.0, 4.5)):
@@ -133,7 +116,7 @@ def surface_animation(ds: xr.Dataset, picks, fps: float, size=(8.0, 4.5)):
     h, R = _masked(ds, "h"), _masked(ds, "R")
     hmin, hmax = np.nanmin(h), np.nanmax(h)
     Rmax = max(float(np.nanmax(R)), 1e-300)
-    fig = _figure(*size)
+    fig = new_figure(*size)
     a1, a2 = fig.add_subplot(1, 2, 1), fig.add_subplot(1, 2, 2)
     fig.colorbar(_scale(hmin, hmax, H_CMAP), ax=a1, shrink=0.8, label="h")
     fig.colorbar(_scale(0.0, Rmax, R_CMAP), ax=a2, shrink=0.8, label="R")

@@ -53,7 +53,7 @@ import xarray as xr
 from bcre_mol.config.schema import did_you_mean, load_config
 from bcre_mol.errors import ConfigError
 from bcre_mol.io.dataset import atomic_path, last_state, write_netcdf
-from bcre_mol.plotting.figures import new_figure, save_figure
+from bcre_mol.plotting.canvas import new_figure, save_figure
 from bcre_mol.pipeline.problem import output_times
 from bcre_mol.pipeline.variants import variant_key
 from bcre_mol.studies.functionals import (
