@@ -2,7 +2,7 @@
 
 A rolling layer ``R`` flows over a static pile ``S`` (Bouchaud, Cates, Ravi &
 Edwards 1994; Alamino & Prado).  The equations are discretised by finite volumes
-(:mod:`discretisation`) and integrated by SUNDIALS CVODE (BDF) through
+(:mod:`bcre_mol.discretisation`) and integrated by SUNDIALS CVODE (BDF) through
 scikit-sundae.  Start with :func:`run` (a config to a Dataset, or to a file with
 checkpoints and interrupts) or :func:`simulate` (a config to a Dataset); read results
 with :func:`open_dataset`.

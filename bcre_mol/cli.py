@@ -14,7 +14,7 @@ its suffix, each reduced to letters, digits, ``.``, ``_`` and ``-`` (other runs 
 become one ``-``), so the name has no spaces.
 
 Other packages add sub-commands through the ``bcre_mol.commands`` entry-point
-group (``validation`` adds ``validate``), so this module never imports them.
+group (``bcre_mol.validation`` adds ``validate``), so this module never imports them.
 
 Exit status: 0 success; 2 bad config or arguments (one line on stderr naming the
 key, nothing written), including a run too big for the available memory and an

@@ -26,7 +26,7 @@ Timing: each configuration runs once (numba compilation, caches), then ``repeats
 times; the best is kept.  bcre-mol is timed from a loaded config through
 ``build_problem`` and ``solve`` (no Dataset), py-pde through its compiled stepper (the
 compilation of the stepper is excluded), the splitting through
-``validation.splitting.simulate``.
+``bcre_mol.validation.splitting.simulate``.
 
 Time to reach ``E``: by default interpolated along the method's frontier, linearly in
 ``log(time)`` against ``log(error)`` between the two frontier points that bracket ``E``
@@ -368,9 +368,9 @@ def pde_points(case: str, ref: dict, ladder: dict, schemes=None, log=None):
 def split_points(case: str, ref: dict, ladder: dict, log=None):
     """The operator-splitting reference's points (Lie, ``dt = c dx / v``)."""
     try:
-        from validation.splitting import simulate as split_simulate
+        from bcre_mol.validation.splitting import simulate as split_simulate
     except ImportError as exc:
-        return [], {"splitting": f"validation.splitting not importable: {exc}"}
+        return [], {"splitting": f"bcre_mol.validation.splitting not importable: {exc}"}
     base = {**BASE, **CASES[case]["overrides"]}
 
     def run_one(cells, c):

@@ -1,6 +1,6 @@
 """Compiled kernels: the one ``jit`` decorator of this project and its on-disk cache.
 
-Every compiled function of :mod:`discretisation` and :mod:`bcre_mol` (stencils,
+Every compiled function of :mod:`bcre_mol.discretisation` and :mod:`bcre_mol` (stencils,
 limiters, laws, cell loops) is a plain Python function of floats, ints, tuples and
 arrays, decorated with :func:`jit`: numba compiles it on first use and caches the
 machine code on disk, so a later process loads it in milliseconds.  With

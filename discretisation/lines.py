@@ -1,7 +1,7 @@
 """Line relaxation: a preconditioner for ``A = I - gamma J`` of a multi-field state on a
-:class:`~discretisation.grid.SurfaceGrid`, in memory and work linear in the cells.
+:class:`~bcre_mol.discretisation.grid.SurfaceGrid`, in memory and work linear in the cells.
 
-The state is ordered as in :mod:`discretisation.sparsity2d` (cells row by row, ``c = j nx
+The state is ordered as in :mod:`bcre_mol.discretisation.sparsity2d` (cells row by row, ``c = j nx
 + i``, ``nfields`` fields interleaved, then a few scalar states that no cell equation
 reads).  A cell equation reads a cross of cells, so along a grid line (a row of cells,
 an *x-line*, or a column, a *y-line*) the part of ``A`` that couples the line to itself
@@ -25,7 +25,7 @@ first-order Jacobian).  Entries of a line beyond its band (the wrap of a periodi
 are taken with their latest values, like the neighbouring lines'.  The scalar states
 come last, by forward substitution.
 
-The matrix is read in the CSC form of :class:`~discretisation.sparsity2d.
+The matrix is read in the CSC form of :class:`~bcre_mol.discretisation.sparsity2d.
 SurfaceJacobianAssembler`; the factors take ``2 (3 w + 1)`` numbers per unknown, each
 entry off a band a value and an integer.
 """

@@ -9,7 +9,7 @@ it ``n``.
 The Jacobian is described by *blocks*: a block says "rows ``rows[e]`` depend on
 field ``b`` at extended cell index ``j[e]``" (``j`` may lie in the ghost region,
 ``-g <= j < n + g``).  Ghost dependencies are folded back onto the interior
-through the ghost maps ``G`` of :mod:`discretisation.ghost`.  Values are written
+through the ghost maps ``G`` of :mod:`bcre_mol.discretisation.ghost`.  Values are written
 by the caller into :attr:`JacobianAssembler.values` (one view per block) and
 :meth:`JacobianAssembler.assemble` returns them summed into CSC order of the
 fixed pattern, the 1-D layout SUNDIALS' sparse matrices (and scikit-sundae's

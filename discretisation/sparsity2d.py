@@ -1,5 +1,5 @@
 """Sparsity pattern and CSC assembly of the Jacobian of an interleaved multi-field state
-on a :class:`~discretisation.grid.SurfaceGrid`.
+on a :class:`~bcre_mol.discretisation.grid.SurfaceGrid`.
 
 The state is ordered cell by cell (cells row by row, ``c = j nx + i``), fields
 interleaved: ``y[nfields c + a]`` is field ``a`` of cell ``c``, then a few scalar
@@ -13,8 +13,8 @@ cell and block into :attr:`SurfaceJacobianAssembler.flat_values`, cell after cel
 (``values[c * nblocks + block]``); :meth:`~SurfaceJacobianAssembler.assemble` sums them
 into the CSC data of the fixed pattern.  A neighbour beyond an edge is a ghost cell: it
 is folded back onto the interior cells of the same row (``x``) or column (``y``) through
-the ghost map ``G`` of that axis and field (:meth:`discretisation.ghost.GhostCells.matrix`),
-as :class:`discretisation.sparsity.JacobianAssembler` does on a line.  The bandwidth of
+the ghost map ``G`` of that axis and field (:meth:`bcre_mol.discretisation.ghost.GhostCells.matrix`),
+as :class:`bcre_mol.discretisation.sparsity.JacobianAssembler` does on a line.  The bandwidth of
 such a pattern is about ``nfields nx`` whatever the ordering, so it is meant for sparse
 LU and Krylov solvers, never for a band solver.  Memory is linear in the number of
 cells: nothing ``N x N`` is formed.

@@ -10,7 +10,7 @@ Two families of locations:
 
 The scalar functions are what the compiled cell loops of :mod:`bcre_mol.models.line.kernels` call.
 The array forms (``arrays.central(ue, g, dx)`` ...) take an *extended* array ``ue`` (interior
-``ue[g:g+n]`` plus ``g`` ghost cells per side, see :mod:`discretisation.ghost`) and, with
+``ue[g:g+n]`` plus ``g`` ghost cells per side, see :mod:`bcre_mol.discretisation.ghost`) and, with
 ``jac=True``, also return the partials as ``{offset: array}``; a cell stencil's offset
 ``k`` refers to cell ``i + k``, a face stencil's offset ``m`` to cell ``f - 1 + m``.
 """

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 import xarray as xr
 
-from validation import crosscheck
-from validation.crosscheck import norms, observed_orders, restrict
+from bcre_mol.validation import crosscheck
+from bcre_mol.validation.crosscheck import norms, observed_orders, restrict
 
 
 def test_norms_of_a_known_field():

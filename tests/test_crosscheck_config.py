@@ -1,4 +1,4 @@
-"""The cross-check of any config (validation.crosscheck.crosscheck_config and
+"""The cross-check of any config (bcre_mol.validation.crosscheck.crosscheck_config and
 ``bcre-mol crosscheck``) and the MOL's central advection against the split's own
 semi-discretisation."""
 from __future__ import annotations
@@ -13,9 +13,9 @@ from bcre_mol.cli import main
 from bcre_mol.config.schema import load_config
 from bcre_mol.errors import ConfigError
 from bcre_mol.pipeline.problem import build_problem
-from validation.crosscheck import (CENTRAL, choose_mol_numerics, crosscheck_config,
+from bcre_mol.validation.crosscheck import (CENTRAL, choose_mol_numerics, crosscheck_config,
                                    format_crosscheck, same_semidiscretisation)
-from validation.splitting import SplitScheme
+from bcre_mol.validation.splitting import SplitScheme
 
 BASE = {"grid": {"cells": 40, "x_max": 1.0},
         "parameters": {"gamma": 0.5, "kappa": 0.05, "xi": 0.2},

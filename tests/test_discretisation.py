@@ -3,10 +3,10 @@ import numpy as np
 import pytest
 import scipy.sparse as sp
 
-from discretisation import GhostCells, JacobianAssembler, UniformGrid, stencils
-from discretisation.reconstruction import LIMITERS, LIMITERS_TVD
-from discretisation.reconstruction import face_states_array as face_states
-from discretisation.sparsity import cell_blocks
+from bcre_mol.discretisation import GhostCells, JacobianAssembler, UniformGrid, stencils
+from bcre_mol.discretisation.reconstruction import LIMITERS, LIMITERS_TVD
+from bcre_mol.discretisation.reconstruction import face_states_array as face_states
+from bcre_mol.discretisation.sparsity import cell_blocks
 
 
 def test_grid_centres_edges():

@@ -12,7 +12,7 @@ import pytest
 
 import bcre_mol
 from bcre_mol.pipeline.problem import build_problem
-from discretisation import jit as jitmod
+from bcre_mol.discretisation import jit as jitmod
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 

@@ -11,20 +11,50 @@ import subprocess
 import sys
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
-PACKAGES = ("bcre_mol", "discretisation", "validation")
+#: the repository's folders of package code; the last two are installed as
+#: ``bcre_mol.discretisation`` and ``bcre_mol.validation`` (bcre_mol/ links to each)
+FOLDERS = ("bcre_mol", "discretisation", "validation")
+#: first names of the package's modules (a bare ``discretisation`` would be a second copy)
+PACKAGES = FOLDERS
 #: modules whose functions may import package modules: the command line's sub-commands
 LAZY_ALLOWED = {"bcre_mol/cli.py", "bcre_mol/studies/cli.py", "validation/cli.py"}
 
 
 def _sources():
-    for package in PACKAGES:
-        for path in sorted((ROOT / package).rglob("*.py")):
-            yield path.relative_to(ROOT).as_posix(), path.read_text(encoding="utf-8")
+    """``(path, source)`` of every module, each once (not again through bcre_mol's links)."""
+    for folder in FOLDERS:
+        for path in sorted((ROOT / folder).rglob("*.py")):
+            rel = path.relative_to(ROOT).as_posix()
+            if folder == "bcre_mol" and rel.split("/")[1] in FOLDERS[1:]:
+                continue
+            yield rel, path.read_text(encoding="utf-8")
 
 
 def _module_name(rel: str) -> str:
+    """The installed module name of a repository path (``discretisation/grid.py`` is
+    ``bcre_mol.discretisation.grid``)."""
     parts = rel[:-3].split("/")
+    if parts[0] != "bcre_mol":
+        parts = ["bcre_mol", *parts]
     return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+
+
+def bare_imports(rel: str, source: str) -> list[str]:
+    """``"path:line module"`` for every import of ``discretisation`` or ``validation`` by
+    its folder's name instead of its installed one (``bcre_mol.discretisation``): from a
+    checkout that would load a second copy of its modules, and an install has no such
+    name."""
+    found = []
+    for node in ast.walk(ast.parse(source)):
+        if isinstance(node, ast.ImportFrom) and node.level == 0:
+            names = [node.module or ""]
+        elif isinstance(node, ast.Import):
+            names = [alias.name for alias in node.names]
+        else:
+            continue
+        found += [f"{rel}:{node.lineno} {name}" for name in names
+                  if name.split(".")[0] in FOLDERS[1:]]
+    return found
 
 
 def _absolute(module: str, node: ast.ImportFrom, is_package: bool) -> str:
@@ -77,6 +107,23 @@ def test_the_checks_find_what_they_look_for():
     assert function_local_package_imports("bcre_mol/x.py", "def f():\n    import numpy\n") == []
 
 
+def test_the_bare_import_check_finds_one():
+    """Self-test of :func:`bare_imports`."""
+    source = "import discretisation.grid\nfrom validation import report\nimport bcre_mol.validation\n"
+    assert bare_imports("tests/x.py", source) == ["tests/x.py:1 discretisation.grid",
+                                                  "tests/x.py:2 validation"]
+
+
+def test_discretisation_and_validation_are_imported_by_their_installed_names():
+    """Package, tests, benchmarks and docs scripts alike."""
+    paths = [p for p in sorted(ROOT.rglob("*.py"))
+             if not any(part.startswith(".") or part in ("build", "site") for part in
+                        p.relative_to(ROOT).parts)]
+    found = [hit for p in paths
+             for hit in bare_imports(p.relative_to(ROOT).as_posix(), p.read_text("utf-8"))]
+    assert found == []
+
+
 def test_no_function_local_import_of_a_package_module():
     found = [hit for rel, src in _sources() if rel not in LAZY_ALLOWED
              for hit in function_local_package_imports(rel, src)]
@@ -90,7 +137,7 @@ def test_no_private_name_taken_from_another_module():
 
 def test_import_linter_contracts_are_kept():
     """``lint-imports`` with the contracts of pyproject.toml: the layers of bcre_mol,
-    discretisation without the model, bcre_mol without validation."""
+    the discretisation without the model, the model without the validation."""
     proc = subprocess.run([sys.executable, "-c", "import sys; from importlinter.cli import "
                            "lint_imports; sys.exit(lint_imports(no_cache=True))"],
                           cwd=ROOT, capture_output=True, text=True)

@@ -1,4 +1,4 @@
-"""The line relaxation of ``I - gamma J`` on a surface (discretisation.lines).
+"""The line relaxation of ``I - gamma J`` on a surface (bcre_mol.discretisation.lines).
 
 Every check compares with an independent construction (dense or SuperLU solves of the
 same matrices); the tolerances are round-off of solves of well-conditioned matrices of
@@ -11,7 +11,7 @@ import pytest
 import scipy.sparse as sp
 import scipy.sparse.linalg as sla
 
-from discretisation.lines import LineRelaxation, band_factor, band_solve
+from bcre_mol.discretisation.lines import LineRelaxation, band_factor, band_solve
 
 RTOL = 1e-11
 

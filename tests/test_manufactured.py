@@ -1,5 +1,5 @@
-"""Manufactured solutions (validation.manufactured) and convergence studies
-(validation.convergence): the sympy printer, the derived sources, and the observed
+"""Manufactured solutions (bcre_mol.validation.manufactured) and convergence studies
+(bcre_mol.validation.convergence): the sympy printer, the derived sources, and the observed
 order of every manufactured case."""
 import re
 
@@ -8,8 +8,8 @@ import pytest
 import sympy as sp
 
 import bcre_mol
-from validation import manufactured as mf
-from validation.convergence import (FIELDS, NORMS, convergence, error_norms, observed_order,
+from bcre_mol.validation import manufactured as mf
+from bcre_mol.validation.convergence import (FIELDS, NORMS, convergence, error_norms, observed_order,
                                     tolerance_sweep)
 
 x, t = mf.x, mf.t

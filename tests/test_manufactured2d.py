@@ -1,4 +1,4 @@
-"""Manufactured solutions on a surface (validation.manufactured2d): the observed orders of
+"""Manufactured solutions on a surface (bcre_mol.validation.manufactured2d): the observed orders of
 the 2-D discretisation on 16^2, 32^2, 64^2 cells (three refinements: four grids with the
 8^2 one for the first order).
 
@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import pytest
 
-from validation.manufactured2d import LAWS, observed_orders, run_ladder
+from bcre_mol.validation.manufactured2d import LAWS, observed_orders, run_ladder
 
 BANDS = {"muscl": (1.8, 2.3), "upwind1": (0.85, 1.3)}
 

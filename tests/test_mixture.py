@@ -424,7 +424,7 @@ def _manufactured(n, rolling="conservative"):
     switch of the capture law is exercised), sources derived with sympy for all five
     equations.  Returns the L1 error of each field at ``t = 0.4``."""
     import sympy as sp
-    from discretisation import GhostCells, UniformGrid
+    from bcre_mol.discretisation import GhostCells, UniformGrid
     from bcre_mol.laws.capture import MixtureParameters, repose_slopes
     from bcre_mol.integrators.cvode import integrate
     from bcre_mol.models.mixture.system import MixtureBoundaries, MixtureSystem

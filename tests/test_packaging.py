@@ -9,9 +9,12 @@ import re
 import subprocess
 import sys
 import tomllib
+import zipfile
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
+#: the repository's folders of package code (installed as bcre_mol, bcre_mol.discretisation
+#: and bcre_mol.validation)
 PACKAGES = ("bcre_mol", "discretisation", "validation")
 
 
@@ -44,7 +47,7 @@ def test_module_level_imports_are_core_dependencies():
     for package in PACKAGES:
         for path in sorted((ROOT / package).rglob("*.py")):
             for name in _module_level_imports(path):
-                if name in sys.stdlib_module_names or name in PACKAGES or name == "__future__":
+                if name in sys.stdlib_module_names or name == "bcre_mol" or name == "__future__":
                     continue
                 dists = {_requirement_name(d) for d in providers.get(name, [name])}
                 if not dists & core:
@@ -67,3 +70,20 @@ def test_validate_plugin_loads():
     assert res.returncode == 0, res.stderr
     assert "--quick" in res.stdout and "--cross-check" in res.stdout
     assert "unavailable" not in res.stdout + res.stderr
+
+
+def test_the_wheel_installs_only_the_package_name(tmp_path):
+    """``pip install .`` puts one top-level package into site-packages, ``bcre_mol`` (with
+    its ``.dist-info``), and its ``discretisation`` and ``validation`` inside it: no name
+    that another distribution may own.  Read from the wheel pip builds."""
+    res = subprocess.run([sys.executable, "-m", "pip", "wheel", "--quiet", "--no-deps",
+                          "--wheel-dir", str(tmp_path), str(ROOT)],
+                         capture_output=True, text=True, timeout=600)
+    assert res.returncode == 0, res.stderr[-2000:]
+    (wheel,) = tmp_path.glob("bcre_mol-*.whl")
+    names = zipfile.ZipFile(wheel).namelist()
+    top = {name.split("/")[0] for name in names}
+    assert top == {"bcre_mol", next(t for t in top if t.endswith(".dist-info"))}, top
+    for module in ("bcre_mol/discretisation/grid.py", "bcre_mol/validation/splitting.py",
+                   "bcre_mol/validation/cli.py", "bcre_mol/examples/avalanche.toml"):
+        assert module in names, module

@@ -6,8 +6,8 @@ import sys
 import pytest
 
 from bcre_mol.cli import main
-from validation import cli, report
-from validation.manufactured import BOUNDARIES, quick_cases
+from bcre_mol.validation import cli, report
+from bcre_mol.validation.manufactured import BOUNDARIES, quick_cases
 
 
 def test_register_adds_validate():
@@ -76,9 +76,9 @@ def test_a_broken_installation_is_one_line_and_no_report(tmp_path, monkeypatch, 
     """Every section of the report is part of the validation package: if one of its
     modules cannot be imported (a broken installation), ``validate`` says so in one line,
     exit status 1, and writes no report rather than a partial one."""
-    monkeypatch.delitem(sys.modules, "validation.report", raising=False)
-    monkeypatch.setitem(sys.modules, "validation.crosscheck", None)    # import fails
+    monkeypatch.delitem(sys.modules, "bcre_mol.validation.report", raising=False)
+    monkeypatch.setitem(sys.modules, "bcre_mol.validation.crosscheck", None)    # import fails
     assert main(["validate", "--cross-check", "--quiet", "-o", str(tmp_path)]) == 1
     err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and "validation.crosscheck" in err[0], err
+    assert len(err) == 1 and "bcre_mol.validation.crosscheck" in err[0], err
     assert not (tmp_path / "report.md").exists()

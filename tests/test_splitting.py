@@ -8,9 +8,9 @@ import pytest
 
 import bcre_mol
 from bcre_mol import ConfigError, load_config
-from discretisation import GhostCells
-from validation import crosscheck, splitting
-from validation.splitting import (crank_nicolson, cyclic_tridiagonal_solve, ftcs,
+from bcre_mol.discretisation import GhostCells
+from bcre_mol.validation import crosscheck, splitting
+from bcre_mol.validation.splitting import (crank_nicolson, cyclic_tridiagonal_solve, ftcs,
                                   lax_wendroff, rk4)
 
 G = 2

@@ -43,7 +43,7 @@ from bcre_mol.laws.parameters import Parameters
 from bcre_mol.pipeline.problem import build_system, grid_of
 from bcre_mol.models.surface.system import SurfaceSystem
 from bcre_mol.pipeline.surface import build_surface_problem, surface_grid
-from discretisation import SurfaceGrid
+from bcre_mol.discretisation import SurfaceGrid
 
 EXCHANGES = ("bcre", "boutreux", "alamino-prado", "thermodynamic")
 VELOCITIES = ("constant", "descent")

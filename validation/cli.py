@@ -8,13 +8,13 @@
   CI). The committed copy in ``validation/report/`` is made by
   ``bcre-mol validate --quick -o validation/report``;
 * ``--cross-check``: only the cross-check against the splitting reference (every full
-  or quick report already includes it when ``validation.crosscheck`` is installed).
+  or quick report already includes it when ``bcre_mol.validation.crosscheck`` is installed).
 
 Exit status 0 if every check of the report passes, 1 if any fails.
 
 ``bcre-mol crosscheck [CONFIG] --dt D1,D2,... [--splitting lie,strang] [--numerics
 auto|central|config] [--mol-rtol R] [-o DIR] [--workers N | --scheduler ADDRESS]``: the
-splitting reference against the MOL for any config (:func:`validation.crosscheck.
+splitting reference against the MOL for any config (:func:`bcre_mol.validation.crosscheck.
 crosscheck_config`); writes ``DIR/crosscheck.nc``, ``.csv``, ``.png``.  A config the
 splitting cannot represent is one line on stderr, exit status 2.
 
@@ -79,7 +79,7 @@ def register_crosscheck(subparsers) -> None:
     add_study_options(p)
     p.add_argument("--dt", required=True, metavar="D1,D2,...",
                    help="split time steps, e.g. 0.1,0.05,0.025")
-    # (the choices are validation.splitting.SPLITTINGS, checked when the command runs:
+    # (the choices are bcre_mol.validation.splitting.SPLITTINGS, checked when the command runs:
     # importing the splitting module here would slow down every bcre-mol command)
     p.add_argument("--splitting", default="lie,strang", metavar="lie|strang",
                    help="one or both of lie, strang (default: both)")

@@ -1,7 +1,7 @@
 """Cross-check: the method-of-lines solver against the operator-splitting reference.
 
 Two independent solvers of the same config (:func:`bcre_mol.simulate`, CVODE BDF at a
-tight tolerance, and :func:`validation.splitting.simulate`) are compared at the final
+tight tolerance, and :func:`bcre_mol.validation.splitting.simulate`) are compared at the final
 time by the discrete norms ``L1 = sum |d| dx``, ``L2 = sqrt(sum d^2 dx)``,
 ``Linf = max |d|`` of ``d = R_split - R_mol`` (and the same for ``S``).  Observed orders
 are ``log(e_k / e_{k+1}) / log(h_k / h_{k+1})`` between consecutive entries.

@@ -1,6 +1,6 @@
 """Manufactured solutions on a surface: observed orders of the 2-D discretisation.
 
-The method is that of :mod:`validation.manufactured`: smooth exact fields ``R(x, y, t) >
+The method is that of :mod:`bcre_mol.validation.manufactured`: smooth exact fields ``R(x, y, t) >
 0`` and ``S(x, y, t)`` on the periodic unit square, the surface model of
 ``docs/model.md`` ("Surfaces") written for them with sympy, and the residuals as sources
 ``[source] R, S`` of a config (printed into the config's expression language), so the

@@ -2,12 +2,12 @@
 
 Sections, each with rows that pass or fail (the command's exit status is 1 if any fails):
 
-1. manufactured solutions (:mod:`validation.manufactured`): errors on four grids, the
+1. manufactured solutions (:mod:`bcre_mol.validation.manufactured`): errors on four grids, the
    observed order between the two finest in L1 against the formal order;
-   1b. the same on a surface (:mod:`validation.manufactured2d`);
-2. time integration: a tolerance sweep (:func:`validation.convergence.tolerance_sweep`);
+   1b. the same on a surface (:mod:`bcre_mol.validation.manufactured2d`);
+2. time integration: a tolerance sweep (:func:`bcre_mol.validation.convergence.tolerance_sweep`);
 3. mass balance: ``conservative`` vs ``bcre`` rolling with ``rho_s = 2``;
-4. the cross-check against the splitting reference (``validation.crosscheck``, when it
+4. the cross-check against the splitting reference (``bcre_mol.validation.crosscheck``, when it
    is installed);
 5. the paper's figures 3-5 from the bundled examples (when they are installed).
 
@@ -390,7 +390,7 @@ def _mass(out: pathlib.Path, quick: bool, log: Callable) -> tuple[str, list, lis
 
 # ------------------------------------------------------------------ 1b. surfaces
 def _surfaces(out: pathlib.Path, quick: bool, log: Callable) -> tuple[str, list, list]:
-    """Manufactured solutions on a surface (:mod:`validation.manufactured2d`)."""
+    """Manufactured solutions on a surface (:mod:`bcre_mol.validation.manufactured2d`)."""
     cells = (8, 16, 32) if quick else (8, 16, 32, 64)
     laws = SURFACE_LAWS[:1] if quick else SURFACE_LAWS
     text = ["## 1b. Manufactured solutions on a surface\n",
@@ -420,12 +420,12 @@ def _cross_check(out: pathlib.Path, quick: bool, log: Callable) -> tuple[str, li
     head = "## 4. Cross-check against the operator-splitting reference\n"
     report = cross_check(out, quick=quick)
     files = [pathlib.Path(f) for f in getattr(report, "files", [])]
-    row = Row("cross-check", "cross-check (validation.crosscheck)", bool(report.passed))
+    row = Row("cross-check", "cross-check (bcre_mol.validation.crosscheck)", bool(report.passed))
     log(f"cross-check: {'pass' if report.passed else 'FAIL'}")
     # its headings below this section's (its top level becomes ###)
     lines = ["##" + line if line.startswith("#") else line
              for line in report.markdown.strip().splitlines()]
-    md = head + "\nFrom `validation.crosscheck.cross_check` (its own report follows).\n\n"
+    md = head + "\nFrom `bcre_mol.validation.crosscheck.cross_check` (its own report follows).\n\n"
     md += "\n".join(lines)
     for f in files:   # its plots, unless its text links them already
         if f.suffix == ".png" and f"({f.name})" not in md:

@@ -4,7 +4,7 @@
 :func:`bcre_mol.simulate` and returns the same Dataset layout
 (``attrs["method"] = "splitting"``), so ``mol - split`` is one line of xarray.  It
 shares with the method-of-lines solver only the config, the ghost-cell builder
-(:func:`bcre_mol.pipeline.problem.ghost_cells`), the stencils of :mod:`discretisation`, the
+(:func:`bcre_mol.pipeline.problem.ghost_cells`), the stencils of :mod:`bcre_mol.discretisation`, the
 initial state, the sources and the output writer; the time integration is the
 appendix's, not CVODE.
 
@@ -87,7 +87,7 @@ Sub-step schemes (vectorised; no loop over cells)
   tridiagonal solve, like the Picard variant ``f(u^n) D0 (u^n + u^{n+1}) / 2``, but its
   local error is ``O(tau^3)`` even when ``f`` or ``g`` depend on ``R`` (the Picard one is
   ``O(tau^2)``, which would cap Strang splitting at first order).  ``D0``, ``D2`` are the
-  central differences of :mod:`discretisation.stencils`.
+  central differences of :mod:`bcre_mol.discretisation.stencils`.
 * ``L3``: classical RK4, pointwise.
 * ``L4``: FTCS (forward Euler, ``D0``) for Lie; for Strang two FTCS stages (explicit
   midpoint rule), since forward Euler alone has local error ``O(tau^2)`` and would make
@@ -180,7 +180,7 @@ from bcre_mol.pipeline.problem import Problem, build_problem, ghost_cells
 from bcre_mol.pipeline.runner import IntegrationError, to_dataset
 from bcre_mol.models.line.system import GHOSTS as G
 from bcre_mol.laws.velocity import VELOCITY_LAWS
-from discretisation import GhostCells, stencils
+from bcre_mol.discretisation import GhostCells, stencils
 
 __all__ = ["simulate", "SPLITTINGS", "SplitScheme", "crank_nicolson", "rk4", "ftcs",
            "lax_wendroff", "cyclic_tridiagonal_solve"]
@@ -695,7 +695,7 @@ def simulate(config, dt: float, splitting: str = "lie") -> xr.Dataset:
     problem = replace(problem, config=cfg)
     scheme = SplitScheme(problem, splitting)
     result, h_used = scheme.run(dt)
-    call = (f"validation.splitting.simulate(<config {cfg.title!r}>, dt={dt!r}, "
+    call = (f"bcre_mol.validation.splitting.simulate(<config {cfg.title!r}>, dt={dt!r}, "
             f"splitting={splitting!r})")
     ds = to_dataset(problem, result, method="splitting", history=call, extra_attrs={
         "splitting": splitting, "dt": dt, "dt_used": h_used,

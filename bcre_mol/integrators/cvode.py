@@ -171,7 +171,7 @@ class _Counted:
 class SparseLU:
     """``I - gamma J`` factorised by SuperLU (``splu``, COLAMD ordering): the exact
     preconditioner of ``gmres``.  Any object with the same ``setup(data, gamma)`` and
-    ``solve(r) -> z`` (e.g. :class:`discretisation.lines.LineRelaxation`) can take its
+    ``solve(r) -> z`` (e.g. :class:`bcre_mol.discretisation.lines.LineRelaxation`) can take its
     place (:func:`integrate`'s ``preconditioner``); ``name`` says which in the result."""
 
     name = "lu"

@@ -42,7 +42,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from discretisation.jit import jit
+from bcre_mol.discretisation.jit import jit
 
 from bcre_mol.laws.exchange import positive_part
 

@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from discretisation.jit import jit
+from bcre_mol.discretisation.jit import jit
 
 from bcre_mol.laws.parameters import LawFamily
 

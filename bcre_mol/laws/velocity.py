@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import math
 
-from discretisation.jit import jit
+from bcre_mol.discretisation.jit import jit
 
 from bcre_mol.laws.exchange import positive_part
 from bcre_mol.laws.parameters import LawFamily

@@ -37,7 +37,7 @@ from collections.abc import Callable, Mapping
 import numpy as np
 import scipy.sparse as sp
 
-from discretisation import StateLayout
+from bcre_mol.discretisation import StateLayout
 
 __all__ = ["ModelSystem", "read_only"]
 

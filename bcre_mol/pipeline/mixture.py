@@ -17,7 +17,7 @@ import math
 import numpy as np
 import xarray as xr
 
-from discretisation import UniformGrid
+from bcre_mol.discretisation import UniformGrid
 
 from bcre_mol.laws.capture import MixtureParameters, repose_slopes
 from bcre_mol.config.schema import Config

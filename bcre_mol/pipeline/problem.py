@@ -9,7 +9,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from discretisation import GhostCells, UniformGrid
+from bcre_mol.discretisation import GhostCells, UniformGrid
 
 from bcre_mol.config.schema import Config
 from bcre_mol.errors import ConfigError
@@ -22,7 +22,7 @@ from bcre_mol.models.line.system import (GHOSTS, Boundaries, SemiDiscreteSystem,
                                         jacobian_shape, jacobian_structure)
 from bcre_mol.pipeline.resources import StateSizes
 
-#: ghost kind of the rolling phase for each boundary name (``discretisation.ghost``)
+#: ghost kind of the rolling phase for each boundary name (``bcre_mol.discretisation.ghost``)
 ROLLING_GHOSTS = {"wall": "even", "inflow": "constant", "outflow": "constant",
                   "periodic": "periodic"}
 #: ghost kind of the static phase: ``free`` = zero curvature, ``fixed`` = face value held

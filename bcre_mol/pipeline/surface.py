@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 import xarray as xr
 
-from discretisation import SurfaceGrid
+from bcre_mol.discretisation import SurfaceGrid
 
 from bcre_mol.config.schema import Config
 from bcre_mol.errors import ConfigError
@@ -108,7 +108,7 @@ def build_surface_problem(cfg: Config) -> Problem:
 #: non-zeros (benchmarks/README.md, "Surfaces")
 AUTO_LINEAR_SOLVER = "gmres"
 #: the preconditioner ``auto`` picks on a surface: the alternating line Gauss-Seidel of
-#: :class:`discretisation.lines.LineRelaxation` on the Jacobian of the first-order twin.
+#: :class:`bcre_mol.discretisation.lines.LineRelaxation` on the Jacobian of the first-order twin.
 #: Measured on the Hadeler-Kuttler pile to t = 20 (benchmarks/README.md, "Surfaces"),
 #: against the sparse LU of the same matrix: 64^2 cells 0.92 s against 3.38 s, 128^2
 #: 4.9 s against 48.6 s, with the same steps; it needs ``O(N)`` memory and work

@@ -2,7 +2,7 @@
 diagnostics, one pass over the faces and cells each.
 
 They apply the laws of :mod:`bcre_mol.laws.exchange` and :mod:`bcre_mol.laws.velocity` (through
-their dispatch functions) to the stencils and reconstructions of :mod:`discretisation`;
+their dispatch functions) to the stencils and reconstructions of :mod:`bcre_mol.discretisation`;
 no law and no stencil is written here.  Finite volumes, for cell ``i``::
 
     dR_i/dt = (F_i - F_{i+1}) / dx - phi E_i + s^R_i           (eq. MC; eq. B1: phi = 1/rho_s)
@@ -26,10 +26,10 @@ from __future__ import annotations
 import functools
 from typing import NamedTuple
 
-from discretisation.ghost import fill_ghosts
-from discretisation.jit import jit
-from discretisation.reconstruction import cell_slope, face_states
-from discretisation.stencils import (central, central_abs, face_difference, face_mean,
+from bcre_mol.discretisation.ghost import fill_ghosts
+from bcre_mol.discretisation.jit import jit
+from bcre_mol.discretisation.reconstruction import cell_slope, face_states
+from bcre_mol.discretisation.stencils import (central, central_abs, face_difference, face_mean,
                                      face_second, forward, godunov_abs, second)
 
 from bcre_mol.laws.exchange import exchange_rate
@@ -101,7 +101,7 @@ def face_flux(f, Re, Se, p, slope_l, slope_r, v_kind, scheme, left, right, n, dx
               inflow):
     """Flux ``F_f`` at face ``f`` and its partials with respect to the rolling and static
     values of cells ``f-2 .. f+1`` (extended arrays ``Re``, ``Se``; ``slope_l``,
-    ``slope_r`` the :func:`~discretisation.reconstruction.cell_slope` of cells ``f-1``
+    ``slope_r`` the :func:`~bcre_mol.discretisation.reconstruction.cell_slope` of cells ``f-1``
     and ``f``)::
 
         (F, (dF/dR_{f-2}, ..., dF/dR_{f+1}), (dF/dS_{f-2}, ..., dF/dS_{f+1}))

@@ -36,10 +36,10 @@ from typing import Callable, NamedTuple
 
 import numpy as np
 
-from discretisation import GhostCells, JacobianAssembler, StateLayout, UniformGrid
-from discretisation.jit import compile_notice
-from discretisation.reconstruction import LIMITERS_SMOOTH, limiter_index, scheme_index
-from discretisation.sparsity import Block
+from bcre_mol.discretisation import GhostCells, JacobianAssembler, StateLayout, UniformGrid
+from bcre_mol.discretisation.jit import compile_notice
+from bcre_mol.discretisation.reconstruction import LIMITERS_SMOOTH, limiter_index, scheme_index
+from bcre_mol.discretisation.sparsity import Block
 
 import bcre_mol.models.line.kernels as K
 from bcre_mol.laws.exchange import EXCHANGE_LAWS
@@ -322,7 +322,7 @@ class SemiDiscreteSystem(ModelSystem):
         """Load (or, the first time this variant runs, compile) the right-hand side and
         the diagnostics, and with ``jacobian`` the analytic Jacobian, before the clock
         starts; a compilation says so in one line on stderr
-        (:func:`discretisation.jit.compile_notice`).  Not done on construction: a system
+        (:func:`bcre_mol.discretisation.jit.compile_notice`).  Not done on construction: a system
         built only for its structure or pattern never runs, and a copy without sources
         is another compiled variant."""
         with compile_notice("the line kernels"):

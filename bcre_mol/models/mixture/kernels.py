@@ -21,7 +21,7 @@ follow the rolling boundary, those of the *total* static phase the static one (a
 face value holds ``S``, not each species).
 
 No law and no stencil is written here: the stencils, reconstructions and ghost filling
-are :mod:`discretisation`'s, the velocity law :mod:`bcre_mol.laws.velocity`'s, the exchange
+are :mod:`bcre_mol.discretisation`'s, the velocity law :mod:`bcre_mol.laws.velocity`'s, the exchange
 :mod:`bcre_mol.laws.capture`'s.  Arguments are packed into one float and one int work array
 (:class:`bcre_mol.models.mixture.system.MixtureSystem`).
 """
@@ -30,10 +30,10 @@ from __future__ import annotations
 import functools
 from typing import NamedTuple
 
-from discretisation.ghost import fill_ghosts
-from discretisation.jit import jit
-from discretisation.reconstruction import MUSCL, cell_slope, face_states
-from discretisation.stencils import (central, face_difference, face_mean, face_second,
+from bcre_mol.discretisation.ghost import fill_ghosts
+from bcre_mol.discretisation.jit import jit
+from bcre_mol.discretisation.reconstruction import MUSCL, cell_slope, face_states
+from bcre_mol.discretisation.stencils import (central, face_difference, face_mean, face_second,
                                      forward, second)
 
 from bcre_mol.laws.capture import MixtureParameters, capture, surface_layer

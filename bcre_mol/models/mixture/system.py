@@ -26,10 +26,10 @@ from typing import Callable
 
 import numpy as np
 
-from discretisation import GhostCells, JacobianAssembler, StateLayout, UniformGrid
-from discretisation.jit import compile_notice
-from discretisation.reconstruction import LIMITERS_SMOOTH, limiter_index, scheme_index
-from discretisation.sparsity import Block
+from bcre_mol.discretisation import GhostCells, JacobianAssembler, StateLayout, UniformGrid
+from bcre_mol.discretisation.jit import compile_notice
+from bcre_mol.discretisation.reconstruction import LIMITERS_SMOOTH, limiter_index, scheme_index
+from bcre_mol.discretisation.sparsity import Block
 
 import bcre_mol.models.mixture.kernels as K
 from bcre_mol.laws.capture import MixtureParameters

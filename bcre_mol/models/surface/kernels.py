@@ -1,5 +1,5 @@
 """The compiled cell loops of the model on a surface: right-hand side, Jacobian blocks
-and diagnostics on a :class:`~discretisation.grid.SurfaceGrid`.
+and diagnostics on a :class:`~bcre_mol.discretisation.grid.SurfaceGrid`.
 
 Finite volumes on cells ``(i, j)`` of widths ``dx``, ``dy`` (``docs/model.md``,
 "Surfaces")::
@@ -14,7 +14,7 @@ law at the face from face differences (``descent``: ``v_n = -mu dh/dn``; ``const
 the face velocity (``upwind1`` or MUSCL along the axis), ``-D dR/dn`` for ``rolling =
 "bcre"``.  No stencil is written here: rows and columns of the ghosted arrays are the
 lines the 1-D stencils read, and the ghost cells of each axis come from the one ghost
-builder (:func:`discretisation.ghost.fill_ghosts`).
+builder (:func:`bcre_mol.discretisation.ghost.fill_ghosts`).
 
 The exchange ``E`` is the 1-D law (:func:`bcre_mol.laws.exchange.exchange_rate`) with its local
 quantities in their 2-D form:
@@ -52,7 +52,7 @@ Boundary edges: ``wall`` no flux, ``inflow`` the flux ``inflow_flux`` per unit l
 into the domain, ``outflow`` and ``periodic`` the face stencil on the ghost cells.
 
 The Jacobian kernel writes, for each cell, the partials of its two equations with
-respect to the cross of cells it reads (:class:`discretisation.sparsity2d.
+respect to the cross of cells it reads (:class:`bcre_mol.discretisation.sparsity2d.
 SurfaceJacobianAssembler`), and :func:`outflow_jacobian` the row of ``Q_out`` (the
 partials of the faces that leave the table): with the exact row the mass balance holds
 to round-off through CVODE's Newton iterations, as on a line.
@@ -63,10 +63,10 @@ import math
 
 import numpy as np
 
-from discretisation.ghost import fill_ghosts
-from discretisation.jit import jit
-from discretisation.reconstruction import cell_slope
-from discretisation.stencils import (backward, central, central_abs, forward, godunov_abs,
+from bcre_mol.discretisation.ghost import fill_ghosts
+from bcre_mol.discretisation.jit import jit
+from bcre_mol.discretisation.reconstruction import cell_slope
+from bcre_mol.discretisation.stencils import (backward, central, central_abs, forward, godunov_abs,
                                      second)
 
 from bcre_mol.laws.exchange import exchange_rate
@@ -524,7 +524,7 @@ def _put_window(values, T, nb, c, pos, a, b, axis, slot, t, val, work):
 @jit(inline="never")
 def surface_jacobian(y, values, nb, fw, iw, Re, Se, S_ref, on, T, px, py, rules, runs,
                      edge, work):
-    """The Jacobian blocks of every cell (:class:`discretisation.sparsity2d.
+    """The Jacobian blocks of every cell (:class:`bcre_mol.discretisation.sparsity2d.
     SurfaceJacobianAssembler`, block numbers in ``T[a, b, axis, k + 2]``) written into
     ``values`` (``nb`` per cell; zeroed here); the rows of cells off the table stay 0.
     A partial by a value a window resolved (:func:`resolve`) goes to the cells it is

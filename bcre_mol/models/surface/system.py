@@ -24,7 +24,7 @@ place of their 1-D quantities, and the velocity laws that have a direction:
 direction, and the paper gives no 2-D form.
 
 The Jacobian of a surface has a bandwidth of about ``2 nx`` in any cell ordering, so it is
-assembled in CSC form (:class:`discretisation.sparsity2d.SurfaceJacobianAssembler`) for
+assembled in CSC form (:class:`bcre_mol.discretisation.sparsity2d.SurfaceJacobianAssembler`) for
 SuperLU or for the preconditioner of GMRES; no band and nothing ``N x N``.
 """
 from __future__ import annotations
@@ -34,11 +34,11 @@ from typing import Callable
 
 import numpy as np
 
-from discretisation import GhostCells, StateLayout, SurfaceGrid
-from discretisation.jit import compile_notice
-from discretisation.lines import LineRelaxation
-from discretisation.reconstruction import LIMITERS_SMOOTH, limiter_index, scheme_index
-from discretisation.sparsity2d import SurfaceJacobianAssembler
+from bcre_mol.discretisation import GhostCells, StateLayout, SurfaceGrid
+from bcre_mol.discretisation.jit import compile_notice
+from bcre_mol.discretisation.lines import LineRelaxation
+from bcre_mol.discretisation.reconstruction import LIMITERS_SMOOTH, limiter_index, scheme_index
+from bcre_mol.discretisation.sparsity2d import SurfaceJacobianAssembler
 
 import bcre_mol.models.surface.kernels as K
 from bcre_mol.laws.exchange import EXCHANGE_LAWS
@@ -61,7 +61,7 @@ UNSUPPORTED_VELOCITY = {
     "equivalent": "it is derived from the 1-D laws along +x and gives no direction on a "
                   "surface",
 }
-#: ghost kinds (``discretisation.ghost``) of each rolling edge and static kind
+#: ghost kinds (``bcre_mol.discretisation.ghost``) of each rolling edge and static kind
 ROLLING_GHOSTS = {"wall": "even", "inflow": "constant", "outflow": "constant",
                   "periodic": "periodic"}
 STATIC_GHOSTS = {"free": "linear", "fixed": "odd"}
@@ -317,7 +317,7 @@ class SurfaceSystem(ModelSystem):
 
     def line_relaxation(self) -> LineRelaxation:
         """The line relaxation of ``I - gamma J`` on this system's Jacobian pattern
-        (:class:`discretisation.lines.LineRelaxation`): the preconditioner of GMRES that
+        (:class:`bcre_mol.discretisation.lines.LineRelaxation`): the preconditioner of GMRES that
         ``solver.preconditioner = "lines"`` selects."""
         asm = self.assembler
         return LineRelaxation(asm.indptr, asm.indices, nx=self.nx, ny=self.ny,
