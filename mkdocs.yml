@@ -12,9 +12,10 @@ strict: true
 use_directory_urls: false
 
 # files of docs/ that are not pages of the site: the gallery's generator (the gallery
-# page is its output)
+# page is its output) and the API reference's griffe extension
 exclude_docs: |
   /make_gallery.py
+  /griffe_roles.py
 
 validation:
   nav:
@@ -108,6 +109,9 @@ plugins:
           # bcre_mol.discretisation and bcre_mol.validation through bcre_mol
           paths: [.]
           options:
+            # Sphinx roles (:func:`x`) in the docstrings become code spans
+            extensions:
+              - docs/griffe_roles.py:SphinxRoles
             # the docstrings are prose (no Args:/Parameters sections); google is the style
             # griffe reads them by, with no warning
             docstring_style: google
