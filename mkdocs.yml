@@ -12,10 +12,11 @@ strict: true
 use_directory_urls: false
 
 # files of docs/ that are not pages of the site: the gallery's generator (the gallery
-# page is its output) and the API reference's griffe extension
+# page is its output), the API reference's griffe extension and the hook below
 exclude_docs: |
   /make_gallery.py
   /griffe_roles.py
+  /hooks.py
 
 validation:
   nav:
@@ -49,6 +50,7 @@ nav:
   - The model: model.md
   - Running and studies: guide.md
   - The output: output.md
+  - Performance: performance.md
   - Config reference: config.md
   - Design: design.md
   - Gallery: gallery.md
@@ -91,6 +93,10 @@ markdown_extensions:
 extra_javascript:
   - javascripts/mathjax.js
   - https://cdn.jsdelivr.net/npm/mathjax@3/es5/tex-mml-chtml.js
+
+# the benchmarks' pictures (benchmarks/*.png, outside docs/) are pages' pictures too
+hooks:
+  - docs/hooks.py
 
 plugins:
   - search
