@@ -1,5 +1,6 @@
 """The public Python API: what ``dir(bcre_mol)`` shows, and ``run`` and ``simulate`` agreeing
-with each other and with the README on their keywords and defaults."""
+with each other and with the guide's Python API (docs/guide.md) on their keywords and
+defaults."""
 import ast
 import inspect
 import re
@@ -8,7 +9,7 @@ from pathlib import Path
 import bcre_mol
 from bcre_mol.pipeline.control import DEFAULT_CHECKPOINT_EVERY
 
-README = Path(__file__).resolve().parents[1] / "README.md"
+GUIDE = Path(__file__).resolve().parents[1] / "docs" / "guide.md"
 
 
 def test_dir_shows_only_the_public_api():
@@ -42,10 +43,10 @@ def test_the_signature_carries_the_real_checkpoint_default():
     assert DEFAULT_CHECKPOINT_EVERY == 60.0
 
 
-def test_readme_states_the_signatures_defaults():
-    """Each ``bcre_mol.run(...)`` / ``bcre_mol.simulate(...)`` signature in the README's
-    API list gives only keywords the function has, with the function's defaults."""
-    text = README.read_text(encoding="utf-8")
+def test_the_guide_states_the_signatures_defaults():
+    """Each ``bcre_mol.run(...)`` / ``bcre_mol.simulate(...)`` signature in the guide's
+    Python API list gives only keywords the function has, with the function's defaults."""
+    text = GUIDE.read_text(encoding="utf-8")
     for function in (bcre_mol.run, bcre_mol.simulate):
         found = re.search(rf"^- `bcre_mol\.{function.__name__}\((.*?)\)( -> [\w.]+)?`",
                           text, re.M | re.S)

@@ -43,7 +43,7 @@ def test_default_names_of_examples_and_files(tmp_path, monkeypatch):
 
 
 def test_missing_output_folders_are_created(tmp_path, monkeypatch):
-    """`-o` and `--plot` into folders that do not exist yet: they are made (README)."""
+    """`-o` and `--plot` into folders that do not exist yet: they are made (docs/guide.md, "Running")."""
     monkeypatch.chdir(tmp_path)
     assert main(["run", "--quiet", *FAST, "-o", "a/b/out.nc", "--plot", "c/out.png"]) == 0
     assert open_dataset(tmp_path / "a" / "b" / "out.nc").attrs["status"] == "ok"
