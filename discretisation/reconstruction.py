@@ -186,12 +186,16 @@ def face_states(scheme, u0, u1, left, right):
 
 
 def scheme_index(scheme: str) -> int:
+    """The number of the reconstruction ``scheme`` in :data:`SCHEMES`, the form the
+    compiled face reconstruction takes; a ``ValueError`` for an unknown name."""
     if scheme not in SCHEMES:
         raise ValueError(f"unknown reconstruction {scheme!r}; allowed {SCHEMES}")
     return SCHEMES.index(scheme)
 
 
 def limiter_index(name: str) -> int:
+    """The number of the slope limiter ``name`` in :data:`LIMITER_NAMES`, the form the
+    compiled face reconstruction takes; a ``ValueError`` for an unknown name."""
     if name not in LIMITER_NAMES:
         raise ValueError(f"unknown limiter {name!r}; allowed {LIMITER_NAMES}")
     return LIMITER_NAMES.index(name)

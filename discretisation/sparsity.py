@@ -28,6 +28,10 @@ from .ghost import GhostCells
 
 @dataclass(frozen=True)
 class Block:
+    """The non-zeros of one dependency pattern of the Jacobian: for each entry ``l``, the
+    row ``rows[l]`` depends on field ``field`` of the extended cell ``j[l]`` (ghost cells
+    included, resolved to real cells by the ghost-cell builder when assembled)."""
+
     rows: np.ndarray   # (L,) row of the full Jacobian
     field: int         # which field the dependency is on
     j: np.ndarray      # (L,) extended cell index, interior-relative (-g .. n+g-1)

@@ -47,6 +47,9 @@ S_EXACT = sp.Rational(1, 5) * sp.cos(2 * sp.pi * (x - y)) * (1 + t)
 
 @dataclass(frozen=True)
 class SurfaceCase:
+    """A manufactured solution on a surface: the exchange law it checks and the config
+    (a mapping) of its run, whose sources make :meth:`exact` the solution."""
+
     exchange: str
     config: dict
 

@@ -63,6 +63,10 @@ class Row:
 
 @dataclass
 class Report:
+    """What :func:`build_report` made: the report's text (``report.md``), whether every
+    checked claim passed, the files written, the claims (:class:`Row`) and the wall time
+    of each section in seconds."""
+
     markdown: str
     passed: bool
     files: list[pathlib.Path]

@@ -314,6 +314,9 @@ def json_schema() -> dict[str, Any]:
 # python -m bcre_mol.config.docs
 # --------------------------------------------------------------------------------------
 def main(argv: list[str] | None = None) -> int:
+    """``python -m bcre_mol.config.docs [-o FILE | --check FILE]``: write the config
+    reference (:func:`reference_markdown`) to ``FILE`` or to standard output, or, with
+    ``--check``, return 1 (and say so on stderr) when ``FILE`` is not up to date; else 0."""
     parser = argparse.ArgumentParser(prog="python -m bcre_mol.config.docs",
                                      description="write the config reference (markdown)")
     group = parser.add_mutually_exclusive_group()

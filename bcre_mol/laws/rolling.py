@@ -17,6 +17,10 @@ from bcre_mol.laws.parameters import Parameters
 
 @dataclass(frozen=True)
 class RollingLaw:
+    """A rolling equation as its two coefficients: ``dR/dt`` contains
+    ``-exchange_factor * E`` (1 for eq. MC; ``1 / rho_s`` for eq. B1, the height ``dh/dt``)
+    and the diffusion flux ``-diffusion * dR/dx`` (eq. B1's ``D``; 0 for eq. MC)."""
+
     name: str
     exchange_factor: float   # dR/dt contains -exchange_factor * E
     diffusion: float         # D of the flux -D dR/dx

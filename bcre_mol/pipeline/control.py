@@ -40,6 +40,8 @@ _COST_FACTOR = 10.0     # wait at least this many times the last checkpoint's du
 
 
 def signal_name(signum: int) -> str:
+    """The name of signal ``signum`` (``"SIGINT"``), or ``"signal N"`` for a number that
+    names none."""
     try:
         return signal.Signals(signum).name
     except ValueError:

@@ -31,6 +31,10 @@ STATIC_GHOSTS = {"free": "linear", "fixed": "odd"}
 
 @dataclass
 class Problem:
+    """A config made ready to integrate: its grid, its physical parameters, the
+    semi-discrete system of its variant, the initial state ``y0`` (in the system's layout)
+    and the output times ``t_out``."""
+
     config: Config
     grid: UniformGrid
     params: Parameters

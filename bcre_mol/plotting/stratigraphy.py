@@ -33,6 +33,8 @@ def composition_scale():
 
 
 def is_mixture_dataset(ds: xr.Dataset) -> bool:
+    """Whether ``ds`` is the result of a mixture (``model.species = 2``): it has the
+    species' static masses and the deposits' composition, what the stratigraphy draws."""
     return "deposit_fraction" in ds.variables and "S1" in ds.variables
 
 

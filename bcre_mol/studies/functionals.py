@@ -110,6 +110,9 @@ DEFAULT_FUNCTIONALS = ("rolling_mass", "R_centroid", "R_max")
 
 
 def check_functionals(names: Sequence[str], option: str = "--functionals") -> tuple[str, ...]:
+    """``names`` as a tuple, each one a key of :data:`FUNCTIONALS`; else a
+    :class:`~bcre_mol.errors.ConfigError` naming ``option``, the unknown name and the
+    closest known one."""
     names = tuple(names)
     for name in names:
         if name not in FUNCTIONALS:
