@@ -107,6 +107,8 @@ plugins:
       execute: true
       allow_errors: false
       include_source: true
+      # executed by every build, against the code as it is (no cache of old outputs)
+      cache: false
   - mkdocstrings:
       default_handler: python
       handlers:

@@ -232,6 +232,18 @@ def test_the_nav_has_every_api_page():
         assert f"api/{page.name}" in config, page.name
 
 
+def test_ci_installs_the_docs_extra_where_the_slow_tier_runs():
+    """.ci/run: the venv of the slow tier gets ``.[test,docs]`` (the site build below fails
+    without MkDocs), the python3 venv of the fast tier alone ``.[test]``, the README's."""
+    script = (ROOT / ".ci" / "run").read_text(encoding="utf-8")
+    assert 'python -m pip install --quiet ".[$extras]"' in script
+    assert 'tier .venv-ci-new "$newer" test,docs' in script          # both tiers, >= 3.12
+    assert 'tier .venv-ci "python3" test ' in script                 # the fast tier only
+    assert 'tier .venv-ci "python3" test,docs' in script             # both, no 3.12 there
+    for extra in ("test", "docs"):
+        assert f"\n{extra} = [" in (ROOT / "pyproject.toml").read_text(encoding="utf-8")
+
+
 # --------------------------------------------------------------------------------------
 # slow: the site builds in strict mode
 # --------------------------------------------------------------------------------------
@@ -248,7 +260,8 @@ def _build(config: Path, site: Path, cwd: Path) -> subprocess.CompletedProcess:
     env = dict(os.environ, MPLBACKEND="Agg", NO_MKDOCS_2_WARNING="1")
     res = subprocess.run([*_mkdocs(), "build", "--strict", "-f", str(config), "-d", str(site)],
                          cwd=cwd, env=env, capture_output=True, text=True, timeout=1800)
-    warnings = [line for line in res.stderr.splitlines() if "WARNING" in line]
+    # MkDocs's own warnings (a kernel's log lines, "[IPKernelApp] WARNING | ...", are not)
+    warnings = [line for line in res.stderr.splitlines() if re.match(r"WARNING\s+-", line)]
     assert res.returncode == 0 and warnings == [], (
         f"mkdocs build --strict: exit status {res.returncode}, {len(warnings)} warnings:\n"
         + "\n".join(warnings) + "\n--- stderr:\n" + res.stderr[-20000:])
