@@ -15,7 +15,7 @@ use_directory_urls: false
 # page is its output), the API reference's griffe extension and the hook below
 exclude_docs: |
   /make_gallery.py
-  /griffe_roles.py
+  /griffe_rst.py
   /hooks.py
 
 validation:
@@ -117,9 +117,9 @@ plugins:
           # bcre_mol.discretisation and bcre_mol.validation through bcre_mol
           paths: [.]
           options:
-            # Sphinx roles (:func:`x`) in the docstrings become code spans
+            # the docstrings' Sphinx roles and simple tables in their Markdown form
             extensions:
-              - docs/griffe_roles.py:SphinxRoles
+              - docs/griffe_rst.py:RstToMarkdown
             # the docstrings are prose (no Args:/Parameters sections); google is the style
             # griffe reads them by, with no warning
             docstring_style: google
@@ -132,7 +132,8 @@ plugins:
             show_signature_annotations: true
             separate_signature: true
             signature_crossrefs: true
-            show_if_no_docstring: false
+            # every public member, documented or not (an undocumented method is still API)
+            show_if_no_docstring: true
             filters: ["!^_"]
             heading_level: 2
             merge_init_into_class: true

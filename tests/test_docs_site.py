@@ -286,7 +286,7 @@ def test_the_site_builds_in_strict_mode(tmp_path):
     assert 'id="bcre_mol.validation.splitting.simulate"' in (
         site / "api" / "validation.html").read_text(encoding="utf-8")
     # the gallery's generator and the build's own helpers are no pages and no files
-    for name in ("make_gallery", "griffe_roles", "hooks"):
+    for name in ("make_gallery", "griffe_rst", "hooks"):
         assert not list(site.rglob(f"{name}*")), name
 
 
