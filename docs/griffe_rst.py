@@ -5,18 +5,25 @@ this turns each into its Markdown form before the docstrings are rendered:
 * a Sphinx role (``:func:`run```, ``:mod:`~bcre_mol.studies.engine```) becomes a code
   span of the name (the last component when the role has a ``~``, as Sphinx shows it);
 * a simple table (columns between borders of ``====  ====``) becomes a preformatted
-  block, laid out as in the source (Markdown would read its borders as headings).
+  block, laid out as in the source (Markdown would read its borders as headings);
+* the ``::`` that introduces a literal block (the indented lines after it, which Markdown
+  shows as code as they are) becomes ``:``, or nothing on a line of its own.
 """
 from __future__ import annotations
 
 import re
 from typing import Any
 
-import griffe
+try:
+    from griffe import Extension, Object
+except ImportError:     # tests/test_docs_site.py checks the functions without the docs extra
+    Extension, Object = object, Any
 
 ROLE = re.compile(r":(?:py:)?(?:func|class|mod|meth|attr|data|exc|obj|const|ref|term):"
                   r"`(?P<tilde>~?)(?P<name>[^`]+)`")
 BORDER = re.compile(r"^\s*=+(?:\s+=+)+\s*$")
+LITERAL = re.compile(r"(?<=\S)::[ \t]*$", re.M)
+LITERAL_ALONE = re.compile(r"^[ \t]*::[ \t]*$", re.M)
 
 
 def roles(text: str) -> str:
@@ -51,14 +58,19 @@ def tables(text: str) -> str:
     return "\n".join(out)
 
 
+def literals(text: str) -> str:
+    """``text`` with the ``::`` of each literal block as ``:`` (or dropped alone)."""
+    return LITERAL.sub(":", LITERAL_ALONE.sub("", text))
+
+
 def markdown(text: str) -> str:
     """A docstring's text as the Markdown the API reference renders."""
-    return roles(tables(text))
+    return literals(roles(tables(text)))
 
 
-class RstToMarkdown(griffe.Extension):
+class RstToMarkdown(Extension):
     """Rewrites the roles and tables of every docstring griffe loads."""
 
-    def on_instance(self, *, node: Any, obj: griffe.Object, agent: Any, **kwargs: Any) -> None:
+    def on_instance(self, *, node: Any, obj: Object, agent: Any, **kwargs: Any) -> None:
         if obj.docstring is not None:
             obj.docstring.value = markdown(obj.docstring.value)

@@ -232,6 +232,25 @@ def test_the_nav_has_every_api_page():
         assert f"api/{page.name}" in config, page.name
 
 
+def _griffe_rst():
+    spec = importlib.util.spec_from_file_location("griffe_rst", ROOT / "docs" / "griffe_rst.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_the_docstrings_rst_becomes_markdown():
+    """docs/griffe_rst.py: roles to code spans, simple tables fenced, ``::`` to ``:``."""
+    rst = _griffe_rst()
+    text = ("See :func:`run` and :mod:`~bcre_mol.studies.engine`, state::\n\n    y\n\n"
+            "::\n\n    z\n\n====  ====\nkey   meaning\n====  ====\n``a``  one\n"
+            "====  ====\n\nafter")
+    assert rst.markdown(text) == (
+        "See `run` and `engine`, state:\n\n    y\n\n\n\n    z\n\n```text\n====  ====\n"
+        "key   meaning\n====  ====\n``a``  one\n====  ====\n```\n\nafter")
+    assert rst.tables("====  ====\nno closing border") == "====  ====\nno closing border"
+
+
 def test_ci_installs_the_docs_extra_where_the_slow_tier_runs():
     """.ci/run: the venv of the slow tier gets ``.[test,docs]`` (the site build below fails
     without MkDocs), the python3 venv of the fast tier alone ``.[test]``, the README's."""
