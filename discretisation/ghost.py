@@ -92,6 +92,7 @@ class GhostCells:
 
     @property
     def size(self) -> int:
+        """The length of an extended array: the ``n`` cells and ``g`` ghosts on each side."""
         return self.n + 2 * self.g
 
     def extend(self, u: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:

@@ -39,6 +39,7 @@ class Axis:
 
     @property
     def length(self) -> float:
+        """``hi - lo``, the axis' length."""
         return self.hi - self.lo
 
 
@@ -59,6 +60,7 @@ class UniformGrid:
 
     @property
     def ndim(self) -> int:
+        """1: one axis."""
         return len(self.axes)
 
     @property
@@ -68,18 +70,22 @@ class UniformGrid:
 
     @property
     def dx(self) -> float:
+        """The cell width."""
         return self.axes[0].dx
 
     @property
     def centres(self) -> np.ndarray:
+        """The cell centres."""
         return self.axes[0].centres
 
     @property
     def edges(self) -> np.ndarray:
+        """The cell edges (faces), one more than the cells."""
         return self.axes[0].edges
 
     @property
     def length(self) -> float:
+        """The length of the domain."""
         return self.axes[0].length
 
 
@@ -115,6 +121,7 @@ class SurfaceGrid:
 
     @property
     def ndim(self) -> int:
+        """2: two axes, ``x`` and ``y``."""
         return 2
 
     @property
@@ -124,14 +131,17 @@ class SurfaceGrid:
 
     @property
     def cells(self) -> int:
+        """``nx * ny``, every cell of the rectangle (on the table or not)."""
         return self.nx * self.ny
 
     @property
     def dx(self) -> float:
+        """The cell width along ``x``."""
         return self.axes[0].dx
 
     @property
     def dy(self) -> float:
+        """The cell width along ``y``."""
         return self.axes[1].dx
 
     @property

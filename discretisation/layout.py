@@ -26,10 +26,12 @@ class StateLayout:
 
     @property
     def nfields(self) -> int:
+        """The number of fields per cell."""
         return len(self.fields)
 
     @property
     def size(self) -> int:
+        """The length of a state: every cell's fields, then the extras."""
         return self.nfields * self.cells + len(self.extras)
 
     def offset(self, name: str) -> int:
@@ -46,6 +48,7 @@ class StateLayout:
         return y[..., k:self.nfields * self.cells:self.nfields]
 
     def extra_index(self, name: str) -> int:
+        """The index of the scalar state ``name`` in a state."""
         return self.nfields * self.cells + self.extras.index(name)
 
     def extra(self, y: np.ndarray, name: str) -> np.ndarray:

@@ -1,5 +1,5 @@
 """The documentation site (``mkdocs.yml``, built from docs/): its API reference lists every
-public module and every public name has a docstring (fast: no MkDocs needed, the sources
+public module and every public name (function, class, a class's method) has a docstring (fast: no MkDocs needed, the sources
 are read with ``ast``), and the site builds in strict mode, with no warning (slow: it
 needs the ``docs`` extra, which the slow tier of .ci/run installs; without MkDocs that
 test fails, it does not skip).
@@ -115,13 +115,25 @@ def public_definitions(tree: ast.Module) -> list[ast.FunctionDef | ast.AsyncFunc
     return found
 
 
+def _methods(cls: ast.ClassDef) -> list[ast.FunctionDef | ast.AsyncFunctionDef]:
+    """The public methods (and properties) a class body defines."""
+    return [node for node in cls.body
+            if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef))
+            and not node.name.startswith("_")]
+
+
 def undocumented(path: Path, dotted: str) -> list[str]:
-    """The module itself and its public functions and classes that have no docstring."""
+    """The module itself, its public functions and classes and the public methods of
+    those classes that have no docstring."""
     tree = ast.parse(path.read_text(encoding="utf-8"))
     missing = [] if (ast.get_docstring(tree) or "").strip() else [f"{dotted} (the module)"]
-    missing += [f"{dotted}.{node.name} ({path.name}:{node.lineno})"
-                for node in public_definitions(tree)
-                if not (ast.get_docstring(node) or "").strip()]
+    for node in public_definitions(tree):
+        members = [(node.name, node)]
+        if isinstance(node, ast.ClassDef):
+            members += [(f"{node.name}.{m.name}", m) for m in _methods(node)]
+        missing += [f"{dotted}.{name} ({path.name}:{member.lineno})"
+                    for name, member in members
+                    if not (ast.get_docstring(member) or "").strip()]
     return missing
 
 
@@ -136,7 +148,7 @@ def test_every_name_of_the_top_level_api_has_a_docstring():
     assert missing == []
 
 
-def test_every_public_function_and_class_of_the_api_modules_has_a_docstring():
+def test_every_public_function_class_and_method_of_the_api_modules_has_a_docstring():
     modules = package_modules()
     missing = [m for name in sorted(listed_modules(modules))
                for m in undocumented(modules[name], name)]
@@ -148,11 +160,13 @@ def test_the_docstring_check_finds_what_is_missing(tmp_path):
     module = tmp_path / "probe.py"
     module.write_text('"""A module."""\n\ndef documented():\n    """Yes."""\n\n\n'
                       'def forgotten():\n    return 1\n\n\nclass Bare:\n    pass\n\n\n'
+                      'class Documented:\n    """Yes."""\n\n    def method(self):\n'
+                      '        pass\n\n    def _helper(self):\n        pass\n\n\n'
                       'def _private():\n    pass\n\n\ntry:\n    def fallback():\n'
                       '        pass\nexcept ImportError:\n    pass\n')
     found = undocumented(module, "probe")
     assert [f.split(" ")[0] for f in found] == ["probe.forgotten", "probe.Bare",
-                                                "probe.fallback"]
+                                                "probe.Documented.method", "probe.fallback"]
     module.write_text("def f():\n    '''Doc.'''\n")
     assert [f.split(" ")[0] for f in undocumented(module, "probe")] == ["probe"]
 

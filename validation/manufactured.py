@@ -438,30 +438,38 @@ class ManufacturedCase:
 
     @property
     def name(self) -> str:
+        """``exchange/velocity/rolling``: the laws the case checks."""
         return f"{self.exchange}/{self.velocity}/{self.rolling}"
 
     @property
     def label(self) -> str:
+        """The name with the boundary and the scheme, as the report prints it."""
         return f"{self.name} [{self.boundary}, {self.scheme}]"
 
     @property
     def advection(self) -> str:
+        """The ``numerics.advection`` of the case's scheme."""
         return SCHEMES[self.scheme][0]
 
     @property
     def slope(self) -> str:
+        """The ``numerics.slope`` of the case's scheme."""
         return SCHEMES[self.scheme][1]
 
     @property
     def formal_order(self) -> int:
+        """The order the scheme should show on smooth data."""
         return SCHEMES[self.scheme][2]
 
     @property
     def exact(self) -> Callable:
+        """``exact(x, t) -> (R, S)``: the manufactured solution."""
         return self.derived.exact
 
     @property
     def sources(self) -> dict[str, str]:
+        """The sources ``R``, ``S`` (expressions of ``x`` and ``t``) that make
+        :attr:`exact` the solution."""
         return {"R": self.derived.source_R, "S": self.derived.source_S}
 
     def config(self, cells: int | None = None) -> dict:

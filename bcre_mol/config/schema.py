@@ -435,6 +435,8 @@ class GridSection(Section):
                 f"{self.DX_RELATIVE:g} times |x|")
 
     def check(self) -> None:
+        """The rules between this section's keys (:attr:`RULES`): a :class:`ConfigError`
+        naming the first one broken."""
         if not self.x_max > self.x_min:
             raise ConfigError(f"grid.x_max = {self.x_max!r}: must be greater than "
                               f"grid.x_min = {self.x_min!r}")
@@ -486,6 +488,8 @@ class ModelSection(Section):
         super().__post_init__()
 
     def check(self) -> None:
+        """The rules between this section's keys (:attr:`RULES`): a :class:`ConfigError`
+        naming the first one broken."""
         if self.species == 1:
             for key, value in (("rolling", "makse"), ("exchange", "capture")):
                 if getattr(self, key) == value:
@@ -628,6 +632,8 @@ class BoundarySection(Section):
         return self.SURFACE_DEFAULTS[name] if value is None else value
 
     def check(self) -> None:
+        """The rules between this section's keys (:attr:`RULES`): a :class:`ConfigError`
+        naming the first one broken."""
         if (self.left == "periodic") != (self.right == "periodic"):
             raise ConfigError(f"boundary.left = '{self.left}', boundary.right = "
                               f"'{self.right}': periodic on one side needs periodic on the "
@@ -686,6 +692,8 @@ class InitialSection(Section):
                            "static phase (default 0.5)", variables=("x",))
 
     def check(self) -> None:
+        """The rules between this section's keys (:attr:`RULES`): a :class:`ConfigError`
+        naming the first one broken."""
         if (self.S1 is None) != (self.S2 is None):
             raise ConfigError("initial.S1 and initial.S2: give both (or initial.S and phi)")
 
@@ -735,6 +743,8 @@ class TimeSection(Section):
                                             "times")
 
     def check(self) -> None:
+        """The rules between this section's keys (:attr:`RULES`): a :class:`ConfigError`
+        naming the first one broken."""
         if isinstance(self.outputs, tuple) and self.outputs[-1] > self.t_end:
             raise ConfigError(f"time.outputs: output time {self.outputs[-1]!r} is after "
                               f"time.t_end = {self.t_end!r}")
@@ -801,6 +811,8 @@ class SolverSection(Section):
                                  "1..12); chosen automatically when absent", lower=1)
 
     def check(self) -> None:
+        """The rules between this section's keys (:attr:`RULES`): a :class:`ConfigError`
+        naming the first one broken."""
         if self.method in self.EXPLICIT:
             if importlib.util.find_spec("sundials4py") is None:
                 raise ConfigError(f"solver.method = '{self.method}': needs SUNDIALS ARKODE "

@@ -80,6 +80,7 @@ class Outputs:
         self.t_now, self.y_now = float(t_out[0]), y0
 
     def reached(self, t: float) -> None:
+        """Record the current state as the output at time ``t`` (the next output time)."""
         self.Y[len(self.ts)] = self.y_now
         self.ts.append(float(t))
 

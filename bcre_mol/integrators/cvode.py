@@ -185,14 +185,17 @@ class SparseLU:
 
     @property
     def nnz(self) -> int:
+        """The number of non-zeros of the Jacobian's pattern."""
         return int(self.pattern.nnz)
 
     def setup(self, data: np.ndarray, gamma: float) -> None:
+        """Factorise ``I - gamma J``, ``J`` the pattern with the values ``data``."""
         J = sp.csc_matrix((data, self.pattern.indices, self.pattern.indptr),
                           shape=self.pattern.shape)
         self.lu = self._splu((self.eye - gamma * J).tocsc(), permc_spec="COLAMD")
 
     def solve(self, r: np.ndarray) -> np.ndarray:
+        """``z`` with ``(I - gamma J) z = r``, by the last factorisation."""
         return self.lu.solve(r)
 
 
@@ -281,6 +284,8 @@ class OrderControl:
         self.restarted_at, self.best_h = 0, 0.0     # the trap test's windows
 
     def after_step(self, t: float, h: float, y: np.ndarray, steps: int) -> int | None:
+        """Told of every step (time, step size, state, step count): the lower cap to
+        restart CVODE with, or ``None`` to go on."""
         if not self.adaptive or self.cap <= BDF_ORDERS[-1]:
             return None
         cap = lower = self.cap

@@ -49,9 +49,12 @@ class Parameters(NamedTuple):
 
     @classmethod
     def from_mapping(cls, m) -> "Parameters":
+        """The parameters of a mapping (a config's ``[parameters]``), as floats; keys that
+        are not parameters are ignored, missing ones take their defaults."""
         return cls(**{k: float(v) for k, v in m.items() if k in cls._fields})
 
     def as_array(self) -> np.ndarray:
+        """The parameters as one float array, in field order: what the compiled laws take."""
         return np.array(self, dtype=float)
 
 
@@ -116,4 +119,5 @@ class LawFamily(dict):
         return deco
 
     def kind(self, name: str) -> int:
+        """The number of law ``name`` in the family's dispatch."""
         return self[name].kind

@@ -86,6 +86,8 @@ class ModelSystem:
         raise NotImplementedError
 
     def rhs(self, t: float, y: np.ndarray, ydot: np.ndarray) -> None:
+        """``ydot = f(t, y)`` in place: the right-hand side of the semi-discrete system (the
+        variant's compiled kernel, after its time-dependent sources are updated to ``t``)."""
         raise NotImplementedError
 
     # ------------------------------------------------------------------ fields

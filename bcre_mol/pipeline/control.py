@@ -71,6 +71,7 @@ class ProgressBar:
             self.bar.set_postfix_str(f"steps={steps}", refresh=False)
 
     def close(self) -> None:
+        """Close the bar (its line stays on stderr)."""
         self.bar.close()
 
 

@@ -87,10 +87,12 @@ class MemoryEstimate:
 
     @property
     def native(self) -> int:
+        """The bytes allocated in C (SUNDIALS), which :mod:`tracemalloc` does not see."""
         return sum(self.native_parts.values())
 
     @property
     def total(self) -> int:
+        """The estimated peak: the traced and the native parts."""
         return self.traced + self.native
 
     @property

@@ -123,6 +123,7 @@ class Member:
 
     @property
     def toml(self) -> str:
+        """The member's full config as TOML."""
         return self.config.to_toml()
 
 
@@ -137,13 +138,16 @@ class SweepPlan:
 
     @property
     def dims(self) -> tuple[str, ...]:
+        """The summary's dimensions: one per varied key, or ``member`` with ``zip``."""
         return ("member",) if self.zip else tuple(self.vary)
 
     @property
     def shape(self) -> tuple[int, ...]:
+        """The summary's shape along :attr:`dims`."""
         return (len(self.members),) if self.zip else tuple(len(v) for v in self.vary.values())
 
     def coords(self) -> dict:
+        """The summary's coordinates: the values of each varied key along its dimension."""
         if self.zip:
             coords = {"member": ("member", np.arange(len(self.members)))}
             coords.update({key: ("member", _coordinate(values))

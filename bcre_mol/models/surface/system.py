@@ -221,6 +221,7 @@ class SurfaceSystem(ModelSystem):
 
     @property
     def S_ref(self) -> np.ndarray:
+        """The static reference the stored ``s = S - S_ref`` is measured from."""
         return self._S_ref
 
     def reference(self, stored: str) -> np.ndarray:
@@ -268,6 +269,8 @@ class SurfaceSystem(ModelSystem):
     # ---------------------------------------------------------- jacobian
     @property
     def assembler(self) -> SurfaceJacobianAssembler:
+        """The sparse Jacobian's assembler (its pattern and index maps), built when first
+        asked for."""
         if self._assembler is None:
             count = K.out_faces(self._on, self._iw, self.dx, self.dy, np.zeros((0, 4)))
             faces = np.zeros((count, 4))
