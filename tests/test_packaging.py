@@ -6,6 +6,7 @@ from __future__ import annotations
 import ast
 import importlib.metadata
 import re
+import shutil
 import subprocess
 import sys
 import tomllib
@@ -76,8 +77,14 @@ def test_the_wheel_installs_only_the_package_name(tmp_path):
     """``pip install .`` puts one top-level package into site-packages, ``bcre_mol`` (with
     its ``.dist-info``), and its ``discretisation`` and ``validation`` inside it: no name
     that another distribution may own.  Read from the wheel pip builds."""
+    source = tmp_path / "source"          # a copy: setuptools builds in the source tree
+    source.mkdir()
+    for name in ("pyproject.toml", "README.md", *PACKAGES):
+        copy = shutil.copytree if (ROOT / name).is_dir() else shutil.copy2
+        copy(ROOT / name, source / name, **({"symlinks": True, "ignore": shutil.ignore_patterns(
+            "__pycache__")} if (ROOT / name).is_dir() else {}))
     res = subprocess.run([sys.executable, "-m", "pip", "wheel", "--quiet", "--no-deps",
-                          "--wheel-dir", str(tmp_path), str(ROOT)],
+                          "--wheel-dir", str(tmp_path), str(source)],
                          capture_output=True, text=True, timeout=600)
     assert res.returncode == 0, res.stderr[-2000:]
     (wheel,) = tmp_path.glob("bcre_mol-*.whl")
