@@ -144,6 +144,53 @@ def fill_ghosts(out, n, g, dst, src, w, const):
         out[dst[r]] = acc
 
 
+# --- ghost rules packed into a kernel's work arrays --------------------------------------
+#: The ghost header: the first slots of a kernel's integer work array ``iw`` (a line's or
+#: a mixture's), which say where the ghost rules of its two fields are (0: the rolling
+#: phase, every rolling species alike; 1: the static phase).  A kernel's own slots follow
+#: from :data:`GHOST_HEADER` on.
+I_N, I_NRULE, I_RWIDTH = 0, 1, 2          # cells, ghost rules per field, terms per rule
+I_O_RULES = 3                             # + field: offset (in iw) of the field's rules
+I_O_WEIGHTS = 5                           # + field: offset (in fw) of their weights
+GHOST_HEADER = 7
+
+
+def pack_ghost_rules(ghosts: tuple[GhostCells, GhostCells], iw: list[int],
+                     fw: list[float]) -> None:
+    """Write the ghost header of ``iw`` and append the rules of both fields' ghosts
+    (rolling, static) to ``iw`` (positions, padded to one width) and ``fw`` (weights, then
+    constants), for :func:`fill_packed_ghosts`."""
+    rules = [gh.rules() for gh in ghosts]
+    nr = rules[0][0].size
+    if rules[1][0].size != nr:
+        raise ValueError("both fields need the same number of ghost cells")
+    width = max(r[1].shape[1] for r in rules)
+    iw[I_N], iw[I_NRULE], iw[I_RWIDTH] = ghosts[0].n, nr, width
+    for field, (dst, src, w, const) in enumerate(rules):
+        pad = np.zeros((nr, width), dtype=np.int64)
+        pad[:, :src.shape[1]] = src
+        wpad = np.zeros((nr, width))
+        wpad[:, :w.shape[1]] = w
+        iw[I_O_RULES + field] = len(iw)
+        iw += [int(d) for d in dst] + [int(s) for s in pad.ravel()]
+        iw[I_O_WEIGHTS + field] = len(fw)
+        fw += [float(x) for x in wpad.ravel()] + [float(c) for c in const]
+
+
+@jit(inline="always")
+def fill_packed_ghosts(ue, g, field, fw, iw):
+    """:func:`fill_ghosts` of the extended array ``ue`` (``g`` ghosts per side) of field
+    ``field`` (0 rolling, 1 static) by the rules :func:`pack_ghost_rules` put in ``iw``
+    and ``fw``."""
+    n, nr, width = iw[I_N], iw[I_NRULE], iw[I_RWIDTH]
+    oi, of = iw[I_O_RULES + field], iw[I_O_WEIGHTS + field]
+    dst = iw[oi:oi + nr]
+    src = iw[oi + nr:oi + nr + nr * width].reshape((nr, width))
+    w = fw[of:of + nr * width].reshape((nr, width))
+    const = fw[of + nr * width:of + nr * width + nr]
+    fill_ghosts(ue, n, g, dst, src, w, const)
+
+
 @jit
 def extend_strided(y, stride, offset, n, g, dst, src, w, const, out):
     """Compiled :meth:`GhostCells.extend` of the field ``u_i = y[offset + stride i]`` of an

@@ -22,6 +22,7 @@ or of a variant no earlier run used) says so in one line on stderr before it sta
 from __future__ import annotations
 
 import contextlib
+import functools
 import hashlib
 import os
 import sys
@@ -33,24 +34,26 @@ import numba.core.event
 
 __all__ = ["jit", "KERNEL_SOURCES", "NOTICE_VARIABLE", "kernel_stamp", "compile_notice"]
 
-_HERE = Path(__file__).resolve().parent
-_ROOT = _HERE.parent
+#: the folder of the package ``bcre_mol`` as it was imported (in a checkout its
+#: ``discretisation`` is a link to the repository's folder: not resolved here)
+_ROOT = Path(os.path.abspath(__file__)).parent.parent
 
-#: the files whose functions are compiled (relative to the folder holding the packages);
-#: a test checks that every module using :func:`jit` is listed
+#: the files whose functions are compiled (relative to the package's folder); a test
+#: checks that every module using :func:`jit` is listed
 KERNEL_SOURCES = (
     "discretisation/jit.py",
+    "discretisation/boundaries.py",
     "discretisation/ghost.py",
     "discretisation/stencils.py",
     "discretisation/reconstruction.py",
     "discretisation/lines.py",
-    "bcre_mol/laws/parameters.py",
-    "bcre_mol/laws/exchange.py",
-    "bcre_mol/laws/velocity.py",
-    "bcre_mol/models/line/kernels.py",
-    "bcre_mol/models/surface/kernels.py",
-    "bcre_mol/laws/capture.py",
-    "bcre_mol/models/mixture/kernels.py",
+    "laws/parameters.py",
+    "laws/exchange.py",
+    "laws/velocity.py",
+    "models/line/kernels.py",
+    "models/surface/kernels.py",
+    "laws/capture.py",
+    "models/mixture/kernels.py",
 )
 
 _STAMP: str | None = None
@@ -69,12 +72,15 @@ def kernel_stamp() -> str:
     return _STAMP
 
 
+@functools.cache
+def _kernel_files(root: Path) -> frozenset[Path]:
+    return frozenset((root / rel).resolve() for rel in KERNEL_SOURCES)
+
+
 def _ours(py_file: str) -> bool:
-    try:
-        rel = Path(py_file).resolve().relative_to(_ROOT).as_posix()
-    except ValueError:
-        return False
-    return rel in KERNEL_SOURCES
+    """Whether ``py_file`` is one of :data:`KERNEL_SOURCES` (by the file it is, links
+    followed)."""
+    return Path(py_file).resolve() in _kernel_files(_ROOT)
 
 
 def _install_locators() -> bool:

@@ -80,26 +80,26 @@ def test_every_module_with_compiled_functions_is_stamped():
                     (isinstance(d, ast.Name) and d.id == "jit") or
                     (isinstance(d, ast.Call) and getattr(d.func, "id", "") == "jit")
                     for d in node.decorator_list):
-                using.add(path.relative_to(ROOT).as_posix())
+                rel = path.relative_to(ROOT).as_posix()        # as in the installed package
+                using.add(rel.removeprefix("bcre_mol/"))
     assert using, "no compiled function found"
     assert using <= set(jitmod.KERNEL_SOURCES), using - set(jitmod.KERNEL_SOURCES)
-    assert "bcre_mol/laws/parameters.py" in jitmod.KERNEL_SOURCES   # the layout of Parameters
+    assert "laws/parameters.py" in jitmod.KERNEL_SOURCES   # the layout of Parameters
+    assert all((jitmod._ROOT / rel).is_file() for rel in jitmod.KERNEL_SOURCES)
 
 
 def test_kernel_stamp_follows_every_source(tmp_path, monkeypatch):
     """Changing one byte of one kernel source changes the stamp."""
     monkeypatch.setattr(jitmod, "_STAMP", None)
     before = jitmod.kernel_stamp()
-    fake = tmp_path / "discretisation"
-    fake.mkdir()
     for rel in jitmod.KERNEL_SOURCES:
         target = tmp_path / rel
         target.parent.mkdir(parents=True, exist_ok=True)
-        target.write_bytes((ROOT / rel).read_bytes())
+        target.write_bytes((ROOT / "bcre_mol" / rel).read_bytes())
     monkeypatch.setattr(jitmod, "_ROOT", tmp_path)
     monkeypatch.setattr(jitmod, "_STAMP", None)
     assert jitmod.kernel_stamp() == before
-    law = tmp_path / "bcre_mol" / "laws" / "exchange.py"
+    law = tmp_path / "laws" / "exchange.py"
     law.write_bytes(law.read_bytes() + b"\n")
     monkeypatch.setattr(jitmod, "_STAMP", None)
     assert jitmod.kernel_stamp() != before

@@ -13,6 +13,8 @@ import tomllib
 import zipfile
 from pathlib import Path
 
+from bcre_mol.discretisation.jit import KERNEL_SOURCES
+
 ROOT = Path(__file__).resolve().parents[1]
 #: the repository's folders of package code (installed as bcre_mol, bcre_mol.discretisation
 #: and bcre_mol.validation)
@@ -94,3 +96,6 @@ def test_the_wheel_installs_only_the_package_name(tmp_path):
     for module in ("bcre_mol/discretisation/grid.py", "bcre_mol/validation/splitting.py",
                    "bcre_mol/validation/cli.py", "bcre_mol/examples/avalanche.toml"):
         assert module in names, module
+    # the kernel cache's stamp reads its sources relative to the installed package
+    missing = [rel for rel in KERNEL_SOURCES if f"bcre_mol/{rel}" not in names]
+    assert missing == []

@@ -32,6 +32,7 @@ from pathlib import Path
 from types import MappingProxyType
 from typing import Any, Callable, ClassVar, Iterable, Mapping
 
+from bcre_mol.discretisation.boundaries import KINDS as BOUNDARY_KINDS
 from bcre_mol.errors import ConfigError
 from bcre_mol.config.expressions import compile_expression
 
@@ -589,7 +590,8 @@ class BoundarySection(Section):
     SURFACE_DEFAULTS = {"bottom": "wall", "top": "wall", "static_bottom": "free",
                         "static_top": "free", "static_bottom_value": 0.0,
                         "static_top_value": 0.0}
-    EDGES = ("outflow", "wall", "inflow", "periodic")
+    #: the kinds of a surface's edge (a line's edges take the subsets of `left`, `right`)
+    EDGES = tuple(BOUNDARY_KINDS)
 
     left: str = _choice("wall", ("wall", "inflow", "periodic", "outflow"),
                         "rolling phase at x_min: no flux, a prescribed inflow, or periodic "

@@ -32,6 +32,7 @@ A variant declares :attr:`ModelSystem.STATIC` (stored field -> physical field),
 """
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable, Mapping
 
 import numpy as np
@@ -85,8 +86,33 @@ class ModelSystem:
         the diagnostics of one state ``y``."""
         raise NotImplementedError
 
-    def rhs(self, t: float, y: np.ndarray, ydot: np.ndarray) -> None:
+    def _source_view(self, key) -> np.ndarray:
+        """The flat view over the cells, in the kernels' work array, of the source ``key``
+        (the keys a variant gives :meth:`set_sources`)."""
         raise NotImplementedError
+
+    # ------------------------------------------------------------------ sources
+    def set_sources(self, sources) -> None:
+        """Write the sources ``[(key, fn), ...]`` (``fn(t)``: the source over the cells at
+        time ``t``, or ``None``: no such source) at ``t = 0`` into the kernels' work array,
+        and keep those that depend on time: :meth:`rhs` rewrites them at every call.  A
+        source marked ``constant`` (a ``constant`` attribute that is true) is written
+        once, and then CVODE is handed the bare kernel (:meth:`rhs_function`)."""
+        sources = [(key, fn) for key, fn in sources if fn is not None]
+        self._dynamic = [(key, fn) for key, fn in sources if not getattr(fn, "constant", False)]
+        for key, fn in sources:
+            self._source_view(key)[:] = np.asarray(fn(0.0), float).ravel()
+
+    def rhs(self, t: float, y: np.ndarray, ydot: np.ndarray) -> None:
+        """Write ``f(t, y)`` into ``ydot`` (in place, no allocation): the time-dependent
+        sources at ``t``, then one compiled pass (:meth:`kernel_call`)."""
+        for key, fn in self._dynamic:
+            self._source_view(key)[:] = np.asarray(fn(t), float).ravel()
+        self._kernel(float(t), y, ydot)
+
+    @functools.cached_property
+    def _kernel(self) -> Callable[[float, np.ndarray, np.ndarray], None]:
+        return self.kernel_call()
 
     # ------------------------------------------------------------------ fields
     @property

@@ -26,7 +26,8 @@ from __future__ import annotations
 import functools
 from typing import NamedTuple
 
-from bcre_mol.discretisation.ghost import fill_ghosts
+from bcre_mol.discretisation.boundaries import INFLOW, INFLOW_UP, NO_FLUX, OUTFLOW, edge_face
+from bcre_mol.discretisation.ghost import GHOST_HEADER, I_N, fill_packed_ghosts
 from bcre_mol.discretisation.jit import jit
 from bcre_mol.discretisation.reconstruction import cell_slope, face_states
 from bcre_mol.discretisation.stencils import (central, central_abs, face_difference, face_mean,
@@ -42,12 +43,10 @@ G = 2                      # ghost cells per side (MUSCL and face_second read tw
 NF = 2
 
 # --- layout of the int work array ``iw`` -------------------------------------------------
-I_N, I_NRULE, I_RWIDTH = 0, 1, 2            # cells, ghost rules per field, terms per rule
-I_O_RULES_R, I_O_RULES_S = 3, 4             # offsets (in iw) of the ghost rules
-I_O_WR, I_O_WS = 5, 6                       # offsets (in fw) of the rule weights
-I_O_RE, I_O_SE, I_O_SR, I_O_SS = 7, 8, 9, 10      # offsets (in fw) of scratch and sources
-I_O_SLOT, I_NUSED, I_O_QSLOT = 11, 12, 13   # Jacobian: block slots, blocks used, Q_out slots
-I_VARIANT = 14                              # the Variant's fields, for the generic kernels
+# slots 0 .. GHOST_HEADER - 1: the ghost header (cells, where the ghost rules are)
+I_O_RE, I_O_SE, I_O_SR, I_O_SS = (GHOST_HEADER + k for k in range(4))   # (in fw) scratch, sources
+I_O_SLOT, I_NUSED, I_O_QSLOT = (GHOST_HEADER + 4 + k for k in range(3))  # Jacobian: block slots, blocks used, Q_out slots
+I_VARIANT = GHOST_HEADER + 7                # the Variant's fields, for the generic kernels
 I_O_SREF = I_VARIANT + 10                   # offset (in fw) of the static reference S_ref
 I_HEADER = I_O_SREF + 1
 # --- layout of the float work array ``fw`` -----------------------------------------------
@@ -55,9 +54,6 @@ NP = len(Parameters._fields)
 F_DX, F_EPS, F_PHI, F_D, F_INFLOW, F_FLOOR = NP, NP + 1, NP + 2, NP + 3, NP + 4, NP + 5
 F_HEADER = NP + 6
 
-# boundary kinds (rolling phase)
-LEFT_WALL, LEFT_INFLOW, LEFT_PERIODIC = 0, 1, 2
-RIGHT_OUTFLOW, RIGHT_WALL, RIGHT_PERIODIC = 0, 1, 2
 SLOPE_UPWIND, SLOPE_CENTRAL = 0, 1
 
 # Jacobian blocks of one cell: (row field a, column field b, offset k); row R reads
@@ -77,7 +73,7 @@ def params(fw):
 def _extend_fields(y, fw, iw):
     """The extended arrays of ``R`` and ``S = S_ref + s`` (the state holds the change ``s``
     of the static phase, see :class:`bcre_mol.models.line.system.SemiDiscreteSystem`)."""
-    n, nr, width = iw[I_N], iw[I_NRULE], iw[I_RWIDTH]
+    n = iw[I_N]
     m = n + 2 * G
     Re = fw[iw[I_O_RE]:iw[I_O_RE] + m]
     Se = fw[iw[I_O_SE]:iw[I_O_SE] + m]
@@ -85,14 +81,8 @@ def _extend_fields(y, fw, iw):
     for i in range(n):
         Re[G + i] = y[NF * i]
         Se[G + i] = S_ref[i] + y[NF * i + 1]
-    for field in range(2):
-        oi = iw[I_O_RULES_R] if field == 0 else iw[I_O_RULES_S]
-        of = iw[I_O_WR] if field == 0 else iw[I_O_WS]
-        dst = iw[oi:oi + nr]
-        src = iw[oi + nr:oi + nr + nr * width].reshape((nr, width))
-        w = fw[of:of + nr * width].reshape((nr, width))
-        const = fw[of + nr * width:of + nr * width + nr]
-        fill_ghosts(Re if field == 0 else Se, n, G, dst, src, w, const)
+    fill_packed_ghosts(Re, G, 0, fw, iw)
+    fill_packed_ghosts(Se, G, 1, fw, iw)
     return Re, Se
 
 
@@ -107,13 +97,11 @@ def face_flux(f, Re, Se, p, slope_l, slope_r, v_kind, scheme, left, right, n, dx
         (F, (dF/dR_{f-2}, ..., dF/dR_{f+1}), (dF/dS_{f-2}, ..., dF/dS_{f+1}))
     """
     z4 = (0.0, 0.0, 0.0, 0.0)
-    if f == 0:
-        if left == LEFT_WALL:
-            return 0.0, z4, z4
-        if left == LEFT_INFLOW:
-            return inflow, z4, z4
-    if f == n and right == RIGHT_WALL:
+    edge = edge_face(f, n, left, right)
+    if edge == NO_FLUX:
         return 0.0, z4, z4
+    if edge == INFLOW_UP:
+        return inflow, z4, z4
     e = f + G - 1                               # extended index of cell f - 1
     r0, r1, r2, r3 = Re[e - 1], Re[e], Re[e + 1], Re[e + 2]
     s0, s1, s2, s3 = Se[e - 1], Se[e], Se[e + 1], Se[e + 2]
@@ -249,8 +237,8 @@ def rhs_kernel(exchange: int, velocity: int, scheme: int, limiter: int, slope: i
                 ydot[NF * i] = dR
                 ydot[NF * i + 1] = dS
             F_prev = F
-        ydot[NF * n] = F_prev if RIGHT == RIGHT_OUTFLOW else 0.0       # Q_out
-        ydot[NF * n + 1] = F_left if LEFT == LEFT_INFLOW else 0.0      # Q_in
+        ydot[NF * n] = F_prev if RIGHT == OUTFLOW else 0.0       # Q_out
+        ydot[NF * n + 1] = F_left if LEFT == INFLOW else 0.0      # Q_in
         ydot[NF * n + 2] = total * dx                                  # Q_src
 
     return rhs
@@ -323,7 +311,7 @@ def jacobian_blocks(t, y, values, fw, iw):
         for m in range(4):
             j = qslot[b * 4 + m]
             if j >= 0:
-                values[base + j] = fa[m] if RIGHT == RIGHT_OUTFLOW else 0.0
+                values[base + j] = fa[m] if RIGHT == OUTFLOW else 0.0
 
 @jit(inline="never")
 def diagnostics(y, v, E, fw, iw):

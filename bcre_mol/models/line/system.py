@@ -37,6 +37,8 @@ from typing import Callable, NamedTuple
 import numpy as np
 
 from bcre_mol.discretisation import GhostCells, JacobianAssembler, StateLayout, UniformGrid
+from bcre_mol.discretisation.boundaries import codes
+from bcre_mol.discretisation.ghost import pack_ghost_rules
 from bcre_mol.discretisation.jit import compile_notice
 from bcre_mol.discretisation.reconstruction import LIMITERS_SMOOTH, limiter_index, scheme_index
 from bcre_mol.discretisation.sparsity import Block
@@ -64,8 +66,9 @@ LIMITER_THRESHOLD = 5.0
 #: noise level of the smooth limiters' positivity cap (the default absolute tolerance)
 POSITIVITY_FLOOR = 1e-9
 
-_LEFT = {"wall": K.LEFT_WALL, "inflow": K.LEFT_INFLOW, "periodic": K.LEFT_PERIODIC}
-_RIGHT = {"outflow": K.RIGHT_OUTFLOW, "wall": K.RIGHT_WALL, "periodic": K.RIGHT_PERIODIC}
+#: the boundary codes of a line's edges (:mod:`bcre_mol.discretisation.boundaries`)
+LEFT_KINDS = codes("wall", "inflow", "periodic")
+RIGHT_KINDS = codes("outflow", "wall", "periodic")
 _SLOPE = {"upwind": K.SLOPE_UPWIND, "central": K.SLOPE_CENTRAL}
 
 
@@ -222,42 +225,23 @@ class SemiDiscreteSystem(ModelSystem):
         self.variant = K.Variant(
             exchange=self.exchange_law.kind, velocity=self.velocity_law.kind,
             scheme=scheme_index(advection), limiter=limiter_index(limiter),
-            slope=_SLOPE[slope], left=_LEFT[boundaries.left], right=_RIGHT[boundaries.right],
+            slope=_SLOPE[slope], left=LEFT_KINDS[boundaries.left], right=RIGHT_KINDS[boundaries.right],
             thermodynamic="v" in self.exchange_law.needs,
             source_R=source_R is not None, source_S=source_S is not None)
         self._iw[K.I_VARIANT:K.I_VARIANT + len(self.variant)] = [int(x) for x in self.variant]
         self._rhs_k = K.rhs_kernel(*K.law_key(self.variant))
-        self._dynamic = [(name, fn) for name, fn in (("R", source_R), ("S", source_S))
-                         if fn is not None and not getattr(fn, "constant", False)]
-        for name, fn in (("R", source_R), ("S", source_S)):
-            if fn is not None:
-                self._source_view(name)[:] = fn(0.0)
+        self.set_sources([("R", source_R), ("S", source_S)])
 
     # ------------------------------------------------------------- packing
     def _pack(self):
         n, p = self.n, self.p
-        rules = [gh.rules() for gh in (self.ghost_R, self.ghost_S)]
-        nr = rules[0][0].size
-        width = max(r[1].shape[1] for r in rules)
-        if rules[1][0].size != nr:
-            raise ValueError("both fields need the same number of ghost cells")
         iw: list[int] = [0] * K.I_HEADER
         fw: list[float] = list(p) + [0.0] * (K.F_HEADER - K.NP)
-        iw[K.I_N] = n
-        iw[K.I_NRULE], iw[K.I_RWIDTH] = nr, width
         fw[K.F_DX], fw[K.F_EPS] = self.dx, self.eps
         fw[K.F_PHI], fw[K.F_D] = self.rolling.exchange_factor, self.rolling.diffusion
         fw[K.F_INFLOW] = self.bc.inflow_flux
         fw[K.F_FLOOR] = self.floor
-        for field, (dst, src, w, const) in enumerate(rules):
-            pad = np.zeros((nr, width), dtype=np.int64)
-            pad[:, :src.shape[1]] = src
-            wpad = np.zeros((nr, width))
-            wpad[:, :w.shape[1]] = w
-            iw[K.I_O_RULES_R + field] = len(iw)
-            iw += [int(d) for d in dst] + [int(s) for s in pad.ravel()]
-            iw[K.I_O_WR + field] = len(fw)
-            fw += [float(x) for x in wpad.ravel()] + [float(c) for c in const]
+        pack_ghost_rules((self.ghost_R, self.ghost_S), iw, fw)
         slot, qslot, nused = self._slots()
         iw[K.I_O_SLOT] = len(iw)
         iw += slot
@@ -331,13 +315,6 @@ class SemiDiscreteSystem(ModelSystem):
             self._rhs_k(0.0, y, np.empty(self.size), self._fw, self._iw)
             if jacobian:
                 self.jacobian(0.0, y, np.empty(self.assembler.nnz))
-
-    # ----------------------------------------------------------------- rhs
-    def rhs(self, t: float, y: np.ndarray, ydot: np.ndarray) -> None:
-        """Write ``f(t, y)`` into ``ydot`` (in place; one compiled pass, no allocation)."""
-        for name, fn in self._dynamic:
-            self._source_view(name)[:] = fn(t)
-        self._rhs_k(float(t), y, ydot, self._fw, self._iw)
 
     # ------------------------------------------------------------ jacobian
     @property

@@ -30,14 +30,15 @@ from __future__ import annotations
 import functools
 from typing import NamedTuple
 
-from bcre_mol.discretisation.ghost import fill_ghosts
+from bcre_mol.discretisation.ghost import GHOST_HEADER, I_N, fill_packed_ghosts
 from bcre_mol.discretisation.jit import jit
 from bcre_mol.discretisation.reconstruction import MUSCL, cell_slope, face_states
 from bcre_mol.discretisation.stencils import (central, face_difference, face_mean, face_second,
                                      forward, second)
 
 from bcre_mol.laws.capture import MixtureParameters, capture, surface_layer
-from bcre_mol.models.line.kernels import G, LEFT_INFLOW, LEFT_WALL, RIGHT_OUTFLOW, RIGHT_WALL, SLOPE_UPWIND
+from bcre_mol.discretisation.boundaries import INFLOW, INFLOW_UP, NO_FLUX, OUTFLOW, edge_face
+from bcre_mol.models.line.kernels import G, SLOPE_UPWIND
 from bcre_mol.models.line.kernels import params as base_params
 from bcre_mol.laws.parameters import Parameters
 from bcre_mol.laws.velocity import velocity
@@ -49,13 +50,12 @@ R1, R2, S1, S2, PHI = 0, 1, 2, 3, 4
 NEXTRA = 6
 
 # --- the int work array ``iw`` ----------------------------------------------------------
-I_N, I_NRULE, I_RWIDTH = 0, 1, 2
-I_O_RULES_R, I_O_RULES_S, I_O_WR, I_O_WS = 3, 4, 5, 6
-I_O_R1E, I_O_R2E, I_O_SE = 7, 8, 9              # offsets (in fw) of the extended arrays
-I_O_SR1, I_O_SR2, I_O_REF1, I_O_REF2 = 10, 11, 12, 13    # sources, static references
-I_O_JL = 14                                     # the local Jacobian block (5 x 5 x 5)
-I_O_SLOT, I_NUSED, I_O_QSLOT = 15, 16, 17
-I_VARIANT = 18
+# slots 0 .. GHOST_HEADER - 1: the ghost header (cells, where the ghost rules are)
+I_O_R1E, I_O_R2E, I_O_SE = (GHOST_HEADER + k for k in range(3))   # (in fw) the extended arrays
+I_O_SR1, I_O_SR2, I_O_REF1, I_O_REF2 = (GHOST_HEADER + 3 + k for k in range(4))  # sources, static references
+I_O_JL = GHOST_HEADER + 7                       # the local Jacobian block (5 x 5 x 5)
+I_O_SLOT, I_NUSED, I_O_QSLOT = (GHOST_HEADER + 8 + k for k in range(3))
+I_VARIANT = GHOST_HEADER + 11
 I_O_SS1, I_O_SS2, I_O_SPHI = I_VARIANT + 10, I_VARIANT + 11, I_VARIANT + 12   # sources
 I_HEADER = I_VARIANT + 13
 # --- the float work array ``fw`` --------------------------------------------------------
@@ -95,18 +95,6 @@ def mixture_params(fw):
 
 
 @jit(inline="always")
-def _ghost_fill(ue, field, n, fw, iw):
-    nr, width = iw[I_NRULE], iw[I_RWIDTH]
-    oi = iw[I_O_RULES_R] if field == 0 else iw[I_O_RULES_S]
-    of = iw[I_O_WR] if field == 0 else iw[I_O_WS]
-    dst = iw[oi:oi + nr]
-    src = iw[oi + nr:oi + nr + nr * width].reshape((nr, width))
-    w = fw[of:of + nr * width].reshape((nr, width))
-    const = fw[of + nr * width:of + nr * width + nr]
-    fill_ghosts(ue, n, G, dst, src, w, const)
-
-
-@jit(inline="always")
 def extend_fields(y, fw, iw):
     """The extended arrays of ``R_1``, ``R_2`` and the total ``S = S_1 + S_2``."""
     n = iw[I_N]
@@ -120,9 +108,9 @@ def extend_fields(y, fw, iw):
         R1e[G + i] = y[NF * i + R1]
         R2e[G + i] = y[NF * i + R2]
         Se[G + i] = ref1[i] + ref2[i] + y[NF * i + S1] + y[NF * i + S2]
-    _ghost_fill(R1e, 0, n, fw, iw)
-    _ghost_fill(R2e, 0, n, fw, iw)
-    _ghost_fill(Se, 1, n, fw, iw)
+    fill_packed_ghosts(R1e, G, 0, fw, iw)
+    fill_packed_ghosts(R2e, G, 0, fw, iw)
+    fill_packed_ghosts(Se, G, 1, fw, iw)
     return R1e, R2e, Se
 
 
@@ -185,13 +173,11 @@ def mixture_face(f, R1e, R2e, Se, p, sl1, sr1, sl2, sr2, v_kind, scheme, makse, 
 
     each partial a 4-tuple; ``dF/dS`` by the total static phase."""
     z4 = (0.0, 0.0, 0.0, 0.0)
-    if f == 0:
-        if left == LEFT_WALL:
-            return 0.0, 0.0, z4, z4, z4, z4, z4, z4
-        if left == LEFT_INFLOW:
-            return frac * inflow, (1.0 - frac) * inflow, z4, z4, z4, z4, z4, z4
-    if f == n and right == RIGHT_WALL:
+    edge = edge_face(f, n, left, right)
+    if edge == NO_FLUX:
         return 0.0, 0.0, z4, z4, z4, z4, z4, z4
+    if edge == INFLOW_UP:
+        return frac * inflow, (1.0 - frac) * inflow, z4, z4, z4, z4, z4, z4
     e = f + G - 1                               # extended index of cell f - 1
     a1, a2 = R1e[e], R1e[e + 1]
     b1, b2 = R2e[e], R2e[e + 1]
@@ -322,11 +308,11 @@ def rhs_kernel(velocity: int, scheme: int, limiter: int, slope: int, makse: bool
                 ydot[k + PHI] = P
             F1_prev, F2_prev = F1, F2
         o = NF * n
-        out = RIGHT == RIGHT_OUTFLOW
+        out = RIGHT == OUTFLOW
         ydot[o] = F1_prev if out else 0.0                  # Q_out1
         ydot[o + 1] = F2_prev if out else 0.0              # Q_out2
-        ydot[o + 2] = F1_left if LEFT == LEFT_INFLOW else 0.0
-        ydot[o + 3] = F2_left if LEFT == LEFT_INFLOW else 0.0
+        ydot[o + 2] = F1_left if LEFT == INFLOW else 0.0
+        ydot[o + 3] = F2_left if LEFT == INFLOW else 0.0
         ydot[o + 4] = tot1 * dx
         ydot[o + 5] = tot2 * dx
 
@@ -424,7 +410,7 @@ def jacobian_blocks(t, y, values, fw, iw):
             for q in range(4):
                 j = qslot[(a * NF + b) * 4 + q]
                 if j >= 0:
-                    values[base + j] = part[q] if RIGHT == RIGHT_OUTFLOW else 0.0
+                    values[base + j] = part[q] if RIGHT == OUTFLOW else 0.0
 
 
 @jit(inline="never")

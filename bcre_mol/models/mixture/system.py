@@ -27,17 +27,18 @@ from typing import Callable
 import numpy as np
 
 from bcre_mol.discretisation import GhostCells, JacobianAssembler, StateLayout, UniformGrid
+from bcre_mol.discretisation.ghost import pack_ghost_rules
 from bcre_mol.discretisation.jit import compile_notice
 from bcre_mol.discretisation.reconstruction import LIMITERS_SMOOTH, limiter_index, scheme_index
 from bcre_mol.discretisation.sparsity import Block
 
 import bcre_mol.models.mixture.kernels as K
 from bcre_mol.laws.capture import MixtureParameters
-from bcre_mol.models.line.kernels import (LEFT_INFLOW, LEFT_PERIODIC, LEFT_WALL, RIGHT_OUTFLOW,
-                      RIGHT_PERIODIC, RIGHT_WALL, SLOPE_CENTRAL, SLOPE_UPWIND)
+from bcre_mol.models.line.kernels import SLOPE_CENTRAL, SLOPE_UPWIND
 from bcre_mol.laws.parameters import Parameters
 from bcre_mol.models.base import ModelSystem
-from bcre_mol.models.line.system import GHOSTS, LIMITER_THRESHOLD, POSITIVITY_FLOOR
+from bcre_mol.models.line.system import (GHOSTS, LEFT_KINDS, LIMITER_THRESHOLD, POSITIVITY_FLOOR,
+                                         RIGHT_KINDS)
 from bcre_mol.laws.velocity import VELOCITY_LAWS
 
 FIELDS = ("R1", "R2", "s1", "s2", "phi")
@@ -48,8 +49,6 @@ assert [FIELDS.index(f) for f in ("R1", "R2", "s1", "s2", "phi")] == [K.R1, K.R2
                                                                          K.S2, K.PHI]
 ROLLING_FORMS = ("conservative", "makse")
 
-_LEFT = {"wall": LEFT_WALL, "inflow": LEFT_INFLOW, "periodic": LEFT_PERIODIC}
-_RIGHT = {"outflow": RIGHT_OUTFLOW, "wall": RIGHT_WALL, "periodic": RIGHT_PERIODIC}
 _SLOPE = {"upwind": SLOPE_UPWIND, "central": SLOPE_CENTRAL}
 
 
@@ -154,7 +153,7 @@ class MixtureSystem(ModelSystem):
         self.variant = K.Variant(
             velocity=self.velocity_law.kind, scheme=scheme_index(advection),
             limiter=limiter_index(limiter), slope=_SLOPE[slope],
-            left=_LEFT[boundaries.left], right=_RIGHT[boundaries.right],
+            left=LEFT_KINDS[boundaries.left], right=RIGHT_KINDS[boundaries.right],
             makse=rolling == "makse", source_1=source_R1 is not None,
             source_2=source_R2 is not None, source_static=source_static is not None)
         self._fw, self._iw = self._pack()
@@ -162,35 +161,17 @@ class MixtureSystem(ModelSystem):
         sources = [(K.I_O_SR1, source_R1), (K.I_O_SR2, source_R2)]
         if source_static is not None:
             sources += list(zip((K.I_O_SS1, K.I_O_SS2, K.I_O_SPHI), source_static))
-        self._dynamic = [(k, fn) for k, fn in sources
-                         if fn is not None and not getattr(fn, "constant", False)]
-        for k, fn in sources:
-            if fn is not None:
-                self._view(k)[:] = fn(0.0)
+        self.set_sources(sources)
 
     # ------------------------------------------------------------- packing
     def _pack(self):
         n = self.n
-        rules = [gh.rules() for gh in (self.ghost_R, self.ghost_S)]
-        nr = rules[0][0].size
-        if rules[1][0].size != nr:
-            raise ValueError("both phases need the same number of ghost cells")
-        width = max(r[1].shape[1] for r in rules)
         iw: list[int] = [0] * K.I_HEADER
         fw: list[float] = list(self.p) + list(self.m) + [0.0] * 5
-        iw[K.I_N], iw[K.I_NRULE], iw[K.I_RWIDTH] = n, nr, width
         fw[K.F_DX], fw[K.F_EPS], fw[K.F_FLOOR] = self.dx, self.eps, self.floor
         fw[K.F_INFLOW] = self.bc.inflow_flux
         fw[K.F_FRACTION] = self.bc.inflow_fraction
-        for field, (dst, src, w, const) in enumerate(rules):
-            pad = np.zeros((nr, width), dtype=np.int64)
-            pad[:, :src.shape[1]] = src
-            wpad = np.zeros((nr, width))
-            wpad[:, :w.shape[1]] = w
-            iw[K.I_O_RULES_R + field] = len(iw)
-            iw += [int(d) for d in dst] + [int(s) for s in pad.ravel()]
-            iw[K.I_O_WR + field] = len(fw)
-            fw += [float(x) for x in wpad.ravel()] + [float(c) for c in const]
+        pack_ghost_rules((self.ghost_R, self.ghost_S), iw, fw)
         used, qout = self._structure
         slot, nused = [], 0
         for key in K.CELL_BLOCKS:
@@ -223,8 +204,11 @@ class MixtureSystem(ModelSystem):
         return fw_arr, np.array(iw, dtype=np.int64)
 
     def _view(self, key: int) -> np.ndarray:
+        """The ``n`` values of ``fw`` from the offset in slot ``key`` of ``iw``."""
         o = self._iw[key]
         return self._fw[o:o + self.n]
+
+    _source_view = _view
 
     @property
     def S_ref(self) -> tuple[np.ndarray, np.ndarray]:
@@ -246,13 +230,6 @@ class MixtureSystem(ModelSystem):
             self.diagnostics(y)
             y.flags.writeable = False
             self._rhs_k(0.0, y, np.empty(self.size), self._fw, self._iw)
-
-    # ----------------------------------------------------------------- rhs
-    def rhs(self, t: float, y: np.ndarray, ydot: np.ndarray) -> None:
-        """Write ``f(t, y)`` into ``ydot`` (one compiled pass, no allocation)."""
-        for k, fn in self._dynamic:
-            self._view(k)[:] = fn(t)
-        self._rhs_k(float(t), y, ydot, self._fw, self._iw)
 
     # ------------------------------------------------------------ jacobian
     @property

@@ -63,6 +63,9 @@ import math
 
 import numpy as np
 
+from bcre_mol.discretisation.boundaries import (INFLOW, INFLOW_DOWN, INFLOW_UP, INTERIOR_HIGH,
+                                                INTERIOR_LOW, NO_FLUX, OUTFLOW, PERIODIC,
+                                                edge_face)
 from bcre_mol.discretisation.ghost import fill_ghosts
 from bcre_mol.discretisation.jit import jit
 from bcre_mol.discretisation.reconstruction import cell_slope
@@ -76,9 +79,6 @@ from bcre_mol.laws.velocity import DESCENT, velocity
 G = 2                       # ghost cells per side along each axis
 NF = 2                      # fields per cell: R, s
 
-# edge kinds of the rolling phase
-OUTFLOW, WALL, INFLOW, PERIODIC = 0, 1, 2, 3
-EDGE_KINDS = {"outflow": OUTFLOW, "wall": WALL, "inflow": INFLOW, "periodic": PERIODIC}
 SLOPE_UPWIND = 0
 
 # int work array ``iw``
@@ -284,20 +284,18 @@ def line_flux(wR, wS, o, f, n, d, p, vel, sch, lim, eps, floor, lo, hi, D, inflo
     partials by those four values: the 1-D face flux, or the edge's own flux at a
     ``wall`` or ``inflow`` edge (positive along the axis)."""
     z4 = (0.0, 0.0, 0.0, 0.0)
-    if f == 0:
-        if lo == WALL:
-            return 0.0, z4, z4
-        if lo == INFLOW:
-            return inflow, z4, z4
-    if f == n:
-        if hi == WALL:
-            return 0.0, z4, z4
-        if hi == INFLOW:
-            return -inflow, z4, z4
+    edge = edge_face(f, n, lo, hi)
+    if edge == NO_FLUX:
+        return 0.0, z4, z4
+    if edge == INFLOW_UP:
+        return inflow, z4, z4
+    if edge == INFLOW_DOWN:
+        return -inflow, z4, z4
     sl = cell_slope(sch, lim, eps, floor, wR[o], wR[o + 1], wR[o + 2])
     sr = cell_slope(sch, lim, eps, floor, wR[o + 1], wR[o + 2], wR[o + 3])
-    # face o + 2 - G of the 1-D kernel on these arrays, codes 2 / 0: the stencil on them
-    return face_flux(o + 2 - G, wR, wS, p, sl, sr, vel, sch, 2, 0, n, d, D, inflow)
+    # face o + 2 - G of the 1-D kernel on these arrays, as an interior face: the stencil
+    return face_flux(o + 2 - G, wR, wS, p, sl, sr, vel, sch, INTERIOR_LOW, INTERIOR_HIGH, n, d,
+                     D, inflow)
 
 
 @jit(inline="always")
@@ -684,4 +682,4 @@ __all__ = ["surface_rhs", "surface_jacobian", "surface_diagnostics", "out_faces"
            "face_side", "fill_face_window", "cell_inside",
            "fill_cell_windows", "line_faces", "work_arrays", "DOMAIN", "RIM", "FAR", "REACH",
            "W",
-           "cell_exchange2d", "EDGE_KINDS", "G", "NF"]
+           "cell_exchange2d", "G", "NF"]

@@ -35,6 +35,7 @@ from typing import Callable
 import numpy as np
 
 from bcre_mol.discretisation import GhostCells, StateLayout, SurfaceGrid
+from bcre_mol.discretisation.boundaries import KINDS
 from bcre_mol.discretisation.jit import compile_notice
 from bcre_mol.discretisation.lines import LineRelaxation
 from bcre_mol.discretisation.reconstruction import LIMITERS_SMOOTH, limiter_index, scheme_index
@@ -142,7 +143,7 @@ class SurfaceSystem(ModelSystem):
         iw[K.I_SCH], iw[K.I_LIM] = scheme_index(advection), limiter_index(limiter)
         iw[K.I_SLOPE] = 0 if slope == "upwind" else 1
         for key, edge in zip((K.I_LEFT, K.I_RIGHT, K.I_BOTTOM, K.I_TOP), EDGES):
-            iw[key] = K.EDGE_KINDS[self.edges[edge]]
+            iw[key] = KINDS[self.edges[edge]]
         iw[K.I_THERMO] = int("v" in self.exchange_law.needs)
         iw[K.I_SR], iw[K.I_SS] = int(source_R is not None), int(source_S is not None)
         self._iw = iw
@@ -161,11 +162,7 @@ class SurfaceSystem(ModelSystem):
         self._work = K.work_arrays()
         self._assembler: SurfaceJacobianAssembler | None = None
         self._T = None
-        self._dynamic = [(name, fn) for name, fn in (("R", source_R), ("S", source_S))
-                         if fn is not None and not getattr(fn, "constant", False)]
-        for name, fn in (("R", source_R), ("S", source_S)):
-            if fn is not None:
-                self._source_view(name)[:] = np.asarray(fn(0.0), float).ravel()
+        self.set_sources([("R", source_R), ("S", source_S)])
 
     # ------------------------------------------------------------- set-up
     def _ghost(self, lo: str, hi: str, n: int, field: int) -> GhostCells:
@@ -246,14 +243,6 @@ class SurfaceSystem(ModelSystem):
         return float(np.sum((f["R"] + f["S"])[..., on], axis=-1) * self.grid.area)
 
     # --------------------------------------------------------------- rhs
-    def rhs(self, t: float, y: np.ndarray, ydot: np.ndarray) -> None:
-        """Write ``f(t, y)`` into ``ydot`` (one compiled pass)."""
-        for name, fn in self._dynamic:
-            self._source_view(name)[:] = np.asarray(fn(t), float).ravel()
-        K.surface_rhs(y, ydot, self._fw, self._iw, self._Re, self._Se, self._S_ref,
-                      self._on, self._sR, self._sS, self._px, self._py, self._rules,
-                      self._runs, self._edge, self._work)
-
     def kernel_call(self):
         """``f(t, y, ydot)`` as one call of the compiled surface kernel (its arrays bound)."""
         kernel = K.surface_rhs
