@@ -53,10 +53,12 @@ def exit_status(signum: int) -> int:
 
 class ProgressBar:
     """A tqdm bar on stderr over simulated time, with the solver's step count: a
-    ``progress(t, steps)`` callback for :func:`bcre_mol.integrators.cvode.integrate`."""
+    ``progress(t, steps)`` callback for :func:`bcre_mol.integrators.cvode.integrate`.
+    ``tqdm.auto``: a widget in a Jupyter kernel (with ``ipywidgets``; without it tqdm warns
+    once and draws the text bar), the text bar anywhere else."""
 
     def __init__(self, t0: float, t_end: float):
-        from tqdm import tqdm     # only when a bar is shown
+        from tqdm.auto import tqdm     # only when a bar is shown
         self.bar = tqdm(total=t_end - t0, unit="t", file=sys.stderr, dynamic_ncols=True,
                         bar_format="{l_bar}{bar}| t={n:.4g}/{total:.4g} "
                                    "[{elapsed}<{remaining}]{postfix}")

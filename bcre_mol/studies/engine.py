@@ -166,7 +166,7 @@ def _progress_bar(total: int, desc: str, enabled: bool | None):
         enabled = sys.stderr.isatty()
     if not enabled or total == 0:
         return None
-    from tqdm import tqdm
+    from tqdm.auto import tqdm     # a widget in a Jupyter kernel, the text bar elsewhere
     return tqdm(total=total, desc=desc, unit="member", file=sys.stderr, dynamic_ncols=True)
 
 
@@ -178,7 +178,8 @@ def run_tasks(client, tasks: Sequence[tuple[Callable, tuple]], *,
     A task whose future fails (its worker died three times, it was cancelled, its
     result could not be sent back) yields an ``Outcome("error", ...)`` instead.  On
     ``KeyboardInterrupt`` the remaining tasks are cancelled and the interrupt goes on.
-    ``progress``: a tqdm bar over the tasks on stderr (``None``: when it is a terminal).
+    ``progress``: a tqdm bar over the tasks on stderr (``None``: when it is a terminal); in
+    a Jupyter kernel a widget (``tqdm.auto``).
     """
     from distributed import as_completed
 
