@@ -4,8 +4,10 @@ in a temporary working folder; a cell that raises fails the test.  Each executed
 must also show what its prose promises: pictures, the Dataset's rich view, and the numbers
 it prints (an observed order, a cone, a segregated deposit) within stated tolerances.
 
-jupytext, nbclient and ipykernel are the ``docs`` extra: they are imported here at the top,
-so that a slow tier without them fails instead of skipping.
+jupytext, nbclient and ipykernel are the ``docs`` extra (``pip install -e '.[docs]'``). They
+are imported here at the top; without them every test here *fails* (it does not skip), but
+the module is still collected, so that the fast tier, which deselects these tests, runs
+without the extra.
 """
 from __future__ import annotations
 
@@ -16,9 +18,16 @@ import re
 import sys
 import time
 
-import jupytext
-import nbclient
 import pytest
+
+try:
+    import ipykernel  # noqa: F401 - the kernel the notebooks run in
+    import jupytext
+    import nbclient
+except ImportError as exc:          # reported by every test below, as a failure
+    MISSING: ImportError | None = exc
+else:
+    MISSING = None
 
 pytestmark = pytest.mark.slow
 
@@ -45,6 +54,9 @@ def _kernel_of_this_interpreter(root: pathlib.Path) -> None:
 @pytest.fixture(scope="module")
 def executed(tmp_path_factory):
     """``name -> (executed notebook, seconds)``, each notebook run once for the module."""
+    if MISSING is not None:
+        pytest.fail(f"the tutorials need the docs extra (pip install -e '.[docs]'): "
+                    f"{MISSING}", pytrace=False)
     root = tmp_path_factory.mktemp("jupyter")
     _kernel_of_this_interpreter(root)
     mp = pytest.MonkeyPatch()

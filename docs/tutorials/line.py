@@ -189,8 +189,8 @@ ax.legend(fontsize="small");
 # `log(e_k / e_{k+1}) / log(dx_k / dx_{k+1})`. `bcre_mol.studies.converge` runs the
 # ladder as a study on Dask (every grid one member); a `distributed.Client` with
 # `processes=False` runs the members in this process, which is quicker to start than a
-# cluster of worker processes for a handful of small runs. The smooth bump of figure 3
-# diffusing for a short time, on four grids:
+# cluster of worker processes for a handful of small runs. The bump of figure 3, carried
+# and spread by the gradient law for a shorter time (`time.t_end = 1`), on four grids:
 
 # %%
 with Client(processes=False, n_workers=1, threads_per_worker=1,

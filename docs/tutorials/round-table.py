@@ -96,12 +96,12 @@ print(f"|S - cone| over the table: mean {error.mean():.2e}, max {error.max():.2e
 # %% [markdown]
 # The static pile lies close to its cone; the scatter is the anisotropy of a round rim
 # drawn on a Cartesian grid of cells (a staircase), which shrinks as the grid is refined
-# (`grid.cells`). Most of the rolling layer follows its line too, but the cells on the
-# rays along the grid's axes through the centre, bright in the maps above, carry several
-# times more: there the flow of the faces on either side meets and runs along the
-# grid lines. It is an imprint of the grid, not of the physics: on `96 x 96` cells the
-# share of cells with `R` more than 0.2 off its line halves (13 % on `48 x 48`, 7 % on
-# `96 x 96`).
+# (`grid.cells`). The rolling layer follows its line near the summit and scatters about it
+# towards the rim: the cells on the rays along the grid's axes through the centre, bright
+# in the maps above, carry several times more and the cells between them less, as if the
+# flow of the faces were drawn into the grid's lines. It is an imprint of the Cartesian
+# grid on the directions of the flow, not of the physics: the share of cells with `R`
+# more than 0.2 off its line is 13 % on these `48 x 48` cells and halves on `96 x 96`.
 
 # %% [markdown]
 # ## The mass balance

@@ -102,7 +102,7 @@ for k in np.linspace(0, ds.sizes["t"] - 1, 6).round().astype(int):
     (ds.h + ds.rolling_height).isel(t=k).plot(ax=ax2, label=f"t = {float(ds.t[k]):g}")
 ax2.set_title("the free surface h + r")
 ax2.set_ylabel("h + r")
-ax2.legend(fontsize="small");
+ax2.legend(fontsize="small", loc="center left", bbox_to_anchor=(1.0, 0.5));
 
 # %% [markdown]
 # Each species is conserved on its own: the run integrates the mass poured in through the
