@@ -138,7 +138,8 @@ def cmd_run(args) -> int:
         print(f"wrote {', '.join(written)}: {ds['t'].size} times x {cells} cells, "
               f"{a['steps']} steps, {a['rhs_evals']} RHS "
               f"evaluations, {a['jac_evals']} Jacobians ({a['linear_solver']}), "
-              f"{a['wall_time_s']:.3g} s, max |mass_error| = "
+              f"{a['wall_time_s']:.3g} s integrating (kernels: "
+              f"{a.get('compile_time_s', 0.0):.3g} s loading or compiling), max |mass_error| = "
               f"{float(np.max(np.abs(ds['mass_error'].values))):.3g}")
     return 0
 

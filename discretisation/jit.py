@@ -18,6 +18,8 @@ Loading is lazy: a function is read from the cache (or compiled) when it is firs
 called, so a run loads only the kernels its config uses.  Inside :func:`compile_notice`
 a compilation (a function that is not in the cache: the first run of an installation,
 or of a variant no earlier run used) says so in one line on stderr before it starts.
+A :class:`CompileClock` adds up the seconds such compilations take, so that a run can
+keep them out of its integration's wall time.
 """
 from __future__ import annotations
 
@@ -25,13 +27,16 @@ import contextlib
 import hashlib
 import os
 import sys
+import threading
+import time
 from collections.abc import Iterator
 from pathlib import Path
 
 import numba
 import numba.core.event
 
-__all__ = ["jit", "KERNEL_SOURCES", "NOTICE_VARIABLE", "kernel_stamp", "compile_notice"]
+__all__ = ["jit", "KERNEL_SOURCES", "NOTICE_VARIABLE", "CompileClock", "kernel_stamp",
+           "compile_notice"]
 
 _HERE = Path(__file__).resolve().parent
 _ROOT = _HERE.parent
@@ -180,3 +185,39 @@ def compile_notice(what: str) -> Iterator[None]:
 _LISTENING: list[_CompileNotice] = []
 #: the environment variable that silences :func:`compile_notice` when it is ``0``
 NOTICE_VARIABLE = "BCRE_MOL_COMPILE_NOTICE"
+
+
+class CompileClock(numba.core.event.Listener):
+    """Within ``with CompileClock() as clock:``, ``clock.seconds`` adds up the wall time
+    of the compilations (cache misses, numba's ``numba:compile`` event) of the thread that
+    entered the block; a compilation inside another one (a callee compiled while its
+    caller is typed) is counted once, in the outer one.  Loads from the cache are not
+    compilations and count nothing; under ``NUMBA_DISABLE_JIT`` nothing is counted."""
+
+    def __init__(self) -> None:
+        self.seconds = 0.0
+        self._thread = threading.get_ident()
+        self._depth = 0
+        self._start = 0.0
+
+    def on_start(self, event) -> None:
+        if threading.get_ident() != self._thread:
+            return
+        if self._depth == 0:
+            self._start = time.perf_counter()
+        self._depth += 1
+
+    def on_end(self, event) -> None:
+        if threading.get_ident() != self._thread or self._depth == 0:
+            return
+        self._depth -= 1
+        if self._depth == 0:
+            self.seconds += time.perf_counter() - self._start
+
+    def __enter__(self) -> "CompileClock":
+        self._thread = threading.get_ident()
+        numba.core.event.register("numba:compile", self)
+        return self
+
+    def __exit__(self, *exc) -> None:
+        numba.core.event.unregister("numba:compile", self)

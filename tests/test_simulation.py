@@ -1,9 +1,13 @@
 """simulate(): the Dataset layout (docs/model.md, "Output"), rerun from attrs["config"],
 restart."""
+import time
+
+import numba.core.event
 import numpy as np
 import pytest
 
 import bcre_mol
+from bcre_mol.models.line.system import SemiDiscreteSystem
 from bcre_mol.io.dataset import open_dataset, write_netcdf
 
 SMALL = """
@@ -132,3 +136,57 @@ def test_smoothed_slope_switch_makes_the_barrier_with_exchange_tractable():
     ds = bcre_mol.simulate(cfg)
     assert ds.attrs["status"] == "ok" and float(ds.t[-1]) == pytest.approx(6.0)
     assert float(abs(ds.mass_error).max()) < 1e-6 * float(ds.mass[0])
+
+
+# ------------------------------------------------------------------ the clocks of a run
+#: how long the mocked compilations below take: far above what the integration of
+#: ``TINY`` (a few milliseconds) takes, so the comparisons below are not timings but a
+#: test of which clock the sleep was booked on
+SLEEP = 0.5
+TINY = {"grid.cells": 40, "time.t_end": 0.05, "time.outputs": 2}
+
+
+def test_compile_time_is_recorded_apart(ds):
+    """``compile_time_s`` (the warm-up of the kernels) and ``wall_time_s`` (the
+    integration) are both attributes, both non-negative, the integration's positive."""
+    assert ds.attrs["compile_time_s"] >= 0.0
+    assert ds.attrs["wall_time_s"] > 0.0
+
+
+def test_warm_up_is_not_in_the_wall_time(monkeypatch):
+    """A warm-up that compiles (mocked: it sleeps SLEEP seconds) is booked on
+    ``compile_time_s``, not on the integration's ``wall_time_s``."""
+    warm_up = SemiDiscreteSystem.warm_up
+
+    def slow_warm_up(self, *args, **kwargs):
+        time.sleep(SLEEP)
+        warm_up(self, *args, **kwargs)
+
+    monkeypatch.setattr(SemiDiscreteSystem, "warm_up", slow_warm_up)
+    out = bcre_mol.simulate(SMALL, overrides=TINY)
+    assert out.attrs["compile_time_s"] >= SLEEP
+    assert 0.0 < out.attrs["wall_time_s"] < SLEEP
+
+
+def test_compilation_during_the_integration_is_taken_out(monkeypatch):
+    """A kernel compiled during the integration (mocked: the first right-hand side
+    raises numba's compile event around a sleep of SLEEP seconds) moves from
+    ``wall_time_s`` to ``compile_time_s``."""
+    rhs_function = SemiDiscreteSystem.rhs_function
+
+    def compiling_rhs_function(self):
+        rhs, first = rhs_function(self), [True]
+
+        def wrapped(t, y, ydot):
+            if first[0]:
+                first[0] = False
+                with numba.core.event.trigger_event("numba:compile", data={}):
+                    time.sleep(SLEEP)
+            return rhs(t, y, ydot)
+        return wrapped
+
+    monkeypatch.setattr(SemiDiscreteSystem, "rhs_function", compiling_rhs_function)
+    out = bcre_mol.simulate(SMALL, overrides=TINY)
+    assert out.attrs["status"] == "ok"
+    assert out.attrs["compile_time_s"] >= SLEEP
+    assert 0.0 < out.attrs["wall_time_s"] < SLEEP

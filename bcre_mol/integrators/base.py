@@ -37,7 +37,10 @@ class IntegrationResult:
     last output time), ``"failed"`` (the integrator, ``max_steps`` or an exception of a
     callback stopped it) or ``"interrupted"`` (the monitor stopped it); ``success``
     is ``status == "ok"``.  ``method`` names the integration (``"mol-cvode-bdf"``,
-    ``"mol-arkode-erk"``, ...; ``""``: not said)."""
+    ``"mol-arkode-erk"``, ...; ``""``: not said).  ``wall_time_s``: the seconds of the
+    integration; ``compile_time_s``: the seconds of it that went into compiling kernels
+    first used during the integration, which the caller moves out of ``wall_time_s``
+    (:func:`bcre_mol.pipeline.runner.solve`; the integrators themselves leave it 0)."""
 
     t: np.ndarray
     y: np.ndarray                 # (len(t), size)
@@ -47,7 +50,8 @@ class IntegrationResult:
     rhs_evals: int = 0
     jac_evals: int = 0
     linear_setups: int = 0
-    wall_time_s: float = 0.0
+    wall_time_s: float = 0.0      # the integration, without compile_time_s
+    compile_time_s: float = 0.0   # kernels compiled during the integration (lazily)
     linear_solver: str = ""
     preconditioner: str = ""      # the factorisation preconditioning gmres ("" for none)
     preconditioner_solves: int = 0

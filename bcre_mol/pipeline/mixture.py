@@ -28,7 +28,7 @@ from bcre_mol.io.dataset import build_dataset, last_state, open_dataset
 from bcre_mol.pipeline.resources import StateSizes
 from bcre_mol.pipeline.problem import (Problem, check_rolling, ghost_cells, grid_of,
                                       initial_field, output_times, parameters_of,
-                                      source_function)
+                                      source_function, timed_warm_up)
 
 __all__ = ["build_mixture_problem", "build_mixture_system", "deposit_fraction",
            "mixture_dataset", "mixture_parameters", "mixture_sizes",
@@ -129,9 +129,9 @@ def build_mixture_problem(cfg: Config) -> Problem:
         if source is not None:
             source(t0)
     system.set_reference({"S1": S1, "S2": S2})
-    system.warm_up()
+    warm = timed_warm_up(system)
     return Problem(cfg, grid, system.p, system, system.pack({"R1": R1, "R2": R2, "S1": S1, "S2": S2,
-                                                     "phi": phi}), t_out)
+                                                     "phi": phi}), t_out, warm)
 
 
 #: cells of the copies of a two-species system that give its band and density

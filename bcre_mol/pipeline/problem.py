@@ -4,6 +4,7 @@ initial state (expressions or a restart file) and the output times.
 """
 from __future__ import annotations
 
+import time
 from collections.abc import Mapping
 from dataclasses import dataclass
 
@@ -31,12 +32,16 @@ STATIC_GHOSTS = {"free": "linear", "fixed": "odd"}
 
 @dataclass
 class Problem:
+    """What a run integrates.  ``compile_time_s``: the seconds the system's warm-up took
+    (loading its kernels from the cache, or compiling them the first time), before the
+    integrator's clock starts."""
     config: Config
     grid: UniformGrid
     params: Parameters
     system: SemiDiscreteSystem
     y0: np.ndarray
     t_out: np.ndarray
+    compile_time_s: float = 0.0
 
 
 def ghost_cells(cfg: Config, n: int) -> tuple[GhostCells, GhostCells]:
@@ -207,9 +212,18 @@ def build_problem(cfg: Config) -> Problem:
             source(t0)
     system.set_reference({"S": S})   # the state holds the change of S from here
     # the analytic Jacobian too where the linear solver uses it: loaded before the clock
-    system.warm_up(jacobian=choose_linear_solver(cfg) != "band"
-                   and cfg.solver.jacobian == "analytic")
-    return Problem(cfg, grid, params, system, system.pack({"R": R, "S": S}), t_out)
+    warm = timed_warm_up(system, jacobian=choose_linear_solver(cfg) != "band"
+                         and cfg.solver.jacobian == "analytic")
+    return Problem(cfg, grid, params, system, system.pack({"R": R, "S": S}), t_out, warm)
+
+
+def timed_warm_up(system, **options) -> float:
+    """Warm ``system`` up (``system.warm_up(**options)``: its kernels loaded from the
+    cache or compiled) and return the seconds it took: the problem's ``compile_time_s``,
+    the Dataset's attribute of that name."""
+    start = time.perf_counter()
+    system.warm_up(**options)
+    return time.perf_counter() - start
 
 
 def choose_linear_solver(cfg: Config, requested: str | None = None) -> str:

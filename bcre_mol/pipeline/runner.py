@@ -33,6 +33,7 @@ from pathlib import Path
 
 import xarray as xr
 
+from bcre_mol.discretisation.jit import CompileClock
 from bcre_mol.config.schema import Config, load_config
 from bcre_mol.errors import ConfigError, one_line
 from bcre_mol.integrators.arkode import METHODS as ARKODE_METHODS, integrate_arkode
@@ -93,29 +94,49 @@ def solve(problem: Problem, progress: Progress | None = None,
     """Integrate a built problem with the solver settings of its config.
 
     ``progress`` and ``monitor`` go to :func:`bcre_mol.integrators.cvode.integrate` (a monitor
-    may stop the run or checkpoint it: :mod:`bcre_mol.pipeline.control`)."""
+    may stop the run or checkpoint it: :mod:`bcre_mol.pipeline.control`).  A kernel
+    compiled after the warm-up (by the preconditioner's set-up, or first called during
+    the integration) is timed apart: its seconds are the result's ``compile_time_s``,
+    and those spent inside the integration are taken out of its ``wall_time_s``."""
     s = problem.config.solver
     system = problem.system
     if integrator(s.method) is integrate_arkode:   # explicit: no Jacobian, no linear solver
-        return integrate_arkode(
-            system.rhs_function(), problem.y0, problem.t_out, method=s.method, rtol=s.rtol,
-            atol=s.atol, nonnegative=system.nonnegative(), max_steps=s.max_steps,
-            progress=progress, monitor=monitor)
+        with CompileClock() as during:
+            result = integrate_arkode(
+                system.rhs_function(), problem.y0, problem.t_out, method=s.method,
+                rtol=s.rtol, atol=s.atol, nonnegative=system.nonnegative(),
+                max_steps=s.max_steps, progress=progress, monitor=monitor)
+        return _compile_apart(result, 0.0, during.seconds)
     variant = variant_of(problem.config)
     linsolver = variant.linear_solver(problem.config, s.linear_solver)
     band = linsolver == "band"    # the band only: no full-size pattern (memory at 10^6 cells)
-    setup = variant.preconditioning(problem, linsolver)
+    with CompileClock() as before:
+        setup = variant.preconditioning(problem, linsolver)
     pre, factor = setup.system, setup.factor
-    return integrate(
-        system.rhs_function(), problem.y0, problem.t_out,
-        jac=pre.jacobian if (s.jacobian == "analytic" and not band) else None,
-        pattern=None if band or factor is not None else pre.assembler.pattern(),
-        bandwidth=system.bandwidths() if band else None, linear_solver=linsolver,
-        rtol=s.rtol, atol=s.atol, nonnegative=system.nonnegative(),
-        max_steps=s.max_steps, progress=progress, monitor=monitor, method=s.method,
-        max_order=choose_max_order(problem.config), oscillation_rate=system.oscillation_rate,
-        preconditioner=factor, **setup.options,
-    )
+    with CompileClock() as during:
+        result = integrate(
+            system.rhs_function(), problem.y0, problem.t_out,
+            jac=pre.jacobian if (s.jacobian == "analytic" and not band) else None,
+            pattern=None if band or factor is not None else pre.assembler.pattern(),
+            bandwidth=system.bandwidths() if band else None, linear_solver=linsolver,
+            rtol=s.rtol, atol=s.atol, nonnegative=system.nonnegative(),
+            max_steps=s.max_steps, progress=progress, monitor=monitor, method=s.method,
+            max_order=choose_max_order(problem.config),
+            oscillation_rate=system.oscillation_rate, preconditioner=factor,
+            **setup.options,
+        )
+    return _compile_apart(result, before.seconds, during.seconds)
+
+
+def _compile_apart(result: IntegrationResult, before: float,
+                   during: float) -> IntegrationResult:
+    """``result`` with the compilations ``before`` its clock started and ``during`` the
+    integration in ``compile_time_s``, and ``during`` taken out of ``wall_time_s``."""
+    if before == 0.0 and during == 0.0:
+        return result
+    return dataclasses.replace(
+        result, wall_time_s=max(result.wall_time_s - during, 0.0),
+        compile_time_s=result.compile_time_s + before + during)
 
 
 def integrator(method: str) -> Callable[..., IntegrationResult]:
@@ -142,6 +163,7 @@ def to_dataset(problem: Problem, result: IntegrationResult, *, method: str | Non
         "preconditioner_solves": result.preconditioner_solves,
         "steps": result.steps, "rhs_evals": result.rhs_evals, "jac_evals": result.jac_evals,
         "linear_setups": result.linear_setups, "wall_time_s": result.wall_time_s,
+        "compile_time_s": problem.compile_time_s + result.compile_time_s,
         "max_order": ",".join(str(q) for q in result.order_caps),
         **(extra_attrs or {}),
     }

@@ -19,7 +19,7 @@ from bcre_mol.errors import ConfigError
 from bcre_mol.config.expressions import compile_expression
 from bcre_mol.integrators.cvode import IntegrationResult
 from bcre_mol.pipeline.problem import (Problem, check_rolling, initial_phase, output_times,
-                                      parameters_of, source_function)
+                                      parameters_of, source_function, timed_warm_up)
 from bcre_mol.pipeline.resources import MEMORY_FRACTION, available_memory
 from bcre_mol.models.surface.system import RIM_VALUE, SurfaceSystem
 from bcre_mol.io.surface import build_surface_dataset, last_surface_state
@@ -98,8 +98,8 @@ def build_surface_problem(cfg: Config) -> Problem:
         if source is not None:
             source(t0)
     system.set_reference({"S": S})
-    system.warm_up()
-    return Problem(cfg, grid, system.p, system, system.pack({"R": R, "S": S}), t_out)
+    warm = timed_warm_up(system)
+    return Problem(cfg, grid, system.p, system, system.pack({"R": R, "S": S}), t_out, warm)
 
 
 #: the linear solver ``auto`` picks on a surface: GMRES (SPGMR) preconditioned by the
