@@ -25,3 +25,9 @@ def test_the_readme_states_the_first_run_cost_the_test_command_gives():
     assert len(figures) == 2
     for minutes in figures:
         assert f"about {minutes} minutes" in text, minutes
+    # and each for the same run: the first one, then a rerun
+    first, rerun = figures
+    assert f"about {first} minutes on two cores" in COMPILE_LINE
+    assert f"about {first} minutes on two cores" in text
+    assert f"a rerun about {rerun} minutes" in COMPILE_LINE
+    assert f"a rerun takes about {rerun} minutes" in text
