@@ -40,6 +40,8 @@ import work_precision  # noqa: E402  (the benchmark's own printing of a study)
 MARKER = re.compile(r"<!-- numbers:(?P<kind>begin|end) (?P<name>[^\s>]+) -->")
 #: the markdown files generated from other sources: never scanned
 GENERATED = ("docs/config.md", "docs/gallery.md")
+#: the start of a line of a list item: its further lines are indented as far
+LIST_ITEM = re.compile(r"^\s*(?:[-*+]|\d+\.)\s+|^\s+")
 #: the width inline passages are wrapped to (the paragraphs' own)
 WIDTH = 90
 
@@ -540,6 +542,77 @@ def _ratio_lines(d: Data) -> list[str]:
     return out
 
 
+def _fastest(rows: list[dict]) -> dict[int, dict]:
+    """The fastest row of each grid."""
+    out: dict[int, dict] = {}
+    for r in rows:
+        if r["n"] not in out or r["wall_s"] < out[r["n"]]["wall_s"]:
+            out[r["n"]] = r
+    return dict(sorted(out.items()))
+
+
+def _growth(rows: list[dict]) -> list[float]:
+    """The wall time's growth per doubling of the grid (the fastest run of each grid)."""
+    best = list(_fastest(rows).values())
+    return [q["wall_s"] / p["wall_s"] for p, q in zip(best, best[1:]) if q["n"] == 2 * p["n"]]
+
+
+def explicit_step_cost(d: Data) -> str:
+    """Steps and cost per cell and step of both schemes on the finest common grid, no
+    curvature."""
+    m = _surface_rows(d)
+    ex, mol = m[("explicit", 0.0)], m[("bcre_mol", 0.0)]
+    n = max(b["n"] for b in mol)
+    e = next(r for r in ex if r["n"] == n)
+    b = min((r for r in mol if r["n"] == n), key=lambda r: r["steps"])
+    return (f"({e['steps']} steps to `t = 20` at {n}^2) and costs "
+            f"{span([r['us_per_cell_step'] * 1e3 for r in ex], '.0f')} ns per cell (two "
+            f"fused, vectorised passes). bcre-mol takes {e['steps'] / b['steps']:.0f}x fewer "
+            f"steps ({b['steps']} at `rtol = {b['rtol']:g}`), but each costs "
+            f"{span([r['us_per_cell_step'] for r in mol])} us per cell")
+
+
+def surface_R_64(d: Data) -> str:
+    """bcre-mol on its 64^2 grid against the explicit scheme at equal error in R."""
+    lines = [x for x in _ratio_lines(d) if x.startswith("kappa = 0, equal error in R")
+             and "bcre-mol 64^2" in x]
+    best = max(lines, key=lambda x: float(x.rsplit("= ", 1)[1].rstrip("x")))
+    between = re.search(r"between (\d+)\^2 and (\d+)\^2", best)
+    ratio = float(best.rsplit("= ", 1)[1].rstrip("x"))
+    return (f"at the explicit {between[2]}^2-{between[1]}^2 error bcre-mol on 64^2 is "
+            f"{ratio:.1f}x faster")
+
+
+def surface_stiff_growth(d: Data) -> str:
+    m = _surface_rows(d)
+    ex, mol = m[("explicit", 0.05)], m[("bcre_mol", 0.05)]
+    return (f"with the grid (the explicit time grows {span(_growth(ex), '.0f')}x per "
+            f"doubling, bcre-mol's {span(_growth(mol), '.0f')}x, the fastest run of each "
+            f"grid)")
+
+
+def surface_stiff_steps(d: Data) -> str:
+    ex = {r["n"]: r for r in _surface_rows(d)[("explicit", 0.05)]}
+    return f"{ex[256]['steps']} steps at 256^2"
+
+
+def surface_stiff_finest(d: Data) -> str:
+    ex = _surface_rows(d)[("explicit", 0.05)]
+    r = max(ex, key=lambda r: r["n"])
+    return (f"explicit {r['n']}^2 run took {r['steps']} steps and "
+            f"{r['wall_s'] / 60:.0f} minutes")
+
+
+def sizes_lu_memory(d: Data) -> str:
+    return f"{span([r['bytes_per_cell'] / 1e3 for r in _sizes(d, 'lu')])} KB per cell"
+
+
+def sweep_member(d: Data) -> str:
+    s = d["sweep"]
+    return (f"{s['members']} members of ~{s['member_in_worker_s_mean']:.0f} s (the default "
+            f"example, {s['cells']} cells, `t_end = {s['t_end']:g}`)")
+
+
 def _S_slower(d: Data) -> str:
     """How many times the explicit scheme is faster at equal error in S, no curvature."""
     inv = [1.0 / q for _, q in _equal_S(d, 0.0)]
@@ -672,6 +745,13 @@ TEMPLATES = {
     "surface-R-lead": surface_R_lead,
     "surface-stiff": surface_stiff,
     "surface-lu-each": surface_lu_each,
+    "explicit-step-cost": explicit_step_cost,
+    "surface-R-64": surface_R_64,
+    "surface-stiff-growth": surface_stiff_growth,
+    "surface-stiff-steps": surface_stiff_steps,
+    "surface-stiff-finest": surface_stiff_finest,
+    "sizes-lu-memory": sizes_lu_memory,
+    "sweep-member": sweep_member,
     "overhead-table": overhead_table,
     "overhead-machine": overhead_machine,
     "methods-table": methods_table,
@@ -684,8 +764,9 @@ TEMPLATES = {
 
 # ------------------------------------------------------------------------- the markers
 def passages(text: str, where: str):
-    """``(name, start, end, block)`` of every marked passage of ``text``: the passage is
-    ``text[start:end]``; ``block`` when the begin marker is alone on its line.  Raises
+    """``(name, start, end, block, column, indent)`` of every marked passage of ``text``:
+    the passage is ``text[start:end]``; ``block`` when the begin marker is alone on its
+    line; ``column`` where an inline passage starts, ``indent`` that of its line.  Raises
     :class:`MarkerError` for an unknown name, a begin without its end, an end without its
     begin, or a marker inside another passage."""
     found, open_ = [], None
@@ -706,7 +787,15 @@ def passages(text: str, where: str):
         start_of_line = text.rfind("\n", 0, begin.start()) + 1
         block = (text[start_of_line:begin.start()].strip() == ""
                  and text[begin.end():begin.end() + 1] == "\n")
-        found.append((name, begin.end(), m.start(), block, begin.end() - start_of_line))
+        line_text = text[start_of_line:begin.start()]
+        if not block and line_text.strip() == "":
+            raise MarkerError(f"{where}:{open_[1]}: inline passage {name!r} starts its line "
+                              f"(markdown would take the comment for an HTML block and "
+                              f"break the paragraph): begin it after a word")
+        item = LIST_ITEM.match(line_text)
+        indent = " " * len(item[0]) if item else ""
+        found.append((name, begin.end(), m.start(), block, begin.end() - start_of_line,
+                      indent))
         open_ = None
     if open_ is not None:
         raise MarkerError(f"{where}:{open_[1]}: passage {open_[0]['name']!r} is never ended "
@@ -714,16 +803,17 @@ def passages(text: str, where: str):
     return found
 
 
-def rendering(name: str, data: Data, block: bool, column: int) -> str:
+def rendering(name: str, data: Data, block: bool, column: int, indent: str = "") -> str:
     """What the passage ``name`` holds: ``"\\n" + block + "\\n"``, or inline text wrapped
-    to :data:`WIDTH` from ``column`` on."""
+    to :data:`WIDTH` from ``column`` on, its further lines indented by ``indent`` (that
+    of the line the passage starts on: a list item's)."""
     text = TEMPLATES[name](data).strip("\n")
     if block:
         return "\n" + text + "\n"
     if len(text) <= 60 or column + len(text) <= WIDTH + 20 or "\n" in text:
         return text                  # a figure or a phrase: never broken
-    lines = textwrap.wrap(text, WIDTH, initial_indent=" " * column, break_long_words=False,
-                          break_on_hyphens=False)
+    lines = textwrap.wrap(text, WIDTH, initial_indent=" " * column, subsequent_indent=indent,
+                          break_long_words=False, break_on_hyphens=False)
     return "\n".join([lines[0][column:], *lines[1:]])
 
 
@@ -741,13 +831,12 @@ def render(root: Path, check: bool) -> tuple[list[str], list[str]]:
         rel = path.relative_to(root).as_posix()
         text = path.read_text(encoding="utf-8")
         pieces, last = [], 0
-        for name, start, end, block, column in passages(text, rel):
+        for name, start, end, block, column, indent in passages(text, rel):
             used.add(name)
-            new = rendering(name, data, block, column)
-            old = text[start:end]
-            if not _same(old, new, block):
+            new = rendering(name, data, block, column, indent)
+            if not _same(text[start:end], new, block):
                 stale.append(f"{rel}: {name}")
-            pieces += [text[last:start], new if not _same(old, new, block) else old]
+            pieces += [text[last:start], new]
             last = end
         pieces.append(text[last:])
         new_text = "".join(pieces)
