@@ -603,6 +603,13 @@ def surface_stiff_finest(d: Data) -> str:
             f"{r['wall_s'] / 60:.0f} minutes")
 
 
+def explicit_rejected(d: Data) -> str:
+    """The explicit scheme's redone steps (a stage asked for a smaller step)."""
+    counts = [r["rejected"] for (scheme, _), rows in _surface_rows(d).items()
+              if scheme == "explicit" for r in rows]
+    return f"{min(counts)} to {max(counts)} redone steps per run"
+
+
 def sizes_lu_memory(d: Data) -> str:
     return f"{span([r['bytes_per_cell'] / 1e3 for r in _sizes(d, 'lu')])} KB per cell"
 
@@ -751,6 +758,7 @@ TEMPLATES = {
     "surface-stiff-steps": surface_stiff_steps,
     "surface-stiff-finest": surface_stiff_finest,
     "sizes-lu-memory": sizes_lu_memory,
+    "explicit-rejected": explicit_rejected,
     "sweep-member": sweep_member,
     "overhead-table": overhead_table,
     "overhead-machine": overhead_machine,
