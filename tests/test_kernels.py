@@ -193,6 +193,41 @@ def test_the_compile_notice_speaks_once_and_only_for_a_compilation(capsys, monke
     assert err == ["bcre-mol: compiling the test kernel (first use; cached for later runs)"]
 
 
+def test_the_compile_clock_counts_compilations_of_its_thread_once():
+    """A real compilation counts; a nested one (mocked: events inside events) once, in
+    the outer one; another thread's and a call of compiled code nothing."""
+    import threading
+    import time
+
+    import numba
+    import numba.core.event as ev
+
+    @numba.njit(cache=False)
+    def thrice(x):
+        return 3 * x
+
+    with jitmod.CompileClock() as clock:
+        assert thrice(2) == 6                          # compiles: counted
+    assert clock.seconds > 0.0
+    with jitmod.CompileClock() as clock:
+        assert thrice(3) == 9                          # compiled already: nothing
+    assert clock.seconds == 0.0
+
+    def fake_compile(pause):
+        with ev.trigger_event("numba:compile", data={}):
+            with ev.trigger_event("numba:compile", data={}):   # a callee inside
+                time.sleep(pause)
+
+    with jitmod.CompileClock() as clock:
+        fake_compile(0.2)
+        other = threading.Thread(target=fake_compile, args=(0.5,))
+        other.start()
+        other.join()
+    # 0.2 s once: not twice (the nested event) and without the other thread's 0.5 s; the
+    # bounds are those of the sleeps (2 x 0.2, 0.2 + 0.5), not a timing of the machine
+    assert 0.2 <= clock.seconds < 0.4
+
+
 _LOADED = """
 import json
 import bcre_mol
