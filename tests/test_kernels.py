@@ -80,26 +80,26 @@ def test_every_module_with_compiled_functions_is_stamped():
                     (isinstance(d, ast.Name) and d.id == "jit") or
                     (isinstance(d, ast.Call) and getattr(d.func, "id", "") == "jit")
                     for d in node.decorator_list):
-                using.add(path.relative_to(ROOT).as_posix())
+                rel = path.relative_to(ROOT).as_posix()        # as in the installed package
+                using.add(rel.removeprefix("bcre_mol/"))
     assert using, "no compiled function found"
     assert using <= set(jitmod.KERNEL_SOURCES), using - set(jitmod.KERNEL_SOURCES)
-    assert "bcre_mol/laws/parameters.py" in jitmod.KERNEL_SOURCES   # the layout of Parameters
+    assert "laws/parameters.py" in jitmod.KERNEL_SOURCES   # the layout of Parameters
+    assert all((jitmod._ROOT / rel).is_file() for rel in jitmod.KERNEL_SOURCES)
 
 
 def test_kernel_stamp_follows_every_source(tmp_path, monkeypatch):
     """Changing one byte of one kernel source changes the stamp."""
     monkeypatch.setattr(jitmod, "_STAMP", None)
     before = jitmod.kernel_stamp()
-    fake = tmp_path / "discretisation"
-    fake.mkdir()
     for rel in jitmod.KERNEL_SOURCES:
         target = tmp_path / rel
         target.parent.mkdir(parents=True, exist_ok=True)
-        target.write_bytes((ROOT / rel).read_bytes())
+        target.write_bytes((ROOT / "bcre_mol" / rel).read_bytes())
     monkeypatch.setattr(jitmod, "_ROOT", tmp_path)
     monkeypatch.setattr(jitmod, "_STAMP", None)
     assert jitmod.kernel_stamp() == before
-    law = tmp_path / "bcre_mol" / "laws" / "exchange.py"
+    law = tmp_path / "laws" / "exchange.py"
     law.write_bytes(law.read_bytes() + b"\n")
     monkeypatch.setattr(jitmod, "_STAMP", None)
     assert jitmod.kernel_stamp() != before
@@ -191,6 +191,41 @@ def test_the_compile_notice_speaks_once_and_only_for_a_compilation(capsys, monke
         assert twice(True) == 2                        # compiles, silenced
     err = [line for line in capsys.readouterr().err.splitlines() if line.strip()]
     assert err == ["bcre-mol: compiling the test kernel (first use; cached for later runs)"]
+
+
+def test_the_compile_clock_counts_compilations_of_its_thread_once():
+    """A real compilation counts; a nested one (mocked: events inside events) once, in
+    the outer one; another thread's and a call of compiled code nothing."""
+    import threading
+    import time
+
+    import numba
+    import numba.core.event as ev
+
+    @numba.njit(cache=False)
+    def thrice(x):
+        return 3 * x
+
+    with jitmod.CompileClock() as clock:
+        assert thrice(2) == 6                          # compiles: counted
+    assert clock.seconds > 0.0
+    with jitmod.CompileClock() as clock:
+        assert thrice(3) == 9                          # compiled already: nothing
+    assert clock.seconds == 0.0
+
+    def fake_compile(pause):
+        with ev.trigger_event("numba:compile", data={}):
+            with ev.trigger_event("numba:compile", data={}):   # a callee inside
+                time.sleep(pause)
+
+    with jitmod.CompileClock() as clock:
+        fake_compile(0.2)
+        other = threading.Thread(target=fake_compile, args=(0.5,))
+        other.start()
+        other.join()
+    # 0.2 s once: not twice (the nested event) and without the other thread's 0.5 s; the
+    # bounds are those of the sleeps (2 x 0.2, 0.2 + 0.5), not a timing of the machine
+    assert 0.2 <= clock.seconds < 0.4
 
 
 _LOADED = """
