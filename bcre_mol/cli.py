@@ -139,7 +139,9 @@ def cmd_run(args) -> int:
               f"{a['steps']} steps, {a['rhs_evals']} RHS "
               f"evaluations, {a['jac_evals']} Jacobians ({a['linear_solver']}), "
               f"{a['wall_time_s']:.3g} s, max |mass_error| = "
-              f"{float(np.max(np.abs(ds['mass_error'].values))):.3g}")
+              f"{float(np.max(np.abs(ds['mass_error'].values))):.3g}"
+              + (f"; solver.method = 'auto' ran {a['method']}: {a['auto_reason']}"
+                 if "auto_reason" in a else ""))
     return 0
 
 

@@ -1,8 +1,12 @@
 """The time integrators side by side: CVODE BDF against ARKODE's erk (Dormand-Prince 5(4))
-and ssp (SSP(4,3)), on the same problems in one process, one run after the other.
+and ssp (SSP(4,3)), and ``auto`` (which chooses among them before the run, its estimate
+timed with it), on the same problems in one process, one run after the other.
 
     python benchmarks/methods.py                 # every case; writes benchmarks/methods.json
     python benchmarks/methods.py --cases aval800,aval1600 --repeat 3
+    python benchmarks/methods.py --quick         # without the kappa case and its 140 s of erk
+
+The last column is auto's time over the better of bdf, erk and ssp (goal: <= 1.2).
 
 Needs Python >= 3.12 (sundials4py).  Cases: the default example (avalanche) at 800, 1600
 and 3200 cells to t = 5; the table-pile example at 64^2 to t = 20 (CVODE: GMRES with the
@@ -28,11 +32,12 @@ import numpy as np
 from bcre_mol.config.schema import load_config
 from bcre_mol.examples import load_example
 from bcre_mol.integrators import arkode
-from bcre_mol.pipeline.mixture import problem_of
 from bcre_mol.pipeline.runner import solve
-from bcre_mol.pipeline.surface import build_surface_problem, is_surface
+from bcre_mol.pipeline.variants import variant_of
 
-METHODS = ("bdf", "erk", "ssp")
+METHODS = ("bdf", "erk", "ssp", "auto")
+#: the cases of --quick
+QUICK = ("aval800", "aval1600", "aval3200", "pile64")
 #: case -> (what, config, overrides, the small grid of the warm-up, repeats)
 CASES = {
     "aval800": ("default avalanche, 800 cells", None, {"grid.cells": 800}, 50, 3),
@@ -53,12 +58,12 @@ def config(case: str, **overrides):
 
 
 def build(cfg):
-    return build_surface_problem(cfg) if is_surface(cfg) else problem_of(cfg)
+    return variant_of(cfg).build_problem(cfg)
 
 
 def final(problem, result) -> tuple[np.ndarray, np.ndarray]:
-    R, S = problem.system.split(np.asarray(result.y[-1:]))
-    return np.asarray(R).ravel(), np.asarray(S).ravel()
+    f = problem.system.fields(np.asarray(result.y[-1]))
+    return np.asarray(f["R"]).ravel(), np.asarray(f["S"]).ravel()
 
 
 def timed(cfg, repeat: int):
@@ -88,27 +93,39 @@ def measure(case: str, repeat: int | None) -> dict:
             "rhs_evals": res.rhs_evals, "err_R": float(np.mean(np.abs(R - R_ref))),
             "err_S": float(np.mean(np.abs(S - S_ref))), "R_min": float(R.min()),
             "linear_solver": res.linear_solver,
-            "constraint_fails": res.stats.get("constraint_fails")}
+            "constraint_fails": res.stats.get("constraint_fails"),
+            "ran": res.method, "auto_reason": res.stats.get("auto_reason")}
         m = row["methods"][method]
         print(f"  {case} {method}: {m['status']} {wall:.3f} s, {res.steps} steps, "
-              f"{res.rhs_evals} rhs, err R {m['err_R']:.1e}", flush=True)
+              f"{res.rhs_evals} rhs, err R {m['err_R']:.1e}"
+              + (f" ({res.method}: {m['auto_reason']})" if method == "auto" else ""),
+              flush=True)
     return row
+
+
+def auto_ratio(row: dict) -> tuple[str, float]:
+    """``(what auto ran, its time over the better of the other methods)``."""
+    best = min(row["methods"][k]["wall_s"] for k in METHODS if k != "auto")
+    auto = row["methods"]["auto"]
+    return auto["ran"].removeprefix("mol-"), auto["wall_s"] / best
 
 
 def table(rows: list[dict]) -> str:
     head = ("| case | CVODE BDF | ARKODE erk (DP5(4)) | ARKODE ssp (SSP(4,3)) | "
-            "best / BDF |\n|---|---|---|---|---|")
+            "best / BDF | auto: ran, time / best |\n|---|---|---|---|---|---|")
     lines = [head]
     for row in rows:
         cells = []
-        for method in METHODS:
+        for method in METHODS[:3]:
             m = row["methods"][method]
             cells.append(f"{m['wall_s']:.3g} s, {m['steps']} steps, {m['rhs_evals']} rhs, "
                          f"err {m['err_R']:.1e}" if m["status"] == "ok" else m["status"])
         bdf = row["methods"]["bdf"]["wall_s"]
-        best = min(METHODS[1:], key=lambda k: row["methods"][k]["wall_s"])
+        best = min(("erk", "ssp"), key=lambda k: row["methods"][k]["wall_s"])
         ratio = f"{best} {row['methods'][best]['wall_s'] / bdf:.2f}x"
-        lines.append(f"| {row['what']} | " + " | ".join(cells) + f" | {ratio} |")
+        ran, over = auto_ratio(row)
+        lines.append(f"| {row['what']} | " + " | ".join(cells)
+                     + f" | {ratio} | {ran}, {over:.2f}x |")
     return "\n".join(lines)
 
 
@@ -116,12 +133,14 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--cases", default=",".join(CASES))
     ap.add_argument("--repeat", type=int, default=None)
+    ap.add_argument("--quick", action="store_true", help="the cases " + ", ".join(QUICK))
     ap.add_argument("--out", default=str(Path(__file__).with_name("methods.json")))
     args = ap.parse_args(argv)
     if not arkode.available():
         print("benchmarks/methods.py needs sundials4py (Python >= 3.12)", file=sys.stderr)
         return 2
-    rows = [measure(case, args.repeat) for case in args.cases.split(",")]
+    cases = QUICK if args.quick else args.cases.split(",")
+    rows = [measure(case, args.repeat) for case in cases]
     print(table(rows))
     Path(args.out).write_text(json.dumps({
         "python": platform.python_version(), "machine": platform.machine(),

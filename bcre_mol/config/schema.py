@@ -775,7 +775,9 @@ class SolverSection(Section):
              "`gmres` or `auto`, and `lines` only on a surface.",
              "`solver.method = \"erk\"` or `\"ssp\"` (ARKODE) needs Python >= 3.12 (the "
              "`sundials4py` package) and takes none of `solver.linear_solver`, "
-             "`solver.jacobian`, `solver.preconditioner`, `solver.max_order`.")
+             "`solver.jacobian`, `solver.preconditioner`, `solver.max_order`.",
+             "`solver.method = \"auto\"` takes none of them either (it may choose an "
+             "explicit method; its BDF runs with the defaults); on Python 3.11 it is `bdf`.")
 
     rtol: float = _number(1e-6, "relative tolerance of the integrator", lower=0.0,
                           lower_open=True, upper=1.0, upper_open=True)
@@ -792,15 +794,24 @@ class SolverSection(Section):
                                   "(sparse LU); auto: lines on a surface, lu on a line")
     max_steps: int = _key("int", 1_000_000, "most integrator steps before the run is stopped "
                           "as failed", lower=1)
-    method: str = _choice("bdf", ("bdf", "adams", "erk", "ssp"),
+    method: str = _choice("bdf", ("bdf", "adams", "erk", "ssp", "auto"),
                           "time integration: bdf (stiff) or adams, CVODE's linear multistep "
                           "methods; erk (explicit Runge-Kutta, Dormand-Prince 5(4)) or ssp "
                           "(strong-stability-preserving SSP(4,3)), ARKODE's, on Python >= "
-                          "3.12")
+                          "3.12; auto: bdf or an explicit method, chosen before the run from "
+                          "the Jacobian's spectral radius and a short BDF trial (bdf where "
+                          "ARKODE is missing)")
     max_order: int | None = _key("int", None, "highest order of the method (BDF 1..5, Adams "
                                  "1..12); chosen automatically when absent", lower=1)
 
     def check(self) -> None:
+        if self.method == "auto":
+            for key, default in self.IMPLICIT_ONLY.items():
+                if getattr(self, key) != default:
+                    raise ConfigError(f"solver.{key} = {_show(getattr(self, key))}: not "
+                                      f"taken by solver.method = 'auto' (it may choose an "
+                                      f"explicit method); remove it or use 'bdf' / 'adams'")
+            return
         if self.method in self.EXPLICIT:
             if importlib.util.find_spec("sundials4py") is None:
                 raise ConfigError(f"solver.method = '{self.method}': needs SUNDIALS ARKODE "

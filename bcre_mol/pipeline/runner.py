@@ -36,8 +36,10 @@ import xarray as xr
 from bcre_mol.config.schema import Config, load_config
 from bcre_mol.errors import ConfigError, one_line
 from bcre_mol.integrators.arkode import METHODS as ARKODE_METHODS, integrate_arkode
+from bcre_mol.integrators.arkode import available as arkode_available
 from bcre_mol.integrators.cvode import IntegrationResult, integrate
 from bcre_mol.io.dataset import history_line, write_netcdf
+from bcre_mol.pipeline.auto import Choice, Estimate, decide, estimate
 from bcre_mol.pipeline.problem import Problem, choose_max_order
 from bcre_mol.pipeline.resources import check_output_path
 from bcre_mol.pipeline.variants import variant_of
@@ -89,17 +91,38 @@ class OutputError(RuntimeError):
 
 # ------------------------------------------------------------------------- the parts
 def solve(problem: Problem, progress: Progress | None = None,
-          monitor: Monitor | None = None) -> IntegrationResult:
+          monitor: Monitor | None = None, *, method: str | None = None,
+          max_steps: int | None = None) -> IntegrationResult:
     """Integrate a built problem with the solver settings of its config.
 
     ``progress`` and ``monitor`` go to :func:`bcre_mol.integrators.cvode.integrate` (a monitor
-    may stop the run or checkpoint it: :mod:`bcre_mol.pipeline.control`)."""
+    may stop the run or checkpoint it: :mod:`bcre_mol.pipeline.control`).  ``method`` and
+    ``max_steps`` replace ``solver.method`` and ``solver.max_steps``.  With ``auto`` the
+    method is chosen first (:func:`choose_method`); the result's ``stats`` then hold
+    ``solver_method_requested = "auto"`` and ``auto_reason``."""
     s = problem.config.solver
+    method = method or s.method
+    max_steps = max_steps or s.max_steps
+    if method == "auto":
+        choice = choose_method(problem)
+        tags = {"solver_method_requested": "auto", "auto_reason": choice.reason}
+
+        def tagged(t: float, steps: int, snapshot: Callable[[], IntegrationResult]) -> bool:
+            def tagged_snapshot() -> IntegrationResult:    # a checkpoint says it too
+                res = snapshot()
+                res.stats.update(tags)
+                return res
+            return monitor(t, steps, tagged_snapshot)
+
+        result = solve(problem, progress, tagged if monitor is not None else None,
+                       method=choice.method, max_steps=max_steps)
+        result.stats.update(tags)
+        return result
     system = problem.system
-    if integrator(s.method) is integrate_arkode:   # explicit: no Jacobian, no linear solver
+    if integrator(method) is integrate_arkode:   # explicit: no Jacobian, no linear solver
         return integrate_arkode(
-            system.rhs_function(), problem.y0, problem.t_out, method=s.method, rtol=s.rtol,
-            atol=s.atol, nonnegative=system.nonnegative(), max_steps=s.max_steps,
+            system.rhs_function(), problem.y0, problem.t_out, method=method, rtol=s.rtol,
+            atol=s.atol, nonnegative=system.nonnegative(), max_steps=max_steps,
             progress=progress, monitor=monitor)
     variant = variant_of(problem.config)
     linsolver = variant.linear_solver(problem.config, s.linear_solver)
@@ -112,10 +135,29 @@ def solve(problem: Problem, progress: Progress | None = None,
         pattern=None if band or factor is not None else pre.assembler.pattern(),
         bandwidth=system.bandwidths() if band else None, linear_solver=linsolver,
         rtol=s.rtol, atol=s.atol, nonnegative=system.nonnegative(),
-        max_steps=s.max_steps, progress=progress, monitor=monitor, method=s.method,
+        max_steps=max_steps, progress=progress, monitor=monitor, method=method,
         max_order=choose_max_order(problem.config), oscillation_rate=system.oscillation_rate,
         preconditioner=factor, **setup.options,
     )
+
+
+def choose_method(problem: Problem) -> Choice:
+    """What ``solver.method = "auto"`` runs for ``problem``, and why
+    (:mod:`bcre_mol.pipeline.auto`): ``bdf`` without ARKODE, else from an estimate with a
+    short BDF trial (:func:`estimate_of`)."""
+    if not arkode_available():
+        return decide(None, explicit_available=False)
+    return decide(estimate_of(problem), explicit_available=True)
+
+
+def estimate_of(problem: Problem) -> Estimate:
+    """The estimate ``auto`` decides from (:func:`bcre_mol.pipeline.auto.estimate`, with
+    CVODE: no ARKODE needed)."""
+    def trial(short: Problem, method: str, progress: Progress, steps: int
+              ) -> IntegrationResult:
+        return solve(short, progress, method=method, max_steps=steps)
+
+    return estimate(problem, trial)
 
 
 def integrator(method: str) -> Callable[..., IntegrationResult]:
@@ -143,6 +185,10 @@ def to_dataset(problem: Problem, result: IntegrationResult, *, method: str | Non
         "steps": result.steps, "rhs_evals": result.rhs_evals, "jac_evals": result.jac_evals,
         "linear_setups": result.linear_setups, "wall_time_s": result.wall_time_s,
         "max_order": ",".join(str(q) for q in result.order_caps),
+        "solver_method_requested": result.stats.get("solver_method_requested",
+                                                    cfg.solver.method),
+        **({"auto_reason": result.stats["auto_reason"]} if "auto_reason" in result.stats
+           else {}),
         **(extra_attrs or {}),
     }
     return variant_of(cfg).dataset(problem, result, attrs)

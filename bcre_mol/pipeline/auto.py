@@ -1,0 +1,181 @@
+"""``solver.method = "auto"``: BDF or an explicit method, chosen before the run.
+
+An explicit step is held by stability, ``h <= beta / rho`` (``rho`` the spectral radius of
+the Jacobian, ``beta`` the method's stability interval), or by accuracy; BDF's step by
+accuracy (and, on advection, by its order cap).  :func:`decide` predicts the work of each
+method over the run, in right-hand-side evaluations, from an :class:`Estimate` of the
+built problem:
+
+``rho``     ``|lambda|_max`` of the analytic Jacobian by a power iteration
+            (:func:`spectral_radius`) at the end of the trial (the Gershgorin bound is no
+            substitute: on a surface the coupling of ``R`` to the slope of ``S`` makes it
+            100 times too large; ARPACK took up to 5 s);
+``h_bdf``   BDF's mean step over the second half of a short trial from the initial state
+            (CVODE with the run's own linear solver): its step with its order cap;
+``h_acc``   the largest step of that trial but its last (cut by the trial's end): the
+            accuracy-held step of the run's time scale.
+
+The trial covers the first output interval, at most :data:`TRIAL_FRACTION` of the run and
+:data:`TRIAL_STEPS` steps; its cost (a few percent of a BDF run) is in the reason, and it
+is not reused.  The predicted work over the run's length ``T``:
+
+- ``bdf``: ``T / h_bdf`` steps of :data:`WORK_PER_STEP` ``["bdf"]`` right-hand sides (its
+  Newton iterations, Jacobians and factorisations, in the time of right-hand sides);
+- ``erk``, ``ssp``: ``T / min(a h_acc, beta / rho)`` steps (:data:`ACCURACY`,
+  :data:`BETA`) of their stages.
+
+The least wins, BDF on a tie.  Neither the estimate nor :func:`decide` needs ARKODE;
+without it (Python 3.11) ``auto`` is ``bdf`` and nothing is estimated.  What the first
+output interval cannot show is not seen: a run that settles later (the pile on a table,
+whose BDF steps then grow) or whose exchange speeds up later (a large ``gamma``); the
+measured misses are in ``tests/test_auto.py``.  The constants are measured
+(``benchmarks/methods.py``, ``tests/test_auto.py``; docs/model.md, "Time integration").
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from bcre_mol.integrators.base import IntegrationResult
+from bcre_mol.pipeline.problem import Problem
+
+#: stability interval of each explicit method against ``rho``, ``h <= beta / rho``
+#: (measured from the stability-held step counts: Dormand-Prince 3.17-3.28 on the default
+#: avalanche at 800 and 3200 cells and at kappa = 0.05 on 2000 and 10^4 cells; SSP(4,3)
+#: 5.15 at kappa = 0.05 on 10^4 cells)
+BETA = {"erk": 3.2, "ssp": 5.15}
+#: right-hand sides per step (Dormand-Prince: 6 stages and FSAL, with its rejected steps
+#: 7.2-8.4 measured; SSP(4,3): 4; BDF: its wall time per step over that of one right-hand
+#: side, 4.5-7 measured on a line and 5-11 on a surface)
+WORK_PER_STEP = {"bdf": 6.0, "erk": 7.5, "ssp": 4.0}
+#: accuracy-held step of each explicit method over ``h_acc`` (measured at rtol 1e-6:
+#: Dormand-Prince 3.5-4 on the default avalanche at 200 and 400 cells; SSP(4,3) 0.6-0.65
+#: on the avalanche at 800-3200 cells, where it took about 1 200 steps whatever the grid)
+ACCURACY = {"erk": 4.0, "ssp": 0.62}
+#: the trial covers at most this fraction of the run ...
+TRIAL_FRACTION = 0.05
+#: ... and at most this many steps
+TRIAL_STEPS = 40
+#: products of the power iteration
+POWER_ITERATIONS = 40
+#: the methods ``auto`` chooses among, BDF first (it wins a tie)
+CANDIDATES = ("bdf", "erk", "ssp")
+
+#: a trial: ``trial(problem, method, progress, max_steps) -> result`` of the problem cut to
+#: the trial's times, ``progress(t, steps)`` told of every step
+Trial = Callable[[Problem, str, Callable[[float, int], None], int], IntegrationResult]
+
+
+@dataclass(frozen=True)
+class Estimate:
+    """What :func:`decide` reads (module doc): ``rho``, ``h_bdf``, ``h_acc``, ``T`` (the
+    run's length), the trial's ``steps`` and ``t`` (its end), and ``wall_s`` (its cost,
+    with the power iteration)."""
+
+    rho: float
+    h_bdf: float
+    h_acc: float
+    T: float
+    steps: int = 0
+    t: float = 0.0
+    wall_s: float = 0.0
+
+    @property
+    def stiffness(self) -> float:
+        """``rho * h_acc``: the accuracy-held step in units of the explicit stability
+        limit (order one: not stiff)."""
+        return self.rho * self.h_acc
+
+    def step(self, method: str) -> float:
+        """The predicted mean step of ``method`` over the run (module doc)."""
+        if method == "bdf":
+            return self.h_bdf
+        limit = BETA[method] / self.rho if self.rho > 0 else math.inf
+        return min(ACCURACY[method] * self.h_acc, limit)
+
+    def work(self, method: str) -> float:
+        """The predicted right-hand sides of ``method`` over the run (module doc)."""
+        h = self.step(method)
+        return WORK_PER_STEP[method] * self.T / h if h > 0 else math.inf
+
+
+@dataclass(frozen=True)
+class Choice:
+    """The method ``auto`` runs, and why (one line, with the estimate's numbers)."""
+
+    method: str
+    reason: str
+
+
+def spectral_radius(system, t: float, y: np.ndarray, iterations: int = POWER_ITERATIONS
+                    ) -> float:
+    """``|lambda|_max`` of the analytic Jacobian at ``(t, y)`` by the power iteration: the
+    geometric mean growth of ``|J^k x|`` over the second half of ``iterations`` products
+    from a fixed random ``x`` (within 1-3 % of ARPACK's on the measured cases, at a few
+    milliseconds)."""
+    J = system.jacobian_matrix(t, y)
+    x = np.random.default_rng(0).standard_normal(J.shape[0])
+    x /= np.linalg.norm(x)
+    logs = []
+    for _ in range(iterations):
+        x = J @ x
+        norm = float(np.linalg.norm(x))
+        if not norm > 0.0:
+            return 0.0
+        logs.append(math.log(norm))
+        x /= norm
+    return math.exp(float(np.mean(logs[iterations // 2:])))
+
+
+def trial_times(t_out: np.ndarray) -> np.ndarray:
+    """``[t0, t1]``: the trials' interval (module doc)."""
+    t0, t_end = float(t_out[0]), float(t_out[-1])
+    return np.array([t0, min(float(t_out[1]), t0 + TRIAL_FRACTION * (t_end - t0))])
+
+
+def _steps_of(trial: Trial, problem: Problem, method: str, max_steps: int):
+    """``(result, step sizes)`` of one trial."""
+    reached: list[float] = []
+    result = trial(problem, method, lambda t, _steps: reached.append(t), max_steps)
+    return result, np.diff(np.concatenate([[problem.t_out[0]], reached]))
+
+
+def _mean_of_second_half(dh: np.ndarray) -> float:
+    half = dh[dh.size // 2:]
+    return float(half.mean()) if half.size else 0.0
+
+
+def estimate(problem: Problem, trial: Trial) -> Estimate:
+    """The :class:`Estimate` of a built problem; ``trial`` integrates a short problem with
+    BDF (:func:`bcre_mol.pipeline.runner.solve`).  The problem is not changed."""
+    start = time.perf_counter()
+    system, t_out = problem.system, problem.t_out
+    short = dataclasses.replace(problem, t_out=trial_times(t_out))
+    result, dh = _steps_of(trial, short, "bdf", TRIAL_STEPS)
+    h_acc = float(dh[:-1].max()) if dh.size > 1 else float(dh.max(initial=0.0))
+    rho = spectral_radius(system, float(result.t[-1]), np.asarray(result.y[-1], float))
+    return Estimate(rho=rho, h_bdf=_mean_of_second_half(dh), h_acc=h_acc,
+                    T=float(t_out[-1] - t_out[0]), steps=int(dh.size),
+                    t=float(result.t[-1]), wall_s=time.perf_counter() - start)
+
+
+def decide(est: Estimate | None, explicit_available: bool) -> Choice:
+    """The method of ``auto`` from an estimate (module doc); ``est`` may be ``None``
+    when ARKODE is not available (then nothing is estimated)."""
+    if not explicit_available:
+        return Choice("bdf", "no ARKODE here (sundials4py needs Python >= 3.12)")
+    if est is None:
+        raise ValueError("decide: an estimate is needed when ARKODE is available")
+    work = {m: est.work(m) for m in CANDIDATES}
+    best = min(CANDIDATES, key=lambda m: work[m])       # the first of equals: bdf
+    steps = ", ".join(f"{m} {est.step(m):.3g}" for m in CANDIDATES)
+    return Choice(best, (
+        "predicted right-hand sides " + ", ".join(f"{m} {work[m]:.3g}" for m in CANDIDATES)
+        + f" (mean steps {steps}); rho = {est.rho:.3g}, rho*h = {est.stiffness:.3g} with h "
+        f"= {est.h_acc:.3g} BDF's largest trial step; trials to t = {est.t:.3g} in "
+        f"{est.wall_s:.2g} s"))
