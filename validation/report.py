@@ -6,6 +6,8 @@ Sections, each with rows that pass or fail (the command's exit status is 1 if an
    observed order between the two finest in L1 against the formal order;
    1b. the same on a surface (:mod:`bcre_mol.validation.manufactured2d`);
 2. time integration: a tolerance sweep (:func:`bcre_mol.validation.convergence.tolerance_sweep`);
+   2b. the observed temporal order of every ``solver.method``, the spatial error taken
+   out (:mod:`bcre_mol.validation.temporal`);
 3. mass balance: ``conservative`` vs ``bcre`` rolling with ``rho_s = 2``;
 4. the cross-check against the splitting reference (``bcre_mol.validation.crosscheck``, when it
    is installed);
@@ -41,10 +43,15 @@ from .manufactured import (ATOL, BOUNDARIES, CELLS, DIFFUSION, EXCHANGES, PARAME
 from .manufactured2d import LAWS as SURFACE_LAWS
 from .manufactured2d import observed_orders as surface_orders
 from .manufactured2d import run_ladder as surface_ladder
+from .temporal import CASE as TEMPORAL_CASE
+from .temporal import CELLS as TEMPORAL_CELLS
+from .temporal import TOLERANCE as TEMPORAL_TOLERANCE
+from .temporal import temporal_orders
 
 __all__ = ["SECTIONS", "Row", "Report", "build_report", "PASS_MARGIN"]
 
-SECTIONS = ("manufactured", "surfaces", "tolerance", "mass", "cross-check", "figures")
+SECTIONS = ("manufactured", "surfaces", "tolerance", "temporal", "mass", "cross-check",
+            "figures")
 #: the observed L1 order must reach ``formal - PASS_MARGIN``
 PASS_MARGIN = 0.2
 DPI = 90
@@ -318,6 +325,55 @@ def _tolerance(out: pathlib.Path, quick: bool, log: Callable) -> tuple[str, list
     return "\n".join(text), rows, files
 
 
+def _temporal(out: pathlib.Path, quick: bool, log: Callable) -> tuple[str, list, list]:
+    """Section 2b: the observed temporal order of each method (the same ladders for
+    ``--quick``: a few seconds)."""
+    results = temporal_orders()
+    (below_f, above_f), (below_t, above_t) = (TEMPORAL_TOLERANCE["fixed step"],
+                                              TEMPORAL_TOLERANCE["tolerance"])
+    text = ["## 2b. Time integration: the observed order of each method\n",
+            f"The semi-discrete system of the manufactured study `{'/'.join(TEMPORAL_CASE)}` "
+            f"(inflow-outflow, second-order scheme) to `t = {T_END:g}`; the error is the "
+            "max-norm difference of the final state from the same system integrated by "
+            "BDF at `rtol = 1e-14` (the spatial error cancels). `erk` and `ssp` on a "
+            f"fixed-step ladder ({TEMPORAL_CELLS['arkode']} cells): the slope of the "
+            "error against the step is the method's order; `bdf` and `adams` (CVODE, "
+            "whose step cannot be usefully fixed: its order ramp from order 1 would "
+            f"dominate) on a tolerance ladder ({TEMPORAL_CELLS['cvode']} cells, `rtol` "
+            "1e-5 to 1e-10) at a fixed order cap, the slope against the number of steps. "
+            f"**Pass**: fixed step within -{below_f:g} / +{above_f:g} of the design order, "
+            f"tolerance ladder within -{below_t:g} / +{above_t:g} (the controller changes "
+            "order and steps with the tolerance, so it overshoots; the lower bound is what "
+            "a method that falls back to a low order fails; `bcre_mol/validation/"
+            "temporal.py` says why).\n",
+            "| method | ladder | steps | errors | observed order | design order | result |",
+            "|---|---|---|---|---|---|---|"]
+    rows = []
+    for r in results:
+        if r.skipped:
+            text.append(f"| {r.label} | {r.kind} | - | - | - | {r.design} | skipped: "
+                        f"{r.skipped} |")
+            continue
+        errors = ", ".join(f"{e:.1e}" for e in r.errors)
+        steps = ", ".join(str(n) for n in r.steps)
+        text.append(f"| {r.label} | {r.kind} | {steps} | {errors} | {r.observed:.2f} | "
+                    f"{r.design} | {_mark(r.passed)} |")
+        rows.append(Row("temporal", f"{r.label}: observed temporal order near {r.design}",
+                        r.passed, {"observed": r.observed, "design": r.design}))
+        log(f"temporal order {r.label}: {r.observed:.2f} (design {r.design})")
+    fig = _figure(4.6, 3.4)
+    ax = fig.subplots()
+    for r in results:
+        if not r.skipped:
+            ax.loglog(r.steps, r.errors, "o-", ms=3, label=f"{r.label} ({r.observed:.2f})")
+    ax.set_xlabel("steps")
+    ax.set_ylabel("time error (max norm)")
+    ax.legend(fontsize="x-small")
+    path = _save(fig, out / "temporal-order.png")
+    text.append("\n![temporal order](temporal-order.png)\n")
+    return "\n".join(text), rows, [path]
+
+
 # ------------------------------------------------------------------------- 3. mass
 MASS_CONFIG = {
     "title": "mass balance: avalanche with rho_s = 2",
@@ -457,7 +513,8 @@ def _figures(out: pathlib.Path, quick: bool, log: Callable) -> tuple[str, list, 
 
 
 _BUILDERS = {"manufactured": _manufactured, "surfaces": _surfaces, "tolerance": _tolerance,
-             "mass": _mass, "cross-check": _cross_check, "figures": _figures}
+             "temporal": _temporal, "mass": _mass, "cross-check": _cross_check,
+             "figures": _figures}
 
 
 def build_report(outdir, *, quick: bool = False, sections=SECTIONS,
