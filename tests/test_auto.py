@@ -30,6 +30,7 @@ import numpy as np
 import pytest
 
 from bcre_mol import ConfigError, load_config, simulate
+from bcre_mol.cli import main
 from bcre_mol.examples import load_example
 from bcre_mol.integrators import arkode
 from bcre_mol.pipeline import auto, runner
@@ -120,6 +121,16 @@ def test_a_run_records_the_choice_and_its_reason():
     assert ds.attrs["method"] == "mol-arkode-erk"        # the coarse avalanche: erk
     assert ds.attrs["solver_method_requested"] == "auto"
     assert "rho*h = " in ds.attrs["auto_reason"]
+
+
+def test_the_run_line_says_what_auto_ran_and_why(tmp_path, capsys):
+    out = tmp_path / "a.nc"
+    assert main(["run", "--set", "grid.cells=80", "--set", "time.t_end=0.5", "--set",
+                 "solver.method='auto'", "-o", str(out)]) == 0
+    line = capsys.readouterr().out.strip().splitlines()[-1]
+    ran = "mol-arkode-erk" if HAVE else "mol-cvode-bdf"
+    assert line.startswith("wrote ") and f"solver.method = 'auto' ran {ran}: " in line
+    assert ("rho*h = " if HAVE else "no ARKODE") in line
 
 
 def test_another_method_records_itself_as_requested():
