@@ -10,9 +10,9 @@ the 2 shared cores of the development machine; ``benchmarks/methods.py`` and
 row                            bdf (s)    erk (s)    ssp (s)    fastest
 ============================  =========  =========  =========  ============
 coarse avalanche, 200 cells    0.084      0.026      0.127      erk
-avalanche, 800 cells           0.147      0.086      0.215      erk
-fine grid: avalanche, 3200     1.42       0.993      0.654      ssp
-kappa = 0.05, 10^4 cells       13.1       141        69.2       bdf
+avalanche, 800 cells           0.160      0.079      0.181      erk
+fine grid: avalanche, 3200     2.71       2.15       1.34       ssp
+kappa = 0.05, 10^4 cells       6.35       71.6       33.2       bdf
 table under rain 32^2, t = 2   0.813      0.470      0.784      erk
 ============================  =========  =========  =========  ============
 
@@ -20,8 +20,9 @@ and the measured misses (``xfail``, strict: the day the rule gets them right, th
 says so): a large exchange rate, ``gamma = 1000`` on 400 cells (bdf 0.864 s, erk 2.08 s,
 ssp 1.43 s: the fast exchange is an initial transient, which is all the trial sees, so it
 predicts BDF's step 10 times too small), and the table pile to its steady state (64^2, t =
-20: bdf 3.93 s, erk 6.93 s, ssp 5.13 s: BDF's steps grow once the pile settles, after the
-trial).  The choice is tested through :func:`decide` on the package's own estimate,
+20; three measurements under different loads: bdf 3.93, 11.9, 5.39 s, erk 6.93, 14.9, 6.04
+s, ssp 5.13, 8.28, 2.75 s: BDF's and SSP's steps grow once the pile settles, after the
+trial, and auto runs erk, never the fastest).  The choice is tested through :func:`decide` on the package's own estimate,
 which needs no ARKODE, so the table runs on Python 3.11 too.
 """
 from __future__ import annotations
@@ -54,9 +55,11 @@ ROWS = {
 SLOW_ROWS = {
     "curvature": (None, {"grid.cells": 10000, "parameters.kappa": 0.05}, "bdf"),
 }
+#: row -> (example, overrides, the measured fastest: any of these)
 MISSES = {
-    "large gamma": (None, {"grid.cells": 400, "parameters.gamma": 1000.0}, "bdf"),
-    "pile to steady": ("table-pile", {"grid.cells": [64, 64], "time.t_end": 20.0}, "bdf"),
+    "large gamma": (None, {"grid.cells": 400, "parameters.gamma": 1000.0}, {"bdf"}),
+    "pile to steady": ("table-pile", {"grid.cells": [64, 64], "time.t_end": 20.0},
+                       {"bdf", "ssp"}),
 }
 
 
@@ -85,7 +88,7 @@ def test_auto_chooses_bdf_where_curvature_makes_the_run_stiff(row):
 @pytest.mark.xfail(strict=True, reason="measured misses of the rule (module doc)")
 def test_the_measured_misses_of_auto(row):
     example, overrides, fastest = MISSES[row]
-    assert choice_of(example, overrides).method == fastest
+    assert choice_of(example, overrides).method in fastest
 
 
 def test_the_decision_compares_predicted_work():
