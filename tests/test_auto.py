@@ -93,8 +93,8 @@ def test_the_measured_misses_of_auto(row):
 
 def test_the_decision_compares_predicted_work():
     """Pure numbers: a stiff estimate (rho * h = 100) gives bdf, an advection-held one at
-    rho * h ~ 1 an explicit method, ssp once its fewer stages per step outweigh Dormand-
-    Prince's larger accuracy-held step."""
+    rho * h ~ 1 an explicit method, ssp once Dormand-Prince is held by stability and
+    SSP(4,3)'s fewer stages per step outweigh its smaller accuracy-held step."""
     stiff = Estimate(rho=1e4, h_bdf=5e-3, h_acc=1e-2, T=5.0)
     assert decide(stiff, True).method == "bdf"
     coarse = Estimate(rho=100.0, h_bdf=6e-3, h_acc=7e-3, T=5.0)
@@ -102,9 +102,11 @@ def test_the_decision_compares_predicted_work():
     fine = Estimate(rho=800.0, h_bdf=3e-3, h_acc=7e-3, T=5.0)
     assert decide(fine, True).method == "ssp"
     assert fine.work("ssp") < fine.work("erk") < fine.work("bdf")
-    # a tie goes to BDF
-    tie = Estimate(rho=1.0, h_bdf=1.0, h_acc=1.0, T=1.0)
-    assert decide(tie, True).method in auto.CANDIDATES
+    # no stiffness at all (rho = 0): the explicit steps are the accuracy-held ones
+    still = Estimate(rho=0.0, h_bdf=1e-2, h_acc=1e-2, T=1.0)
+    assert still.step("erk") == pytest.approx(auto.ACCURACY["erk"] * 1e-2)
+    assert still.work("ssp") == pytest.approx(auto.WORK_PER_STEP["ssp"] / (
+        auto.ACCURACY["ssp"] * 1e-2))
 
 
 def test_without_arkode_auto_is_bdf_and_estimates_nothing(monkeypatch):
