@@ -16,8 +16,8 @@ kappa = 0.05, 10^4 cells       6.35       71.6       33.2       bdf
 table under rain 32^2, t = 2   0.813      0.470      0.784      erk
 ============================  =========  =========  =========  ============
 
-and the measured misses (``xfail``, strict: the day the rule gets them right, the table
-says so): a large exchange rate, ``gamma = 1000`` on 400 cells (bdf 0.864 s, erk 2.08 s,
+and the measured misses (recorded as such: the day the rule changes its choice there, the
+record fails and the documentation is due): a large exchange rate, ``gamma = 1000`` on 400 cells (bdf 0.864 s, erk 2.08 s,
 ssp 1.43 s: the fast exchange is an initial transient, which is all the trial sees, so it
 predicts BDF's step 10 times too small), and the table pile to its steady state (64^2, t =
 20; three measurements under different loads: bdf 3.93, 11.9, 5.39 s, erk 6.93, 14.9, 6.04
@@ -85,10 +85,15 @@ def test_auto_chooses_bdf_where_curvature_makes_the_run_stiff(row):
 
 @pytest.mark.slow
 @pytest.mark.parametrize("row", list(MISSES))
-@pytest.mark.xfail(strict=True, reason="measured misses of the rule (module doc)")
-def test_the_measured_misses_of_auto(row):
+def test_the_measured_misses_of_auto_are_the_documented_ones(row):
+    """The rule's known misses (module doc; docs/model.md, "Time integration"): auto runs
+    ``erk`` there, which the measurement puts behind the fastest.  Not a success: the
+    record of what the documentation says auto does, which fails the day the rule
+    changes its choice (then the documentation and this table are due)."""
     example, overrides, fastest = MISSES[row]
-    assert choice_of(example, overrides).method in fastest
+    choice = choice_of(example, overrides)
+    assert choice.method == "erk", choice.reason
+    assert choice.method not in fastest
 
 
 def test_the_decision_compares_predicted_work():
