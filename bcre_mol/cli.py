@@ -140,7 +140,9 @@ def cmd_run(args) -> int:
               f"evaluations, {a['jac_evals']} Jacobians ({a['linear_solver']}), "
               f"{a['wall_time_s']:.3g} s integrating (kernels: "
               f"{a.get('compile_time_s', 0.0):.3g} s loading or compiling), max |mass_error| = "
-              f"{float(np.max(np.abs(ds['mass_error'].values))):.3g}")
+              f"{float(np.max(np.abs(ds['mass_error'].values))):.3g}"
+              + (f"; solver.method = 'auto' ran {a['method']}: {a['auto_reason']}"
+                 if "auto_reason" in a else ""))
     return 0
 
 

@@ -313,18 +313,23 @@ def readme_sweep(d: Data) -> str:
 def methods_table(d: Data) -> str:
     """docs/model.md: the time integrators side by side (``methods.py``'s table)."""
     names = ("bdf", "erk", "ssp")
-    rows = ["| case | CVODE BDF | ARKODE erk (DP5(4)) | ARKODE ssp (SSP(4,3)) | best / BDF |",
-            "|---|---|---|---|---|"]
+    rows = ["| case | CVODE BDF | ARKODE erk (DP5(4)) | ARKODE ssp (SSP(4,3)) | best / BDF "
+            "| auto: ran, time / best |", "|---|---|---|---|---|---|"]
     for row in d["methods"]["rows"]:
         cells = []
         for name in names:
             m = row["methods"][name]
             cells.append(f"{m['wall_s']:.3g} s, {m['steps']} steps, {m['rhs_evals']} rhs, "
                          f"err {m['err_R']:.1e}" if m["status"] == "ok" else m["status"])
-        bdf = row["methods"]["bdf"]["wall_s"]
-        best = min(names[1:], key=lambda k: row["methods"][k]["wall_s"])
+        methods = row["methods"]
+        bdf = methods["bdf"]["wall_s"]
+        best = min(names[1:], key=lambda k: methods[k]["wall_s"])
+        fastest = min(methods[k]["wall_s"] for k in names)
+        auto = methods.get("auto")
+        ran = (f"{auto['ran'].removeprefix('mol-')}, {auto['wall_s'] / fastest:.2f}x"
+               if auto and auto["status"] == "ok" else (auto or {}).get("status", "not run"))
         rows.append(f"| {row['what']} | " + " | ".join(cells)
-                    + f" | {best} {row['methods'][best]['wall_s'] / bdf:.2f}x |")
+                    + f" | {best} {methods[best]['wall_s'] / bdf:.2f}x | {ran} |")
     return "\n".join(rows)
 
 
