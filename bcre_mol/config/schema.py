@@ -573,6 +573,19 @@ class ParametersSection(Section):
     MIXTURE_DEFAULTS: ClassVar[dict[str, float]] = {"active_layer": 0.01,
                                                     "switch_width": 1e-3}
 
+    def mixture_value(self, name: str) -> float:
+        """A mixture's key ``name`` (``model.species = 2``) with its default when absent:
+        a repose angle (degrees) that of ``tan_theta_r``, ``v_1`` and ``v_2`` the speed
+        ``v``, ``active_layer`` and ``switch_width`` those of :attr:`MIXTURE_DEFAULTS`."""
+        value = getattr(self, name)
+        if value is not None:
+            return value
+        if name.startswith("repose_"):
+            return math.degrees(math.atan(self.tan_theta_r))
+        if name in ("v_1", "v_2"):
+            return self.v
+        return self.MIXTURE_DEFAULTS[name]
+
 
 @dataclass(frozen=True)
 class BoundarySection(Section):
@@ -624,10 +637,18 @@ class BoundarySection(Section):
     static_top_value: float | None = _number(None, "surface: S at y_max when static_top = "
                                              "'fixed' (default 0)")
 
+    #: the default of a mixture's inflow composition when it is not given: an even mixture
+    MIXTURE_DEFAULTS = {"inflow_fraction": 0.5}
+
     def edge(self, name: str):
         """A surface's edge key ``name`` with the default of :attr:`SURFACE_DEFAULTS`."""
         value = getattr(self, name)
         return self.SURFACE_DEFAULTS[name] if value is None else value
+
+    def mixture_value(self, name: str) -> float:
+        """A mixture's key ``name`` with the default of :attr:`MIXTURE_DEFAULTS`."""
+        value = getattr(self, name)
+        return self.MIXTURE_DEFAULTS[name] if value is None else value
 
     def check(self) -> None:
         if (self.left == "periodic") != (self.right == "periodic"):

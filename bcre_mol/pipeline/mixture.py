@@ -12,7 +12,6 @@ convergence studies read it as they read one species), plus ``R1, R2, S1, S2, ph
 """
 from __future__ import annotations
 
-import math
 
 import numpy as np
 import xarray as xr
@@ -38,28 +37,20 @@ __all__ = ["build_mixture_problem", "build_mixture_system", "deposit_fraction",
 #: interval is below this fraction of the interval's largest deposit: a layer that thin
 #: is not drawn, and its composition would be the solver's noise
 DEPOSIT_THRESHOLD = 1e-4
-#: the composition of an inflow when ``boundary.inflow_fraction`` is not given
-DEFAULT_INFLOW_FRACTION = 0.5
 
 
 def mixture_parameters(cfg: Config) -> MixtureParameters:
     """The :class:`MixtureParameters` of ``[parameters]`` (angles as repose slopes)."""
     p = cfg.parameters
-    angle = math.degrees(math.atan(p.tan_theta_r))
-    angles = [a if a is not None else angle
-              for a in (p.repose_11, p.repose_12, p.repose_21, p.repose_22)]
-    given = {key: getattr(p, key) for key in p.MIXTURE_DEFAULTS}
-    layer, width = (value if value is not None else p.MIXTURE_DEFAULTS[key]
-                    for key, value in given.items())
-    v1 = p.v_1 if p.v_1 is not None else p.v
-    v2 = p.v_2 if p.v_2 is not None else p.v
-    return MixtureParameters(*repose_slopes(angles, p.rho_s), layer, width, v1, v2)
+    angles = [p.mixture_value(f"repose_{ab}") for ab in ("11", "12", "21", "22")]
+    return MixtureParameters(*repose_slopes(angles, p.rho_s),
+                             *(p.mixture_value(key) for key in ("active_layer", "switch_width",
+                                                                "v_1", "v_2")))
 
 
 def inflow_fraction(cfg: Config) -> float:
     """``boundary.inflow_fraction``, default an even mixture."""
-    f = cfg.boundary.inflow_fraction
-    return DEFAULT_INFLOW_FRACTION if f is None else f
+    return cfg.boundary.mixture_value("inflow_fraction")
 
 
 def build_mixture_system(cfg: Config, grid: UniformGrid, *, sources: bool = True,
