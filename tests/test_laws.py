@@ -2,9 +2,12 @@
 import numpy as np
 import pytest
 
+from bcre_mol.config.schema import ModelSection, NumericsSection
+from bcre_mol.discretisation import LIMITER_NAMES, SCHEMES
 from bcre_mol.laws.exchange import EXCHANGE_LAWS, shielding_array as shielding
 from bcre_mol.laws.parameters import Parameters
-from bcre_mol.laws.rolling import rolling_law
+from bcre_mol.laws.rolling import ROLLING_LAWS, rolling_law
+from bcre_mol.models.mixture.system import ROLLING_FORMS
 from bcre_mol.laws.velocity import VELOCITY_LAWS
 
 P = Parameters(gamma=2.0, kappa=0.5, xi=0.1, rho_s=1.5, tan_theta_r=0.5, beta_e=0.5,
@@ -128,3 +131,19 @@ def test_smoothed_slope_switch():
     assert at(0.0) == pytest.approx(0.5 * (vg + 0.05))          # midway on the switch
     assert at(-1.0) == pytest.approx(vg, rel=1e-8)              # 10 widths downhill
     assert at(1.0) == pytest.approx(0.05, rel=1e-7)             # 10 widths uphill
+
+
+def test_the_configs_law_choices_are_the_registries():
+    """The config offers exactly the laws and schemes the registries hold (its choices
+    are written out so that reading a config loads no compiled code; this holds them
+    equal): the exchange laws and the mixture's capture law, the velocity laws, the
+    rolling equations of one species and of a mixture, the advection schemes, the
+    limiters."""
+    def choices(section, key):
+        return section.__dataclass_fields__[key].metadata["field"].choices
+
+    assert choices(ModelSection, "exchange") == (*EXCHANGE_LAWS, "capture")
+    assert choices(ModelSection, "velocity") == tuple(VELOCITY_LAWS)
+    assert set(choices(ModelSection, "rolling")) == set(ROLLING_LAWS) | set(ROLLING_FORMS)
+    assert choices(NumericsSection, "advection") == tuple(SCHEMES)
+    assert choices(NumericsSection, "limiter") == tuple(LIMITER_NAMES)

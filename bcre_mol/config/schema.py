@@ -32,7 +32,6 @@ from pathlib import Path
 from types import MappingProxyType
 from typing import Any, Callable, ClassVar, Iterable, Mapping
 
-from bcre_mol.discretisation.boundaries import KINDS as BOUNDARY_KINDS
 from bcre_mol.errors import ConfigError
 from bcre_mol.config.expressions import compile_expression
 
@@ -603,8 +602,10 @@ class BoundarySection(Section):
     SURFACE_DEFAULTS = {"bottom": "wall", "top": "wall", "static_bottom": "free",
                         "static_top": "free", "static_bottom_value": 0.0,
                         "static_top_value": 0.0}
-    #: the kinds of a surface's edge (a line's edges take the subsets of `left`, `right`)
-    EDGES = tuple(BOUNDARY_KINDS)
+    #: the kinds of a surface's edge (a line's edges take the subsets of `left`, `right`);
+    #: those of bcre_mol.discretisation.boundaries (a test holds them equal: the config
+    #: does not load the compiled code)
+    EDGES = ("outflow", "wall", "inflow", "periodic")
 
     left: str = _choice("wall", ("wall", "inflow", "periodic", "outflow"),
                         "rolling phase at x_min: no flux, a prescribed inflow, or periodic "
