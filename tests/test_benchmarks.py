@@ -144,3 +144,13 @@ def test_surface_equal_error_ratios_pick_the_matching_rows():
     assert not any("equal error in R (1.00e-3)" in s for s in lines)   # beyond 128^2
     bound = [s for s in lines if "error in R 1.00e-3" in s]
     assert bound and "below the explicit scheme's finest" in bound[0] and "> 2x" in bound[0]
+
+
+@pytest.mark.parametrize("script", sorted(p[:-3] for p in os.listdir(os.path.join(
+    HERE, "..", "benchmarks")) if p.endswith(".py")))
+def test_every_benchmark_script_imports_against_the_current_api(script, monkeypatch):
+    """A script that names a function the package no longer has fails here, not the day
+    someone runs it (the scripts import their siblings, as when run from the folder)."""
+    monkeypatch.syspath_prepend(os.path.join(HERE, "..", "benchmarks"))
+    mod = _benchmark(script)
+    assert mod.__doc__, f"benchmarks/{script}.py says nothing of what it measures"
