@@ -49,6 +49,10 @@ nav:
   - Home: index.md
   - The model: model.md
   - Running and studies: guide.md
+  - Tutorials:
+      - "The paper's figures and a convergence table": tutorials/line.py
+      - A pile on a round table: tutorials/round-table.py
+      - A mixture in a silo: tutorials/silo.py
   - The output: output.md
   - Performance: performance.md
   - Config reference: config.md
