@@ -115,6 +115,12 @@ def test_the_monitor_stops_the_run_and_the_snapshot_holds_the_current_state(meth
     np.testing.assert_array_equal(y_snap, r.y[-1])
 
 
+def _tracebacks(tb):
+    while tb is not None:
+        yield tb
+        tb = tb.tb_next
+
+
 @needs_arkode
 def test_an_exception_fails_the_run_and_keyboard_interrupt_propagates():
     def bad(t, y, ydot):
@@ -129,8 +135,14 @@ def test_an_exception_fails_the_run_and_keyboard_interrupt_propagates():
     def interrupt(t, y, ydot):
         raise KeyboardInterrupt
 
-    with pytest.raises(KeyboardInterrupt):
+    with pytest.raises(KeyboardInterrupt) as info:
         integrate_arkode(interrupt, np.ones(3), T, method="ssp")
+    # the re-raised exception keeps no view of ARKODE's vectors (a frame of the callback
+    # holding one outlives ARKODE's memory, and its collection, whenever it comes,
+    # corrupted the heap for a later run in the process)
+    frames = [tb.tb_frame for tb in _tracebacks(info.value.__traceback__)]
+    callback = [fr for fr in frames if fr.f_code.co_name in ("__call__", "interrupt")]
+    assert callback and all(not fr.f_locals for fr in callback)
     with pytest.raises(KeyboardInterrupt):         # from progress, as with CVODE
         integrate_arkode(decay, np.ones(3), T, progress=lambda t, k: (_ for _ in ()).throw(
             KeyboardInterrupt))

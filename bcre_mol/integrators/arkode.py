@@ -34,6 +34,9 @@ When ``sundials4py`` is missing (Python 3.11) this module still imports; using i
 """
 from __future__ import annotations
 
+import os
+import traceback
+
 import time as _time
 from typing import Callable
 
@@ -148,8 +151,12 @@ def integrate_arkode(rhs: Callable, y0: np.ndarray, t_out: np.ndarray, *,
     n = y0.size
     flag, ctx = sun.SUNContext_Create(sun.SUN_COMM_NULL)
     _check(flag, "SUNContext_Create")
-    # no SUNDIALS error lines on stderr: the driver reports a failure in its message
-    _check(sun.SUNContext_ClearErrHandlers(ctx), "SUNContext_ClearErrHandlers")
+    # no SUNDIALS error lines on stderr: the driver reports a failure in its message.
+    # SUNDIALS' own handler stays (with no handler at all, SUNContext_ClearErrHandlers,
+    # an error corrupts the heap for a later run in the process); its log goes nowhere
+    flag, logger = sun.SUNContext_GetLogger(ctx)
+    _check(flag, "SUNContext_GetLogger")
+    _check(sun.SUNLogger_SetErrorFilename(logger, os.devnull), "SUNLogger_SetErrorFilename")
     f = _Callback(rhs)
     y = y0.copy()                                 # the live state, shared with ARKODE
     yv = sun.N_VMake_Serial(n, y, ctx)            # zero copy: y *is* the N_Vector's data
@@ -213,6 +220,9 @@ def integrate_arkode(rhs: Callable, y0: np.ndarray, t_out: np.ndarray, *,
                 flag, tret = ark.ARKodeEvolve(m, float(t_next), yv, ark.ARK_ONE_STEP)
                 if f.error is not None:
                     error, f.error = f.error, None
+                    # the callback's frames hold views of ARKODE's vectors: dropped now,
+                    # not whenever the exception's traceback is collected
+                    traceback.clear_frames(error.__traceback__)
                     raise error
                 if flag < 0:
                     status = "failed"
@@ -233,7 +243,12 @@ def integrate_arkode(rhs: Callable, y0: np.ndarray, t_out: np.ndarray, *,
         res = result(status, message)
     except Exception as exc:       # a callback raised: keep what was computed
         res = result("failed", callback_failure_message(out.t_now, exc))
-    finally:                       # ARKODE's memory before its vectors and context
+    finally:
+        # ARKODE's memory, then its vectors, then the context they were made in, in that
+        # order and now: left to the frame's teardown (or to a traceback that holds the
+        # frame), the context could go first and its vectors be destroyed after it, a use
+        # after free that corrupts the heap for a later run in the same process
         del mem
-        del keep
+        del keep, yv
+        del ctx
     return res
