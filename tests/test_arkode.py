@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 import bcre_mol
-from bcre_mol import ConfigError, load_config, simulate
+from bcre_mol import load_config, simulate
 from bcre_mol.cli import main
 from bcre_mol.examples import list_examples, load_example
 from bcre_mol.integrators import arkode
