@@ -34,6 +34,7 @@ HERE = Path(__file__).resolve().parent
 if str(HERE) not in sys.path:
     sys.path.insert(0, str(HERE))
 
+import surfaces  # noqa: E402  (the surface benchmark's own merging and ratios)
 import work_precision  # noqa: E402  (the benchmark's own printing of a study)
 
 #: ``<!-- numbers:begin NAME -->`` and ``<!-- numbers:end NAME -->``
@@ -459,15 +460,7 @@ SURFACE_FILES = ("surfaces", "surfaces-kappa", "surfaces-kappa-512")
 def _surface_rows(d: Data) -> dict:
     """``{(scheme, kappa): [rows by (n, rtol)]}`` of the surface files, a later file's row
     replacing an earlier one's (``surfaces.merge_results``)."""
-    merged: dict = {}
-    for stem in SURFACE_FILES:
-        res = d[stem]
-        for scheme in ("explicit", "bcre_mol"):
-            for row in res.get(scheme, []):
-                key = (scheme, float(res["kappa"]))
-                merged.setdefault(key, {})[(row["n"], float(row.get("rtol", 0.0)))] = row
-    order = sorted(merged, key=lambda k: (("explicit", "bcre_mol").index(k[0]), k[1]))
-    return {k: [merged[k][j] for j in sorted(merged[k])] for k in order}
+    return surfaces.merge_results([d[stem] for stem in SURFACE_FILES])
 
 
 def surfaces_table(d: Data) -> str:
@@ -516,37 +509,8 @@ def surfaces_ratios(d: Data) -> str:
 
 
 def _ratio_lines(d: Data) -> list[str]:
-    m = _surface_rows(d)
-    out = []
-    for kappa in sorted({k for _, k in m}):
-        ex, mol = m.get(("explicit", kappa), []), m.get(("bcre_mol", kappa), [])
-        for r in ex:
-            same = [b for b in mol if b["n"] == r["n"]
-                    and abs(b["err_S"] - r["err_S"]) <= 0.01 * r["err_S"]]
-            if same:
-                best = min(same, key=lambda b: b["wall_s"])
-                out.append(f"kappa = {kappa:g}, {r['n']}^2, equal error in S ({_e(r['err_S'])}): "
-                           f"explicit {r['wall_s']:.3g} s / bcre-mol {best['wall_s']:.3g} s "
-                           f"(rtol {best['rtol']:g}) = {r['wall_s'] / best['wall_s']:.3g}x")
-        pts = sorted((r["err_R"], r["wall_s"], r["n"]) for r in ex)
-        for b in mol:
-            if pts and b["err_R"] < pts[0][0]:
-                e1, w1, n1 = pts[0]
-                out.append(f"kappa = {kappa:g}, error in R {_e(b['err_R'])} (bcre-mol "
-                           f"{b['n']}^2, {b['wall_s']:.3g} s, rtol {b['rtol']:g}) is below "
-                           f"the explicit scheme's finest ({_e(e1)} on {n1}^2, {w1:.3g} s): "
-                           f"> {w1 / b['wall_s']:.3g}x")
-                continue
-            for (e1, w1, n1), (e2, w2, n2) in zip(pts, pts[1:]):
-                if e1 <= b["err_R"] <= e2:
-                    q = math.log(b["err_R"] / e1) / math.log(e2 / e1)
-                    w = math.exp(math.log(w1) + q * (math.log(w2) - math.log(w1)))
-                    out.append(f"kappa = {kappa:g}, equal error in R ({_e(b['err_R'])}): "
-                               f"explicit ~{w:.3g} s (between {n1}^2 and {n2}^2) / bcre-mol "
-                               f"{b['n']}^2 {b['wall_s']:.3g} s (rtol {b['rtol']:g}) "
-                               f"= {w / b['wall_s']:.3g}x")
-                    break
-    return out
+    """The lines ``surfaces.py --table`` prints (``surfaces.equal_error_ratios``)."""
+    return surfaces.equal_error_ratios([d[stem] for stem in SURFACE_FILES])
 
 
 def _fastest(rows: list[dict]) -> dict[int, dict]:
