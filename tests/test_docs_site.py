@@ -321,22 +321,8 @@ def test_the_site_builds_in_strict_mode(tmp_path):
     # the gallery's generator and the build's own helpers are no pages and no files
     for name in ("make_gallery", "griffe_rst", "hooks"):
         assert not list(site.rglob(f"{name}*")), name
-
-
-@pytest.mark.slow
-def test_a_tutorial_is_executed_and_rendered(tmp_path):
-    """A jupytext notebook (percent format) in docs/tutorials/ becomes a page, its cells
-    run at build time: the site of a copy of docs/ with one such probe."""
-    for name in ("bcre_mol", "benchmarks", "discretisation", "validation"):
-        (tmp_path / name).symlink_to(ROOT / name, target_is_directory=True)
-    import shutil
-    shutil.copytree(ROOT / "docs", tmp_path / "docs", ignore=shutil.ignore_patterns(
-        "tutorials"))
-    shutil.copy(ROOT / "mkdocs.yml", tmp_path / "mkdocs.yml")
-    (tmp_path / "docs" / "tutorials").mkdir()
-    (tmp_path / "docs" / "tutorials" / "probe.py").write_text(
-        "# %% [markdown]\n# # A probe\n\n# %%\nprint('answer', 6 * 7)\n", encoding="utf-8")
-    site = tmp_path / "site"
-    _build(tmp_path / "mkdocs.yml", site, tmp_path)
-    page = (site / "tutorials" / "probe.html").read_text(encoding="utf-8")
-    assert "answer 42" in page                     # the cell's output: it was executed
+    # the tutorials (jupytext notebooks) are pages of the nav, their cells run at build
+    # time: each page holds the pictures its cells drew (the text has none of its own)
+    for name in ("line", "round-table", "silo"):
+        page = (site / "tutorials" / f"{name}.html").read_text(encoding="utf-8")
+        assert page.count("data:image/png") >= 2, name
