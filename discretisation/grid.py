@@ -98,6 +98,14 @@ class SurfaceGrid:
     rest of the rectangle is off it.  Cells are numbered row by row, ``c = j nx + i``
     (``i`` along ``x``, ``j`` along ``y``): the order of the state and of a field's
     ``(ny, nx)`` array.
+
+    ``rim`` (optional, shape ``(2, 2, ny, nx)``) holds where the table's rim crosses the
+    lines between the centres of a cell on the table and of a neighbour off it, as
+    fractions of the cell width (:func:`~discretisation.cutcells.rim_crossings`:
+    ``rim[axis, side, j, i]``, ``nan`` where no rim is crossed); without it the rim lies
+    on the faces of the table's cells.  ``fraction`` (optional, ``(ny, nx)``) is the part
+    of each cell's area on the table (:func:`~discretisation.cutcells.volume_fractions`),
+    without it the cells on the table.
     """
 
     x_min: float
@@ -107,6 +115,8 @@ class SurfaceGrid:
     nx: int
     ny: int
     table: np.ndarray | None = field(default=None, repr=False, compare=False)
+    rim: np.ndarray | None = field(default=None, repr=False, compare=False)
+    fraction: np.ndarray | None = field(default=None, repr=False, compare=False)
     axes: tuple[Axis, ...] = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
@@ -118,6 +128,18 @@ class SurfaceGrid:
             if table.shape != (self.ny, self.nx):
                 raise ValueError(f"table of shape {table.shape}, expected {(self.ny, self.nx)}")
             object.__setattr__(self, "table", table)
+        if self.rim is not None:
+            rim = np.asarray(self.rim, dtype=float)
+            if self.table is None or rim.shape != (2, 2, self.ny, self.nx):
+                raise ValueError(f"rim of shape {rim.shape} needs a table and the shape "
+                                 f"{(2, 2, self.ny, self.nx)}")
+            object.__setattr__(self, "rim", rim)
+        if self.fraction is not None:
+            fraction = np.asarray(self.fraction, dtype=float)
+            if fraction.shape != (self.ny, self.nx):
+                raise ValueError(f"fraction of shape {fraction.shape}, expected "
+                                 f"{(self.ny, self.nx)}")
+            object.__setattr__(self, "fraction", fraction)
 
     @property
     def ndim(self) -> int:
@@ -155,6 +177,14 @@ class SurfaceGrid:
         if self.table is None:
             return np.ones(self.shape, dtype=bool)
         return self.table
+
+    @property
+    def table_fraction(self) -> np.ndarray:
+        """``(ny, nx)``: the part of each cell's area on the table (1 inside, 0 off it,
+        between on the rim); the cells on the table where no fractions were given."""
+        if self.fraction is None:
+            return self.on_table.astype(float)
+        return self.fraction
 
     def mesh(self) -> tuple[np.ndarray, np.ndarray]:
         """Cell centres ``(X, Y)``, each of shape ``(ny, nx)``."""

@@ -56,7 +56,7 @@ def test_reference_shows_defaults_and_limits_of_the_schema():
                                   "integer >= 3, or [nx, ny] with each >= 3 (a surface)",
                                   "number of finite-volume cells; a list [nx, ny] makes the "
                                   "run a surface (x, y)"]
-    assert rows["grid.table"][2] == "boolean expression of x and y"
+    assert rows["grid.table"][2] == "boolean or numeric expression of x and y"
     assert rows["parameters.xi"][1:3] == ["`0.1`", "> 0"]
     assert rows["parameters.alpha"][2] == "<= 0"
     assert rows["parameters.repose_angle_deg"][1:3] == ["none (optional)", "[0, 90)"]

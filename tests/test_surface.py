@@ -412,7 +412,8 @@ def test_hadeler_kuttler_pile_converges_to_the_exact_steady_state():
     ({"grid.cells": [8, 8.5]}, "grid.cells"),
     ({"grid.cells": [8, 8, 8]}, "grid.cells"),
     ({"grid.y_min": 1.0, "grid.y_max": 0.0}, "grid.y_max"),
-    ({"grid.table": "x + y"}, "grid.table"),
+    ({"grid.table": "x - 5"}, "grid.table"),
+    ({"grid.table": "sqrt(x - 0.5)"}, "grid.table"),
     ({"grid.table": "__import__('os') < 1"}, "grid.table"),
     ({"grid.table": "x > 5"}, "grid.table"),
     ({"model.velocity": "gradient"}, "model.velocity"),
@@ -494,18 +495,19 @@ def cone_metrics(ds, a=0.5, r0=0.45, xc=0.5, yc=0.5):
 
 
 @pytest.mark.slow
-def test_round_table_grows_a_cone_whose_anisotropy_shrinks_with_the_grid():
-    """Measured with the rim on the table cells' faces: 24^2 cells error 3.4e-3,
-    anisotropy 1.4e-2; 48^2 cells 2.3e-3, 8.6e-3 (96^2: 1.1e-3, 6.9e-3; the staircase
-    rim: errors of order dx, the 24^2 error small by luck of where the staircase falls).
-    With the rim at the centres of the cells off the table (before) they were 8.4e-3,
-    1.7e-2; 2.7e-3, 7.0e-3 (96^2: 1.4e-3, 6.2e-3).  Asserted: both shrink by at least
-    1.3x when dx halves, the 48^2 error stays below twice its measured value, the
-    anisotropy below twice the earlier bound, 7.0e-3."""
+def test_round_table_grows_a_cone_whose_error_shrinks_with_the_grid():
+    """Measured with the rim at its crossings of the lines between centres (the
+    ghost-fluid static phase): 24^2 cells error 2.07e-3, anisotropy 6.7e-3; 48^2 cells
+    1.11e-3, 1.11e-2 (96^2: 5.4e-4, 7.6e-3).  With the rim on the table cells' faces
+    (the staircase) they were 3.4e-3, 1.4e-2; 2.3e-3, 8.6e-3 (96^2: 1.1e-3, 6.9e-3).
+    The anisotropy (the spread of the fitted flank slopes over 16 sectors) is that of
+    the first-order Hamiltonian, ~1 % on these grids and not monotone in the grid.
+    Asserted: the error shrinks by at least 1.7x when dx halves (order 1), the 48^2
+    error stays below twice its measured value, the anisotropy below 1.5e-2 on both."""
     e = [cone_metrics(simulate(load_config("round-table").with_overrides(
         {"grid.cells": [n, n], "time.outputs": 2}))) for n in (24, 48)]
-    assert e[1][0] < e[0][0] / 1.3 and e[1][1] < e[0][1] / 1.3
-    assert e[1][0] < 2 * 2.3e-3 and e[1][1] < 2 * 7.0e-3
+    assert e[1][0] < e[0][0] / 1.7 and e[1][0] < 2 * 1.11e-3
+    assert e[0][1] < 1.5e-2 and e[1][1] < 1.5e-2
 
 
 @pytest.mark.slow

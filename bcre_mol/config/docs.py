@@ -56,7 +56,7 @@ def _allowed_text(field: Field) -> str:
     if field.kind == "cells":
         return f"integer >= {field.lower:g}, or [nx, ny] with each >= {field.lower:g} (a surface)"
     if field.kind == "table":
-        return "boolean expression of " + " and ".join(field.variables)
+        return "boolean or numeric expression of " + " and ".join(field.variables)
     if field.kind == "text":
         return "non-empty"
     if field.lower is None and field.upper is None:

@@ -15,7 +15,6 @@ TOML that loads to an equal config.
 
 from __future__ import annotations
 
-import ast
 import dataclasses
 import difflib
 import functools
@@ -54,7 +53,7 @@ class Field:
     ``choices``), ``outputs`` (an integer >= 2 or increasing times), ``expression`` (text
     in the variables ``variables``, or a number), ``path`` (a file path) and ``text`` (a
     non-empty string), ``cells`` (an integer, or ``[nx, ny]``: a surface) and ``table`` (a
-    boolean expression of ``x`` and ``y``). ``why`` is appended to the message of a value
+    boolean or numeric expression of ``x`` and ``y``). ``why`` is appended to the message of a value
     out of range.
     """
 
@@ -244,23 +243,11 @@ def _check_cells(name: str, value: Any, field: Field) -> int | tuple[int, int]:
     return _check_int(name, value, field)
 
 
-def _is_boolean(node: ast.AST) -> bool:
-    """Whether an expression's top node gives booleans: a comparison, or ``where`` of a
-    condition and two booleans."""
-    if isinstance(node, ast.Compare):
-        return True
-    return (isinstance(node, ast.Call) and isinstance(node.func, ast.Name)
-            and node.func.id == "where" and len(node.args) == 3
-            and all(_is_boolean(arg) for arg in node.args[1:]))
-
-
 def _check_table(name: str, value: Any, field: Field) -> str:
-    """A boolean expression (of ``field.variables``, ``x`` and ``y``)."""
-    text = compile_expression(value, key=name, variables=field.variables).text
-    if not _is_boolean(ast.parse(text.strip(), mode="eval").body):
-        raise ConfigError(f"{name} = {_show(value)}: must be a boolean expression of x and "
-                          f"y (a comparison such as (x - 0.5)**2 + (y - 0.5)**2 < 0.25)")
-    return text
+    """An expression of ``field.variables`` (``x`` and ``y``): boolean (true on the
+    table) or numeric (positive on the table, its zero set the rim).  Its values are
+    checked where the grid is built (finite, real)."""
+    return compile_expression(value, key=name, variables=field.variables).text
 
 
 _CHECKERS: dict[str, Callable[[str, Any, Field], Any]] = {
@@ -410,9 +397,10 @@ class GridSection(Section):
     # a surface's (grid.cells = [nx, ny]); absent: Y_DEFAULTS, the whole rectangle
     y_min: float | None = _number(None, "surface: lower end of y (default 0)")
     y_max: float | None = _number(None, "surface: upper end of y (default 1)")
-    table: str | None = _key("table", None, "surface: the table's shape, a boolean "
-                             "expression of x and y; the cells where it holds are on the "
-                             "table", variables=("x", "y"))
+    table: str | None = _key("table", None, "surface: the table's shape, an expression "
+                             "of x and y, boolean (true on the table) or numeric (positive "
+                             "on the table); the rim is where it changes, found between "
+                             "the cell centres", variables=("x", "y"))
 
     @property
     def surface(self) -> bool:

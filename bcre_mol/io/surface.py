@@ -43,9 +43,11 @@ def _attrs(long_name: str, **extra: str) -> dict[str, str]:
 
 def build_surface_dataset(*, x, y, x_edges, y_edges, t, R, S, v_x, v_y, exchange, table,
                           inflow, outflow, source, rho_s: float, rho_r: float, area: float,
-                          attrs: Mapping[str, Any]) -> xr.Dataset:
+                          attrs: Mapping[str, Any], table_fraction=None) -> xr.Dataset:
     """Assemble the Dataset of a surface run: ``R, S, v_x, v_y, exchange`` of shape
-    ``(m, ny, nx)``, ``table`` ``(ny, nx)`` booleans, the cumulative masses ``(m,)``."""
+    ``(m, ny, nx)``, ``table`` ``(ny, nx)`` booleans (the cells the model is solved on),
+    ``table_fraction`` ``(ny, nx)`` the part of each cell's area on the table (default:
+    ``table``), the cumulative masses ``(m,)``."""
     t = np.asarray(t, float)
     m, ny, nx = np.shape(R)
     fields = {}
@@ -57,6 +59,8 @@ def build_surface_dataset(*, x, y, x_edges, y_edges, t, R, S, v_x, v_y, exchange
                              f"expected {(t.size, len(y), len(x))}")
         fields[name] = value
     on = np.asarray(table, bool)
+    fraction = on.astype(float) if table_fraction is None else np.asarray(table_fraction,
+                                                                           float)
     mass = np.sum(np.where(on, fields["R"] + fields["S"], 0.0), axis=(1, 2)) * area
     inflow, outflow, source = (np.asarray(a, float) for a in (inflow, outflow, source))
     mass_error = mass - (mass[0] if m else 0.0) - inflow + outflow - source
@@ -74,6 +78,10 @@ def build_surface_dataset(*, x, y, x_edges, y_edges, t, R, S, v_x, v_y, exchange
         "table": (("y", "x"), on.astype(np.int8), _attrs(
             "cells on the table", flag_values=np.array([0, 1], np.int8),
             flag_meanings="off_table on_table")),
+        "table_fraction": (("y", "x"), fraction, _attrs(
+            "fraction of the cell's area on the table",
+            description="1 inside the table, 0 off it, between on its rim (the rim where "
+                        "grid.table puts it); the model is solved on the cells of table")),
         "mass": ("t", mass, _attrs("total mass R+S on the table",
                                    description="mass(t) = sum over the table of (R + S) "
                                                f"dx dy, dx dy = {area!r}")),

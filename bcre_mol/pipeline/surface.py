@@ -13,6 +13,7 @@ import numpy as np
 import xarray as xr
 
 from bcre_mol.discretisation import SurfaceGrid
+from bcre_mol.discretisation.cutcells import rim_crossings, volume_fractions
 
 from bcre_mol.config.schema import Config
 from bcre_mol.errors import ConfigError
@@ -24,7 +25,7 @@ from bcre_mol.pipeline.resources import MEMORY_FRACTION, available_memory
 from bcre_mol.models.surface.system import RIM_VALUE, SurfaceSystem
 from bcre_mol.io.surface import build_surface_dataset, last_surface_state
 
-__all__ = ["surface_grid", "build_surface_system", "build_surface_problem",
+__all__ = ["surface_grid", "table_predicate", "build_surface_system", "build_surface_problem",
            "surface_linear_solver", "surface_preconditioner", "estimate_surface_memory",
            "check_surface_memory", "surface_dataset", "RIM_VALUE", "SURFACE_KRYLOV_DIM"]
 
@@ -38,12 +39,39 @@ def surface_grid(cfg: Config) -> SurfaceGrid:
     if table is None:
         return grid
     expr = compile_expression(table, key="grid.table", variables=("x", "y"))
+
+    def inside(x, y):
+        return table_predicate(expr, table, x, y)
+
     X, Y = grid.mesh()
-    on = np.broadcast_to(expr(x=X, y=Y), X.shape) != 0
+    on = np.broadcast_to(inside(X, Y), X.shape)
     if not on.any():
         raise ConfigError(f"grid.table = {table!r}: no cell of the grid is on the table "
                           f"(the expression is false at every cell centre)")
-    return SurfaceGrid(g.x_min, g.x_max, y_min, y_max, nx, ny, table=on)
+    ax, ay = grid.axes
+    rim = rim_crossings(ax.centres, ay.centres, on, inside)
+    fraction = volume_fractions(ax.edges, ay.edges, on, inside)
+    return SurfaceGrid(g.x_min, g.x_max, y_min, y_max, nx, ny, table=on, rim=rim,
+                       fraction=fraction)
+
+
+def table_predicate(expr, text: str, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """Whether the points ``(x, y)`` are on the table ``grid.table = text`` (compiled as
+    ``expr``): a boolean expression where it is true, a numeric one where it is positive
+    (its zero set is the rim).  A value that is not finite, or neither boolean nor a
+    number, is a :class:`ConfigError` naming the key."""
+    value = np.asarray(expr(x=x, y=y))
+    if value.dtype == bool:
+        return value
+    if not np.issubdtype(value.dtype, np.number) or np.iscomplexobj(value):
+        raise ConfigError(f"grid.table = {text!r}: the expression gives {value.dtype} "
+                          f"values; allowed: a boolean (true on the table) or a real "
+                          f"number (positive on the table)")
+    if not np.all(np.isfinite(value)):
+        raise ConfigError(f"grid.table = {text!r}: the expression is not finite at some "
+                          f"points of the grid; it must be finite everywhere on the "
+                          f"rectangle")
+    return value > 0
 
 
 def _mesh(grid: SurfaceGrid) -> dict[str, np.ndarray]:
@@ -186,5 +214,5 @@ def surface_dataset(problem: Problem, result: IntegrationResult, attrs: dict
     return build_surface_dataset(
         x=ax.centres, y=ay.centres, x_edges=ax.edges, y_edges=ay.edges, t=result.t,
         R=f["R"], S=f["S"], v_x=d["v_x"], v_y=d["v_y"], exchange=d["E"],
-        table=grid.on_table, inflow=Q["Q_in"], outflow=Q["Q_out"], source=Q["Q_src"],
+        table=grid.on_table, table_fraction=grid.table_fraction, inflow=Q["Q_in"], outflow=Q["Q_out"], source=Q["Q_src"],
         rho_s=p.rho_s, rho_r=p.rho_r, area=grid.area, attrs=attrs)

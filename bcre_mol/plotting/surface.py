@@ -61,12 +61,25 @@ def _pile_3d(fig, spec, ds, h, r):
     return ax
 
 
+def _rim(ax, ds) -> None:
+    """The table's true rim on a map: the contour at 1/2 of ``table_fraction`` (the cells
+    cut by the rim hold the part of their area on the table), where the table has a rim
+    inside the rectangle."""
+    if "table_fraction" not in ds.variables:
+        return
+    kappa = np.asarray(ds["table_fraction"].values, float)
+    if kappa.min() < 0.5 < kappa.max():
+        ax.contour(ds["x"].values, ds["y"].values, kappa, levels=[0.5], colors="k",
+                   linewidths=0.8, linestyles="--")
+
+
 def _map(fig, ax, ds, field, k, vmin, vmax, cmap, contours: bool, label: str):
     x, y = ds["x_edges"].values, ds["y_edges"].values
     mesh = ax.pcolormesh(x, y, field[k], vmin=vmin, vmax=vmax, cmap=cmap, shading="flat")
     if contours and np.nanmax(field[k]) > np.nanmin(field[k]):
         ax.contour(ds["x"].values, ds["y"].values, field[k], levels=8, colors="k",
                    linewidths=0.5)
+    _rim(ax, ds)
     ax.set_aspect("equal")
     ax.set_title(f"{label}, t = {float(ds['t'].values[k]):.4g}", fontsize=9)
     ax.set_xlabel("x")

@@ -94,14 +94,14 @@ error = np.abs(S_end - cone)[on]
 print(f"|S - cone| over the table: mean {error.mean():.2e}, max {error.max():.2e}")
 
 # %% [markdown]
-# The static pile lies close to its cone; the scatter is the anisotropy of a round rim
-# drawn on a Cartesian grid of cells (a staircase), which shrinks as the grid is refined
-# (`grid.cells`). The rolling layer follows its line near the summit and scatters about it
-# towards the rim: the cells on the rays along the grid's axes through the centre, bright
-# in the maps above, carry several times more and the cells between them less, as if the
-# flow of the faces were drawn into the grid's lines. It is an imprint of the Cartesian
-# grid on the directions of the flow, not of the physics: the share of cells with `R`
-# more than 0.2 off its line is 13 % on these `48 x 48` cells and halves on `96 x 96`.
+# The static pile lies close to its cone; the scatter is the anisotropy of the first-order
+# upwind `|grad S|` on a Cartesian grid, which shrinks as the grid is refined
+# (`grid.cells`). The table's rim is where its expression puts it, not the staircase of the
+# cells whose centres lie on the disc: the static phase is held at 0 at the rim's true
+# crossing of the lines between cell centres (the dashed circle in the maps), so the
+# descent lines stay radial up to the rim and the rolling layer follows its line out to the
+# rim value `f 0.45 / (2 tan_theta_r) = 0.45`. The share of cells with `R` more than 0.05
+# off its line is 8 % on these `48 x 48` cells and halves on `96 x 96`.
 
 # %% [markdown]
 # ## The mass balance

@@ -151,7 +151,7 @@ def table_runs(on, iw, runs):
 
 
 @jit(inline="always")
-def resolve(q, s, ks, e, ke, axis, field, edge, work, out_q, out_w):
+def resolve(q, s, ks, e, ke, axis, field, c, edge, work, out_q, out_w):
     """The value a stencil reads at position ``q`` of a line, for a cell of the run
     ``s .. e`` (:func:`table_runs`), as ``const + sum_t out_w[t] u[out_q[t]]`` over
     positions of the run (periodic ghost positions included): returns ``(count,
@@ -163,8 +163,14 @@ def resolve(q, s, ks, e, ke, axis, field, edge, work, out_q, out_w):
     field, kind, side, k - 1]`` for ghost ``k`` outward (:meth:`bcre_mol.models.surface.system.
     SurfaceSystem.edge_rules`: inward offsets from the end and weights of the rule's
     terms, and its constant).  A term beyond the run's other end (a run shorter than the
-    stencil) is resolved again at that end: the mirror of the mirror."""
-    rm, rw, rc = edge
+    stencil) is resolved again at that end: the mirror of the mirror.
+
+    The static phase's first ghost beyond a ``RIM`` end is the ghost-fluid value of
+    the true rim (:mod:`bcre_mol.discretisation.cutcells`): ``const + w S_end`` with
+    ``(w, const) = edge[3][axis, c, side]`` of the stencil's cell ``c``, which puts the
+    rim value at the rim's crossing of the line instead of on the face (``(-1, 2
+    S_rim)`` there: the rule of the table)."""
+    rm, rw, rc, rim = edge[0], edge[1], edge[2], edge[3]
     stack_q, stack_w = work[0], work[1]
     stack_q[0] = q
     stack_w[0] = 1.0
@@ -182,6 +188,12 @@ def resolve(q, s, ks, e, ke, axis, field, edge, work, out_q, out_w):
             out_q[count] = p
             out_w[count] = a
             count += 1
+            continue
+        if kind == RIM and field == 1 and k == 1:    # the ghost-fluid rim value
+            const += a * rim[axis, c, side, 1]
+            stack_q[top] = end
+            stack_w[top] = a * rim[axis, c, side, 0]
+            top += 1
             continue
         const += a * rc[axis, field, kind, side, k - 1]
         for t in range(W - 1, -1, -1):           # pushed backwards: resolved in order
@@ -214,7 +226,7 @@ def window(line, r, c, first, size, axis, field, slot, runs, edge, work):
         return
     for t in range(size):
         qt, wt = out_q[t], out_w[t]
-        count, acc = resolve(first + t, s, ks, e, ke, axis, field, edge, work, qt, wt)
+        count, acc = resolve(first + t, s, ks, e, ke, axis, field, c, edge, work, qt, wt)
         for u in range(count):
             acc += wt[u] * line[G + qt[u]]
         vals[t] = acc

@@ -36,6 +36,7 @@ import numpy as np
 
 from bcre_mol.discretisation import GhostCells, StateLayout, SurfaceGrid
 from bcre_mol.discretisation.boundaries import KINDS
+from bcre_mol.discretisation.cutcells import ghost_fluid_weights
 from bcre_mol.discretisation.jit import compile_notice
 from bcre_mol.discretisation.lines import LineRelaxation
 from bcre_mol.discretisation.reconstruction import LIMITERS_SMOOTH, limiter_index, scheme_index
@@ -156,9 +157,9 @@ class SurfaceSystem(ModelSystem):
         self._sR, self._sS = np.zeros(self.n), np.zeros(self.n)
         self._rules = tuple(self._rule_arrays(self.ghosts[axis][field])
                             for axis, field in ((0, 0), (0, 1), (1, 0), (1, 1)))
-        self._edge = self.edge_rules()
         self._runs = np.zeros((2, self.n, 4), np.int8)   # distances <= REACH, kinds
         K.table_runs(self._on, iw, self._runs)
+        self._edge = self.edge_rules() + (self.rim_rules(),)
         self._work = K.work_arrays()
         self._assembler: SurfaceJacobianAssembler | None = None
         self._T = None
@@ -209,6 +210,31 @@ class SurfaceSystem(ModelSystem):
                         w[axis, field, kind, side, k - 1, t] = wt[r]
                         c[axis, field, kind, side, k - 1] = const[r]
         return m, w, c
+
+    def rim_rules(self) -> np.ndarray:
+        """The static phase's first ghost beyond the table's rim, per cell and end of its
+        runs: ``rim[axis, c, side] = (w, const)``, the ghost-fluid value ``const + w
+        S_end`` of :func:`~bcre_mol.discretisation.cutcells.ghost_fluid_weights` at the
+        fractional distance ``theta`` of the run's end cell to the rim
+        (``grid.rim``); ``theta = 1/2`` (the rim on the face: the table's rule) where
+        the grid has no crossings or the run does not end at the rim."""
+        theta = np.full((2, self.n, 2), 0.5)
+        crossings = self.grid.rim
+        if crossings is not None:
+            cells = np.arange(self.n)
+            i, j = cells % self.nx, cells // self.nx
+            for axis in range(2):
+                n, pos = (self.nx, i) if axis == 0 else (self.ny, j)
+                step = 1 if axis == 0 else self.nx
+                for side, sgn in ((0, -1), (1, 1)):
+                    dist = self._runs[axis, :, 2 * side].astype(np.int64)
+                    rim = (self._runs[axis, :, 2 * side + 1] == K.RIM) & (self._on == 1)
+                    end = (pos + sgn * dist) % n        # a run may go on through a periodic edge
+                    endc = cells + (end - pos) * step
+                    t = crossings[axis, side].ravel()[endc]
+                    theta[axis, :, side] = np.where(rim & np.isfinite(t), t, 0.5)
+        w, const = ghost_fluid_weights(theta, RIM_VALUE)
+        return np.ascontiguousarray(np.stack([w, const], axis=-1))
 
     @staticmethod
     def _rule_arrays(ghost: GhostCells):

@@ -1,0 +1,132 @@
+"""The rim of a table where its expression puts it: crossings of the rim on the lines
+between cell centres, found from the predicate itself.
+
+A table is a set ``{(x, y): inside(x, y)}`` of the rectangle; the cells on it are those
+whose centres are inside.  Between a cell on the table and a neighbour off it (along
+``x`` or ``y``) the rim crosses the segment that joins their centres at a fraction
+``theta`` of its length from the inside centre::
+
+    inside(c + s e_k) for 0 <= s < theta dx_k,   not inside(c + theta dx_k e_k)
+
+found by bisection of the predicate on the segment to round-off of its length
+(:func:`rim_crossings`).  A difference of the static phase that reaches across the rim
+then uses the distance ``theta dx`` to it (the ghost-fluid Dirichlet treatment of Gibou,
+Fedkiw, Cheng and Kang, J. Comput. Phys. 176, 2002): with the rim value ``S_rim``, the
+one-sided difference is ``(S_rim - S_i) / (theta dx)``, which a ghost value
+``g = S_rim / theta + (1 - 1 / theta) S_i`` one cell beyond gives in the ordinary
+stencil (:func:`ghost_fluid_weights`).  For a rim on the face between the two cells,
+``theta = 1/2`` and ``g = 2 S_rim - S_i``: the mirror of a ``fixed`` edge, bit for bit.
+
+``theta`` is bounded below by :data:`THETA_MIN`: a centre a hair from the rim would give
+a difference of size ``1 / theta`` and a needlessly stiff system; the bound moves the
+rim by less than ``THETA_MIN dx`` in those cells (an error of the order of the scheme's).
+"""
+from __future__ import annotations
+
+from typing import Callable
+
+import numpy as np
+
+#: the least fractional distance from a centre on the table to the rim (module doc)
+THETA_MIN = 0.1
+#: a crossing this close to the face between the two cells (a fraction of the segment)
+#: is on the face: the bisection's round-off, so that a rim on cell faces gives the
+#: numbers of a domain edge there
+FACE_SNAP = 1e-10
+#: bisection steps: 2^-60 of a segment is below the round-off of its length
+BISECTIONS = 60
+
+#: points per cell width of the sub-sampling of :func:`volume_fractions`
+SUBSAMPLES = 32
+
+__all__ = ["rim_crossings", "ghost_fluid_weights", "volume_fractions", "SUBSAMPLES", "THETA_MIN", "BISECTIONS", "FACE_SNAP"]
+
+
+def rim_crossings(x: np.ndarray, y: np.ndarray, on: np.ndarray,
+                  inside: Callable[[np.ndarray, np.ndarray], np.ndarray]) -> np.ndarray:
+    """The fractional distances ``theta[axis, side, j, i]`` from the centre of each cell
+    on the table (``on[j, i]``) to the rim, along ``axis`` (0: ``x``, 1: ``y``) towards
+    ``side`` (0: the lower neighbour, 1: the upper one), where that neighbour lies in
+    the rectangle and off the table; ``nan`` elsewhere.
+
+    ``x`` (``nx``) and ``y`` (``ny``) are the cell centres; ``inside(X, Y)`` the table's
+    predicate on arrays of points (boolean).  Each crossing is bisected
+    :data:`BISECTIONS` times between the two centres: ``inside`` at the lower end of the
+    bracket, not inside at the upper one; the crossing is the bracket's midpoint.  A
+    segment whose predicate changes more than once gives one of its crossings."""
+    on = np.asarray(on, bool)
+    ny, nx = on.shape
+    theta = np.full((2, 2) + on.shape, np.nan)
+    X, Y = np.meshgrid(np.asarray(x, float), np.asarray(y, float))
+    for axis in range(2):
+        d = (x[1] - x[0] if nx > 1 else 1.0) if axis == 0 else (y[1] - y[0] if ny > 1 else 1.0)
+        for side, sgn in ((0, -1), (1, 1)):
+            nb = np.zeros_like(on)              # the neighbour exists and is off the table
+            if axis == 0:
+                if sgn > 0:
+                    nb[:, :-1] = ~on[:, 1:]
+                else:
+                    nb[:, 1:] = ~on[:, :-1]
+            else:
+                if sgn > 0:
+                    nb[:-1, :] = ~on[1:, :]
+                else:
+                    nb[1:, :] = ~on[:-1, :]
+            cut = on & nb
+            if not cut.any():
+                continue
+            x0, y0 = X[cut], Y[cut]
+            lo, hi = np.zeros(x0.size), np.ones(x0.size)
+            for _ in range(BISECTIONS):
+                mid = 0.5 * (lo + hi)
+                px = x0 + sgn * mid * d if axis == 0 else x0
+                py = y0 + sgn * mid * d if axis == 1 else y0
+                ins = np.broadcast_to(np.asarray(inside(px, py), bool), mid.shape)
+                lo = np.where(ins, mid, lo)
+                hi = np.where(ins, hi, mid)
+            theta[axis, side][cut] = 0.5 * (lo + hi)
+    face = np.abs(theta - 0.5) < FACE_SNAP
+    theta[face] = 0.5
+    return theta
+
+
+def ghost_fluid_weights(theta: np.ndarray, value: float, theta_min: float = THETA_MIN):
+    """``(w, const)`` of the ghost value ``g = const + w S_i`` one cell beyond a cell
+    whose centre lies ``theta`` cells from the rim held at ``value`` (module doc):
+    ``w = 1 - 1 / theta``, ``const = value / theta``, with ``theta`` bounded below by
+    ``theta_min``.  ``theta = 1/2`` gives ``(-1, 2 value)``: the mirror of a fixed
+    edge."""
+    t = np.maximum(np.asarray(theta, float), theta_min)
+    return 1.0 - 1.0 / t, value / t
+
+
+def volume_fractions(x_edges: np.ndarray, y_edges: np.ndarray, on: np.ndarray,
+                     inside: Callable[[np.ndarray, np.ndarray], np.ndarray],
+                     samples: int = SUBSAMPLES) -> np.ndarray:
+    """The fraction ``kappa[j, i]`` of each cell's area that lies on the table: 1 inside,
+    0 off it, between on the rim.  A cell is sampled (the midpoints of ``samples x
+    samples`` equal sub-cells) where it or one of its eight neighbours differs from the
+    others in ``on``, or where its own samples disagree; elsewhere it is ``on``.  The
+    error of a cut cell's fraction is below ``1 / samples`` for a rim that is straight on
+    the scale of a cell (a row of sub-cells), and the errors of neighbouring cut cells
+    cancel in part."""
+    on = np.asarray(on, bool)
+    ny, nx = on.shape
+    kappa = on.astype(float)
+    pad = np.pad(on, 1, mode="edge")
+    near = np.zeros_like(on)
+    for dj in (-1, 0, 1):
+        for di in (-1, 0, 1):
+            near |= pad[1 + dj:1 + dj + ny, 1 + di:1 + di + nx] != on
+    js, is_ = np.nonzero(near)
+    if js.size == 0:
+        return kappa
+    u = (np.arange(samples) + 0.5) / samples
+    x0, x1 = np.asarray(x_edges, float)[is_], np.asarray(x_edges, float)[is_ + 1]
+    y0, y1 = np.asarray(y_edges, float)[js], np.asarray(y_edges, float)[js + 1]
+    px = x0[:, None, None] + (x1 - x0)[:, None, None] * u[None, None, :]
+    py = y0[:, None, None] + (y1 - y0)[:, None, None] * u[None, :, None]
+    px, py = np.broadcast_arrays(px, py)
+    ins = np.broadcast_to(np.asarray(inside(px, py), bool), px.shape)
+    kappa[js, is_] = ins.mean(axis=(1, 2))
+    return kappa
