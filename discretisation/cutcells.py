@@ -36,10 +36,13 @@ FACE_SNAP = 1e-10
 #: bisection steps: 2^-60 of a segment is below the round-off of its length
 BISECTIONS = 60
 
+#: the least share of a cell's area a table cell holds (:func:`cell_volumes`)
+VOLUME_MIN = 0.1
 #: points per cell width of the sub-sampling of :func:`volume_fractions`
 SUBSAMPLES = 32
 
-__all__ = ["rim_crossings", "ghost_fluid_weights", "volume_fractions", "SUBSAMPLES", "THETA_MIN", "BISECTIONS", "FACE_SNAP"]
+__all__ = ["rim_crossings", "ghost_fluid_weights", "volume_fractions", "SUBSAMPLES",
+           "cell_volumes", "VOLUME_MIN", "THETA_MIN", "BISECTIONS", "FACE_SNAP"]
 
 
 def rim_crossings(x: np.ndarray, y: np.ndarray, on: np.ndarray,
@@ -130,3 +133,38 @@ def volume_fractions(x_edges: np.ndarray, y_edges: np.ndarray, on: np.ndarray,
     ins = np.broadcast_to(np.asarray(inside(px, py), bool), px.shape)
     kappa[js, is_] = ins.mean(axis=(1, 2))
     return kappa
+
+
+def cell_volumes(kappa: np.ndarray, on: np.ndarray, volume_min: float = VOLUME_MIN
+                 ) -> np.ndarray:
+    """The share of a cell's area ``dx dy`` that each table cell (``on``) holds, with the
+    cut cells off the table merged into it: its own fraction ``kappa``, plus the
+    fraction of every cell off the table (its centre off it, ``kappa > 0``) whose owner
+    it is, bounded below by ``volume_min``; 0 off the table.
+
+    The owner of a cell off the table is its neighbour on the table (along ``x`` or
+    ``y``) of the largest fraction, else its diagonal neighbour of the largest
+    fraction; a cell off the table with no neighbour on it (a part of the table between
+    cell centres, thinner than a cell) has none, and its area is not on the model's
+    table.  The bound keeps a cell whose centre lies a hair inside the rim from making
+    the system needlessly stiff (its rolling equation divides the face fluxes by its
+    area); it adds at most ``volume_min dx dy`` to such a cell's area."""
+    kappa = np.asarray(kappa, float)
+    on = np.asarray(on, bool)
+    ny, nx = on.shape
+    vol = np.where(on, kappa, 0.0)
+    own = np.where(on, kappa, -1.0)
+    pad = np.pad(own, 1, constant_values=-1.0)
+    js, is_ = np.nonzero(~on & (kappa > 0))
+    for j, i in zip(js, is_):
+        for ring in (((0, -1), (0, 1), (-1, 0), (1, 0)),
+                     ((-1, -1), (-1, 1), (1, -1), (1, 1))):
+            best, where = -1.0, None
+            for dj, di in ring:
+                k = pad[j + 1 + dj, i + 1 + di]
+                if k > best:
+                    best, where = k, (j + dj, i + di)
+            if best >= 0.0:
+                vol[where] += kappa[j, i]
+                break
+    return np.where(on, np.maximum(vol, volume_min), 0.0)

@@ -16,8 +16,11 @@ Tolerances (each says why):
 * A rim on cell faces: the crossings snap to the face (``theta = 1/2``), the ghost-fluid
   weights are then exactly the mirror of a fixed edge, so the right-hand side is equal
   bit for bit to that of the table without crossings.
-* Mass balance: the rim changes no flux's form, only the static phase's ghost values:
-  round-off, ``1e-10`` of the rain (sums of ~10^3 terms over ~10^2 steps).
+* Mass balance: the rim changes no flux's form, only the static phase's ghost values
+  and the cells' areas (the cut cells off the table merged into a neighbour on it):
+  round-off, ``1e-10`` of the rain (sums of ~10^3 terms over ~10^2 steps; measured
+  7e-12).  The rain falls on the table's area, the sum of the merged areas: within the
+  volume fractions' ``2e-3`` of it.
 * The disc: errors against the exact steady state (the cone ``S = a (rho - r)``, the
   rolling layer ``R = f r / (2 a)``) measured on 24^2 / 48^2 / 96^2: mean error of
   ``R`` 2.9e-2 / 2.3e-2 / 1.5e-2, max ``R`` 0.492 / 0.475 / 0.476 (exact 0.45), mean
@@ -39,7 +42,8 @@ from bcre_mol import simulate
 from bcre_mol.cli import main
 from bcre_mol.config.schema import ConfigError, load_config
 from bcre_mol.discretisation import SurfaceGrid
-from bcre_mol.discretisation.cutcells import (THETA_MIN, ghost_fluid_weights, rim_crossings,
+from bcre_mol.discretisation.cutcells import (THETA_MIN, VOLUME_MIN, cell_volumes,
+                                              ghost_fluid_weights, rim_crossings,
                                               volume_fractions)
 from bcre_mol.laws.parameters import Parameters
 from bcre_mol.models.surface.system import SurfaceSystem
@@ -98,6 +102,20 @@ def test_volume_fractions_of_a_disc_give_its_area():
     assert cut.sum() > 100
     area = kappa.sum() * g.area
     assert abs(area - np.pi * RHO ** 2) < 2e-3 * np.pi * RHO ** 2
+
+
+def test_cell_volumes_merge_the_cut_cells_off_the_table_into_a_neighbour():
+    on = np.array([[0, 0, 0, 0], [0, 1, 1, 0], [0, 1, 0, 0], [0, 0, 0, 0]], bool)
+    kappa = np.zeros(on.shape)
+    kappa[on] = (1.0, 0.6, 0.05)
+    kappa[0, 1], kappa[1, 3], kappa[3, 3] = 0.2, 0.3, 0.4   # cut, off the table
+    kappa[2, 2] = 0.1                                        # beside two table cells
+    vol = cell_volumes(kappa, on)
+    assert vol[1, 1] == 1.0 + 0.2                   # (0, 1) goes to its neighbour below
+    assert vol[1, 2] == pytest.approx(0.6 + 0.3 + 0.1)   # the larger of two neighbours
+    assert vol[2, 1] == VOLUME_MIN                  # bounded below
+    assert vol[3, 3] == 0.0 and np.all(vol[~on] == 0.0)   # no table neighbour: not held
+    assert vol.sum() == pytest.approx(kappa.sum() - 0.4 + VOLUME_MIN - 0.05)
 
 
 def test_ghost_fluid_weights_are_the_mirror_on_the_face_and_bounded_near_the_centre():
@@ -170,7 +188,8 @@ def _disc_errors(n):
     return dict(R=float(np.abs(R - F * r / (2 * A))[on].mean()), maxR=float(R[on].max()),
                 S=float(np.abs(S - A * (RHO - r))[on].mean()),
                 balance=float(np.abs(ds.mass_error).max() / ds.source.values[-1]),
-                kappa=ds.table_fraction.values)
+                kappa=ds.table_fraction.values,
+                rained=float(ds.source.values[-1] / (ds.t.values[-1] - ds.t.values[0])))
 
 
 def test_the_round_table_converges_to_the_cone_and_its_rolling_layer():
@@ -182,6 +201,8 @@ def test_the_round_table_converges_to_the_cone_and_its_rolling_layer():
     assert max(e["balance"] for e in (e24, e48, e96)) < 1e-10
     kappa = e48["kappa"]                            # the output's fractions
     assert abs(kappa.sum() / 48 ** 2 - np.pi * RHO ** 2) < 2e-3 * np.pi * RHO ** 2
+    for e in (e24, e48, e96):                       # the rain falls on the disc's area
+        assert abs(e["rained"] / F - np.pi * RHO ** 2) < 2e-3 * np.pi * RHO ** 2
 
 
 @pytest.mark.parametrize("table", [

@@ -43,11 +43,14 @@ def _attrs(long_name: str, **extra: str) -> dict[str, str]:
 
 def build_surface_dataset(*, x, y, x_edges, y_edges, t, R, S, v_x, v_y, exchange, table,
                           inflow, outflow, source, rho_s: float, rho_r: float, area: float,
-                          attrs: Mapping[str, Any], table_fraction=None) -> xr.Dataset:
+                          attrs: Mapping[str, Any], table_fraction=None,
+                          cell_volume=None) -> xr.Dataset:
     """Assemble the Dataset of a surface run: ``R, S, v_x, v_y, exchange`` of shape
     ``(m, ny, nx)``, ``table`` ``(ny, nx)`` booleans (the cells the model is solved on),
     ``table_fraction`` ``(ny, nx)`` the part of each cell's area on the table (default:
-    ``table``), the cumulative masses ``(m,)``."""
+    ``table``), the cumulative masses ``(m,)``; ``cell_volume`` ``(ny, nx)`` the share of
+    ``dx dy`` each cell of the table holds (default 1: the rim on the faces), which
+    weighs the mass."""
     t = np.asarray(t, float)
     m, ny, nx = np.shape(R)
     fields = {}
@@ -61,7 +64,8 @@ def build_surface_dataset(*, x, y, x_edges, y_edges, t, R, S, v_x, v_y, exchange
     on = np.asarray(table, bool)
     fraction = on.astype(float) if table_fraction is None else np.asarray(table_fraction,
                                                                            float)
-    mass = np.sum(np.where(on, fields["R"] + fields["S"], 0.0), axis=(1, 2)) * area
+    volume = on.astype(float) if cell_volume is None else np.asarray(cell_volume, float)
+    mass = np.sum(np.where(on, (fields["R"] + fields["S"]) * volume, 0.0), axis=(1, 2)) * area
     inflow, outflow, source = (np.asarray(a, float) for a in (inflow, outflow, source))
     mass_error = mass - (mass[0] if m else 0.0) - inflow + outflow - source
     tyx = ("t", "y", "x")
@@ -84,7 +88,9 @@ def build_surface_dataset(*, x, y, x_edges, y_edges, t, R, S, v_x, v_y, exchange
                         "grid.table puts it); the model is solved on the cells of table")),
         "mass": ("t", mass, _attrs("total mass R+S on the table",
                                    description="mass(t) = sum over the table of (R + S) "
-                                               f"dx dy, dx dy = {area!r}")),
+                                               f"V dx dy, dx dy = {area!r}, V the share "
+                                               "of dx dy the cell holds (1 inside the "
+                                               "table, its part of the table on the rim)")),
         "inflow": ("t", inflow, _attrs(
             "cumulative mass in through the inflow edges",
             description="inflow(t) = integral from t0 to t of the inflow fluxes times the "

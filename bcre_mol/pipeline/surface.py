@@ -214,5 +214,6 @@ def surface_dataset(problem: Problem, result: IntegrationResult, attrs: dict
     return build_surface_dataset(
         x=ax.centres, y=ay.centres, x_edges=ax.edges, y_edges=ay.edges, t=result.t,
         R=f["R"], S=f["S"], v_x=d["v_x"], v_y=d["v_y"], exchange=d["E"],
-        table=grid.on_table, table_fraction=grid.table_fraction, inflow=Q["Q_in"], outflow=Q["Q_out"], source=Q["Q_src"],
+        table=grid.on_table, table_fraction=grid.table_fraction,
+        cell_volume=system.cell_volume, inflow=Q["Q_in"], outflow=Q["Q_out"], source=Q["Q_src"],
         rho_s=p.rho_s, rho_r=p.rho_r, area=grid.area, attrs=attrs)

@@ -455,10 +455,13 @@ def line_faces(Rl, Sl, base, step, axis, ydot, fw, iw, on, p, runs, edge, work):
 
 
 @jit(inline="never")
-def surface_rhs(y, ydot, fw, iw, Re, Se, S_ref, on, sR, sS, px, py, rules, runs, edge,
-                work):
+def surface_rhs(y, ydot, fw, iw, Re, Se, S_ref, on, vol, sR, sS, px, py, rules, runs,
+                edge, work):
     """``ydot = f(t, y)`` on a surface (module doc); ``y = [R_0, s_0, ..., Q_out, Q_in,
-    Q_src]`` with cells row by row."""
+    Q_src]`` with cells row by row.  ``vol[0, c]`` is the share of ``dx dy`` that cell
+    ``c`` holds (1 inside the table; its part of the table, with the cut cells merged
+    into it, on the rim), ``vol[1, c]`` its inverse: the faces' fluxes into a cell are
+    divided by its area, the sources count by it."""
     nx, ny = iw[I_NX], iw[I_NY]
     ex, vel, sch, lim, slope = iw[I_EX], iw[I_VEL], iw[I_SCH], iw[I_LIM], iw[I_SLOPE]
     thermo, has_sr, has_ss = iw[I_THERMO] == 1, iw[I_SR] == 1, iw[I_SS] == 1
@@ -501,11 +504,11 @@ def surface_rhs(y, ydot, fw, iw, Re, Se, S_ref, on, sR, sS, px, py, rules, runs,
             dS = E
             if has_sr:
                 dR += sR[c]
-                total += sR[c]
+                total += sR[c] * vol[0, c]
             if has_ss:
                 dS += sS[c]
-                total += sS[c]
-            ydot[NF * c] += dR
+                total += sS[c] * vol[0, c]
+            ydot[NF * c] = ydot[NF * c] * vol[1, c] + dR
             ydot[NF * c + 1] = dS
     ydot[NF * N] = qout
     ydot[NF * N + 1] = qin
@@ -532,8 +535,8 @@ def _put_window(values, T, nb, c, pos, a, b, axis, slot, t, val, work):
 
 
 @jit(inline="never")
-def surface_jacobian(y, values, nb, fw, iw, Re, Se, S_ref, on, T, px, py, rules, runs,
-                     edge, work):
+def surface_jacobian(y, values, nb, fw, iw, Re, Se, S_ref, on, vol, T, px, py, rules,
+                     runs, edge, work):
     """The Jacobian blocks of every cell (:class:`bcre_mol.discretisation.sparsity2d.
     SurfaceJacobianAssembler`, block numbers in ``T[a, b, axis, k + 2]``) written into
     ``values`` (``nb`` per cell; zeroed here); the rows of cells off the table stay 0.
@@ -576,7 +579,7 @@ def surface_jacobian(y, values, nb, fw, iw, Re, Se, S_ref, on, T, px, py, rules,
                     c = base + pos * step
                     if on[c] != 1:
                         continue
-                    sgn = 1.0 / d if side == 1 else -1.0 / d
+                    sgn = (1.0 / d if side == 1 else -1.0 / d) * vol[1, c]
                     for q in range(4):
                         _put_window(values, T, nb, c, pos, 0, 0, axis, 0, q,
                                     sgn * dFR[q], work)

@@ -36,7 +36,7 @@ import numpy as np
 
 from bcre_mol.discretisation import GhostCells, StateLayout, SurfaceGrid
 from bcre_mol.discretisation.boundaries import KINDS
-from bcre_mol.discretisation.cutcells import ghost_fluid_weights
+from bcre_mol.discretisation.cutcells import cell_volumes, ghost_fluid_weights
 from bcre_mol.discretisation.jit import compile_notice
 from bcre_mol.discretisation.lines import LineRelaxation
 from bcre_mol.discretisation.reconstruction import LIMITERS_SMOOTH, limiter_index, scheme_index
@@ -154,6 +154,9 @@ class SurfaceSystem(ModelSystem):
         self._Se = np.zeros((ny + 2 * K.G, nx + 2 * K.G))
         self._S_ref = np.zeros(self.n)
         self._on = grid.on_table.ravel().astype(np.int8)
+        volume = cell_volumes(grid.table_fraction, grid.on_table).ravel()
+        self._vol = np.ascontiguousarray(np.stack(
+            [volume, np.where(volume > 0, 1.0 / np.where(volume > 0, volume, 1.0), 0.0)]))
         self._sR, self._sS = np.zeros(self.n), np.zeros(self.n)
         self._rules = tuple(self._rule_arrays(self.ghosts[axis][field])
                             for axis, field in ((0, 0), (0, 1), (1, 0), (1, 1)))
@@ -263,17 +266,27 @@ class SurfaceSystem(ModelSystem):
             self.rhs(0.0, y, np.empty(self.size))
 
     # ------------------------------------------------------------ fields
+    @property
+    def cell_volume(self) -> np.ndarray:
+        """``(ny, nx)``: the share of ``dx dy`` each cell holds (:func:`~bcre_mol.
+        discretisation.cutcells.cell_volumes`: 1 inside the table, its part of the table
+        with the cut cells merged into it on the rim, 0 off it)."""
+        return self._vol[0].reshape(self.cell_shape)
+
     def mass(self, y: np.ndarray) -> float:
-        """``sum (R + S) dx dy`` over the cells on the table."""
+        """``sum (R + S) V_c dx dy`` over the cells on the table (``V_c`` the
+        :attr:`cell_volume`)."""
         f = self.fields(y)
         on = (self._on == 1).reshape(self.cell_shape)
-        return float(np.sum((f["R"] + f["S"])[..., on], axis=-1) * self.grid.area)
+        weighted = (f["R"] + f["S"]) * self.cell_volume
+        return float(np.sum(weighted[..., on], axis=-1) * self.grid.area)
 
     # --------------------------------------------------------------- rhs
     def kernel_call(self):
         """``f(t, y, ydot)`` as one call of the compiled surface kernel (its arrays bound)."""
         kernel = K.surface_rhs
-        args = (self._fw, self._iw, self._Re, self._Se, self._S_ref, self._on, self._sR,
+        args = (self._fw, self._iw, self._Re, self._Se, self._S_ref, self._on, self._vol,
+                self._sR,
                 self._sS, self._px, self._py, self._rules, self._runs, self._edge, self._work)
 
         def rhs(t, y, ydot):
@@ -311,7 +324,8 @@ class SurfaceSystem(ModelSystem):
         asm = self.assembler
         K.surface_jacobian(np.asarray(y, float), asm.flat_values, len(asm.blocks),
                            self._fw, self._iw,
-                           self._Re, self._Se, self._S_ref, self._on, self._T, self._px,
+                           self._Re, self._Se, self._S_ref, self._on, self._vol, self._T,
+                           self._px,
                            self._py, self._rules, self._runs, self._edge, self._work)
         K.outflow_jacobian(np.asarray(y, float), asm.flat_values, asm.nblock_values,
                            self._out_faces, self._fw, self._iw, self._Re, self._Se,
