@@ -13,7 +13,9 @@ Linear solvers
             without one, scikit-sundae's column-grouped difference quotients.
 ``gmres``   matrix-free Newton-Krylov (SPGMR); with ``jac`` given, left-preconditioned
             by an incomplete-free sparse LU of ``I - gamma J`` (scipy ``splu``),
-            refactorised only when CVODE asks for it.
+            refactorised only when CVODE asks for it.  GMRES stops at
+            :data:`LINEAR_TOLERANCE` times the Newton tolerance, a tenth of CVODE's
+            default (:data:`CVLS_EPLIN`; see there for why).
 
 The driver steps with CVODE's one-step mode and a stop time at every output time,
 so it counts steps, reports progress after each one and, when a step fails,
@@ -63,6 +65,22 @@ TRAP_FALL = 1.0 / 3.0
 #: steps between two evaluations of the oscillation rate (a window of the trap test),
 #: and the steps a restarted solver takes before its windows count
 RATE_EVERY = 20
+
+
+#: CVODE's default factor between the tolerance of an iterative linear solve and that of
+#: the Newton iteration (SUNDIALS' ``CVLS_EPLIN``, ``CVodeSetEpsLin``; scikit-sundae 1.2
+#: has no option for it)
+CVLS_EPLIN = 0.05
+#: the factor this driver solves to (:class:`_Preconditioner`).  At CVLS_EPLIN the error
+#: GMRES leaves in each Newton correction enters CVODE's local-error estimate as a floor
+#: that does not shrink with the step: on the Hadeler-Kuttler pile (64^2 cells, rtol 1e-6,
+#: MUSCL faces preconditioned by their first-order twin) the weighted estimate stays at
+#: 0.040 at a fixed step, 0.0050 at LINEAR_TOLERANCE = 0.005.  BDF5 lengthens its step
+#: only when the estimate is below (2/3)^6 / 6 = 0.0146 (CVODE keeps ``h`` while the
+#: factor it could grow by is under 1.5), so at 0.040 the step froze at 0.0163 from t ~ 1
+#: to t = 20 with no failed step, while the solution came to rest: 1316 steps instead of
+#: 311 (0.02: 397, 0.01: 306, 0.0005: 307)
+LINEAR_TOLERANCE = 0.005
 
 
 def order_cap(h_rate: float, cap: int) -> int:
@@ -201,12 +219,23 @@ class SparseLU:
 
 class _Preconditioner:
     """CVODE's ``psetup``/``psolve`` over a factorisation of ``I - gamma J``: the
-    analytic Jacobian is evaluated when CVODE asks (``jok`` false) and kept otherwise."""
+    analytic Jacobian is evaluated when CVODE asks (``jok`` false) and kept otherwise.
 
-    def __init__(self, counted: _Counted, factor):
+    ``psolve`` returns ``scale`` times the factorisation's solution: with left
+    preconditioning GMRES stops when the norm of the preconditioned residual falls below
+    ``CVLS_EPLIN`` times the Newton tolerance, so a preconditioner scaled by ``c`` makes it
+    stop at ``1 / c`` of it, with the same Krylov iterates (GMRES does not see a scalar
+    factor otherwise).  ``scale = CVLS_EPLIN / linear_tolerance`` sets the factor
+    scikit-sundae does not expose (:data:`LINEAR_TOLERANCE`)."""
+
+    def __init__(self, counted: _Counted, factor,
+                 linear_tolerance: float = LINEAR_TOLERANCE):
+        if not linear_tolerance > 0.0:
+            raise ValueError(f"linear_tolerance = {linear_tolerance!r}: must be > 0")
         self.c = counted
         self.data = np.zeros(factor.nnz)
         self.factor = factor
+        self.scale = CVLS_EPLIN / float(linear_tolerance)
 
     def setup(self, t, y, yp, jok, jnew, gamma):
         if not jok:
@@ -220,20 +249,22 @@ class _Preconditioner:
 
     def solve(self, t, y, yp, rvec, zvec, gamma, delta, lr):
         self.c.npsolve += 1
-        zvec[:] = self.factor.solve(np.asarray(rvec))
+        np.multiply(self.factor.solve(np.asarray(rvec)), self.scale, out=zvec)
 
 
 def cvode_options(size: int, counted: _Counted, *, linear_solver: str,
                   pattern: sp.spmatrix | None, bandwidth: tuple[int, int] | None,
                   rtol: float, atol: float | np.ndarray, nonnegative, max_steps: int,
-                  method: str, max_order: int | None, preconditioner=None, **extra) -> dict:
+                  method: str, max_order: int | None, preconditioner=None,
+                  linear_tolerance: float = LINEAR_TOLERANCE, **extra) -> dict:
     """The keyword arguments of ``sksundae.cvode.CVODE`` for one run: tolerances, the
     method and its order cap, the constraints and the linear solver (module doc).  With
     ``band`` neither ``jacfn`` nor ``sparsity`` is passed (scikit-sundae would allocate
     an ``N x N`` array); ``gmres`` is preconditioned when ``counted`` has a Jacobian and
     ``pattern`` or ``preconditioner`` is given: by ``preconditioner`` (an object with
     ``nnz``, ``setup(data, gamma)`` and ``solve(r)``) or else by :class:`SparseLU` of
-    ``pattern``."""
+    ``pattern``, GMRES solving to ``linear_tolerance`` times the Newton tolerance
+    (:data:`LINEAR_TOLERANCE`)."""
     if method not in METHODS:
         raise ValueError(f"unknown method {method!r}; allowed {tuple(METHODS)}")
     opts = dict(method=METHODS[method], rtol=rtol, atol=atol,
@@ -257,7 +288,7 @@ def cvode_options(size: int, counted: _Counted, *, linear_solver: str,
         if counted.jac_fn is not None and (pattern is not None or preconditioner is not None):
             from sksundae.cvode import CVODEPrecond
             factor = preconditioner if preconditioner is not None else SparseLU(pattern)
-            pre = _Preconditioner(counted, factor)
+            pre = _Preconditioner(counted, factor, linear_tolerance)
             counted.preconditioner = getattr(factor, "name", type(factor).__name__)
             opts["precond"] = CVODEPrecond(pre.setup, pre.solve, side="left")
     else:
@@ -314,7 +345,8 @@ def integrate(rhs: Callable, y0: np.ndarray, t_out: np.ndarray, *,
               progress: Progress | None = None, monitor: Monitor | None = None,
               method: str = "bdf", max_order: int | None = None,
               oscillation_rate: Callable[[float, np.ndarray], float] | None = None,
-              preconditioner=None, **cvode_extra) -> IntegrationResult:
+              preconditioner=None, linear_tolerance: float = LINEAR_TOLERANCE,
+              **cvode_extra) -> IntegrationResult:
     """Integrate ``dy/dt = rhs(t, y)`` from ``t_out[0]`` through every ``t_out``.
 
     ``rhs(t, y, ydot)`` and ``jac(t, y, JJ)`` write in place.  ``nonnegative``
@@ -336,7 +368,9 @@ def integrate(rhs: Callable, y0: np.ndarray, t_out: np.ndarray, *,
 
     ``preconditioner``: what factorises ``I - gamma J`` for ``gmres`` (``nnz``, the
     length of ``jac``'s CSC values; ``setup(data, gamma)`` with those values; ``solve(r)
-    -> z``); default :class:`SparseLU` of ``pattern``.
+    -> z``); default :class:`SparseLU` of ``pattern``.  ``linear_tolerance``: GMRES'
+    tolerance over the Newton iteration's, with a preconditioner
+    (:data:`LINEAR_TOLERANCE`; CVODE's own is :data:`CVLS_EPLIN`).
 
     ``jac_evals`` counts the Jacobians the linear solver used: CVODE's own count for
     ``band`` (its difference quotients) and ``sparse``, the analytic evaluations for
@@ -351,7 +385,8 @@ def integrate(rhs: Callable, y0: np.ndarray, t_out: np.ndarray, *,
     opts = cvode_options(y0.size, counted, linear_solver=linear_solver, pattern=pattern,
                          bandwidth=bandwidth, rtol=rtol, atol=atol, nonnegative=nonnegative,
                          max_steps=max_steps, method=method, max_order=order.cap,
-                         preconditioner=preconditioner, **cvode_extra)
+                         preconditioner=preconditioner,
+                         linear_tolerance=linear_tolerance, **cvode_extra)
 
     def new_solver(t0: float, y_start: np.ndarray, **extra):
         with warnings.catch_warnings():
