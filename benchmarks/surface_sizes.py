@@ -9,7 +9,10 @@ The problem is that of ``benchmarks/surfaces.py`` (uniform rain on the unit squa
 up on a short run, records its resident memory (the *baseline*: interpreter, numpy,
 scipy, numba, netCDF4, the compiled kernels), then runs the pile and records its peak
 resident memory.  ``memory per cell`` is ``(peak - baseline) / cells``; the peak over
-all cells is printed as well.
+all cells is printed as well.  The step statistics of ``surfaces.step_statistics`` (the
+largest step, the steps after ``t = 10``, when the pile is at rest) tell a step set by
+accuracy (it grows to ~1, a handful of late steps) from one frozen at its transient
+size (hundreds of late steps).
 
     python benchmarks/surface_sizes.py --sizes 64,128,256,512 --lu-sizes 64,128 -o benchmarks/surface_sizes.json
 """
@@ -25,7 +28,7 @@ import sys
 import time
 from pathlib import Path
 
-from surfaces import exact_steady_state, hk_config
+from surfaces import exact_steady_state, hk_config, step_statistics
 
 
 def rss_now_kb() -> int:
@@ -45,9 +48,10 @@ def child(n: int, preconditioner: str, kappa: float, rtol: float) -> dict:
 
     run(hk_config(8, t_end=1e-3, kappa=kappa, preconditioner=preconditioner), notify=None)
     baseline = rss_now_kb()
+    times: list[float] = []
     start = time.perf_counter()
     ds = run(hk_config(n, kappa=kappa, rtol=rtol, preconditioner=preconditioner),
-             notify=None)
+             notify=None, progress=lambda t, steps: times.append(t))
     wall = time.perf_counter() - start
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
     Se, Re = exact_steady_state(n)
@@ -62,7 +66,8 @@ def child(n: int, preconditioner: str, kappa: float, rtol: float) -> dict:
                 baseline_MB=baseline / 1e3, peak_MB=peak / 1e3,
                 bytes_per_cell=1e3 * (peak - baseline) / (n * n),
                 bytes_per_cell_total=1e3 * peak / (n * n),
-                mass_error=float(np.abs(ds.mass_error).max()))
+                mass_error=float(np.abs(ds.mass_error).max()),
+                **step_statistics(times, float(ds.t.values[0]), float(ds.t.values[-1])))
 
 
 def spawn(n: int, preconditioner: str, kappa: float, rtol: float) -> dict:
@@ -74,12 +79,13 @@ def spawn(n: int, preconditioner: str, kappa: float, rtol: float) -> dict:
 
 
 def table(rows: list[dict]) -> str:
-    head = ("| cells | preconditioner | steps | wall s | us per cell and step | solves per "
-            "step | err S | err R | memory per cell (B) | peak MB |\n"
-            "|---|---|---|---|---|---|---|---|---|---|")
+    head = ("| cells | preconditioner | steps | largest step | late steps | wall s | us per "
+            "cell and step | solves per step | err S | err R | memory per cell (B) | peak MB "
+            "|\n|---|---|---|---|---|---|---|---|---|---|---|---|")
     lines = [head]
     for r in rows:
         lines.append(f"| {r['n']}^2 | {r['preconditioner']} | {r['steps']} | "
+                     f"{r.get('h_max', float('nan')):.3g} | {r.get('steps_late', '')} | "
                      f"{r['wall_s']:.3g} | {r['us_per_cell_step']:.2f} | "
                      f"{r['preconditioner_solves'] / r['steps']:.2f} | {r['err_S']:.3g} | "
                      f"{r['err_R']:.3g} | {r['bytes_per_cell']:.0f} | {r['peak_MB']:.0f} |")

@@ -186,6 +186,18 @@ def hk_config(n: int, *, t_end: float = 20.0, kappa: float = 0.0, rtol: float = 
     }
 
 
+def step_statistics(times, t0: float, t_end: float) -> dict:
+    """The step statistics of a run from the times it reached after each step (a
+    ``progress(t, steps)`` callback's ``t``): ``h_max``, the largest step, and
+    ``steps_late``, the steps taken in the second half of ``[t0, t_end]``.  The pile is at
+    rest long before ``t = 10``: a step set by accuracy grows to ~1 there, so a few steps;
+    a step held back by something else stays at its transient size (hundreds)."""
+    t = np.asarray(times, float)
+    h = np.diff(np.concatenate(([t0], t)))
+    return dict(h_max=float(h.max(initial=0.0)),
+                steps_late=int(np.count_nonzero(t > 0.5 * (t0 + t_end))))
+
+
 def bcre_mol_run(n: int, t_end: float, kappa: float, rtol: float):
     from bcre_mol.pipeline.runner import run
 

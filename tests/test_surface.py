@@ -21,6 +21,14 @@ Tolerances (each says why):
   mean errors near 2, of the max errors near 1: the kinks of the pyramid); asserted as
   the mean errors at 32^2 below 0.4 of those at 16^2, and the 32^2 errors below
   measured bounds with a factor-2 margin.
+* Steps of the pile (counts, not times): the pile is at rest long before ``t = 10``, so
+  a step set by accuracy grows to ~1 in the second half (measured: the largest step 3.4
+  and 9 steps after ``t = 10`` on 32^2 at ``rtol = 1e-7``); asserted as at most 30 steps
+  there and a largest step above 0.5 (a step frozen at its transient size: 0.032 and
+  316).  Between two tolerances a step set by accuracy scales like ``rtol^(1 / (q + 1))``,
+  so one decade tighter costs at most ``10^(1/3) = 2.15`` times the steps at the lowest
+  order the automatic cap uses (BDF2) and less at higher orders (measured on 64^2, the
+  default ``1e-6`` against ``1e-5``: 1.18; frozen: 4.3).
 """
 from __future__ import annotations
 
@@ -44,6 +52,7 @@ from bcre_mol.pipeline.problem import build_system, grid_of
 from bcre_mol.models.surface.system import SurfaceSystem
 from bcre_mol.pipeline.surface import build_surface_problem, surface_grid
 from bcre_mol.discretisation import SurfaceGrid
+import bcre_mol.integrators.cvode as cvode
 
 EXCHANGES = ("bcre", "boutreux", "alamino-prado", "thermodynamic")
 VELOCITIES = ("constant", "descent")
@@ -405,6 +414,40 @@ def test_hadeler_kuttler_pile_converges_to_the_exact_steady_state():
     assert e32[0] < 0.4 * e16[0] and e32[2] < 0.4 * e16[2]      # mean errors: order ~2
     assert e32[1] < 0.7 * e16[1] and e32[3] < 0.7 * e16[3]      # max errors: order ~1
     assert e32[0] < 2 * 4e-4 and e32[2] < 2 * 1.5e-2            # measured, margin 2
+
+
+def hk_steps(cells: int, **solver) -> tuple[int, int, float]:
+    """Steps of the Hadeler-Kuttler pile on ``cells^2`` cells: all of them, those taken
+    after ``t = 10`` (the pile at rest) and the largest step."""
+    cfg = load_config(HK).with_overrides(
+        {"grid.cells": [cells, cells]} | {f"solver.{k}": v for k, v in solver.items()})
+    times = []
+    ds = run(cfg, notify=None, progress=lambda t, steps: times.append(t))
+    t = np.array(times)
+    return int(ds.attrs["steps"]), int(np.count_nonzero(t > 10.0)), float(np.diff(t).max())
+
+
+def test_the_step_of_a_pile_at_rest_grows():
+    """GMRES solving only to CVODE's default tolerance left an error in every Newton
+    correction that kept the local-error estimate above the level at which BDF5 lengthens
+    its step: the step froze at its transient size (``cvode.LINEAR_TOLERANCE``)."""
+    steps, late, h_max = hk_steps(32, rtol=1e-7)
+    assert late <= 30 and h_max > 0.5, (steps, late, h_max)
+
+
+@pytest.mark.slow
+def test_a_tighter_tolerance_costs_the_steps_accuracy_asks_for():
+    default, late, _ = hk_steps(64)                         # rtol 1e-6: the default
+    loose, _, _ = hk_steps(64, rtol=1e-5)
+    assert default <= 10 ** (1 / 3) * loose and late <= 30, (default, loose, late)
+
+
+@pytest.mark.slow
+def test_at_cvodes_own_linear_tolerance_the_step_freezes(monkeypatch):
+    """The defect the two tests above guard against, reproduced: they would fail."""
+    monkeypatch.setattr(cvode, "LINEAR_TOLERANCE", cvode.CVLS_EPLIN)
+    steps, late, h_max = hk_steps(32, rtol=1e-7)
+    assert late > 30 and h_max < 0.5, (steps, late, h_max)
 
 
 @pytest.mark.parametrize("override,key", [

@@ -228,8 +228,9 @@ class _Preconditioner:
     factor otherwise).  ``scale = CVLS_EPLIN / linear_tolerance`` sets the factor
     scikit-sundae does not expose (:data:`LINEAR_TOLERANCE`)."""
 
-    def __init__(self, counted: _Counted, factor,
-                 linear_tolerance: float = LINEAR_TOLERANCE):
+    def __init__(self, counted: _Counted, factor, linear_tolerance: float | None = None):
+        if linear_tolerance is None:
+            linear_tolerance = LINEAR_TOLERANCE
         if not linear_tolerance > 0.0:
             raise ValueError(f"linear_tolerance = {linear_tolerance!r}: must be > 0")
         self.c = counted
@@ -256,7 +257,7 @@ def cvode_options(size: int, counted: _Counted, *, linear_solver: str,
                   pattern: sp.spmatrix | None, bandwidth: tuple[int, int] | None,
                   rtol: float, atol: float | np.ndarray, nonnegative, max_steps: int,
                   method: str, max_order: int | None, preconditioner=None,
-                  linear_tolerance: float = LINEAR_TOLERANCE, **extra) -> dict:
+                  linear_tolerance: float | None = None, **extra) -> dict:
     """The keyword arguments of ``sksundae.cvode.CVODE`` for one run: tolerances, the
     method and its order cap, the constraints and the linear solver (module doc).  With
     ``band`` neither ``jacfn`` nor ``sparsity`` is passed (scikit-sundae would allocate
@@ -264,7 +265,7 @@ def cvode_options(size: int, counted: _Counted, *, linear_solver: str,
     ``pattern`` or ``preconditioner`` is given: by ``preconditioner`` (an object with
     ``nnz``, ``setup(data, gamma)`` and ``solve(r)``) or else by :class:`SparseLU` of
     ``pattern``, GMRES solving to ``linear_tolerance`` times the Newton tolerance
-    (:data:`LINEAR_TOLERANCE`)."""
+    (``None``: :data:`LINEAR_TOLERANCE`)."""
     if method not in METHODS:
         raise ValueError(f"unknown method {method!r}; allowed {tuple(METHODS)}")
     opts = dict(method=METHODS[method], rtol=rtol, atol=atol,
@@ -345,7 +346,7 @@ def integrate(rhs: Callable, y0: np.ndarray, t_out: np.ndarray, *,
               progress: Progress | None = None, monitor: Monitor | None = None,
               method: str = "bdf", max_order: int | None = None,
               oscillation_rate: Callable[[float, np.ndarray], float] | None = None,
-              preconditioner=None, linear_tolerance: float = LINEAR_TOLERANCE,
+              preconditioner=None, linear_tolerance: float | None = None,
               **cvode_extra) -> IntegrationResult:
     """Integrate ``dy/dt = rhs(t, y)`` from ``t_out[0]`` through every ``t_out``.
 
@@ -369,8 +370,8 @@ def integrate(rhs: Callable, y0: np.ndarray, t_out: np.ndarray, *,
     ``preconditioner``: what factorises ``I - gamma J`` for ``gmres`` (``nnz``, the
     length of ``jac``'s CSC values; ``setup(data, gamma)`` with those values; ``solve(r)
     -> z``); default :class:`SparseLU` of ``pattern``.  ``linear_tolerance``: GMRES'
-    tolerance over the Newton iteration's, with a preconditioner
-    (:data:`LINEAR_TOLERANCE`; CVODE's own is :data:`CVLS_EPLIN`).
+    tolerance over the Newton iteration's, with a preconditioner (``None``:
+    :data:`LINEAR_TOLERANCE`, read at the call; CVODE's own is :data:`CVLS_EPLIN`).
 
     ``jac_evals`` counts the Jacobians the linear solver used: CVODE's own count for
     ``band`` (its difference quotients) and ``sparse``, the analytic evaluations for
