@@ -174,7 +174,7 @@ def measure_sweep(cells: int, members: int, workers: int) -> dict:
         start = time.perf_counter()
         outcomes = [out for _, out in studies.run_tasks(client, tasks, progress=False)]
         wall_tasks = time.perf_counter() - start
-    ds = result.ds
+    ds = result.dataset
     integ = np.asarray(ds.wall_time_s.values, float)
     member = np.asarray(ds.member_wall_time_s.values, float)
     member_cpu = np.asarray(ds.member_cpu_time_s.values, float)

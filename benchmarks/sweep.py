@@ -122,8 +122,8 @@ def main(argv=None) -> int:
 
     cold_wall = t_cold - t0
     warm_wall = t_warm - t_cold
-    member_s = np.asarray(cold.ds.member_wall_time_s.values, float)
-    member_cpu = np.asarray(cold.ds.member_cpu_time_s.values, float)
+    member_s = np.asarray(cold.dataset.member_wall_time_s.values, float)
+    member_cpu = np.asarray(cold.dataset.member_cpu_time_s.values, float)
     equal_serial = sum(_same(studies.member(cold, **{key: v}), s)
                        for v, s in zip(values, serial_runs))
     equal_warm = sum(_same(studies.member(cold, **{key: v}), studies.member(warm, **{key: v}))

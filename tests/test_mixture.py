@@ -560,7 +560,7 @@ def test_sweep_and_converge_run_on_a_mixture(dask_client, tmp_path):
         {"grid.cells": 40, "time.t_end": 2.0, "time.outputs": 3})
     tree = sweep(cfg, {"parameters.active_layer": [0.01, 0.02]}, client=dask_client,
                  output=tmp_path / "s.nc", progress=False)
-    assert np.all(tree.ds["status"].values == "ok")
+    assert np.all(tree.dataset["status"].values == "ok")
     for layer in (0.01, 0.02):
         got = member(tree, **{"parameters.active_layer": layer})
         serial = bcre_mol.simulate(cfg.with_overrides({"parameters.active_layer": layer}))

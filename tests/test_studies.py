@@ -119,7 +119,7 @@ def small_sweep(dask_client, tmp_path_factory):
 @pytest.mark.slow
 def test_sweep_members_equal_the_same_runs_made_serially(small_sweep):
     out, vary, tree = small_sweep
-    summary = tree.ds
+    summary = tree.dataset
     assert summary["status"].dims == ("parameters.gamma", "grid.cells")
     assert summary["status"].shape == (2, 2) and np.all(summary["status"].values == "ok")
     for gamma in vary["parameters.gamma"]:
@@ -170,7 +170,7 @@ def test_adding_a_member_changes_no_other(dask_client, small_sweep):
 def test_zip_sweep_has_one_member_dimension(dask_client):
     tree = sweep(SMALL, {"parameters.gamma": [0.5, 2.0], "grid.cells": [40, 60]}, zip=True,
                  client=dask_client, progress=False)
-    s = tree.ds
+    s = tree.dataset
     assert s["status"].dims == ("member",) and s.sizes["member"] == 2
     assert list(s["grid.cells"].values) == [40, 60]
     assert member(tree, member=1).sizes["x"] == 60
@@ -182,7 +182,7 @@ def test_failed_member_is_isolated_and_recorded(dask_client, tmp_path):
     vary = {"solver.max_steps": [5, 100000],            # 5 steps: the integrator stops
             "initial.R": [ok_R, "x - 5"]}               # negative R: refused in the worker
     tree = sweep(SMALL, vary, client=dask_client, output=tmp_path / "f.nc", progress=False)
-    s = tree.ds
+    s = tree.dataset
     at = {k: dict(zip(["solver.max_steps", "initial.R"], k)) for k in
           [(5, ok_R), (100000, ok_R), (5, "x - 5"), (100000, "x - 5")]}
     assert s.sel(at[(100000, ok_R)]).status.item() == "ok"
@@ -216,7 +216,7 @@ def test_resume_skips_finished_members(dask_client, tmp_path):
         # not run again: even the measured wall time is the stored one
         assert new.attrs["wall_time_s"] == old.attrs["wall_time_s"]
         assert _same_data(new, old)
-    assert again.ds.status.sel({"parameters.gamma": 1.0}).item() == "ok"
+    assert again.dataset.status.sel({"parameters.gamma": 1.0}).item() == "ok"
     assert list(xr.load_dataset(out)["parameters.gamma"].values) == [0.5, 1.0, 2.0]
 
 
@@ -237,7 +237,7 @@ def test_resume_runs_members_that_did_not_finish(dask_client, tmp_path):
     tree = sweep(SMALL, vary, client=dask_client, output=out, resume=True, progress=False,
                  log=logged.append)
     assert any("1 of 3 members kept" in line for line in logged), logged
-    assert list(tree.ds.status.values) == ["ok", "ok", "ok"]
+    assert list(tree.dataset.status.values) == ["ok", "ok", "ok"]
     assert member(tree, **{"parameters.gamma": 0.5}).attrs["wall_time_s"] == \
         kept.attrs["wall_time_s"]
 

@@ -41,7 +41,7 @@ def test_sweep_members_run_with_their_method(dask_client, tmp_path):
     methods = ["bdf", "erk", "ssp", "auto"]
     tree = sweep(SMALL, {"solver.method": methods}, client=dask_client,
                  output=tmp_path / "m.nc", progress=False)
-    assert list(tree.ds["status"].values) == ["ok"] * 4
+    assert list(tree.dataset["status"].values) == ["ok"] * 4
     finals = {}
     for m in methods:
         ds = member(tree, **{"solver.method": m})

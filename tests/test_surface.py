@@ -561,7 +561,7 @@ def test_sweep_of_a_surface_equals_the_runs_made_serially(dask_client, tmp_path)
                                           "time.outputs": 3})
     tree = sweep(cfg, {"parameters.tan_theta_r": [0.4, 0.6]}, client=dask_client,
                  output=tmp_path / "s.nc", progress=False)
-    assert np.all(tree.ds["status"].values == "ok")
+    assert np.all(tree.dataset["status"].values == "ok")
     for a in (0.4, 0.6):
         got = member(tree, **{"parameters.tan_theta_r": a})
         serial = simulate(cfg.with_overrides({"parameters.tan_theta_r": a}))

@@ -126,14 +126,14 @@ def cmd_sweep(args) -> int:
                      progress=_progress(args), log=_log(args))
     except SweepInterrupted as stop:
         signum = received[0] if received else signal.SIGINT
-        a = stop.tree.ds.attrs
+        a = stop.tree.dataset.attrs
         print(f"bcre-mol: interrupted by {signal_name(signum)}: "
               f"{a['members'] - a['members_not_run']} of {a['members']} members written "
               f"to {out}; --resume runs the others", file=sys.stderr)
         return exit_status(signum)
     finally:
         signal.signal(signal.SIGTERM, previous)
-    summary = tree.ds
+    summary = tree.dataset
     status = np.asarray(summary["status"].values).ravel()
     message = np.asarray(summary["message"].values).ravel()
     counts = {s: int(np.sum(status == s)) for s in ("ok", "failed", "error") if

@@ -308,7 +308,7 @@ def converge(config, *, cells: Sequence[int] | None = None,
         zipped = True
     tree = sweep(cfg, vary, zip=zipped, client=client, workers=workers,
                  scheduler=scheduler, progress=progress)
-    summary = tree.ds
+    summary = tree.dataset
     snaps = []
     for k in range(len(ladder)):
         where = {"grid.cells": ladder[k]} if not zipped else {"member": k}

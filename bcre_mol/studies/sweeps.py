@@ -345,7 +345,7 @@ def _previous(path: pathlib.Path) -> dict[str, Outcome]:
     except Exception as exc:  # noqa: BLE001 - not netCDF, not readable
         raise ConfigError(f"--resume: cannot read '{path}' as a sweep file "
                           f"({type(exc).__name__}: {' '.join(str(exc).split())})") from None
-    summary = tree.ds
+    summary = tree.dataset
     if "status" not in summary or "group" not in summary:
         raise ConfigError(f"--resume: '{path}' is not a bcre-mol sweep file "
                           f"(no summary status / group)")
@@ -367,7 +367,7 @@ def _previous(path: pathlib.Path) -> dict[str, Outcome]:
 def member(tree: xr.DataTree, **where) -> xr.Dataset:
     """The Dataset of the member at the given coordinates of the summary, e.g.
     ``member(tree, **{"parameters.gamma": 0.5})`` (without the summary's coordinates)."""
-    point = tree.ds.sel(where) if where else tree.ds
+    point = tree.dataset.sel(where) if where else tree.dataset
     group = str(np.asarray(point["group"].values).item())
     if not group:
         raise KeyError(f"no Dataset for {where}: status {point['status'].values.item()}")
