@@ -30,6 +30,16 @@ Tolerances (each says why):
   mean error of ``R`` shrinking by 1.3x from 48^2 to 96^2 (measured 1.49x; it is set in
   the interior by the first-order Hamiltonian's cone, not at the rim), the error of
   ``S`` by 1.7x per halving (measured 1.87x and 2.04x: order 1).
+* Straight rims: the square of half-side 0.3 turned by 0, 30 and 45 degrees, whose
+  steady state is the hip roof ``S = a d`` (``d`` the distance to the nearest side) with
+  ``R = f ||u| - |w|| / a`` (``u, w`` the coordinates along the square's axes: the rain
+  collected along a descent line from the ridge).  Measured mean errors of ``S`` on 24^2
+  / 48^2 / 96^2: 1.13e-3 / 3.06e-4 / 7.4e-5 at 0 degrees, 2.39e-4 / 7.5e-5 / 3.6e-5 at 30,
+  round-off at 45 (the ridges lie on the grid's diagonals' cell centres: the discrete
+  pile is exact); of ``R``: 3.2e-2 / 1.15e-2 / 2.3e-3, 2.3e-2 / 8.1e-3 / 3.3e-3 and 2.3e-2 /
+  7.9e-3 / 2.7e-3.  Asserted on 24^2 and 48^2: the error of ``S`` shrinking by 2.8x
+  (order 1.5; measured 3.7x and 3.2x) or below 1e-9 (round-off of ~10^3 steps), that of
+  ``R`` by 2.3x (order 1.2; measured 2.8x, 2.9x, 2.8x).
 """
 from __future__ import annotations
 
@@ -203,6 +213,27 @@ def test_the_round_table_converges_to_the_cone_and_its_rolling_layer():
     assert abs(kappa.sum() / 48 ** 2 - np.pi * RHO ** 2) < 2e-3 * np.pi * RHO ** 2
     for e in (e24, e48, e96):                       # the rain falls on the disc's area
         assert abs(e["rained"] / F - np.pi * RHO ** 2) < 2e-3 * np.pi * RHO ** 2
+
+
+def _square_errors(n, degrees):
+    c, s = float(np.cos(np.radians(degrees))), float(np.sin(np.radians(degrees)))
+    u, w = f"((x - 0.5) * {c!r} + (y - 0.5) * {s!r})", f"((y - 0.5) * {c!r} - (x - 0.5) * {s!r})"
+    ds = simulate(load_config("round-table").with_overrides(
+        {"grid.cells": [n, n], "grid.table": f"0.3 - maximum(abs({u}), abs({w}))",
+         "time.outputs": 2}))
+    X, Y = np.meshgrid(ds.x.values - 0.5, ds.y.values - 0.5)
+    U, W = np.abs(X * c + Y * s), np.abs(Y * c - X * s)
+    on = ds.table.values == 1
+    R, S = ds.R.values[-1], ds.S.values[-1]
+    return (float(np.abs(S - A * (0.3 - np.maximum(U, W)))[on].mean()),
+            float(np.abs(R - F * np.abs(U - W) / A)[on].mean()))
+
+
+@pytest.mark.parametrize("degrees", [0.0, 30.0, 45.0])
+def test_a_straight_rim_at_any_angle_gives_the_planar_faces_of_the_hip_roof(degrees):
+    (s24, r24), (s48, r48) = (_square_errors(n, degrees) for n in (24, 48))
+    assert s48 < s24 / 2.8 or max(s24, s48) < 1e-9, (s24, s48)
+    assert r48 < r24 / 2.3, (r24, r48)
 
 
 @pytest.mark.parametrize("table", [
