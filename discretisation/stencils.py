@@ -84,6 +84,111 @@ def central_abs(um, u0, up, dx):
     return 0.0, 0.0, 0.0, 0.0
 
 
+# --- wide cell stencils: (u_{i-2}, ..., u_{i+2}, dx) -> (value, 5 partials) --------------
+
+
+@jit
+def minmod(a, b):
+    """``minmod(a, b)``: the one of smaller magnitude if ``a``, ``b`` have the same sign,
+    else 0; with its partials ``(value, d/da, d/db)`` on the active branch."""
+    if a * b <= 0.0:
+        return 0.0, 0.0, 0.0
+    if abs(a) <= abs(b):
+        return a, 1.0, 0.0
+    return b, 0.0, 1.0
+
+
+@jit
+def eno2_minus(umm, um, u0, up, upp, dx):
+    """Second-order ENO backward difference (Osher and Shu, SIAM J. Numer. Anal. 28,
+    1991)::
+
+        p_minus = D^- u_i + dx/2 minmod(D^-D^+ u_i, D^-D^+ u_{i-1})
+
+    ``D^-D^+ u_i = (u_{i+1} - 2 u_i + u_{i-1}) / dx^2``: the backward difference
+    corrected by the smaller of the two second differences it could use, so that no
+    stencil reaches across a kink.  Reads ``u_{i-2} .. u_{i+1}``."""
+    c = 1.0 / dx
+    h = 0.5 * c
+    m, wa, wb = minmod(um - 2.0 * u0 + up, umm - 2.0 * um + u0)
+    return ((u0 - um) * c + h * m, h * wb, -c + h * (wa - 2.0 * wb),
+            c + h * (wb - 2.0 * wa), h * wa, 0.0)
+
+
+@jit
+def eno2_plus(umm, um, u0, up, upp, dx):
+    """Second-order ENO forward difference (Osher and Shu 1991)::
+
+        p_plus = D^+ u_i - dx/2 minmod(D^-D^+ u_i, D^-D^+ u_{i+1})
+
+    Reads ``u_{i-1} .. u_{i+2}``."""
+    c = 1.0 / dx
+    h = 0.5 * c
+    m, wa, wb = minmod(um - 2.0 * u0 + up, u0 - 2.0 * up + upp)
+    return ((up - u0) * c - h * m, 0.0, -h * wa, -c - h * (wb - 2.0 * wa),
+            c - h * (wa - 2.0 * wb), -h * wb)
+
+
+@jit
+def eno2_abs(umm, um, u0, up, upp, dx):
+    """Second-order ENO Godunov approximation of ``|du/dx|`` (Osher and Shu 1991; Jiang
+    and Peng, SIAM J. Sci. Comput. 21, 2000, with the ENO2 differences in place of
+    WENO5's)::
+
+        max(max(p_minus, 0), -min(p_plus, 0))
+
+    the Godunov form of :func:`godunov_abs` with :func:`eno2_minus` and
+    :func:`eno2_plus` for the one-sided differences: second order where ``u`` is smooth,
+    still upwind at a kink.  Partials on the active branch."""
+    pm, m0, m1, m2, m3, m4 = eno2_minus(umm, um, u0, up, upp, dx)
+    pp, p0, p1, p2, p3, p4 = eno2_plus(umm, um, u0, up, upp, dx)
+    a = pm if pm > 0.0 else 0.0
+    b = -pp if pp < 0.0 else 0.0
+    if a >= b:
+        if pm > 0.0:
+            return a, m0, m1, m2, m3, m4
+        return a, 0.0, 0.0, 0.0, 0.0, 0.0
+    return b, -p0, -p1, -p2, -p3, -p4
+
+
+#: the slope stencils of the exchange laws (``numerics.slope``), in the order of
+#: :func:`slope_abs` and :func:`slope_difference`
+SLOPES = ("upwind", "central", "eno2")
+
+
+@jit
+def slope_abs(kind, umm, um, u0, up, upp, dx):
+    """``|du/dx|`` by the slope stencil number ``kind`` (its index in :data:`SLOPES`):
+    :func:`godunov_abs`, :func:`central_abs` or :func:`eno2_abs`, as a wide stencil
+    (value and the partials by ``u_{i-2} .. u_{i+2}``)."""
+    if kind == 2:
+        return eno2_abs(umm, um, u0, up, upp, dx)
+    if kind == 1:
+        v, a, b, c = central_abs(um, u0, up, dx)
+    else:
+        v, a, b, c = godunov_abs(um, u0, up, dx)
+    return v, 0.0, a, b, c, 0.0
+
+
+@jit
+def slope_difference(kind, forward_side, umm, um, u0, up, upp, dx):
+    """``du/dx`` by the slope stencil number ``kind`` (:data:`SLOPES`), one-sided towards
+    ``+x`` if ``forward_side`` else towards ``-x``: :func:`forward` / :func:`backward`,
+    :func:`central` (both sides), :func:`eno2_plus` / :func:`eno2_minus`; value and the
+    partials by ``u_{i-2} .. u_{i+2}``."""
+    if kind == 2:
+        if forward_side:
+            return eno2_plus(umm, um, u0, up, upp, dx)
+        return eno2_minus(umm, um, u0, up, upp, dx)
+    if kind == 1:
+        v, a, b, c = central(um, u0, up, dx)
+    elif forward_side:
+        v, a, b, c = forward(um, u0, up, dx)
+    else:
+        v, a, b, c = backward(um, u0, up, dx)
+    return v, 0.0, a, b, c, 0.0
+
+
 # --- face stencils: (u_{f-2}, u_{f-1}, u_f, u_{f+1}, dx) -> (value, 4 partials) ----------
 
 

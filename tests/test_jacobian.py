@@ -70,9 +70,18 @@ def test_jacobian_boundaries_and_rolling(left, right, rolling):
 
 
 @pytest.mark.parametrize("limiter", ["minmod", "vanleer", "mc", "superbee", "vanalbada"])
-@pytest.mark.parametrize("slope", ["upwind", "central"])
+@pytest.mark.parametrize("slope", ["upwind", "central", "eno2"])
 def test_jacobian_limiters_and_slope(limiter, slope):
     _check(_config("thermodynamic", "equivalent", "muscl", slope=slope, limiter=limiter))
+
+
+@pytest.mark.parametrize("exchange,velocity",
+                         list(itertools.product(EXCHANGES, [*VELOCITIES, "descent"])))
+@pytest.mark.parametrize("static", ["free", "fixed"])
+def test_jacobian_eno2_slope(exchange, velocity, static):
+    """The ENO2 slope reads the static phase two cells each way: its partials, folded
+    through the ghosts of both static kinds, and the pattern that holds them."""
+    _check(_config(exchange, velocity, "upwind1", slope="eno2", static=static))
 
 
 def test_bandwidth_is_interleaved_and_small():

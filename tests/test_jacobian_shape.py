@@ -15,7 +15,7 @@ from bcre_mol.laws.velocity import VELOCITY_LAWS
 
 ROLLING = [("conservative", 0.0), ("bcre", 0.0), ("bcre", 0.1)]
 ADVECTION = ("upwind1", "central", "muscl")
-SLOPES = ("upwind", "central")
+SLOPES = ("upwind", "central", "eno2")
 #: every ghost kind on each side: rolling even / constant, static linear / odd, periodic
 BOUNDARIES = [{"boundary.left": left, "boundary.right": right,
                "boundary.static_left": sl, "boundary.static_right": sr}

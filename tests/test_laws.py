@@ -4,6 +4,7 @@ import pytest
 
 from bcre_mol.config.schema import ModelSection, NumericsSection
 from bcre_mol.discretisation import LIMITER_NAMES, SCHEMES
+from bcre_mol.discretisation.stencils import SLOPES
 from bcre_mol.laws.exchange import EXCHANGE_LAWS, shielding_array as shielding
 from bcre_mol.laws.parameters import Parameters
 from bcre_mol.laws.rolling import ROLLING_LAWS, rolling_law
@@ -138,7 +139,7 @@ def test_the_configs_law_choices_are_the_registries():
     are written out so that reading a config loads no compiled code; this holds them
     equal): the exchange laws and the mixture's capture law, the velocity laws, the
     rolling equations of one species and of a mixture, the advection schemes, the
-    limiters."""
+    limiters, the slope stencils."""
     def choices(section, key):
         return section.__dataclass_fields__[key].metadata["field"].choices
 
@@ -147,3 +148,4 @@ def test_the_configs_law_choices_are_the_registries():
     assert set(choices(ModelSection, "rolling")) == set(ROLLING_LAWS) | set(ROLLING_FORMS)
     assert choices(NumericsSection, "advection") == tuple(SCHEMES)
     assert choices(NumericsSection, "limiter") == tuple(LIMITER_NAMES)
+    assert choices(NumericsSection, "slope") == SLOPES

@@ -776,8 +776,10 @@ class NumericsSection(Section):
                            "slope limiter of muscl: smooth (vanalbada: differentiable "
                            "everywhere, positivity-capped) or TVD (minmod, vanleer, mc, "
                            "superbee: kinks at extrema)")
-    slope: str = _choice("upwind", ("upwind", "central"), "dS/dx inside the exchange: upwind "
-                         "(Godunov form of |dS/dx|) or central")
+    slope: str = _choice("upwind", ("upwind", "central", "eno2"), "dS/dx inside the "
+                         "exchange: upwind (first-order Godunov form of |dS/dx|, |grad S|), "
+                         "central, or eno2 (the Godunov form with second-order ENO "
+                         "one-sided differences, Osher-Shu; one species only)")
 
 
 @dataclass(frozen=True)
@@ -914,8 +916,8 @@ class Config:
         "The mixture's keys (`parameters.repose_11` ... `repose_22`, `active_layer`, "
         "`switch_width`, `v_1`, `v_2`, `boundary.inflow_fraction`, `initial.R1`, `R2`, `S1`, "
         "`S2`, `phi`, `source.R1`, `R2`) only with `model.species = 2`; with it `initial.R`, "
-        "`r` and `source.R`, `S` are refused, and `v_1`, `v_2` need "
-        "`model.rolling = \"makse\"`.",
+        "`r` and `source.R`, `S` and `numerics.slope = \"eno2\"` are refused, and `v_1`, "
+        "`v_2` need `model.rolling = \"makse\"`.",
         "A surface (`grid.cells = [nx, ny]`): `model.velocity` is `constant` or `descent`, "
         "one species; `[initial]` and `[source]` are expressions of `x`, `y` (and `t`), on "
         "a line of `x` (and `t`) alone.")
@@ -1025,6 +1027,9 @@ class Config:
                     raise ConfigError(f"parameters.{key}: only with model.rolling = 'makse' "
                                       f"(model.rolling is '{self.model.rolling}'; the "
                                       f"conservative mixture has one velocity)")
+        if self.numerics.slope == "eno2":
+            raise ConfigError("numerics.slope = 'eno2': not with model.species = 2 (the "
+                              "mixture's exchange has the upwind and central slopes)")
 
     def __getitem__(self, section: str):
         """A section as a read-only mapping of its TOML keys (``"title"``: the string)."""

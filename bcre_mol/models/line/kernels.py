@@ -30,8 +30,9 @@ from bcre_mol.discretisation.boundaries import INFLOW, INFLOW_UP, NO_FLUX, OUTFL
 from bcre_mol.discretisation.ghost import GHOST_HEADER, I_N, fill_packed_ghosts
 from bcre_mol.discretisation.jit import jit
 from bcre_mol.discretisation.reconstruction import cell_slope, face_states
-from bcre_mol.discretisation.stencils import (central, central_abs, face_difference, face_mean,
-                                     face_second, forward, godunov_abs, second)
+from bcre_mol.discretisation.stencils import (SLOPES, central, face_difference, face_mean,
+                                              face_second, second, slope_abs,
+                                              slope_difference)
 
 from bcre_mol.laws.exchange import exchange_rate
 from bcre_mol.laws.parameters import Parameters
@@ -54,12 +55,15 @@ NP = len(Parameters._fields)
 F_DX, F_EPS, F_PHI, F_D, F_INFLOW, F_FLOOR = NP, NP + 1, NP + 2, NP + 3, NP + 4, NP + 5
 F_HEADER = NP + 6
 
-SLOPE_UPWIND, SLOPE_CENTRAL = 0, 1
+#: ``numerics.slope`` as the kernels read it: its index in
+#: :data:`bcre_mol.discretisation.stencils.SLOPES`
+SLOPE_CODES = {name: k for k, name in enumerate(SLOPES)}
+SLOPE_UPWIND, SLOPE_CENTRAL = SLOPE_CODES["upwind"], SLOPE_CODES["central"]
 
-# Jacobian blocks of one cell: (row field a, column field b, offset k); row R reads
-# offsets -2..2, row S -1..1 (their index here is the block number of the kernel)
-CELL_BLOCKS = tuple([(0, b, k) for b in (0, 1) for k in range(-2, 3)]
-                    + [(1, b, k) for b in (0, 1) for k in range(-1, 2)])
+# Jacobian blocks of one cell: (row field a, column field b, offset k); both rows read
+# offsets -2..2 (row S: with the ENO2 slope; their index here is the block number of the
+# kernel)
+CELL_BLOCKS = tuple((a, b, k) for a in (0, 1) for b in (0, 1) for k in range(-2, 3))
 
 
 @jit(inline="always")
@@ -129,40 +133,46 @@ def face_flux(f, Re, Se, p, slope_l, slope_r, v_kind, scheme, left, right, n, dx
 
 @jit(inline="always")
 def cell_exchange(i, Re, Se, p, e_kind, v_kind, slope, dx, with_velocity):
-    """Exchange ``E_i`` at cell ``i``, its partials with respect to cells ``i-1 .. i+1``
-    and, if asked or needed by the law, the cell velocity::
+    """Exchange ``E_i`` at cell ``i``, its partials with respect to the rolling phase of
+    cells ``i-1 .. i+1`` and the static phase of cells ``i-2 .. i+2`` (the ENO2 slope
+    alone reads two cells each way) and, if asked or needed by the law, the cell
+    velocity::
 
-        (E, (dE/dR_{i-1}, dE/dR_i, dE/dR_{i+1}), (dE/dS_{i-1}, dE/dS_i, dE/dS_{i+1}), v)
+        (E, (dE/dR_{i-1}, dE/dR_i, dE/dR_{i+1}), (dE/dS_{i-2}, ..., dE/dS_{i+2}), v)
+
+    ``dS/dx`` is the slope stencil's difference towards ``+x`` and ``|dS/dx|`` its
+    absolute value (:func:`~bcre_mol.discretisation.stencils.slope_difference`,
+    :func:`~bcre_mol.discretisation.stencils.slope_abs`: forward and Godunov, central,
+    or the ENO2 forward difference and ENO2 Godunov form).
     """
     e = i + G
     rm, r0, rp = Re[e - 1], Re[e], Re[e + 1]
-    sm, s0, sp = Se[e - 1], Se[e], Se[e + 1]
-    if slope == SLOPE_UPWIND:
-        dS, a0, a1, a2 = forward(sm, s0, sp, dx)
-        aS, b0, b1, b2 = godunov_abs(sm, s0, sp, dx)
-    else:
-        dS, a0, a1, a2 = central(sm, s0, sp, dx)
-        aS, b0, b1, b2 = central_abs(sm, s0, sp, dx)
-    d2S, c0, c1, c2 = second(sm, s0, sp, dx)
+    smm, sm, s0, sp, spp = Se[e - 2], Se[e - 1], Se[e], Se[e + 1], Se[e + 2]
+    dS, a0, a1, a2, a3, a4 = slope_difference(slope, True, smm, sm, s0, sp, spp, dx)
+    aS, b0, b1, b2, b3, b4 = slope_abs(slope, smm, sm, s0, sp, spp, dx)
+    d2S, c1, c2, c3 = second(sm, s0, sp, dx)
     v = 0.0
     vr = (0.0, 0.0, 0.0)
-    vs = (0.0, 0.0, 0.0)
+    vs = (0.0, 0.0, 0.0, 0.0, 0.0)
     if with_velocity:
         dR, g0, g1, g2 = central(rm, r0, rp, dx)
         v, dv = velocity(v_kind, p, r0, dR, dS / p.rho_s, aS, d2S)
         h = dv[2] / p.rho_s
         vr = (dv[1] * g0, dv[0] + dv[1] * g1, dv[1] * g2)
-        vs = (h * a0 + dv[3] * b0 + dv[4] * c0, h * a1 + dv[3] * b1 + dv[4] * c1,
-              h * a2 + dv[3] * b2 + dv[4] * c2)
+        vs = (h * a0 + dv[3] * b0, h * a1 + dv[3] * b1 + dv[4] * c1,
+              h * a2 + dv[3] * b2 + dv[4] * c2, h * a3 + dv[3] * b3 + dv[4] * c3,
+              h * a4 + dv[3] * b4)
     if v_kind == DESCENT:
         # the slope along the flow: grains roll down the steepest slope, so
         # v_hat dS/dx = -|dS/dx| (docs/model.md, "Surfaces"; the same rule on a surface)
-        dS, a0, a1, a2 = -aS, -b0, -b1, -b2
+        dS, a0, a1, a2, a3, a4 = -aS, -b0, -b1, -b2, -b3, -b4
     E, dE = exchange_rate(e_kind, p, r0, dS, aS, d2S, v)
     er = (dE[4] * vr[0], dE[0] + dE[4] * vr[1], dE[4] * vr[2])
-    es = (dE[1] * a0 + dE[2] * b0 + dE[3] * c0 + dE[4] * vs[0],
+    es = (dE[1] * a0 + dE[2] * b0 + dE[4] * vs[0],
           dE[1] * a1 + dE[2] * b1 + dE[3] * c1 + dE[4] * vs[1],
-          dE[1] * a2 + dE[2] * b2 + dE[3] * c2 + dE[4] * vs[2])
+          dE[1] * a2 + dE[2] * b2 + dE[3] * c2 + dE[4] * vs[2],
+          dE[1] * a3 + dE[2] * b3 + dE[3] * c3 + dE[4] * vs[3],
+          dE[1] * a4 + dE[2] * b4 + dE[4] * vs[4])
     return E, er, es, v
 
 
@@ -271,7 +281,7 @@ def jacobian_blocks(t, y, values, fw, iw):
     floor = fw[F_FLOOR]
     inv_dx = 1.0 / dx
     Re, Se = _extend_fields(y, fw, iw)
-    slot = iw[iw[I_O_SLOT]:iw[I_O_SLOT] + 16]
+    slot = iw[iw[I_O_SLOT]:iw[I_O_SLOT] + len(CELL_BLOCKS)]
     qslot = iw[iw[I_O_QSLOT]:iw[I_O_QSLOT] + 8]
     z4 = (0.0, 0.0, 0.0, 0.0)
     aR, aS = z4, z4                         # face i: partials by cells i-2 .. i+1
@@ -285,25 +295,25 @@ def jacobian_blocks(t, y, values, fw, iw):
         if f > 0:
             i = f - 1                       # face i+1 = f: partials by cells i-1 .. i+2
             _, er, es, _ = cell_exchange(i, Re, Se, p, EX, VEL, SLOPE, dx, THERMO)
+            er5 = (0.0, er[0], er[1], er[2], 0.0)   # by R: one cell each way
             for b in range(2):
                 fa = aR if b == 0 else aS
                 fb = bR if b == 0 else bS
-                ee = er if b == 0 else es
+                ee = er5 if b == 0 else es
                 for k in range(-2, 3):
                     val = 0.0
                     if k <= 1:
                         val += fa[k + 2] * inv_dx
                     if k >= -1:
                         val -= fb[k + 1] * inv_dx
-                        if k <= 1:
-                            val -= phi * ee[k + 1]
+                    ek = ee[k + 2]
+                    val -= phi * ek
                     j = slot[b * 5 + k + 2]
                     if j >= 0:
                         values[j * n + i] = val
-                for k in range(-1, 2):
-                    j = slot[10 + b * 3 + k + 1]
+                    j = slot[10 + b * 5 + k + 2]
                     if j >= 0:
-                        values[j * n + i] = ee[k + 1]
+                        values[j * n + i] = ek
         aR, aS = bR, bS
     base = iw[I_NUSED] * n
     for b in range(2):
@@ -327,4 +337,4 @@ def diagnostics(y, v, E, fw, iw):
 
 
 
-__all__ = ["rhs_kernel", "law_key", "jacobian_blocks", "diagnostics", "Variant", "face_flux", "cell_exchange", "params", "CELL_BLOCKS", "G"]
+__all__ = ["rhs_kernel", "law_key", "jacobian_blocks", "diagnostics", "Variant", "face_flux", "cell_exchange", "params", "CELL_BLOCKS", "G", "SLOPE_CODES"]

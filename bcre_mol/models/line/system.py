@@ -69,7 +69,7 @@ POSITIVITY_FLOOR = 1e-9
 #: the boundary codes of a line's edges (:mod:`bcre_mol.discretisation.boundaries`)
 LEFT_KINDS = codes("wall", "inflow", "periodic")
 RIGHT_KINDS = codes("outflow", "wall", "periodic")
-_SLOPE = {"upwind": K.SLOPE_UPWIND, "central": K.SLOPE_CENTRAL}
+_SLOPE = K.SLOPE_CODES
 
 
 @dataclass(frozen=True)
@@ -99,8 +99,8 @@ def _cell_reach(needs: tuple[str, ...], slope: str):
     """Cells ``i + k`` that a law at cell ``i`` reads through its local quantities."""
     r: set[int] = set()
     s: set[int] = set()
-    diff = {0, 1} if slope == "upwind" else {-1, 1}
-    absd = {-1, 0, 1} if slope == "upwind" else {-1, 1}
+    diff = {"upwind": {0, 1}, "central": {-1, 1}, "eno2": {-1, 0, 1, 2}}[slope]
+    absd = {"upwind": {-1, 0, 1}, "central": {-1, 1}, "eno2": {-2, -1, 0, 1, 2}}[slope]
     if "R" in needs:
         r |= {0}
     if "dRdx" in needs:

@@ -69,8 +69,7 @@ from bcre_mol.discretisation.boundaries import (INFLOW, INFLOW_DOWN, INFLOW_UP, 
 from bcre_mol.discretisation.ghost import fill_ghosts
 from bcre_mol.discretisation.jit import jit
 from bcre_mol.discretisation.reconstruction import cell_slope
-from bcre_mol.discretisation.stencils import (backward, central, central_abs, forward, godunov_abs,
-                                     second)
+from bcre_mol.discretisation.stencils import SLOPES, second, slope_abs, slope_difference
 
 from bcre_mol.laws.exchange import exchange_rate
 from bcre_mol.models.line.kernels import face_flux
@@ -79,7 +78,9 @@ from bcre_mol.laws.velocity import DESCENT, velocity
 G = 2                       # ghost cells per side along each axis
 NF = 2                      # fields per cell: R, s
 
-SLOPE_UPWIND = 0
+#: ``numerics.slope`` as the kernels read it (:data:`~bcre_mol.discretisation.stencils.
+#: SLOPES`): the ENO2 stencils read two cells each way
+SLOPE_ENO2 = SLOPES.index("eno2")
 
 # int work array ``iw``
 I_NX, I_NY, I_EX, I_VEL, I_SCH, I_LIM, I_SLOPE = 0, 1, 2, 3, 4, 5, 6
@@ -260,32 +261,53 @@ def fill_face_window(Rl, Sl, r, c, f, axis, runs, edge, work):
 
 
 @jit(inline="always")
-def cell_inside(c, runs):
-    """Whether the cell stencils of cell ``c`` (on the table) read only cells of its runs
-    (else they read :func:`fill_cell_windows`)."""
-    return runs[0, c, 0] >= 1 and runs[0, c, 2] >= 1 and runs[1, c, 0] >= 1 \
-        and runs[1, c, 2] >= 1
+def cell_reach(slope):
+    """How far along each axis the cell stencils of ``numerics.slope`` read: 2 for
+    ``eno2``, else 1."""
+    return 2 if slope == SLOPE_ENO2 else 1
+
+
+@jit(inline="always")
+def cell_inside(c, runs, reach):
+    """Whether the cell stencils of cell ``c`` (on the table), reading ``reach`` cells
+    each way (:func:`cell_reach`), read only cells of its runs (else they read
+    :func:`fill_cell_windows`)."""
+    return runs[0, c, 0] >= reach and runs[0, c, 2] >= reach and runs[1, c, 0] >= reach \
+        and runs[1, c, 2] >= reach
+
+
+@jit(inline="always")
+def cell_values(Se, gj, gi):
+    """The static phase the cell stencils of the cell at ``(gi, gj)`` of the ghosted
+    array read when it is inside its runs (:func:`cell_inside`), in the order of
+    :func:`fill_cell_windows`."""
+    return (Se[gj, gi - 2], Se[gj, gi - 1], Se[gj, gi], Se[gj, gi + 1], Se[gj, gi + 2],
+            Se[gj - 2, gi], Se[gj - 1, gi], Se[gj + 1, gi], Se[gj + 2, gi])
 
 
 @jit(inline="never")
-def fill_cell_windows(j, i, c, Se, runs, edge, work):
+def fill_cell_windows(j, i, c, Se, runs, edge, work, reach):
     """The static phase the cell stencils of cell ``(i, j)`` (state index ``c``, on the
-    table) read, ``(S at x-1, S, S at x+1, S at y-1, S at y+1)``, from its
-    :func:`window` along ``x`` (slot 2) and along ``y`` (slot 3), cells ``-1 .. 1``
-    (not inlined, as :func:`fill_face_window`)."""
-    window(Se[j + G], i, c, i - 1, 3, 0, 1, 2, runs, edge, work)
-    window(Se[:, i + G], j, c, j - 1, 3, 1, 1, 3, runs, edge, work)
+    table) read, ``(S at x-2, x-1, c, x+1, x+2, y-2, y-1, y+1, y+2)``, from its
+    :func:`window` along ``x`` (slot 2) and along ``y`` (slot 3), cells ``-reach ..
+    reach`` (:func:`cell_reach`; with reach 1 the values two cells away are the cell's
+    own, read by no stencil).  Not inlined, as :func:`fill_face_window`."""
+    window(Se[j + G], i, c, i - reach, 2 * reach + 1, 0, 1, 2, runs, edge, work)
+    window(Se[:, i + G], j, c, j - reach, 2 * reach + 1, 1, 1, 3, runs, edge, work)
     wx, wy = work[2][2], work[2][3]
-    return wx[0], wx[1], wx[2], wy[0], wy[2]
+    if reach == 2:
+        return wx[0], wx[1], wx[2], wx[3], wx[4], wy[0], wy[1], wy[3], wy[4]
+    return wx[1], wx[0], wx[1], wx[2], wx[1], wx[1], wy[0], wy[2], wx[1]
 
 
 def work_arrays():
     """The scratch of the windows, allocated once per system: the resolution's stack,
     then per slot (``R`` and ``S`` of a face, ``S`` of a cell along ``x`` and ``y``) the
-    values, their terms' positions and weights, and their counts."""
-    return (np.empty(STACK, np.int64), np.empty(STACK), np.empty((4, 4)),
-            np.empty((4, 4, STACK), np.int64), np.empty((4, 4, STACK)),
-            np.empty((4, 4), np.int64))
+    values (four of a face, up to five of a cell), their terms' positions and weights,
+    and their counts."""
+    return (np.empty(STACK, np.int64), np.empty(STACK), np.empty((4, 5)),
+            np.empty((4, 5, STACK), np.int64), np.empty((4, 5, STACK)),
+            np.empty((4, 5), np.int64))
 
 
 @jit(inline="always")
@@ -311,73 +333,96 @@ def line_flux(wR, wS, o, f, n, d, p, vel, sch, lim, eps, floor, lo, hi, D, inflo
 
 
 @jit(inline="always")
-def _flow_difference(um, u0, up, d, vh, slope):
-    """The difference along one axis that the slope along the flow uses (module doc)."""
-    if slope != SLOPE_UPWIND:
-        return central(um, u0, up, d)
-    if vh >= 0.0:
-        return forward(um, u0, up, d)
-    return backward(um, u0, up, d)
+def _axis_partials(w, k0, k1, k2, k3, k4):
+    """The partials ``(k0 .. k4)`` of a quantity by the ``x`` window (``w = 0``) or the
+    ``y`` window (``w = 1``) of a cell as the nine partials of :func:`cell_exchange2d`
+    (``x-2, x-1, c, x+1, x+2, y-2, y-1, y+1, y+2``)."""
+    if w == 0:
+        return (k0, k1, k2, k3, k4, 0.0, 0.0, 0.0, 0.0)
+    return (0.0, 0.0, k2, 0.0, 0.0, k0, k1, k3, k4)
 
 
 @jit(inline="always")
-def cell_exchange2d(r0, sxm, s0, sxp, sym, syp, px, py, ex, vel, slope, dx, dy, vhx, vhy,
-                    thermo):
-    """Exchange ``E`` at a cell of rolling value ``r0`` with its partials, and the cell
-    velocity, from the static phase its stencils read (the cell ``s0``, its neighbours
-    along ``x`` and ``y``, :func:`fill_cell_windows`)::
+def _axes_sum(a, ka, b, kb):
+    """``a ka + b kb`` of two nine-partial tuples (:func:`_axis_partials`)."""
+    return (a * ka[0] + b * kb[0], a * ka[1] + b * kb[1], a * ka[2] + b * kb[2],
+            a * ka[3] + b * kb[3], a * ka[4] + b * kb[4], a * ka[5] + b * kb[5],
+            a * ka[6] + b * kb[6], a * ka[7] + b * kb[7], a * ka[8] + b * kb[8])
 
-        (E, dE/dR_c, (dE/dS at x-1, c, x+1, y-1, y+1), v_x, v_y)
+
+@jit(inline="always")
+def cell_exchange2d(r0, sw, px, py, ex, vel, slope, dx, dy, vhx, vhy, thermo):
+    """Exchange ``E`` at a cell of rolling value ``r0`` with its partials, and the cell
+    velocity, from the static phase its stencils read, ``sw = (S at x-2, x-1, c, x+1,
+    x+2, y-2, y-1, y+1, y+2)`` (:func:`fill_cell_windows`; the values two cells away
+    are read by ``numerics.slope = "eno2"`` alone)::
+
+        (E, dE/dR_c, (dE/dS at the nine cells of sw), v_x, v_y)
+
+    ``|grad S| = sqrt(g_x^2 + g_y^2)`` with ``g_x``, ``g_y`` the slope stencil's
+    ``|dS/dx|`` (:func:`bcre_mol.discretisation.stencils.slope_abs`: Godunov, central or
+    ENO2 Godunov), the one-sided differences of the slope along the flow and of the
+    cell velocity by the same stencil (:func:`~bcre_mol.discretisation.stencils.
+    slope_difference`).
     """
-    if slope == SLOPE_UPWIND:
-        ax, ax0, ax1, ax2 = godunov_abs(sxm, s0, sxp, dx)
-        ay, ay0, ay1, ay2 = godunov_abs(sym, s0, syp, dy)
-        dSx, fx0, fx1, fx2 = forward(sxm, s0, sxp, dx)
-        dSy, fy0, fy1, fy2 = forward(sym, s0, syp, dy)
-    else:
-        ax, ax0, ax1, ax2 = central_abs(sxm, s0, sxp, dx)
-        ay, ay0, ay1, ay2 = central_abs(sym, s0, syp, dy)
-        dSx, fx0, fx1, fx2 = central(sxm, s0, sxp, dx)
-        dSy, fy0, fy1, fy2 = central(sym, s0, syp, dy)
-    # |grad S| (Rouy-Tourin): partials (x-1, centre, x+1, y-1, y+1)
+    sxmm, sxm, s0, sxp, sxpp, symm, sym, syp, sypp = sw
+    ax, ax0, ax1, ax2, ax3, ax4 = slope_abs(slope, sxmm, sxm, s0, sxp, sxpp, dx)
+    ay, ay0, ay1, ay2, ay3, ay4 = slope_abs(slope, symm, sym, s0, syp, sypp, dy)
+    dSx, fx0, fx1, fx2, fx3, fx4 = slope_difference(slope, True, sxmm, sxm, s0, sxp, sxpp,
+                                                    dx)
+    dSy, fy0, fy1, fy2, fy3, fy4 = slope_difference(slope, True, symm, sym, s0, syp, sypp,
+                                                    dy)
+    ax_p = _axis_partials(0, ax0, ax1, ax2, ax3, ax4)
+    ay_p = _axis_partials(1, ay0, ay1, ay2, ay3, ay4)
+    # |grad S| (Rouy-Tourin, or its ENO2 form)
     gsq = ax * ax + ay * ay
     if gsq > 0.0:
         gn = math.sqrt(gsq)
         cx, cy = ax / gn, ay / gn
     else:
         gn, cx, cy = 0.0, 0.0, 0.0
-    g_p = (cx * ax0, cx * ax1 + cy * ay1, cx * ax2, cy * ay0, cy * ay2)
+    g_p = _axes_sum(cx, ax_p, cy, ay_p)
     lx, lx0, lx1, lx2 = second(sxm, s0, sxp, dx)
     ly, ly0, ly1, ly2 = second(sym, s0, syp, dy)
     lap = lx + ly
-    l_p = (lx0, lx1 + ly1, lx2, ly0, ly2)
-    # the slope along the flow
+    l_p = _axes_sum(1.0, _axis_partials(0, 0.0, lx0, lx1, lx2, 0.0), 1.0,
+                    _axis_partials(1, 0.0, ly0, ly1, ly2, 0.0))
+    # the slope along the flow: upwind for the Hamilton-Jacobi equation of S (module doc)
     if vel == DESCENT:
         fs = -gn
-        f_p = (-g_p[0], -g_p[1], -g_p[2], -g_p[3], -g_p[4])
+        f_p = _axes_sum(-1.0, g_p, 0.0, g_p)
     else:
-        qx, qx0, qx1, qx2 = _flow_difference(sxm, s0, sxp, dx, vhx, slope)
-        qy, qy0, qy1, qy2 = _flow_difference(sym, s0, syp, dy, vhy, slope)
+        qx, qx0, qx1, qx2, qx3, qx4 = slope_difference(slope, vhx >= 0.0, sxmm, sxm, s0,
+                                                       sxp, sxpp, dx)
+        qy, qy0, qy1, qy2, qy3, qy4 = slope_difference(slope, vhy >= 0.0, symm, sym, s0,
+                                                       syp, sypp, dy)
         fs = vhx * qx + vhy * qy
-        f_p = (vhx * qx0, vhx * qx1 + vhy * qy1, vhx * qx2, vhy * qy0, vhy * qy2)
+        f_p = _axes_sum(vhx, _axis_partials(0, qx0, qx1, qx2, qx3, qx4), vhy,
+                        _axis_partials(1, qy0, qy1, qy2, qy3, qy4))
     # the cell velocity (constant and descent read only the slope of h)
     vx, dvx = velocity(vel, px, r0, 0.0, dSx / px.rho_s, ax, lx)
     vy, dvy = velocity(vel, py, r0, 0.0, dSy / py.rho_s, ay, ly)
     speed = 0.0
-    s_p = (0.0, 0.0, 0.0, 0.0, 0.0)
+    s_p = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
     if thermo:
         ssq = vx * vx + vy * vy
         if ssq > 0.0:
             speed = math.sqrt(ssq)
             hx = vx / speed * dvx[2] / px.rho_s
             hy = vy / speed * dvy[2] / py.rho_s
-            s_p = (hx * fx0, hx * fx1 + hy * fy1, hx * fx2, hy * fy0, hy * fy2)
+            s_p = _axes_sum(hx, _axis_partials(0, fx0, fx1, fx2, fx3, fx4), hy,
+                            _axis_partials(1, fy0, fy1, fy2, fy3, fy4))
     E, dE = exchange_rate(ex, px, r0, fs, gn, lap, speed)
-    dS = (dE[1] * f_p[0] + dE[2] * g_p[0] + dE[3] * l_p[0] + dE[4] * s_p[0],
-          dE[1] * f_p[1] + dE[2] * g_p[1] + dE[3] * l_p[1] + dE[4] * s_p[1],
-          dE[1] * f_p[2] + dE[2] * g_p[2] + dE[3] * l_p[2] + dE[4] * s_p[2],
-          dE[1] * f_p[3] + dE[2] * g_p[3] + dE[3] * l_p[3] + dE[4] * s_p[3],
-          dE[1] * f_p[4] + dE[2] * g_p[4] + dE[3] * l_p[4] + dE[4] * s_p[4])
+    a, b, c, d = dE[1], dE[2], dE[3], dE[4]
+    dS = (a * f_p[0] + b * g_p[0] + c * l_p[0] + d * s_p[0],
+          a * f_p[1] + b * g_p[1] + c * l_p[1] + d * s_p[1],
+          a * f_p[2] + b * g_p[2] + c * l_p[2] + d * s_p[2],
+          a * f_p[3] + b * g_p[3] + c * l_p[3] + d * s_p[3],
+          a * f_p[4] + b * g_p[4] + c * l_p[4] + d * s_p[4],
+          a * f_p[5] + b * g_p[5] + c * l_p[5] + d * s_p[5],
+          a * f_p[6] + b * g_p[6] + c * l_p[6] + d * s_p[6],
+          a * f_p[7] + b * g_p[7] + c * l_p[7] + d * s_p[7],
+          a * f_p[8] + b * g_p[8] + c * l_p[8] + d * s_p[8])
     return E, dE[0], dS, vx, vy
 
 
@@ -487,19 +532,18 @@ def surface_rhs(y, ydot, fw, iw, Re, Se, S_ref, on, vol, sR, sS, px, py, rules, 
             qout += o
             qin += q
     total = 0.0
+    reach = cell_reach(slope)
     for j in range(ny):
         for i in range(nx):
             c = j * nx + i
             if on[c] != 1:
                 continue
-            gj, gi = j + G, i + G
-            if cell_inside(c, runs):
-                sxm, s0, sxp = Se[gj, gi - 1], Se[gj, gi], Se[gj, gi + 1]
-                sym, syp = Se[gj - 1, gi], Se[gj + 1, gi]
+            if cell_inside(c, runs, reach):
+                sw = cell_values(Se, j + G, i + G)
             else:
-                sxm, s0, sxp, sym, syp = fill_cell_windows(j, i, c, Se, runs, edge, work)
-            E = cell_exchange2d(Re[j + G, i + G], sxm, s0, sxp, sym, syp, px, py, ex, vel,
-                                slope, dx, dy, vhx, vhy, thermo)[0]
+                sw = fill_cell_windows(j, i, c, Se, runs, edge, work, reach)
+            E = cell_exchange2d(Re[j + G, i + G], sw, px, py, ex, vel, slope, dx, dy, vhx,
+                                vhy, thermo)[0]
             dR = -phi * E
             dS = E
             if has_sr:
@@ -585,22 +629,26 @@ def surface_jacobian(y, values, nb, fw, iw, Re, Se, S_ref, on, vol, T, px, py, r
                                     sgn * dFR[q], work)
                         _put_window(values, T, nb, c, pos, 0, 1, axis, 1, q,
                                     sgn * dFS[q], work)
+    reach = cell_reach(slope)
     for j in range(ny):
         for i in range(nx):
             c = j * nx + i
             if on[c] != 1:
                 continue
-            sxm, s0, sxp, sym, syp = fill_cell_windows(j, i, c, Se, runs, edge, work)
-            _, eR, eS, _, _ = cell_exchange2d(Re[j + G, i + G], sxm, s0, sxp, sym, syp, px,
-                                              py, ex, vel, slope, dx, dy, vhx, vhy, thermo)
+            sw = fill_cell_windows(j, i, c, Se, runs, edge, work, reach)
+            _, eR, eS, _, _ = cell_exchange2d(Re[j + G, i + G], sw, px, py, ex, vel, slope,
+                                              dx, dy, vhx, vhy, thermo)
             for a in range(2):
                 w = -phi if a == 0 else 1.0
                 _put(values, T, nb, c, a, 0, 0, 0, w * eR)
-                _put(values, T, nb, c, a, 1, 0, 0, w * eS[1])
-                for t in (0, 2):
-                    _put_window(values, T, nb, c, i, a, 1, 0, 2, t, w * eS[t], work)
+                _put(values, T, nb, c, a, 1, 0, 0, w * eS[2])
+                for t in range(2 * reach + 1):   # window value t: offset k = t - reach
+                    k = t - reach
+                    if k == 0:
+                        continue
+                    _put_window(values, T, nb, c, i, a, 1, 0, 2, t, w * eS[k + 2], work)
                     _put_window(values, T, nb, c, j, a, 1, 1, 3, t,
-                                w * eS[3 if t == 0 else 4], work)
+                                w * eS[7 + k if k < 0 else 6 + k], work)
 
 
 @jit(inline="never")
@@ -686,15 +734,15 @@ def surface_diagnostics(y, vx, vy, E, fw, iw, Re, Se, S_ref, on, px, py, rules, 
             E[c], vx[c], vy[c] = 0.0, 0.0, 0.0
             if on[c] != 1:
                 continue
-            sxm, s0, sxp, sym, syp = fill_cell_windows(j, i, c, Se, runs, edge, work)
+            sw = fill_cell_windows(j, i, c, Se, runs, edge, work, cell_reach(slope))
             E[c], _, _, vx[c], vy[c] = cell_exchange2d(
-                Re[j + G, i + G], sxm, s0, sxp, sym, syp, px, py, ex, vel, slope, dx, dy,
-                vhx, vhy, iw[I_THERMO] == 1)
+                Re[j + G, i + G], sw, px, py, ex, vel, slope, dx, dy, vhx, vhy,
+                iw[I_THERMO] == 1)
 
 
 __all__ = ["surface_rhs", "surface_jacobian", "surface_diagnostics", "out_faces",
            "outflow_jacobian", "line_flux", "table_runs", "resolve", "window",
-           "face_side", "fill_face_window", "cell_inside",
+           "face_side", "fill_face_window", "cell_inside", "cell_reach", "cell_values",
            "fill_cell_windows", "line_faces", "work_arrays", "DOMAIN", "RIM", "FAR", "REACH",
            "W",
-           "cell_exchange2d", "G", "NF"]
+           "cell_exchange2d", "G", "NF", "SLOPE_ENO2"]

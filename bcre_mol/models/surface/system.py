@@ -41,6 +41,7 @@ from bcre_mol.discretisation.jit import compile_notice
 from bcre_mol.discretisation.lines import LineRelaxation
 from bcre_mol.discretisation.reconstruction import LIMITERS_SMOOTH, limiter_index, scheme_index
 from bcre_mol.discretisation.sparsity2d import SurfaceJacobianAssembler
+from bcre_mol.discretisation.stencils import SLOPES
 
 import bcre_mol.models.surface.kernels as K
 from bcre_mol.laws.exchange import EXCHANGE_LAWS
@@ -74,12 +75,13 @@ RIM_VALUE = 0.0
 RIM_GHOSTS = (ROLLING_GHOSTS["outflow"], STATIC_GHOSTS["fixed"])
 
 
-def _blocks(rolling_reach=(1, 2)):
+def _blocks(rolling_reach=(1, 2), static_reach=(1,)):
     """The Jacobian's blocks ``(row field, column field, axis, offset)``: the rolling row
-    reads two cells each way along each axis with MUSCL faces (one with upwind1 and
-    central), the static row one."""
+    reads two cells each way along each axis with MUSCL faces or the ENO2 slope (one with
+    upwind1 or central faces and the upwind or central slope), the static row two with
+    the ENO2 slope, else one."""
     blocks = []
-    for a, reach in ((0, tuple(rolling_reach)), (1, (1,))):
+    for a, reach in ((0, tuple(rolling_reach)), (1, tuple(static_reach))):
         for b in (0, 1):
             blocks.append((a, b, None, 0))
             for axis in (0, 1):
@@ -142,7 +144,7 @@ class SurfaceSystem(ModelSystem):
         iw[K.I_NX], iw[K.I_NY] = nx, ny
         iw[K.I_EX], iw[K.I_VEL] = self.exchange_law.kind, self.velocity_law.kind
         iw[K.I_SCH], iw[K.I_LIM] = scheme_index(advection), limiter_index(limiter)
-        iw[K.I_SLOPE] = 0 if slope == "upwind" else 1
+        iw[K.I_SLOPE] = SLOPES.index(slope)
         for key, edge in zip((K.I_LEFT, K.I_RIGHT, K.I_BOTTOM, K.I_TOP), EDGES):
             iw[key] = KINDS[self.edges[edge]]
         iw[K.I_THERMO] = int("v" in self.exchange_law.needs)
@@ -312,10 +314,11 @@ class SurfaceSystem(ModelSystem):
             pos = faces[k, 2].astype(np.int64) - 2 + m
             rows = np.full(k.shape, self.layout.extra_index("Q_out"))
             entries = tuple(a.ravel() for a in (rows, axis, base, pos, b))
-            reach = (1, 2) if self.advection == "muscl" else (1,)
+            static = (1, 2) if self.slope == "eno2" else (1,)
+            rolling = (1, 2) if self.advection == "muscl" else static
             self._assembler = SurfaceJacobianAssembler(
-                self.nx, self.ny, len(FIELDS), self.ghosts, _blocks(reach), self.size,
-                line_entries=entries)
+                self.nx, self.ny, len(FIELDS), self.ghosts, _blocks(rolling, static),
+                self.size, line_entries=entries)
             self._T = self._assembler.table()
         return self._assembler
 
@@ -352,9 +355,9 @@ class SurfaceSystem(ModelSystem):
         (:class:`bcre_mol.discretisation.lines.LineRelaxation`): the preconditioner of GMRES that
         ``solver.preconditioner = "lines"`` selects."""
         asm = self.assembler
+        wide = self.advection == "muscl" or self.slope == "eno2"
         return LineRelaxation(asm.indptr, asm.indices, nx=self.nx, ny=self.ny,
-                              nfields=len(FIELDS), reach=2 if self.advection == "muscl"
-                              else 1, size=self.size)
+                              nfields=len(FIELDS), reach=2 if wide else 1, size=self.size)
 
     # ------------------------------------------------------- diagnostics
     def diagnose(self, y: np.ndarray, vx: np.ndarray, vy: np.ndarray, E: np.ndarray) -> None:

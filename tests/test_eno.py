@@ -1,0 +1,175 @@
+"""The second-order ENO Godunov slope (``numerics.slope = "eno2"``): its order on a smooth
+cone, its analytic Jacobian on a surface, the reduction of a surface to the line, the
+rounder cone on the disc, and its refusal with a mixture.
+
+Tolerances (each says why):
+
+* Jacobian: as in ``test_surface.py`` (central differences with step 1e-7: ~1e-9 of the
+  largest entry; ``atol = 1e-6`` of it leaves three orders of margin to a wrong partial,
+  which is off by O(1/dx)).
+* Reduction: the surface adds the same fluxes in another order; ``1e-12`` of the largest
+  rate, as in ``test_surface.py``.
+"""
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+import pytest
+from test_surface import (EXCHANGES, VELOCITIES, _fd_jacobian, _line_config, _state,
+                          _surface_config, _system, cone_metrics)
+
+from bcre_mol import simulate
+from bcre_mol.config.schema import ConfigError, load_config
+from bcre_mol.discretisation import SurfaceGrid
+from bcre_mol.discretisation.stencils import eno2_abs, godunov_abs
+from bcre_mol.pipeline.problem import build_system, grid_of
+from bcre_mol.pipeline.surface import build_surface_problem
+
+
+def _cone_gradient_error(n, stencil, wide):
+    """Mean of ``| |grad S|_h - 1 |`` for the cone ``S = 1 - r`` sampled at the centres
+    of ``n^2`` cells on ``[-1, 1]^2``, over the annulus ``0.3 < r < 0.9`` (smooth: the
+    stencils, two cells wide, never reach the apex)."""
+    h = 2.0 / n
+    x = -1.0 + h * (np.arange(-2, n + 2) + 0.5)
+    X, Y = np.meshgrid(x, x)
+    S = 1.0 - np.hypot(X, Y)
+    err = []
+    for j in range(2, n + 2):
+        for i in range(2, n + 2):
+            if not 0.3 < np.hypot(X[j, i], Y[j, i]) < 0.9:
+                continue
+            if wide:
+                gx = stencil(*S[j, i - 2:i + 3], h)[0]
+                gy = stencil(*S[j - 2:j + 3, i], h)[0]
+            else:
+                gx = stencil(*S[j, i - 1:i + 2], h)[0]
+                gy = stencil(*S[j - 1:j + 2, i], h)[0]
+            err.append(abs(np.hypot(gx, gy) - 1.0))
+    return float(np.mean(err))
+
+
+def test_eno2_grad_norm_is_second_order_on_a_cone_upwind_first():
+    """On 40^2, 80^2, 160^2 cells the observed orders of the mean error of ``|grad S|``
+    are 1.91, 1.96 for eno2 and 0.98, 0.99 for upwind (measured).  Asserted: eno2 >= 1.8
+    on both halvings, upwind between 0.8 and 1.2 (first order: it would fail if the
+    upwind form were second order, or eno2 first)."""
+    for stencil, wide, lo, hi in ((eno2_abs, True, 1.8, 3.0), (godunov_abs, False, 0.8, 1.2)):
+        e = [_cone_gradient_error(n, stencil, wide) for n in (40, 80, 160)]
+        orders = [np.log2(e[k] / e[k + 1]) for k in range(2)]
+        assert all(lo <= q <= hi for q in orders), (stencil, e, orders)
+
+
+def _check_jacobian(system, y):
+    J = system.jacobian_matrix(0.0, y).toarray()
+    Jfd = _fd_jacobian(system, y)
+    np.testing.assert_allclose(J, Jfd, rtol=0, atol=1e-6 * np.abs(Jfd).max())
+    return J
+
+
+def _two_away(J, system):
+    """The largest partial of a static row by the static phase two cells away along
+    ``x`` (cells ``i + 2`` of the same row): zero unless the ENO2 stencil is read."""
+    nx, n = system.nx, system.n
+    rows = [2 * c + 1 for c in range(n) if c % nx + 2 < nx]
+    return max(abs(J[r, r + 4]) for r in rows)
+
+
+@pytest.mark.parametrize("exchange,velocity", list(itertools.product(EXCHANGES, VELOCITIES)))
+def test_eno2_jacobian_matches_finite_differences_on_the_square(exchange, velocity):
+    """Every law with eno2 and MUSCL faces (tolerance: module doc); the static rows read
+    two cells away (so the test sees the ENO2 partials), but for the thermodynamic law
+    with a constant velocity, whose exchange reads no slope."""
+    system = _system(exchange, velocity, slope="eno2")
+    J = _check_jacobian(system, _state(system))
+    reads_S = not (exchange == "thermodynamic" and velocity == "constant")
+    assert (_two_away(J, system) > 1e-3) == reads_S
+
+
+@pytest.mark.parametrize("periodic", [False, True])
+@pytest.mark.parametrize("advection", ["muscl", "upwind1"])
+def test_eno2_jacobian_on_a_ragged_table(periodic, advection):
+    """Rims along both axes, runs of one and two cells (beside the rim, at a domain edge,
+    across a periodic one): every value an ENO2 window resolved two cells away folds its
+    partial onto the cells it is made of (tolerance: module doc)."""
+    table = np.array([[1, 0, 0, 0, 1, 1, 0],          # row j = 0 (y = 0) first
+                      [1, 1, 1, 1, 1, 1, 1],
+                      [0, 1, 0, 1, 1, 1, 1],
+                      [0, 1, 1, 1, 1, 0, 0],
+                      [1, 1, 0, 1, 1, 0, 0],
+                      [1, 1, 1, 1, 1, 1, 1]], dtype=bool)
+    edges = dict(left="periodic", right="periodic", bottom="wall", top="outflow") \
+        if periodic else None
+    for exchange, velocity in (("alamino-prado", "descent"), ("bcre", "constant"),
+                               ("thermodynamic", "descent")):
+        system = _system(exchange, velocity, advection=advection, table=table, edges=edges,
+                         slope="eno2")
+        y = _state(system, seed=2)
+        on = np.repeat(table.ravel(), 2)
+        y[:2 * system.n][~on & (np.arange(2 * system.n) % 2 == 0)] = 0.0
+        _check_jacobian(system, y)
+
+
+def test_eno2_jacobian_on_a_round_table_periodic_in_x():
+    """A round table on a grid periodic in ``x`` with first-order faces: the static rows'
+    reach of two comes from the slope alone (tolerance: module doc)."""
+    X, Y = SurfaceGrid(0.0, 1.0, 0.0, 1.2, 7, 6).mesh()
+    table = (X - 0.5) ** 2 + (Y - 0.6) ** 2 < 0.3
+    system = _system("alamino-prado", "descent", advection="upwind1", slope="eno2",
+                     table=table, edges=dict(left="periodic", right="periodic",
+                                             bottom="wall", top="outflow"))
+    y = _state(system, seed=1)
+    on = np.repeat(table.ravel(), 2)
+    y[:2 * system.n][~on & (np.arange(2 * system.n) % 2 == 0)] = 0.0
+    _check_jacobian(system, y)
+
+
+@pytest.mark.parametrize("exchange,velocity", [("bcre", "descent"), ("alamino-prado",
+                                                                       "descent"),
+                                               ("boutreux", "constant"),
+                                               ("thermodynamic", "descent")])
+@pytest.mark.parametrize("swap", [False, True])
+def test_eno2_surface_reduces_to_the_line(exchange, velocity, swap):
+    """Data independent of y (x): every row (column) of the surface has the line's
+    right-hand side with eno2 on both (tolerance: module doc)."""
+    line_cfg = _line_config(exchange, velocity, "conservative").with_overrides(
+        {"numerics.slope": "eno2"})
+    line = build_system(line_cfg, grid_of(line_cfg))
+    x = line.grid.centres
+    R = 0.1 + 0.05 * np.cos(5 * x)
+    S = 0.8 - 0.5 * x + 0.02 * np.sin(7 * x)
+    line.set_reference({"S": S})
+    f1 = line(0.0, line.pack({"R": R, "S": S}))
+    up = line_cfg.with_overrides({"numerics.slope": "upwind"})
+    f0 = build_system(up, grid_of(up))(0.0, line.pack({"R": R, "S": S}))
+    assert np.abs(f1 - f0).max() > 1e-4                  # eno2 is not the upwind slope
+    for top_bottom in ("periodic", "wall"):
+        problem = build_surface_problem(_surface_config(line_cfg, swap, top_bottom))
+        f2 = problem.system(0.0, problem.y0)
+        for field in (0, 1):
+            got = f2[field:2 * problem.system.n:2].reshape(problem.grid.shape)
+            for row in (got.T if swap else got):
+                np.testing.assert_allclose(row, f1[field:2 * line.n:2], rtol=0,
+                                           atol=1e-12 * np.abs(f1).max())
+
+
+def test_eno2_is_refused_with_a_mixture():
+    """One line naming the key: the mixture's exchange has no ENO2 slope."""
+    with pytest.raises(ConfigError, match=r"^numerics\.slope = 'eno2'"):
+        load_config({"model": {"species": 2, "rolling": "makse"},
+                     "numerics": {"slope": "eno2"}})
+
+
+@pytest.mark.slow
+def test_eno2_makes_the_cone_on_the_disc_rounder_than_upwind():
+    """The round table's steady cone at 48^2 cells: anisotropy (``cone_metrics``, the
+    spread of the radial slope over 16 sectors, relative to the repose slope) measured
+    8.6e-3 with upwind and 4.7e-3 with eno2 (rim on the cell faces).  Asserted: eno2's
+    below 0.8 times upwind's, and its mean error not above upwind's by more than 10 %
+    (the rim's staircase, not the slope, dominates that error)."""
+    e = {slope: cone_metrics(simulate(load_config("round-table").with_overrides(
+        {"grid.cells": [48, 48], "time.outputs": 2, "numerics.slope": slope})))
+        for slope in ("upwind", "eno2")}
+    assert e["eno2"][1] < 0.8 * e["upwind"][1]
+    assert e["eno2"][0] < 1.1 * e["upwind"][0]
