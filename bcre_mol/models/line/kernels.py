@@ -13,8 +13,9 @@ with ``R*_f`` the face state upwinded by the sign of the face velocity ``v_f``, 
 the velocity law at face values (``R`` the face mean, ``dR/dx``, ``dS/dx`` face
 differences, ``d2S/dx2`` the mean of the neighbours' second differences).  ``E_i`` is
 the exchange law at the cell, with ``dS/dx`` and ``|dS/dx|`` upwinded (forward difference,
-Godunov) or central (``slope``), ``d2S/dx2`` central, and, for the thermodynamic law, the
-cell velocity.  Boundary faces: ``wall`` ``F = 0``, ``inflow`` ``F = inflow_flux``;
+Godunov), central, or upwinded to second order (``eno2``: the ENO2 forward difference and
+Godunov form of Osher and Shu 1991, reading two cells each way) by ``slope``,
+``d2S/dx2`` central, and, for the thermodynamic law, the cell velocity.  Boundary faces: ``wall`` ``F = 0``, ``inflow`` ``F = inflow_flux``;
 ``outflow`` and ``periodic`` use the stencil on the ghost cells.
 
 Arguments are packed into one float and one int work array (see

@@ -21,13 +21,18 @@ quantities in their 2-D form:
 
 * ``|dS/dx|`` becomes ``|grad S| = sqrt(g_x^2 + g_y^2)`` with ``g_x``, ``g_y`` the monotone
   Godunov forms of each axis (Rouy-Tourin; ``numerics.slope = "central"``: the modulus
-  of the central differences);
+  of the central differences; ``"eno2"``: the Godunov form with the second-order ENO
+  one-sided differences ``p^- = D^- S + dx/2 minmod(D^-D^+ S_i, D^-D^+ S_{i-1})``,
+  ``p^+ = D^+ S - dx/2 minmod(D^-D^+ S_i, D^-D^+ S_{i+1})`` of Osher and Shu 1991, as in
+  the Godunov Hamiltonians of Jiang and Peng 2000, which read two cells each way);
 * ``d2S/dx2`` becomes the Laplacian (the sum of the axes' central second differences);
 * ``dS/dx`` (``bcre``, ``boutreux``) becomes the slope along the flow ``v_hat . grad S``:
   ``-|grad S|`` for ``descent`` (the flow runs down the steepest slope), and for the
   constant vector ``(v, v_y)`` the sum of ``v_hat_k`` times the forward difference along
   axis ``k`` where ``v_hat_k >= 0``, the backward one where it is negative (upwind for the
-  Hamilton-Jacobi equation of ``S``, whose characteristics run against the flow);
+  Hamilton-Jacobi equation of ``S``, whose characteristics run against the flow; with
+  ``eno2`` the ENO2 ``p^+`` and ``p^-``: every one-sided difference of a run is of the
+  same order);
 * ``v`` (``thermodynamic``) becomes the speed ``|v|`` at the cell, from the law along each
   axis with the cell differences of the slope stencil.
 
