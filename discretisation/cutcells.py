@@ -16,6 +16,11 @@ one-sided difference is ``(S_rim - S_i) / (theta dx)``, which a ghost value
 ``g = S_rim / theta + (1 - 1 / theta) S_i`` one cell beyond gives in the ordinary
 stencil (:func:`ghost_fluid_weights`).  For a rim on the face between the two cells,
 ``theta = 1/2`` and ``g = 2 S_rim - S_i``: the mirror of a ``fixed`` edge, bit for bit.
+A stencil that reads two cells beyond the rim (the ENO2 slope) reads there the line
+through the cell before ``i`` and the rim value at the crossing, ``g_2 = 3 S_rim / (1 +
+theta) + (1 - 3 / (1 + theta)) S_{i-1}`` (:func:`second_ghost_weights`): exact, as ``g``
+is, for a static phase linear along the line, and ``2 S_rim - S_{i-1}`` on the face, the
+mirror again.
 
 ``theta`` is bounded below by :data:`THETA_MIN`: a centre a hair from the rim would give
 a difference of size ``1 / theta`` and a needlessly stiff system; the bound moves the
@@ -41,7 +46,7 @@ VOLUME_MIN = 0.1
 #: points per cell width of the sub-sampling of :func:`volume_fractions`
 SUBSAMPLES = 32
 
-__all__ = ["rim_crossings", "ghost_fluid_weights", "volume_fractions", "SUBSAMPLES",
+__all__ = ["rim_crossings", "ghost_fluid_weights", "second_ghost_weights", "volume_fractions", "SUBSAMPLES",
            "cell_volumes", "VOLUME_MIN", "THETA_MIN", "BISECTIONS", "FACE_SNAP"]
 
 
@@ -101,6 +106,19 @@ def ghost_fluid_weights(theta: np.ndarray, value: float, theta_min: float = THET
     edge."""
     t = np.maximum(np.asarray(theta, float), theta_min)
     return 1.0 - 1.0 / t, value / t
+
+
+def second_ghost_weights(theta: np.ndarray, value: float, theta_min: float = THETA_MIN):
+    """``(w2, const2)`` of the ghost value ``g_2 = const2 + w2 S_{i-1}`` two cells beyond
+    a cell ``i`` whose centre lies ``theta`` cells from the rim held at ``value``, made
+    of the cell ``i-1`` before it (module doc): the line through ``S_{i-1}`` at ``-1``
+    and ``value`` at ``theta``, read at ``2``: ``w2 = 1 - 3 / (1 + theta)``, ``const2 = 3
+    value / (1 + theta)``, with ``theta`` bounded below by ``theta_min`` as in
+    :func:`ghost_fluid_weights` (the rim the first ghost sees).  ``theta = 1/2`` gives
+    ``(-1, 2 value)``: the mirror of a fixed edge; ``|w2| <= 1.73`` for every ``theta >=
+    0.1``, where the line through ``S_i`` would weigh it by ``1 - 2 / theta = -19``."""
+    t = np.maximum(np.asarray(theta, float), theta_min)
+    return 1.0 - 3.0 / (1.0 + t), 3.0 * value / (1.0 + t)
 
 
 def volume_fractions(x_edges: np.ndarray, y_edges: np.ndarray, on: np.ndarray,

@@ -9,6 +9,11 @@ Tolerances (each says why):
   which is off by O(1/dx)).
 * Reduction: the surface adds the same fluxes in another order; ``1e-12`` of the largest
   rate, as in ``test_surface.py``.
+* The rim's ghosts: a static phase linear along a line is continued exactly by both
+  ghost-fluid values (lines through the rim value), so the values two cells beyond the
+  rim are the line's own to round-off of a few operations on numbers of size 1:
+  ``1e-14``; the table's mirror there is off by ``(2 theta - 1) |dS/dx| dx``, 1.25e-2
+  on the grid of the test.
 """
 from __future__ import annotations
 
@@ -16,15 +21,19 @@ import itertools
 
 import numpy as np
 import pytest
+from test_cutcells import _state as _cutcells_state
 from test_surface import (EXCHANGES, VELOCITIES, _fd_jacobian, _line_config, _state,
                           _surface_config, _system, cone_metrics)
 
+import bcre_mol.models.surface.kernels as K
 from bcre_mol import simulate
 from bcre_mol.config.schema import ConfigError, load_config
 from bcre_mol.discretisation import SurfaceGrid
 from bcre_mol.discretisation.stencils import eno2_abs, godunov_abs
 from bcre_mol.pipeline.problem import build_system, grid_of
-from bcre_mol.pipeline.surface import build_surface_problem
+from bcre_mol.laws.parameters import Parameters
+from bcre_mol.models.surface.system import SurfaceSystem
+from bcre_mol.pipeline.surface import build_surface_problem, surface_grid
 
 
 def _cone_gradient_error(n, stencil, wide):
@@ -123,6 +132,67 @@ def test_eno2_jacobian_on_a_round_table_periodic_in_x():
     on = np.repeat(table.ravel(), 2)
     y[:2 * system.n][~on & (np.arange(2 * system.n) % 2 == 0)] = 0.0
     _check_jacobian(system, y)
+
+
+def _rim_system(table, cells, advection="muscl"):
+    """The round table's laws on ``[0, 1]^2`` with ``grid.table = table`` (the rim at its
+    crossings) and the ENO2 slope."""
+    grid = surface_grid(load_config("round-table").with_overrides(
+        {"grid.cells": list(cells), "grid.table": table}))
+    edges = {e: "outflow" for e in ("left", "right", "bottom", "top")}
+    return SurfaceSystem(grid=grid, params=Parameters(mu=1.0, kappa=0.03, tan_theta_r=0.5),
+                         rolling="conservative", exchange="bcre", velocity="descent",
+                         advection=advection, limiter="vanalbada", slope="eno2",
+                         edges=edges, static={e: ("fixed", 0.0) for e in edges})
+
+
+def _cell_windows(system, y, i, j):
+    """The static phase the cell stencils of cell ``(i, j)`` read along ``x``, cells
+    ``i-2 .. i+2`` (the kernels' own windows)."""
+    K._extend(y, system._Re, system._Se, system._S_ref, system.nx, system.ny,
+              system._rules)
+    c = j * system.nx + i
+    return np.array(K.fill_cell_windows(j, i, c, system._Se, system._runs, system._edge,
+                                        system._work, 2)[:5])
+
+
+@pytest.mark.parametrize("rim", [0.7, 0.75])
+def test_eno2_reads_the_static_phase_two_cells_beyond_the_rim_on_its_line(rim):
+    """The table ``x < rim`` on 16 cells along ``x`` (``rim = 0.7``: the crossing at
+    ``theta = 0.7`` of the last cell's width; 0.75: on the face) and ``S = (rim - x) / 2``,
+    zero at the rim: the ghosts one and two cells beyond the rim, read by the last two
+    cells' ENO2 windows, are the line's values (tolerance: module doc).  On the face they
+    are the mirror ``-S_{end}``, ``-S_{end-1}`` of a fixed edge exactly; off it, that
+    mirror would be off by 1.25e-2 (so the check can fail)."""
+    system = _rim_system(f"{rim} - x", (16, 8))
+    X, _ = system.grid.mesh()
+    on = system.grid.on_table
+    S = np.where(on, 0.5 * (rim - X), 0.0)
+    y = system.pack({"R": np.where(on, 0.1, 0.0), "S": S})
+    end = int(on[0].sum()) - 1
+    x = (np.arange(end - 3, end + 3) + 0.5) / 16
+    for i in (end - 1, end):
+        got = _cell_windows(system, y, i, 3)
+        np.testing.assert_allclose(got, 0.5 * (rim - x[i - end + 1:i - end + 6]), rtol=0,
+                                   atol=1e-14)
+    mirror = -S[3, end - 1]
+    if rim == 0.75:
+        assert got[4] == mirror and got[3] == -S[3, end]
+    else:
+        assert abs(got[4] - mirror) > 3e-3
+
+
+@pytest.mark.parametrize("advection", ["muscl", "upwind1"])
+def test_eno2_jacobian_with_the_rim_at_its_crossings(advection):
+    """The off-centre disc of ``test_cutcells.py`` on 11^2 cells, crossings below the
+    bound, on the face and beyond it: the second ghost-fluid values fold their partials
+    onto the cell before the run's end (tolerance: module doc)."""
+    system = _rim_system("(x - 0.47)**2 + (y - 0.52)**2 < 0.35**2", (11, 11), advection)
+    theta = system.grid.rim[np.isfinite(system.grid.rim)]
+    assert theta.min() < 0.1 < 0.5 < theta.max()
+    y = _cutcells_state(system)
+    J = _check_jacobian(system, y)
+    assert _two_away(J, system) > 1e-3
 
 
 @pytest.mark.parametrize("exchange,velocity", [("bcre", "descent"), ("alamino-prado",

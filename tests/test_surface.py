@@ -143,7 +143,7 @@ def test_jacobian_on_a_ragged_table_with_muscl(periodic):
         np.testing.assert_allclose(J, Jfd, rtol=0, atol=1e-6 * np.abs(Jfd).max())
 
 
-def _rim_or_edge(rim, swap, exchange, velocity, advection, n=16, m=8):
+def _rim_or_edge(rim, swap, exchange, velocity, advection, slope="upwind", n=16, m=8):
     """The system on ``[0, 1] x [0, 1]`` with the table ``x < 0.75`` (``rim``: the rim on
     the face after 3/4 of the ``n`` cells), or on ``[0, 0.75] x [0, 1]`` with no table and
     that edge an outflow with the static phase fixed at the rim value; ``swap``: the same
@@ -168,7 +168,7 @@ def _rim_or_edge(rim, swap, exchange, velocity, advection, n=16, m=8):
                    rho_s=1.4)
     return SurfaceSystem(grid=grid, params=p, rolling="conservative", exchange=exchange,
                          velocity=velocity, advection=advection, limiter="vanalbada",
-                         slope="upwind", edges=edges, static=static, inflow_flux=0.3)
+                         slope=slope, edges=edges, static=static, inflow_flux=0.3)
 
 
 @pytest.mark.parametrize("exchange,velocity", [("alamino-prado", "descent"),
@@ -176,13 +176,15 @@ def _rim_or_edge(rim, swap, exchange, velocity, advection, n=16, m=8):
                                                ("thermodynamic", "descent")])
 @pytest.mark.parametrize("advection", ["muscl", "upwind1", "central"])
 @pytest.mark.parametrize("swap", [False, True])
-def test_a_rim_on_a_cell_face_is_a_domain_edge(exchange, velocity, advection, swap):
+@pytest.mark.parametrize("slope", ["upwind", "eno2"])
+def test_a_rim_on_a_cell_face_is_a_domain_edge(exchange, velocity, advection, swap, slope):
     """The table ``x < 0.75`` (``y < 0.75``) has its rim on a cell face: on the table,
     the right-hand side, ``Q_out`` and the Jacobian equal those of the domain cut at the
     rim with an outflow edge fixed at the rim value there, exactly (the same operations
-    on the same numbers: the rim's ghosts are the domain edge's)."""
-    a = _rim_or_edge(True, swap, exchange, velocity, advection)
-    b = _rim_or_edge(False, swap, exchange, velocity, advection)
+    on the same numbers: the rim's ghosts are the domain edge's, two of them with the
+    ENO2 slope)."""
+    a = _rim_or_edge(True, swap, exchange, velocity, advection, slope)
+    b = _rim_or_edge(False, swap, exchange, velocity, advection, slope)
     on = a.grid.on_table
     rng = np.random.default_rng(5)
     Xb, Yb = b.grid.mesh()

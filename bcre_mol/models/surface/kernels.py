@@ -157,7 +157,7 @@ def table_runs(on, iw, runs):
 
 
 @jit(inline="always")
-def resolve(q, s, ks, e, ke, axis, field, c, edge, work, out_q, out_w):
+def resolve(q, s, ks, e, ke, axis, field, c, nrim, edge, work, out_q, out_w):
     """The value a stencil reads at position ``q`` of a line, for a cell of the run
     ``s .. e`` (:func:`table_runs`), as ``const + sum_t out_w[t] u[out_q[t]]`` over
     positions of the run (periodic ghost positions included): returns ``(count,
@@ -175,7 +175,13 @@ def resolve(q, s, ks, e, ke, axis, field, c, edge, work, out_q, out_w):
     the true rim (:mod:`bcre_mol.discretisation.cutcells`): ``const + w S_end`` with
     ``(w, const) = edge[3][axis, c, side]`` of the stencil's cell ``c``, which puts the
     rim value at the rim's crossing of the line instead of on the face (``(-1, 2
-    S_rim)`` there: the rule of the table)."""
+    S_rim)`` there: the rule of the table).  With ``nrim = 2`` (the cell stencils, whose
+    ENO2 differences read two cells each way) the second ghost is the ghost-fluid value
+    too: ``const2 + w2 S_{end-1}``, ``(w2, const2) = edge[3][axis, c, side, 2:]`` (the
+    line through the cell before the end and the rim value at the crossing, read two
+    cells beyond the end: :func:`~bcre_mol.discretisation.cutcells.
+    second_ghost_weights`; ``(-1, 2 S_rim)`` on the face: the table's mirror again).  The
+    face stencils (``nrim = 1``) read the table's rule there."""
     rm, rw, rc, rim = edge[0], edge[1], edge[2], edge[3]
     stack_q, stack_w = work[0], work[1]
     stack_q[0] = q
@@ -201,6 +207,12 @@ def resolve(q, s, ks, e, ke, axis, field, c, edge, work, out_q, out_w):
             stack_w[top] = a * rim[axis, c, side, 0]
             top += 1
             continue
+        if kind == RIM and field == 1 and k == 2 and nrim == 2:   # and the second one
+            const += a * rim[axis, c, side, 3]
+            stack_q[top] = end + sgn
+            stack_w[top] = a * rim[axis, c, side, 2]
+            top += 1
+            continue
         const += a * rc[axis, field, kind, side, k - 1]
         for t in range(W - 1, -1, -1):           # pushed backwards: resolved in order
             wt = rw[axis, field, kind, side, k - 1, t]
@@ -212,12 +224,14 @@ def resolve(q, s, ks, e, ke, axis, field, c, edge, work, out_q, out_w):
 
 
 @jit(inline="always")
-def window(line, r, c, first, size, axis, field, slot, runs, edge, work):
+def window(line, r, c, first, size, axis, field, slot, nrim, runs, edge, work):
     """Fill row ``slot`` of the window arrays of ``work`` (:func:`work_arrays`) with the
     values of ``line`` (a ghosted row or column, field ``field``) that a stencil of cell
     ``r`` of the line (state index ``c``, on the table) reads at positions ``first ..
     first + size - 1``, each by :func:`resolve`, and with the positions and weights each
-    value is made of (the Jacobian folds a partial by the value onto them)."""
+    value is made of (the Jacobian folds a partial by the value onto them).  ``nrim``:
+    the ghosts of the static phase beyond the rim that are ghost-fluid values
+    (:func:`resolve`)."""
     s = r - runs[axis, c, 0]
     ks = runs[axis, c, 1]
     e = r + runs[axis, c, 2]
@@ -232,7 +246,8 @@ def window(line, r, c, first, size, axis, field, slot, runs, edge, work):
         return
     for t in range(size):
         qt, wt = out_q[t], out_w[t]
-        count, acc = resolve(first + t, s, ks, e, ke, axis, field, c, edge, work, qt, wt)
+        count, acc = resolve(first + t, s, ks, e, ke, axis, field, c, nrim, edge, work,
+                             qt, wt)
         for u in range(count):
             acc += wt[u] * line[G + qt[u]]
         vals[t] = acc
@@ -261,8 +276,8 @@ def fill_face_window(Rl, Sl, r, c, f, axis, runs, edge, work):
     ``c``, :func:`face_side`): :func:`window` of ``R`` into slot 0 and of ``S`` into
     slot 1, cells ``f-2 .. f+1`` (not inlined: the loops that call it run fastest
     without its code)."""
-    window(Rl, r, c, f - 2, 4, axis, 0, 0, runs, edge, work)
-    window(Sl, r, c, f - 2, 4, axis, 1, 1, runs, edge, work)
+    window(Rl, r, c, f - 2, 4, axis, 0, 0, 1, runs, edge, work)
+    window(Sl, r, c, f - 2, 4, axis, 1, 1, 1, runs, edge, work)
 
 
 @jit(inline="always")
@@ -296,9 +311,11 @@ def fill_cell_windows(j, i, c, Se, runs, edge, work, reach):
     table) read, ``(S at x-2, x-1, c, x+1, x+2, y-2, y-1, y+1, y+2)``, from its
     :func:`window` along ``x`` (slot 2) and along ``y`` (slot 3), cells ``-reach ..
     reach`` (:func:`cell_reach`; with reach 1 the values two cells away are the cell's
-    own, read by no stencil).  Not inlined, as :func:`fill_face_window`."""
-    window(Se[j + G], i, c, i - reach, 2 * reach + 1, 0, 1, 2, runs, edge, work)
-    window(Se[:, i + G], j, c, j - reach, 2 * reach + 1, 1, 1, 3, runs, edge, work)
+    own, read by no stencil; with reach 2 the static phase two cells beyond the rim is
+    its second ghost-fluid value, ``nrim = 2`` of :func:`resolve`).  Not inlined, as
+    :func:`fill_face_window`."""
+    window(Se[j + G], i, c, i - reach, 2 * reach + 1, 0, 1, 2, 2, runs, edge, work)
+    window(Se[:, i + G], j, c, j - reach, 2 * reach + 1, 1, 1, 3, 2, runs, edge, work)
     wx, wy = work[2][2], work[2][3]
     if reach == 2:
         return wx[0], wx[1], wx[2], wx[3], wx[4], wy[0], wy[1], wy[3], wy[4]

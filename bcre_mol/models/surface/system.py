@@ -36,7 +36,8 @@ import numpy as np
 
 from bcre_mol.discretisation import GhostCells, StateLayout, SurfaceGrid
 from bcre_mol.discretisation.boundaries import KINDS
-from bcre_mol.discretisation.cutcells import cell_volumes, ghost_fluid_weights
+from bcre_mol.discretisation.cutcells import (cell_volumes, ghost_fluid_weights,
+                                              second_ghost_weights)
 from bcre_mol.discretisation.jit import compile_notice
 from bcre_mol.discretisation.lines import LineRelaxation
 from bcre_mol.discretisation.reconstruction import LIMITERS_SMOOTH, limiter_index, scheme_index
@@ -217,12 +218,15 @@ class SurfaceSystem(ModelSystem):
         return m, w, c
 
     def rim_rules(self) -> np.ndarray:
-        """The static phase's first ghost beyond the table's rim, per cell and end of its
-        runs: ``rim[axis, c, side] = (w, const)``, the ghost-fluid value ``const + w
-        S_end`` of :func:`~bcre_mol.discretisation.cutcells.ghost_fluid_weights` at the
+        """The static phase's first two ghosts beyond the table's rim, per cell and end
+        of its runs: ``rim[axis, c, side] = (w, const, w2, const2)``, the ghost-fluid
+        values ``const + w S_end`` and ``const2 + w2 S_{end-1}`` (one cell in from the
+        end) of :func:`~bcre_mol.discretisation.cutcells.ghost_fluid_weights` and
+        :func:`~bcre_mol.discretisation.cutcells.second_ghost_weights` at the
         fractional distance ``theta`` of the run's end cell to the rim
         (``grid.rim``); ``theta = 1/2`` (the rim on the face: the table's rule) where
-        the grid has no crossings or the run does not end at the rim."""
+        the grid has no crossings or the run does not end at the rim.  The second ghost
+        is read by the cell stencils of the ENO2 slope alone (kernels' ``resolve``)."""
         theta = np.full((2, self.n, 2), 0.5)
         crossings = self.grid.rim
         if crossings is not None:
@@ -239,7 +243,8 @@ class SurfaceSystem(ModelSystem):
                     t = crossings[axis, side].ravel()[endc]
                     theta[axis, :, side] = np.where(rim & np.isfinite(t), t, 0.5)
         w, const = ghost_fluid_weights(theta, RIM_VALUE)
-        return np.ascontiguousarray(np.stack([w, const], axis=-1))
+        w2, const2 = second_ghost_weights(theta, RIM_VALUE)
+        return np.ascontiguousarray(np.stack([w, const, w2, const2], axis=-1))
 
     @staticmethod
     def _rule_arrays(ghost: GhostCells):
