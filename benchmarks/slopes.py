@@ -7,7 +7,12 @@ Two problems, both integrated to ``t = 20`` (near their steady states):
 * the bundled ``round-table`` (rain on a disc of radius 0.45): the anisotropy of the
   cone, the spread (max - min) over 16 angular sectors of the fitted radial slope
   ``-dS/dr`` for ``0.05 < r < 0.38``, relative to ``tan_theta_r`` (the measure of
-  ``tests/test_surface.py``), and its mean error against ``tan_theta_r (0.45 - r)``;
+  ``tests/test_surface.py``), and its mean error against ``tan_theta_r (0.45 - r)``; the
+  rolling layer against the exact ``R = f r / (2 tan_theta_r)`` (``tests/test_cutcells.
+  py``'s measure: the mean error over the table and the largest ``R``, 0.45 exact), and
+  the mean ratio ``R / R_exact`` over the cells of ``0.1 < r < 0.4`` whose centres lie
+  within half a cell of the axes through the centre, and of its diagonals (the
+  first-order Godunov cone's curvature differs between them);
 * the Hadeler-Kuttler pile on the unit square (``surfaces.py``'s ``hk_config``): the mean
   errors of ``S`` and ``R`` against the exact steady state.
 
@@ -49,6 +54,24 @@ def cone_metrics(ds, a=0.5, r0=0.45, xc=0.5, yc=0.5):
     return float(np.abs(S - a * (r0 - r))[on].mean()), (max(slopes) - min(slopes)) / a
 
 
+def rolling_metrics(ds, a=0.5, f=1.0, xc=0.5, yc=0.5):
+    """``(mean |R - exact|, max R, ratio along the axes, ratio along the diagonals)`` of
+    the last state of a round-table run (module doc)."""
+    X, Y = np.meshgrid(ds.x.values, ds.y.values)
+    r = np.hypot(X - xc, Y - yc)
+    on = ds.table.values == 1
+    R = ds.R.values[-1]
+    exact = f * r / (2 * a)
+    ring = on & (r > 0.1) & (r < 0.4)
+    half = 0.5 * (ds.x.values[1] - ds.x.values[0]) * (1 + 1e-9)
+    u, w = X - xc, Y - yc
+    axes = np.minimum(np.abs(u), np.abs(w)) <= half
+    diagonals = np.minimum(np.abs(u - w), np.abs(u + w)) / np.sqrt(2) < half
+    ratio = R / np.where(exact > 0, exact, 1.0)
+    return (float(np.abs(R - exact)[on].mean()), float(R[on].max()),
+            float(ratio[ring & axes].mean()), float(ratio[ring & diagonals].mean()))
+
+
 def timed(cfg):
     start = time.perf_counter()
     ds = run(cfg, notify=None)
@@ -60,8 +83,10 @@ def disc_row(n: int, slope: str) -> dict:
         {"grid.cells": [n, n], "time.outputs": 2, "numerics.slope": slope})
     ds, wall, steps = timed(cfg)
     err, aniso = cone_metrics(ds)
+    eR, maxR, axes, diagonals = rolling_metrics(ds)
     return {"problem": "disc", "cells": n, "slope": slope, "error_S": err,
-            "anisotropy": aniso, "wall_s": wall, "steps": steps}
+            "anisotropy": aniso, "error_R": eR, "max_R": maxR, "ratio_axes": axes,
+            "ratio_diagonals": diagonals, "wall_s": wall, "steps": steps}
 
 
 def square_row(n: int, slope: str) -> dict:
@@ -73,13 +98,19 @@ def square_row(n: int, slope: str) -> dict:
 
 
 def markdown(rows: list[dict]) -> str:
-    lines = ["| problem | cells | slope | anisotropy | mean err S | mean err R | wall s "
-             "| steps |", "|---|---|---|---|---|---|---|---|"]
+    lines = ["| problem | cells | slope | anisotropy | mean err S | mean err R | max R "
+             "| R/exact axes | R/exact diagonals | wall s | steps |",
+             "|---|---|---|---|---|---|---|---|---|---|---|"]
+
+    def cell(r, key, fmt):
+        return format(r[key], fmt) if key in r else "-"
+
     for r in rows:
-        an = f"{r['anisotropy']:.2e}" if "anisotropy" in r else "-"
-        eR = f"{r['error_R']:.2e}" if "error_R" in r else "-"
-        lines.append(f"| {r['problem']} | {r['cells']}^2 | {r['slope']} | {an} | "
-                     f"{r['error_S']:.2e} | {eR} | {r['wall_s']:.1f} | {r['steps']} |")
+        lines.append(f"| {r['problem']} | {r['cells']}^2 | {r['slope']} | "
+                     f"{cell(r, 'anisotropy', '.2e')} | {r['error_S']:.2e} | "
+                     f"{r['error_R']:.2e} | {cell(r, 'max_R', '.3f')} | "
+                     f"{cell(r, 'ratio_axes', '.3f')} | {cell(r, 'ratio_diagonals', '.3f')} "
+                     f"| {r['wall_s']:.1f} | {r['steps']} |")
     return "\n".join(lines)
 
 

@@ -231,16 +231,42 @@ def test_eno2_is_refused_with_a_mixture():
                      "numerics": {"slope": "eno2"}})
 
 
+def _disc(n, slope):
+    """``(mean |S - cone|, anisotropy, mean |R - exact|)`` of the round table's late state
+    on ``n^2`` cells (``cone_metrics``; the exact rolling layer ``R = f r / (2
+    tan_theta_r)``, ``f = 1``, ``tan_theta_r = 0.5``)."""
+    ds = simulate(load_config("round-table").with_overrides(
+        {"grid.cells": [n, n], "time.outputs": 2, "numerics.slope": slope}))
+    X, Y = np.meshgrid(ds.x.values, ds.y.values)
+    r = np.hypot(X - 0.5, Y - 0.5)
+    on = ds.table.values == 1
+    eR = float(np.abs(ds.R.values[-1] - r)[on].mean())
+    return cone_metrics(ds) + (eR,)
+
+
 @pytest.mark.slow
 def test_eno2_makes_the_cone_on_the_disc_rounder_than_upwind():
-    """The round table's steady cone at 48^2 cells: anisotropy (``cone_metrics``, the
-    spread of the radial slope over 16 sectors, relative to the repose slope) measured
-    8.6e-3 with upwind and 7.1e-3 with eno2 (96^2: 6.9e-3 and 5.9e-4), mean error 2.3e-3
-    and 1.9e-3.  Asserted: eno2's anisotropy below 0.9 times upwind's (measured 0.83)
-    and its error below upwind's (measured 0.82); deterministic runs, so the margins are
-    those of another platform's rounding."""
-    e = {slope: cone_metrics(simulate(load_config("round-table").with_overrides(
-        {"grid.cells": [48, 48], "time.outputs": 2, "numerics.slope": slope})))
-        for slope in ("upwind", "eno2")}
-    assert e["eno2"][1] < 0.9 * e["upwind"][1]
-    assert e["eno2"][0] < e["upwind"][0]
+    """The round table's steady cone at 48^2 cells (the rim at its crossings, merged
+    cell volumes): anisotropy (``cone_metrics``, the spread of the radial slope over 16
+    sectors, relative to the repose slope) measured 1.11e-2 with upwind and 2.1e-3 with
+    eno2, mean error of ``S`` 1.11e-3 and 1.65e-4, of ``R`` 2.31e-2 and 8.7e-3.
+    Asserted: each of eno2's below half of upwind's (measured 0.19, 0.15, 0.38);
+    deterministic runs, so the margins are those of another platform's rounding."""
+    e = {slope: _disc(48, slope) for slope in ("upwind", "eno2")}
+    for k in range(3):
+        assert e["eno2"][k] < 0.5 * e["upwind"][k], (k, e)
+
+
+@pytest.mark.slow
+def test_eno2_on_the_disc_converges_faster_than_upwind():
+    """eno2 on the round table at 24^2, 48^2, 96^2 cells: mean error of ``S`` 5.0e-4,
+    1.65e-4, 4.4e-5 (3.0x and 3.8x per halving: orders 1.6 and 1.9; upwind 1.9x and
+    2.0x), of ``R`` 1.35e-2, 8.7e-3, 4.6e-3 (1.55x and 1.89x; upwind 1.27x and 1.49x).
+    Asserted: ``S`` shrinks by 2.6x per halving (order 1.4), ``R`` by 1.4x (order 0.5;
+    the rim's first-order ghost-fluid closure and the staircase rolling faces remain)
+    and by 1.7x from 48^2 to 96^2 (order 0.75): an upwind cone fails both."""
+    e = [_disc(n, "eno2") for n in (24, 48, 96)]
+    for k in range(2):
+        assert e[k + 1][0] < e[k][0] / 2.6, e
+        assert e[k + 1][2] < e[k][2] / 1.4, e
+    assert e[2][2] < e[1][2] / 1.7, e
