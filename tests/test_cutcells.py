@@ -21,9 +21,11 @@ Tolerances (each says why):
   round-off, ``1e-10`` of the rain (sums of ~10^3 terms over ~10^2 steps; measured
   7e-12).  The rain falls on the table's area, the sum of the merged areas: within the
   volume fractions' ``2e-3`` of it.
-* The disc: errors against the exact steady state (the cone ``S = a (rho - r)``, the
-  rolling layer ``R = f r / (2 a)``) measured on 24^2 / 48^2 / 96^2: mean error of
-  ``R`` 2.9e-2 / 2.3e-2 / 1.5e-2, max ``R`` 0.492 / 0.475 / 0.476 (exact 0.45), mean
+* The disc, with ``numerics.slope = "upwind"`` (the default; the example takes
+  ``eno2``, measured in ``tests/test_eno.py``), as the square's below: errors
+  against the exact steady state (the cone ``S = a (rho - r)``, the rolling layer ``R =
+  f r / (2 a)``) measured on 24^2 / 48^2 / 96^2: mean error of ``R`` 2.9e-2 / 2.3e-2 /
+  1.55e-2, max ``R`` 0.481 / 0.473 / 0.470 (exact 0.45), mean
   error of ``S`` 2.07e-3 / 1.11e-3 / 5.4e-4.  With the rim on the table cells' faces
   (the staircase) they were 7.4e-2 / 8.9e-2 / 6.1e-2, 0.78 / 1.61 / 1.50 and 3.4e-3 /
   2.3e-3 / 1.1e-3.  Asserted: max ``R`` within 10 % of the exact rim value at 96^2, the
@@ -190,7 +192,7 @@ def test_a_rim_on_cell_faces_gives_the_table_without_crossings_bit_for_bit():
 
 def _disc_errors(n):
     ds = simulate(load_config("round-table").with_overrides(
-        {"grid.cells": [n, n], "time.outputs": 2}))
+        {"grid.cells": [n, n], "time.outputs": 2, "numerics.slope": "upwind"}))
     X, Y = np.meshgrid(ds.x.values, ds.y.values)
     r = np.hypot(X - 0.5, Y - 0.5)
     on = ds.table.values == 1
@@ -220,7 +222,7 @@ def _square_errors(n, degrees):
     u, w = f"((x - 0.5) * {c!r} + (y - 0.5) * {s!r})", f"((y - 0.5) * {c!r} - (x - 0.5) * {s!r})"
     ds = simulate(load_config("round-table").with_overrides(
         {"grid.cells": [n, n], "grid.table": f"0.3 - maximum(abs({u}), abs({w}))",
-         "time.outputs": 2}))
+         "time.outputs": 2, "numerics.slope": "upwind"}))
     X, Y = np.meshgrid(ds.x.values - 0.5, ds.y.values - 0.5)
     U, W = np.abs(X * c + Y * s), np.abs(Y * c - X * s)
     on = ds.table.values == 1

@@ -550,7 +550,8 @@ def test_round_table_grows_a_cone_whose_error_shrinks_with_the_grid():
     Asserted: the error shrinks by at least 1.7x when dx halves (order 1), the 48^2
     error stays below twice its measured value, the anisotropy below 1.5e-2 on both."""
     e = [cone_metrics(simulate(load_config("round-table").with_overrides(
-        {"grid.cells": [n, n], "time.outputs": 2}))) for n in (24, 48)]
+        {"grid.cells": [n, n], "time.outputs": 2, "numerics.slope": "upwind"})))
+         for n in (24, 48)]
     assert e[1][0] < e[0][0] / 1.7 and e[1][0] < 2 * 1.11e-3
     assert e[0][1] < 1.5e-2 and e[1][1] < 1.5e-2
 

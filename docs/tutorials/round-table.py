@@ -94,14 +94,16 @@ error = np.abs(S_end - cone)[on]
 print(f"|S - cone| over the table: mean {error.mean():.2e}, max {error.max():.2e}")
 
 # %% [markdown]
-# The static pile lies close to its cone; the scatter is the anisotropy of the first-order
-# upwind `|grad S|` on a Cartesian grid, which shrinks as the grid is refined
-# (`grid.cells`). The table's rim is where its expression puts it, not the staircase of the
-# cells whose centres lie on the disc: the static phase is held at 0 at the rim's true
-# crossing of the lines between cell centres (the dashed circle in the maps), so the
-# descent lines stay radial up to the rim and the rolling layer follows its line out to the
-# rim value `f 0.45 / (2 tan_theta_r) = 0.45`. The share of cells with `R` more than 0.05
-# off its line is 8 % on these `48 x 48` cells and halves on `96 x 96`.
+# The static pile lies close to its cone: the example computes `|grad S|` with
+# second-order ENO differences (`numerics.slope = "eno2"`); with the default first-order
+# `upwind` differences the cone is slightly anisotropic on a Cartesian grid, and the
+# rolling layer, which reads its curvature, shows a cross along the axes (`bcre-mol run
+# round-table --set numerics.slope=upwind --plot upwind.png` draws it). The table's rim is where its expression puts it, not the
+# staircase of the cells whose centres lie on the disc: the static phase is held at 0 at
+# the rim's true crossing of the lines between cell centres (the dashed circle in the
+# maps), so the descent lines stay radial up to the rim and the rolling layer follows its
+# line out to the rim value `f 0.45 / (2 tan_theta_r) = 0.45`. The share of cells with `R`
+# more than 0.05 off its line is 3 % on these `48 x 48` cells and 0.4 % on `96 x 96`.
 
 # %% [markdown]
 # ## The mass balance
