@@ -24,6 +24,20 @@ import numpy as np
 import scipy.sparse as sp
 
 from .ghost import GhostCells
+from .jit import jit
+
+
+@jit(inline="never")
+def scatter_values(values, pos, g_pos, g_w, g_src, data) -> None:
+    """``data = sum of values[k] at pos[k]``, then ``data[g_pos[t]] += g_w[t] values[
+    g_src[t]]``, each in order (the sums of ``np.bincount`` and ``np.add.at``, bit for
+    bit); ``data`` has one bin more than the pattern, for the values that reach the
+    matrix only through ghost cells."""
+    data[:] = 0.0
+    for k in range(pos.shape[0]):
+        data[pos[k]] += values[k]
+    for t in range(g_pos.shape[0]):
+        data[g_pos[t]] += g_w[t] * values[g_src[t]]
 
 
 @dataclass(frozen=True)
@@ -66,6 +80,7 @@ class AssembledJacobian:
         self._pos_main, self._g_pos = pos, np.asarray(g_pos, np.int64)
         self._g_w, self._g_src = np.asarray(g_w, float), np.asarray(g_src, np.int64)
         self._values = np.zeros(nvalues)
+        self._data = np.zeros(self.nnz + 1)
 
     @property
     def flat_values(self) -> np.ndarray:
@@ -78,15 +93,14 @@ class AssembledJacobian:
                              shape=(self.size, self.size))
 
     def assemble(self, out: np.ndarray | None = None) -> np.ndarray:
-        """Sum the block values (already written into :attr:`flat_values`) into CSC data."""
-        data = np.bincount(self._pos_main, weights=self._values,
-                           minlength=self.nnz + 1)[:self.nnz]
-        if self._g_pos.size:
-            np.add.at(data, self._g_pos, self._g_w * self._values[self._g_src])
-        if out is not None:
-            out[:] = data
-            return out
-        return data
+        """Sum the block values (already written into :attr:`flat_values`) into CSC data
+        (:func:`scatter_values`)."""
+        scatter_values(self._values, self._pos_main, self._g_pos, self._g_w, self._g_src,
+                       self._data)
+        if out is None:
+            return self._data[:self.nnz].copy()
+        out[:] = self._data[:self.nnz]
+        return out
 
     def matrix(self) -> sp.csc_matrix:
         """The current values as a CSC matrix (for tests and preconditioners)."""

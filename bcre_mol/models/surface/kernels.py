@@ -480,92 +480,174 @@ def _edge_out(F, f, n, lo, hi, on_l, on_r, on_first, on_last):
     return 0.0, 0.0
 
 
+# the path each face and cell takes (:func:`stencil_plan`)
+SKIP, FAST, GENERAL = 0, 1, 2
+
+
 @jit(inline="never")
-def line_faces(Rl, Sl, base, step, axis, ydot, fw, iw, on, p, runs, edge, work):
-    """Add the face fluxes of one line (a ghosted row or column, first cell ``base``,
-    ``step`` between its cells) to ``ydot``; returns what left and what came in through
-    its faces, ``(out, in)``, times the faces' length."""
+def stencil_plan(on, iw, runs, fx, fy, fc):
+    """Which path each face and cell of the loops takes: ``fx[j, f]`` for face ``f`` of
+    row ``j`` (the ``x`` faces), ``fy[f, i]`` for face ``f`` of column ``i`` (the ``y``
+    faces, stored face row by face row: the loops run in memory order), ``fc[c]`` for
+    cell ``c``.  :data:`SKIP`: no table cell beside the face, or the cell is off the
+    table; :data:`FAST`: an interior face (not a domain edge) whose four cells ``f-2 ..
+    f+1`` lie in the run of its cells (:func:`face_side`), or a cell whose cell stencils
+    read only cells of its runs (:func:`cell_inside` at the reach of ``numerics.slope``,
+    :func:`cell_reach`): the stencil reads the ghosted
+    arrays themselves; :data:`GENERAL`: the rest (rim, domain edges), read through the
+    windows of :func:`resolve`."""
     nx, ny = iw[I_NX], iw[I_NY]
+    for j in range(ny):
+        for f in range(nx + 1):
+            r, _, inside = face_side(f, nx, on, j * nx, 1, 0, runs)
+            fx[j, f] = SKIP if r < 0 else (FAST if inside and 0 < f < nx else GENERAL)
+    for f in range(ny + 1):
+        for i in range(nx):
+            r, _, inside = face_side(f, ny, on, i, nx, 1, runs)
+            fy[f, i] = SKIP if r < 0 else (FAST if inside and 0 < f < ny else GENERAL)
+    reach = cell_reach(iw[I_SLOPE])
+    for c in range(nx * ny):
+        fc[c] = SKIP if on[c] != 1 else (FAST if cell_inside(c, runs, reach) else GENERAL)
+
+
+def plan_arrays(on, iw, runs):
+    """The arrays of :func:`stencil_plan` for a grid, filled, and the scratch of the
+    per-column sums of what leaves and enters through the ``y`` faces."""
+    nx, ny = int(iw[I_NX]), int(iw[I_NY])
+    fx = np.zeros((ny, nx + 1), np.int8)
+    fy = np.zeros((ny + 1, nx), np.int8)
+    fc = np.zeros(nx * ny, np.int8)
+    stencil_plan(on, iw, runs, fx, fy, fc)
+    return fx, fy, fc, np.zeros((2, nx))
+
+
+@jit(inline="always")
+def _axis_settings(axis, fw, iw):
+    """``(n, d, length, lo, hi, eps)`` of the lines along ``axis``."""
+    if axis == 0:
+        return (iw[I_NX], fw[F_DX], fw[F_DY], iw[I_LEFT], iw[I_RIGHT], fw[F_EPSX])
+    return (iw[I_NY], fw[F_DY], fw[F_DX], iw[I_BOTTOM], iw[I_TOP], fw[F_EPSY])
+
+
+@jit(inline="never")
+def general_face(Rl, Sl, base, step, axis, f, ydot, fw, iw, on, p, runs, edge, work):
+    """Add the flux through face ``f`` of a line (a ghosted row or column, first cell
+    ``base``, ``step`` between its cells), read through its windows
+    (:func:`fill_face_window`), to ``ydot``: ``-F / d`` to the cell before it, ``+F /
+    d`` to the cell after it, where they are on the table; returns what left and what
+    came in through it, ``(out, in)``, times the face's length."""
     vel, sch, lim = iw[I_VEL], iw[I_SCH], iw[I_LIM]
     floor, D, inflow = fw[F_FLOOR], fw[F_D], fw[F_INFLOW]
-    n = nx if axis == 0 else ny
-    d, length = (fw[F_DX], fw[F_DY]) if axis == 0 else (fw[F_DY], fw[F_DX])
-    lo = iw[I_LEFT] if axis == 0 else iw[I_BOTTOM]
-    hi = iw[I_RIGHT] if axis == 0 else iw[I_TOP]
-    eps = fw[F_EPSX] if axis == 0 else fw[F_EPSY]
-    wR, wS = work[2][0], work[2][1]
+    n, d, length, lo, hi, eps = _axis_settings(axis, fw, iw)
+    r, c, _ = face_side(f, n, on, base, step, axis, runs)
+    fill_face_window(Rl, Sl, r, c, f, axis, runs, edge, work)
+    F = line_flux(work[2][0], work[2][1], 0, f, n, d, p, vel, sch, lim, eps, floor, lo,
+                  hi, D, inflow)[0]
+    cl = base + (f - 1) * step
+    on_l = f > 0 and on[cl] == 1
+    on_r = f < n and on[cl + step] == 1
+    if on_l:
+        ydot[NF * cl] -= F / d
+    if on_r:
+        ydot[NF * (cl + step)] += F / d
     first, last = on[base] == 1, on[base + (n - 1) * step] == 1
-    qout = 0.0
-    qin = 0.0
-    for f in range(n + 1):
-        r, c, inside = face_side(f, n, on, base, step, axis, runs)
-        if r < 0:
-            continue
-        if inside:                             # the line itself is the window
-            F = line_flux(Rl, Sl, G + f - 2, f, n, d, p, vel, sch, lim, eps, floor, lo, hi,
-                          D, inflow)[0]
-        else:
-            fill_face_window(Rl, Sl, r, c, f, axis, runs, edge, work)
-            F = line_flux(wR, wS, 0, f, n, d, p, vel, sch, lim, eps, floor, lo, hi, D,
-                          inflow)[0]
-        cl = base + (f - 1) * step
-        on_l = f > 0 and on[cl] == 1
-        on_r = f < n and on[cl + step] == 1
-        if on_l:
-            ydot[NF * cl] -= F / d
-        if on_r:
-            ydot[NF * (cl + step)] += F / d
-        o, q = _edge_out(F, f, n, lo, hi, on_l, on_r, first, last)
-        qout += o * length
-        qin += q * length
-    return qout, qin
+    o, q = _edge_out(F, f, n, lo, hi, on_l, on_r, first, last)
+    return o * length, q * length
+
+
+@jit(inline="always")
+def fast_flux(Rl, Sl, f, n, d, p, vel, sch, lim, eps, floor, D, inflow):
+    """:func:`line_flux` of an interior face ``f`` (:data:`FAST`) read from the ghosted
+    line itself."""
+    return line_flux(Rl, Sl, G + f - 2, f, n, d, p, vel, sch, lim, eps, floor,
+                     INTERIOR_LOW, INTERIOR_HIGH, D, inflow)
 
 
 @jit(inline="never")
 def surface_rhs(y, ydot, fw, iw, Re, Se, S_ref, on, vol, sR, sS, px, py, rules, runs,
-                edge, work):
+                edge, work, plan):
     """``ydot = f(t, y)`` on a surface (module doc); ``y = [R_0, s_0, ..., Q_out, Q_in,
     Q_src]`` with cells row by row.  ``vol[0, c]`` is the share of ``dx dy`` that cell
     ``c`` holds (1 inside the table; its part of the table, with the cut cells merged
     into it, on the rim), ``vol[1, c]`` its inverse: the faces' fluxes into a cell are
-    divided by its area, the sources count by it."""
+    divided by its area, the sources count by it.
+
+    Every loop runs in memory order: the ``x`` faces row by row, the ``y`` faces face row
+    by face row (face ``f`` of every column: the faces between rows ``f - 1`` and
+    ``f``), the cells row by row.  A face or cell takes the path of ``plan``
+    (:func:`stencil_plan`): :data:`FAST` reads the ghosted arrays, :data:`GENERAL` calls
+    :func:`general_face` or :func:`fill_cell_windows`.  Each cell receives its terms in
+    the order of the faces along ``x``, then along ``y``; their sum is divided by its
+    area (times ``vol[1, c]``, every path) before the exchange and the sources."""
     nx, ny = iw[I_NX], iw[I_NY]
     ex, vel, sch, lim, slope = iw[I_EX], iw[I_VEL], iw[I_SCH], iw[I_LIM], iw[I_SLOPE]
     thermo, has_sr, has_ss = iw[I_THERMO] == 1, iw[I_SR] == 1, iw[I_SS] == 1
     dx, dy = fw[F_DX], fw[F_DY]
+    epsx, epsy = fw[F_EPSX], fw[F_EPSY]
     floor, phi, D, inflow = fw[F_FLOOR], fw[F_PHI], fw[F_D], fw[F_INFLOW]
     vhx, vhy = fw[F_VHX], fw[F_VHY]
+    fx, fy, fc, colq = plan
     _extend(y, Re, Se, S_ref, nx, ny, rules)
     N = nx * ny
     for k in range(NF * N):
         ydot[k] = 0.0
     qout = 0.0
     qin = 0.0
-    wR, wS = work[2][0], work[2][1]
-    for axis in range(2):                     # x faces row by row, y faces column by column
-        n, m = (nx, ny) if axis == 0 else (ny, nx)
-        for line in range(m):
-            if axis == 0:
-                o, q = line_faces(Re[line + G], Se[line + G], line * nx, 1, axis, ydot, fw,
-                                  iw, on, px, runs, edge, work)
-            else:
-                o, q = line_faces(Re[:, line + G], Se[:, line + G], line, nx, axis, ydot,
-                                  fw, iw, on, py, runs, edge, work)
-            qout += o
-            qin += q
+    for j in range(ny):                       # x faces, row by row
+        Rl, Sl = Re[j + G], Se[j + G]
+        base = j * nx
+        ro = 0.0
+        ri = 0.0
+        for f in range(nx + 1):
+            kind = fx[j, f]
+            if kind == FAST:
+                F = fast_flux(Rl, Sl, f, nx, dx, px, vel, sch, lim, epsx, floor, D,
+                              inflow)[0]
+                cl = base + f - 1
+                ydot[NF * cl] -= F / dx
+                ydot[NF * cl + NF] += F / dx
+            elif kind == GENERAL:
+                o, q = general_face(Rl, Sl, base, 1, 0, f, ydot, fw, iw, on, px, runs,
+                                    edge, work)
+                ro += o
+                ri += q
+        qout += ro
+        qin += ri
+    for i in range(nx):
+        colq[0, i] = 0.0
+        colq[1, i] = 0.0
+    for f in range(ny + 1):                   # y faces, face row by face row
+        for i in range(nx):
+            kind = fy[f, i]
+            if kind == FAST:
+                F = fast_flux(Re[:, i + G], Se[:, i + G], f, ny, dy, py, vel, sch, lim,
+                              epsy, floor, D, inflow)[0]
+                cl = (f - 1) * nx + i
+                ydot[NF * cl] -= F / dy
+                ydot[NF * (cl + nx)] += F / dy
+            elif kind == GENERAL:
+                o, q = general_face(Re[:, i + G], Se[:, i + G], i, nx, 1, f, ydot, fw, iw,
+                                    on, py, runs, edge, work)
+                colq[0, i] += o
+                colq[1, i] += q
+    for i in range(nx):                       # the columns' sums in column order
+        qout += colq[0, i]
+        qin += colq[1, i]
     total = 0.0
     reach = cell_reach(slope)
     for j in range(ny):
         for i in range(nx):
             c = j * nx + i
-            if on[c] != 1:
+            kind = fc[c]
+            if kind == SKIP:
                 continue
-            if cell_inside(c, runs, reach):
-                sw = cell_values(Se, j + G, i + G)
+            gj, gi = j + G, i + G
+            if kind == FAST:
+                sw = cell_values(Se, gj, gi)
             else:
                 sw = fill_cell_windows(j, i, c, Se, runs, edge, work, reach)
-            E = cell_exchange2d(Re[j + G, i + G], sw, px, py, ex, vel, slope, dx, dy, vhx,
-                                vhy, thermo)[0]
+            E = cell_exchange2d(Re[gj, gi], sw, px, py, ex, vel, slope, dx, dy, vhx, vhy,
+                                thermo)[0]
             dR = -phi * E
             dS = E
             if has_sr:
@@ -601,65 +683,101 @@ def _put_window(values, T, nb, c, pos, a, b, axis, slot, t, val, work):
 
 
 @jit(inline="never")
+def general_face_jacobian(Rl, Sl, base, step, axis, f, values, T, nb, fw, iw, on, vol, p,
+                          runs, edge, work):
+    """The partials of the flux through face ``f`` of a line (as :func:`general_face`)
+    in the rows of the cells beside it: ``-dF / (d V)`` before, ``+dF / (d V)`` after
+    (``V = vol[0, c]`` the cell's area, :func:`surface_rhs`), each partial by a window
+    value folded onto the cells it is made of (:func:`_put_window`)."""
+    vel, sch, lim = iw[I_VEL], iw[I_SCH], iw[I_LIM]
+    floor, D, inflow = fw[F_FLOOR], fw[F_D], fw[F_INFLOW]
+    n, d, _, lo, hi, eps = _axis_settings(axis, fw, iw)
+    r, c, _ = face_side(f, n, on, base, step, axis, runs)
+    fill_face_window(Rl, Sl, r, c, f, axis, runs, edge, work)
+    _, dFR, dFS = line_flux(work[2][0], work[2][1], 0, f, n, d, p, vel, sch, lim, eps,
+                            floor, lo, hi, D, inflow)
+    for side in range(2):                  # the cells before (-F / d), after (+F / d)
+        pos = f - 1 + side
+        if pos < 0 or pos >= n:
+            continue
+        c = base + pos * step
+        if on[c] != 1:
+            continue
+        sgn = (1.0 / d if side == 1 else -1.0 / d) * vol[1, c]
+        for q in range(4):
+            _put_window(values, T, nb, c, pos, 0, 0, axis, 0, q, sgn * dFR[q], work)
+            _put_window(values, T, nb, c, pos, 0, 1, axis, 1, q, sgn * dFS[q], work)
+
+
+@jit(inline="always")
+def _put_fast_face(values, T, nb, vol, base, step, axis, f, d, dFR, dFS):
+    """The partials of a :data:`FAST` face's flux in the rows of the cells beside it
+    (positions ``f - 1`` and ``f``; the four cells ``f-2 .. f+1`` are read directly),
+    over the cells' areas as in :func:`general_face_jacobian`."""
+    for side in range(2):
+        pos = f - 1 + side
+        c = base + pos * step
+        sgn = (1.0 / d if side == 1 else -1.0 / d) * vol[1, c]
+        for q in range(4):
+            k = f - 2 + q - pos
+            _put(values, T, nb, c, 0, 0, axis, k, sgn * dFR[q])
+            _put(values, T, nb, c, 0, 1, axis, k, sgn * dFS[q])
+
+
+@jit(inline="never")
 def surface_jacobian(y, values, nb, fw, iw, Re, Se, S_ref, on, vol, T, px, py, rules,
-                     runs, edge, work):
+                     runs, edge, work, plan):
     """The Jacobian blocks of every cell (:class:`bcre_mol.discretisation.sparsity2d.
     SurfaceJacobianAssembler`, block numbers in ``T[a, b, axis, k + 2]``) written into
     ``values`` (``nb`` per cell; zeroed here); the rows of cells off the table stay 0.
-    A partial by a value a window resolved (:func:`resolve`) goes to the cells it is
-    made of, with the rule's weight."""
+    The loops and paths of :func:`surface_rhs`; a partial by a value a window resolved
+    (:func:`resolve`) goes to the cells it is made of, with the rule's weight."""
     nx, ny = iw[I_NX], iw[I_NY]
     ex, vel, sch, lim, slope = iw[I_EX], iw[I_VEL], iw[I_SCH], iw[I_LIM], iw[I_SLOPE]
     thermo = iw[I_THERMO] == 1
     dx, dy, epsx, epsy = fw[F_DX], fw[F_DY], fw[F_EPSX], fw[F_EPSY]
     floor, phi, D, inflow = fw[F_FLOOR], fw[F_PHI], fw[F_D], fw[F_INFLOW]
     vhx, vhy = fw[F_VHX], fw[F_VHY]
+    fx, fy, fc, _ = plan
     _extend(y, Re, Se, S_ref, nx, ny, rules)
     for k in range(nb * nx * ny):
         values[k] = 0.0
-    wR, wS = work[2][0], work[2][1]
-    for axis in range(2):
-        n, m = (nx, ny) if axis == 0 else (ny, nx)
-        d = dx if axis == 0 else dy
-        step = 1 if axis == 0 else nx
-        for line in range(m):
-            if axis == 0:
-                Rl, Sl = Re[line + G], Se[line + G]
-                base = line * nx
-                lo, hi, p, eps = iw[I_LEFT], iw[I_RIGHT], px, epsx
-            else:
-                Rl, Sl = Re[:, line + G], Se[:, line + G]
-                base = line
-                lo, hi, p, eps = iw[I_BOTTOM], iw[I_TOP], py, epsy
-            for f in range(n + 1):
-                r, c, _ = face_side(f, n, on, base, step, axis, runs)
-                if r < 0:
-                    continue
-                fill_face_window(Rl, Sl, r, c, f, axis, runs, edge, work)
-                _, dFR, dFS = line_flux(wR, wS, 0, f, n, d, p, vel, sch, lim, eps, floor,
-                                        lo, hi, D, inflow)
-                for side in range(2):          # the cells before (-F / d), after (+F / d)
-                    pos = f - 1 + side
-                    if pos < 0 or pos >= n:
-                        continue
-                    c = base + pos * step
-                    if on[c] != 1:
-                        continue
-                    sgn = (1.0 / d if side == 1 else -1.0 / d) * vol[1, c]
-                    for q in range(4):
-                        _put_window(values, T, nb, c, pos, 0, 0, axis, 0, q,
-                                    sgn * dFR[q], work)
-                        _put_window(values, T, nb, c, pos, 0, 1, axis, 1, q,
-                                    sgn * dFS[q], work)
+    for j in range(ny):
+        Rl, Sl = Re[j + G], Se[j + G]
+        base = j * nx
+        for f in range(nx + 1):
+            kind = fx[j, f]
+            if kind == FAST:
+                _, dFR, dFS = fast_flux(Rl, Sl, f, nx, dx, px, vel, sch, lim, epsx, floor,
+                                        D, inflow)
+                _put_fast_face(values, T, nb, vol, base, 1, 0, f, dx, dFR, dFS)
+            elif kind == GENERAL:
+                general_face_jacobian(Rl, Sl, base, 1, 0, f, values, T, nb, fw, iw, on,
+                                      vol, px, runs, edge, work)
+    for f in range(ny + 1):
+        for i in range(nx):
+            kind = fy[f, i]
+            if kind == FAST:
+                _, dFR, dFS = fast_flux(Re[:, i + G], Se[:, i + G], f, ny, dy, py, vel,
+                                        sch, lim, epsy, floor, D, inflow)
+                _put_fast_face(values, T, nb, vol, i, nx, 1, f, dy, dFR, dFS)
+            elif kind == GENERAL:
+                general_face_jacobian(Re[:, i + G], Se[:, i + G], i, nx, 1, f, values, T,
+                                      nb, fw, iw, on, vol, py, runs, edge, work)
     reach = cell_reach(slope)
     for j in range(ny):
         for i in range(nx):
             c = j * nx + i
-            if on[c] != 1:
+            kind = fc[c]
+            if kind == SKIP:
                 continue
-            sw = fill_cell_windows(j, i, c, Se, runs, edge, work, reach)
-            _, eR, eS, _, _ = cell_exchange2d(Re[j + G, i + G], sw, px, py, ex, vel, slope,
-                                              dx, dy, vhx, vhy, thermo)
+            gj, gi = j + G, i + G
+            if kind == FAST:
+                sw = cell_values(Se, gj, gi)
+            else:
+                sw = fill_cell_windows(j, i, c, Se, runs, edge, work, reach)
+            _, eR, eS, _, _ = cell_exchange2d(Re[gj, gi], sw, px, py, ex, vel, slope, dx, dy,
+                                              vhx, vhy, thermo)
             for a in range(2):
                 w = -phi if a == 0 else 1.0
                 _put(values, T, nb, c, a, 0, 0, 0, w * eR)
@@ -668,9 +786,13 @@ def surface_jacobian(y, values, nb, fw, iw, Re, Se, S_ref, on, vol, T, px, py, r
                     k = t - reach
                     if k == 0:
                         continue
-                    _put_window(values, T, nb, c, i, a, 1, 0, 2, t, w * eS[k + 2], work)
-                    _put_window(values, T, nb, c, j, a, 1, 1, 3, t,
-                                w * eS[7 + k if k < 0 else 6 + k], work)
+                    if kind == FAST:
+                        _put(values, T, nb, c, a, 1, 0, k, w * eS[k + 2])
+                        _put(values, T, nb, c, a, 1, 1, k, w * eS[7 + k if k < 0 else 6 + k])
+                    else:
+                        _put_window(values, T, nb, c, i, a, 1, 0, 2, t, w * eS[k + 2], work)
+                        _put_window(values, T, nb, c, j, a, 1, 1, 3, t,
+                                    w * eS[7 + k if k < 0 else 6 + k], work)
 
 
 @jit(inline="never")
@@ -765,6 +887,7 @@ def surface_diagnostics(y, vx, vy, E, fw, iw, Re, Se, S_ref, on, px, py, rules, 
 __all__ = ["surface_rhs", "surface_jacobian", "surface_diagnostics", "out_faces",
            "outflow_jacobian", "line_flux", "table_runs", "resolve", "window",
            "face_side", "fill_face_window", "cell_inside", "cell_reach", "cell_values",
-           "fill_cell_windows", "line_faces", "work_arrays", "DOMAIN", "RIM", "FAR", "REACH",
+           "fill_cell_windows", "general_face", "general_face_jacobian", "stencil_plan",
+           "plan_arrays", "SKIP", "FAST", "GENERAL", "work_arrays", "DOMAIN", "RIM", "FAR", "REACH",
            "W",
            "cell_exchange2d", "G", "NF", "SLOPE_ENO2"]

@@ -167,6 +167,7 @@ class SurfaceSystem(ModelSystem):
         K.table_runs(self._on, iw, self._runs)
         self._edge = self.edge_rules() + (self.rim_rules(),)
         self._work = K.work_arrays()
+        self._plan = K.plan_arrays(self._on, iw, self._runs)
         self._assembler: SurfaceJacobianAssembler | None = None
         self._T = None
         self.set_sources([("R", source_R), ("S", source_S)])
@@ -293,8 +294,8 @@ class SurfaceSystem(ModelSystem):
         """``f(t, y, ydot)`` as one call of the compiled surface kernel (its arrays bound)."""
         kernel = K.surface_rhs
         args = (self._fw, self._iw, self._Re, self._Se, self._S_ref, self._on, self._vol,
-                self._sR,
-                self._sS, self._px, self._py, self._rules, self._runs, self._edge, self._work)
+                self._sR, self._sS, self._px, self._py, self._rules, self._runs, self._edge,
+                self._work, self._plan)
 
         def rhs(t, y, ydot):
             kernel(y, ydot, *args)
@@ -333,8 +334,8 @@ class SurfaceSystem(ModelSystem):
         K.surface_jacobian(np.asarray(y, float), asm.flat_values, len(asm.blocks),
                            self._fw, self._iw,
                            self._Re, self._Se, self._S_ref, self._on, self._vol, self._T,
-                           self._px,
-                           self._py, self._rules, self._runs, self._edge, self._work)
+                           self._px, self._py, self._rules, self._runs, self._edge,
+                           self._work, self._plan)
         K.outflow_jacobian(np.asarray(y, float), asm.flat_values, asm.nblock_values,
                            self._out_faces, self._fw, self._iw, self._Re, self._Se,
                            self._S_ref, self._on, self._px, self._py, self._rules,
