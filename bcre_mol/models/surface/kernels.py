@@ -326,10 +326,10 @@ def work_arrays():
     """The scratch of the windows, allocated once per system: the resolution's stack,
     then per slot (``R`` and ``S`` of a face, ``S`` of a cell along ``x`` and ``y``) the
     values (four of a face, up to five of a cell), their terms' positions and weights,
-    and their counts."""
+    and their counts; last the values of an interior ``y`` face (:func:`column_values`)."""
     return (np.empty(STACK, np.int64), np.empty(STACK), np.empty((4, 5)),
             np.empty((4, 5, STACK), np.int64), np.empty((4, 5, STACK)),
-            np.empty((4, 5), np.int64))
+            np.empty((4, 5), np.int64), np.empty((2, 4)))
 
 
 @jit(inline="always")
@@ -512,13 +512,14 @@ def stencil_plan(on, iw, runs, fx, fy, fc):
 
 def plan_arrays(on, iw, runs):
     """The arrays of :func:`stencil_plan` for a grid, filled, and the scratch of the
-    per-column sums of what leaves and enters through the ``y`` faces."""
+    per-column sums of what leaves and enters through the ``y`` faces and of the cells'
+    slopes along ``x`` and ``y`` (:func:`cell_slopes`)."""
     nx, ny = int(iw[I_NX]), int(iw[I_NY])
     fx = np.zeros((ny, nx + 1), np.int8)
     fy = np.zeros((ny + 1, nx), np.int8)
     fc = np.zeros(nx * ny, np.int8)
     stencil_plan(on, iw, runs, fx, fy, fc)
-    return fx, fy, fc, np.zeros((2, nx))
+    return fx, fy, fc, np.zeros((2, nx)), np.zeros((2, nx * ny))
 
 
 @jit(inline="always")
@@ -564,6 +565,48 @@ def fast_flux(Rl, Sl, f, n, d, p, vel, sch, lim, eps, floor, D, inflow):
 
 
 @jit(inline="never")
+def cell_slopes(Re, fw, iw, slopes):
+    """The MUSCL slope of every cell along ``x`` and ``y``, ``slopes[axis, c]``
+    (:func:`~bcre_mol.discretisation.reconstruction.cell_slope` of the cell and its two
+    neighbours in the ghosted array): what the :data:`FAST` faces beside the cell read,
+    computed once per cell instead of once per face (their cells' neighbours lie in
+    the runs, so the ghosted array holds the values their windows would)."""
+    nx, ny = iw[I_NX], iw[I_NY]
+    sch, lim = iw[I_SCH], iw[I_LIM]
+    floor, epsx, epsy = fw[F_FLOOR], fw[F_EPSX], fw[F_EPSY]
+    sx, sy = slopes[0], slopes[1]
+    for j in range(ny):
+        gj = j + G
+        for i in range(nx):
+            gi = i + G
+            r0 = Re[gj, gi]
+            sx[j * nx + i] = cell_slope(sch, lim, epsx, floor, Re[gj, gi - 1], r0,
+                                        Re[gj, gi + 1])[0]
+            sy[j * nx + i] = cell_slope(sch, lim, epsy, floor, Re[gj - 1, gi], r0,
+                                        Re[gj + 1, gi])[0]
+
+
+@jit(inline="always")
+def fast_flux_value(Rl, Sl, o, sl, sr, n, d, p, vel, sch, D, inflow):
+    """The flux of an interior face (:data:`FAST`) from ``Rl[o:o + 4]``, ``Sl[o:o + 4]``
+    (cells ``f-2 .. f+1``) and the slopes of its two cells (:func:`cell_slopes`): the
+    value of :func:`line_flux` there, without its partials."""
+    z3 = 0.0
+    return face_flux(o + 2 - G, Rl, Sl, p, (sl, z3, z3, z3), (sr, z3, z3, z3), vel, sch,
+                     INTERIOR_LOW, INTERIOR_HIGH, n, d, D, inflow)[0]
+
+
+@jit(inline="always")
+def column_values(Re, Se, f, i, wR, wS):
+    """Copy the cells ``f-2 .. f+1`` of column ``i`` of the ghosted arrays into ``wR``,
+    ``wS`` (the values an interior ``y`` face reads; a copy, not a view of the column:
+    a view made per face costs two reference counts each)."""
+    for t in range(4):
+        wR[t] = Re[f - 2 + t, i + G]
+        wS[t] = Se[f - 2 + t, i + G]
+
+
+@jit(inline="never")
 def surface_rhs(y, ydot, fw, iw, Re, Se, S_ref, on, vol, sR, sS, px, py, rules, runs,
                 edge, work, plan):
     """``ydot = f(t, y)`` on a surface (module doc); ``y = [R_0, s_0, ..., Q_out, Q_in,
@@ -586,8 +629,11 @@ def surface_rhs(y, ydot, fw, iw, Re, Se, S_ref, on, vol, sR, sS, px, py, rules, 
     epsx, epsy = fw[F_EPSX], fw[F_EPSY]
     floor, phi, D, inflow = fw[F_FLOOR], fw[F_PHI], fw[F_D], fw[F_INFLOW]
     vhx, vhy = fw[F_VHX], fw[F_VHY]
-    fx, fy, fc, colq = plan
+    fx, fy, fc, colq, slopes = plan
+    sx, sy = slopes[0], slopes[1]
+    wR, wS = work[6][0], work[6][1]
     _extend(y, Re, Se, S_ref, nx, ny, rules)
+    cell_slopes(Re, fw, iw, slopes)
     N = nx * ny
     for k in range(NF * N):
         ydot[k] = 0.0
@@ -601,9 +647,9 @@ def surface_rhs(y, ydot, fw, iw, Re, Se, S_ref, on, vol, sR, sS, px, py, rules, 
         for f in range(nx + 1):
             kind = fx[j, f]
             if kind == FAST:
-                F = fast_flux(Rl, Sl, f, nx, dx, px, vel, sch, lim, epsx, floor, D,
-                              inflow)[0]
                 cl = base + f - 1
+                F = fast_flux_value(Rl, Sl, G + f - 2, sx[cl], sx[cl + 1], nx, dx, px,
+                                    vel, sch, D, inflow)
                 ydot[NF * cl] -= F / dx
                 ydot[NF * cl + NF] += F / dx
             elif kind == GENERAL:
@@ -620,9 +666,10 @@ def surface_rhs(y, ydot, fw, iw, Re, Se, S_ref, on, vol, sR, sS, px, py, rules, 
         for i in range(nx):
             kind = fy[f, i]
             if kind == FAST:
-                F = fast_flux(Re[:, i + G], Se[:, i + G], f, ny, dy, py, vel, sch, lim,
-                              epsy, floor, D, inflow)[0]
                 cl = (f - 1) * nx + i
+                column_values(Re, Se, f + G, i, wR, wS)
+                F = fast_flux_value(wR, wS, 0, sy[cl], sy[cl + nx], ny, dy, py, vel, sch,
+                                    D, inflow)
                 ydot[NF * cl] -= F / dy
                 ydot[NF * (cl + nx)] += F / dy
             elif kind == GENERAL:
@@ -738,7 +785,8 @@ def surface_jacobian(y, values, nb, fw, iw, Re, Se, S_ref, on, vol, T, px, py, r
     dx, dy, epsx, epsy = fw[F_DX], fw[F_DY], fw[F_EPSX], fw[F_EPSY]
     floor, phi, D, inflow = fw[F_FLOOR], fw[F_PHI], fw[F_D], fw[F_INFLOW]
     vhx, vhy = fw[F_VHX], fw[F_VHY]
-    fx, fy, fc, _ = plan
+    fx, fy, fc = plan[0], plan[1], plan[2]
+    wR, wS = work[6][0], work[6][1]
     _extend(y, Re, Se, S_ref, nx, ny, rules)
     for k in range(nb * nx * ny):
         values[k] = 0.0
@@ -758,8 +806,9 @@ def surface_jacobian(y, values, nb, fw, iw, Re, Se, S_ref, on, vol, T, px, py, r
         for i in range(nx):
             kind = fy[f, i]
             if kind == FAST:
-                _, dFR, dFS = fast_flux(Re[:, i + G], Se[:, i + G], f, ny, dy, py, vel,
-                                        sch, lim, epsy, floor, D, inflow)
+                column_values(Re, Se, f + G, i, wR, wS)
+                _, dFR, dFS = line_flux(wR, wS, 0, f, ny, dy, py, vel, sch, lim, epsy,
+                                        floor, INTERIOR_LOW, INTERIOR_HIGH, D, inflow)
                 _put_fast_face(values, T, nb, vol, i, nx, 1, f, dy, dFR, dFS)
             elif kind == GENERAL:
                 general_face_jacobian(Re[:, i + G], Se[:, i + G], i, nx, 1, f, values, T,
@@ -888,6 +937,6 @@ __all__ = ["surface_rhs", "surface_jacobian", "surface_diagnostics", "out_faces"
            "outflow_jacobian", "line_flux", "table_runs", "resolve", "window",
            "face_side", "fill_face_window", "cell_inside", "cell_reach", "cell_values",
            "fill_cell_windows", "general_face", "general_face_jacobian", "stencil_plan",
-           "plan_arrays", "SKIP", "FAST", "GENERAL", "work_arrays", "DOMAIN", "RIM", "FAR", "REACH",
+           "plan_arrays", "cell_slopes", "SKIP", "FAST", "GENERAL", "work_arrays", "DOMAIN", "RIM", "FAR", "REACH",
            "W",
            "cell_exchange2d", "G", "NF", "SLOPE_ENO2"]
