@@ -73,7 +73,7 @@ from bcre_mol.discretisation.boundaries import (INFLOW, INFLOW_DOWN, INFLOW_UP, 
                                                 edge_face)
 from bcre_mol.discretisation.ghost import fill_ghosts
 from bcre_mol.discretisation.jit import jit
-from bcre_mol.discretisation.reconstruction import cell_slope
+from bcre_mol.discretisation.reconstruction import MUSCL, cell_slope
 from bcre_mol.discretisation.stencils import SLOPES, second, slope_abs, slope_difference
 
 from bcre_mol.laws.exchange import exchange_rate
@@ -564,17 +564,9 @@ def fast_flux(Rl, Sl, f, n, d, p, vel, sch, lim, eps, floor, D, inflow):
                      INTERIOR_LOW, INTERIOR_HIGH, D, inflow)
 
 
-@jit(inline="never")
-def cell_slopes(Re, fw, iw, slopes):
-    """The MUSCL slope of every cell along ``x`` and ``y``, ``slopes[axis, c]``
-    (:func:`~bcre_mol.discretisation.reconstruction.cell_slope` of the cell and its two
-    neighbours in the ghosted array): what the :data:`FAST` faces beside the cell read,
-    computed once per cell instead of once per face (their cells' neighbours lie in
-    the runs, so the ghosted array holds the values their windows would)."""
-    nx, ny = iw[I_NX], iw[I_NY]
-    sch, lim = iw[I_SCH], iw[I_LIM]
-    floor, epsx, epsy = fw[F_FLOOR], fw[F_EPSX], fw[F_EPSY]
-    sx, sy = slopes[0], slopes[1]
+@jit(inline="always")
+def _slope_rows(Re, nx, ny, sch, lim, epsx, epsy, floor, sx, sy):
+    """The loop of :func:`cell_slopes` (inlined with constant ``sch``, ``lim``)."""
     for j in range(ny):
         gj = j + G
         for i in range(nx):
@@ -584,6 +576,36 @@ def cell_slopes(Re, fw, iw, slopes):
                                         Re[gj, gi + 1])[0]
             sy[j * nx + i] = cell_slope(sch, lim, epsy, floor, Re[gj - 1, gi], r0,
                                         Re[gj + 1, gi])[0]
+
+
+@jit(inline="never")
+def cell_slopes(Re, fw, iw, slopes):
+    """The MUSCL slope of every cell along ``x`` and ``y``, ``slopes[axis, c]``
+    (:func:`~bcre_mol.discretisation.reconstruction.cell_slope` of the cell and its two
+    neighbours in the ghosted array): what the :data:`FAST` faces beside the cell read,
+    computed once per cell instead of once per face (their cells' neighbours lie in
+    the runs, so the ghosted array holds the values their windows would).  The loop is
+    compiled once per limiter, with the limiter a constant (read at run time, its branch
+    in the loop costs about a fifth of the right-hand side)."""
+    nx, ny = iw[I_NX], iw[I_NY]
+    sch, lim = iw[I_SCH], iw[I_LIM]
+    floor, epsx, epsy = fw[F_FLOOR], fw[F_EPSX], fw[F_EPSY]
+    sx, sy = slopes[0], slopes[1]
+    if sch != MUSCL:
+        sx[:] = 0.0
+        sy[:] = 0.0
+    elif lim == 0:
+        _slope_rows(Re, nx, ny, MUSCL, 0, epsx, epsy, floor, sx, sy)
+    elif lim == 1:
+        _slope_rows(Re, nx, ny, MUSCL, 1, epsx, epsy, floor, sx, sy)
+    elif lim == 2:
+        _slope_rows(Re, nx, ny, MUSCL, 2, epsx, epsy, floor, sx, sy)
+    elif lim == 3:
+        _slope_rows(Re, nx, ny, MUSCL, 3, epsx, epsy, floor, sx, sy)
+    elif lim == 4:
+        _slope_rows(Re, nx, ny, MUSCL, 4, epsx, epsy, floor, sx, sy)
+    else:
+        _slope_rows(Re, nx, ny, MUSCL, lim, epsx, epsy, floor, sx, sy)
 
 
 @jit(inline="always")
@@ -606,37 +628,19 @@ def column_values(Re, Se, f, i, wR, wS):
         wS[t] = Se[f - 2 + t, i + G]
 
 
-@jit(inline="never")
-def surface_rhs(y, ydot, fw, iw, Re, Se, S_ref, on, vol, sR, sS, px, py, rules, runs,
-                edge, work, plan):
-    """``ydot = f(t, y)`` on a surface (module doc); ``y = [R_0, s_0, ..., Q_out, Q_in,
-    Q_src]`` with cells row by row.  ``vol[0, c]`` is the share of ``dx dy`` that cell
-    ``c`` holds (1 inside the table; its part of the table, with the cut cells merged
-    into it, on the rim), ``vol[1, c]`` its inverse: the faces' fluxes into a cell are
-    divided by its area, the sources count by it.
-
-    Every loop runs in memory order: the ``x`` faces row by row, the ``y`` faces face row
-    by face row (face ``f`` of every column: the faces between rows ``f - 1`` and
-    ``f``), the cells row by row.  A face or cell takes the path of ``plan``
-    (:func:`stencil_plan`): :data:`FAST` reads the ghosted arrays, :data:`GENERAL` calls
-    :func:`general_face` or :func:`fill_cell_windows`.  Each cell receives its terms in
-    the order of the faces along ``x``, then along ``y``; their sum is divided by its
-    area (times ``vol[1, c]``, every path) before the exchange and the sources."""
+@jit(inline="always")
+def _rhs_loops(ydot, fw, iw, Re, Se, on, vol, sR, sS, px, py, runs, edge, work, plan, vel):
+    """The face and cell loops of :func:`surface_rhs` (inlined with ``vel`` a constant
+    where it is one); returns ``(Q_out, Q_in, Q_src)`` rates."""
     nx, ny = iw[I_NX], iw[I_NY]
-    ex, vel, sch, lim, slope = iw[I_EX], iw[I_VEL], iw[I_SCH], iw[I_LIM], iw[I_SLOPE]
+    ex, sch, slope = iw[I_EX], iw[I_SCH], iw[I_SLOPE]
     thermo, has_sr, has_ss = iw[I_THERMO] == 1, iw[I_SR] == 1, iw[I_SS] == 1
     dx, dy = fw[F_DX], fw[F_DY]
-    epsx, epsy = fw[F_EPSX], fw[F_EPSY]
-    floor, phi, D, inflow = fw[F_FLOOR], fw[F_PHI], fw[F_D], fw[F_INFLOW]
+    phi, D, inflow = fw[F_PHI], fw[F_D], fw[F_INFLOW]
     vhx, vhy = fw[F_VHX], fw[F_VHY]
     fx, fy, fc, colq, slopes = plan
     sx, sy = slopes[0], slopes[1]
     wR, wS = work[6][0], work[6][1]
-    _extend(y, Re, Se, S_ref, nx, ny, rules)
-    cell_slopes(Re, fw, iw, slopes)
-    N = nx * ny
-    for k in range(NF * N):
-        ydot[k] = 0.0
     qout = 0.0
     qin = 0.0
     for j in range(ny):                       # x faces, row by row
@@ -705,9 +709,43 @@ def surface_rhs(y, ydot, fw, iw, Re, Se, S_ref, on, vol, sR, sS, px, py, rules, 
                 total += sS[c] * vol[0, c]
             ydot[NF * c] = ydot[NF * c] * vol[1, c] + dR
             ydot[NF * c + 1] = dS
+    return qout, qin, total * dx * dy
+
+
+@jit(inline="never")
+def surface_rhs(y, ydot, fw, iw, Re, Se, S_ref, on, vol, sR, sS, px, py, rules, runs,
+                edge, work, plan):
+    """``ydot = f(t, y)`` on a surface (module doc); ``y = [R_0, s_0, ..., Q_out, Q_in,
+    Q_src]`` with cells row by row.  ``vol[0, c]`` is the share of ``dx dy`` that cell
+    ``c`` holds (1 inside the table; its part of the table, with the cut cells merged
+    into it, on the rim), ``vol[1, c]`` its inverse: the faces' fluxes into a cell are
+    divided by its area, the sources count by it.
+
+    Every loop runs in memory order: the ``x`` faces row by row, the ``y`` faces face row
+    by face row (face ``f`` of every column: the faces between rows ``f - 1`` and
+    ``f``), the cells row by row.  A face or cell takes the path of ``plan``
+    (:func:`stencil_plan`): :data:`FAST` reads the ghosted arrays, :data:`GENERAL` calls
+    :func:`general_face` or :func:`fill_cell_windows`.  Each cell receives its terms in
+    the order of the faces along ``x``, then along ``y``; their sum is divided by its
+    area (times ``vol[1, c]``, every path) before the exchange and the sources.  The
+    loops are compiled twice, for ``descent`` and for the other velocity laws (the law
+    read at run time in every face costs a tenth of the call)."""
+    nx, ny = iw[I_NX], iw[I_NY]
+    vel = iw[I_VEL]
+    _extend(y, Re, Se, S_ref, nx, ny, rules)
+    cell_slopes(Re, fw, iw, plan[4])
+    N = nx * ny
+    for k in range(NF * N):
+        ydot[k] = 0.0
+    if vel == DESCENT:
+        qout, qin, qsrc = _rhs_loops(ydot, fw, iw, Re, Se, on, vol, sR, sS, px, py, runs,
+                                     edge, work, plan, DESCENT)
+    else:
+        qout, qin, qsrc = _rhs_loops(ydot, fw, iw, Re, Se, on, vol, sR, sS, px, py, runs,
+                                     edge, work, plan, vel)
     ydot[NF * N] = qout
     ydot[NF * N + 1] = qin
-    ydot[NF * N + 2] = total * dx * dy
+    ydot[NF * N + 2] = qsrc
 
 
 @jit(inline="always")
