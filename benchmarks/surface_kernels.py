@@ -1,10 +1,15 @@
 """The surface kernels one at a time: nanoseconds per cell of the right-hand side (MUSCL,
-on the unit square and on the round table), of the first-order Jacobian (the twin whose
-Jacobian preconditions GMRES: the cell kernel, the row of ``Q_out`` and the CSC
-assembly, all of :meth:`SurfaceSystem.jacobian`), and nanoseconds per unknown of one
-line-relaxation solve (four line sweeps), at 128^2 ... 512^2 cells.  "Per cell" counts
-the cells on the table (on the round table 64 % of the grid's); a line solve runs over
-every unknown of the grid.
+and first-order upwind: the twin whose Jacobian preconditions GMRES, on the unit square
+and on the round table), of the first-order Jacobian (the cell kernel, the row of
+``Q_out`` and the CSC assembly, all of :meth:`SurfaceSystem.jacobian`), and nanoseconds
+per unknown of one line-relaxation solve (four line sweeps), at 128^2 ... 512^2 cells.
+"Per cell" counts the cells on the table (on the round table 64 % of the grid's); a line
+solve runs over every unknown of the grid.
+
+The yardstick is the hand-written explicit scheme of ``benchmarks/surfaces.py``: one
+Euler stage of it (``_stage``: first-order upwind fluxes, the Rouy-Tourin ``|grad S|``,
+the exchange and the stage update in one pass, numba, vectorised) on the same state of
+the square, in ns per cell; a second table gives each right-hand side over it.
 
 The system is the Hadeler-Kuttler pile of ``benchmarks/surfaces.py`` (``exchange =
 "bcre"``, ``velocity = "descent"``, rain, outflow edges with ``S`` fixed at 0), its state
@@ -31,7 +36,7 @@ import sys
 import time
 from pathlib import Path
 
-from surfaces import A, F, exact_steady_state, hk_config
+from surfaces import A, F, _stage, exact_steady_state, hk_config
 
 #: the round table of ``bcre_mol/examples/round-table.toml``
 ROUND_TABLE = "(x - 0.5)**2 + (y - 0.5)**2 < 0.2025"
@@ -39,6 +44,9 @@ RADIUS = 0.45
 #: the figures of one size, in table order: (key, label)
 FIGURES = (("rhs_square", "rhs MUSCL, square (ns/cell)"),
            ("rhs_table", "rhs MUSCL, round table (ns/cell)"),
+           ("rhs1_square", "rhs upwind1, square (ns/cell)"),
+           ("rhs1_table", "rhs upwind1, round table (ns/cell)"),
+           ("explicit_square", "explicit stage, square (ns/cell)"),
            ("jac1_square", "first-order Jacobian, square (ns/cell)"),
            ("jac1_table", "first-order Jacobian, round table (ns/cell)"),
            ("lines_square", "line relaxation solve, square (ns/unknown)"),
@@ -88,8 +96,21 @@ def least(fn, repeats: int) -> float:
     return best
 
 
+def explicit_stage(system, y, repeats: int) -> float:
+    """The least time of one Euler stage of the hand-written scheme (module doc) on the
+    state ``y`` of the square (s)."""
+    import numpy as np
+
+    f = system.fields(y)
+    S, R = np.pad(f["S"], 1), np.pad(f["R"], 1)
+    S1, R1 = np.zeros_like(S), np.zeros_like(R)
+    dx = 1.0 / system.nx
+    _stage(S, R, S, R, 0.0, 1e-4, S1, R1, dx, 0.0)
+    return least(lambda: _stage(S, R, S, R, 0.0, 1e-4, S1, R1, dx, 0.0), repeats)
+
+
 def measure(n: int, table: bool, repeats: int) -> dict:
-    """The three kernels' costs on one grid (module doc), in ns per cell or unknown."""
+    """The kernels' costs on one grid (module doc), in ns per cell or unknown."""
     import numpy as np
 
     system = build(n, table)
@@ -97,9 +118,11 @@ def measure(n: int, table: bool, repeats: int) -> dict:
     ydot = np.empty_like(y)
     rhs = system.kernel_call()
     twin = system.preconditioner_system()
+    rhs1 = twin.kernel_call()
     JJ = np.zeros(twin.assembler.nnz)
     relax = twin.line_relaxation()
     rhs(0.0, y, ydot)
+    rhs1(0.0, y, ydot)
     twin.jacobian(0.0, y, JJ)
     relax.setup(JJ, GAMMA)
     r = np.ascontiguousarray(ydot)
@@ -107,9 +130,13 @@ def measure(n: int, table: bool, repeats: int) -> dict:
     relax.solve(r, z)
     cells = int(system.grid.on_table.sum())
     unknowns = relax.ncn
-    return {"rhs": 1e9 * least(lambda: rhs(0.0, y, ydot), repeats) / cells,
-            "jac1": 1e9 * least(lambda: twin.jacobian(0.0, y, JJ), repeats) / cells,
-            "lines": 1e9 * least(lambda: relax.solve(r, z), repeats) / unknowns}
+    out = {"rhs": 1e9 * least(lambda: rhs(0.0, y, ydot), repeats) / cells,
+           "rhs1": 1e9 * least(lambda: rhs1(0.0, y, ydot), repeats) / cells,
+           "jac1": 1e9 * least(lambda: twin.jacobian(0.0, y, JJ), repeats) / cells,
+           "lines": 1e9 * least(lambda: relax.solve(r, z), repeats) / unknowns}
+    if not table:
+        out["explicit"] = 1e9 * explicit_stage(system, y, repeats) / cells
+    return out
 
 
 def child(n: int, repeats: int) -> dict:
@@ -163,6 +190,22 @@ def table(results: dict[str, list[dict]]) -> str:
     return "\n".join(lines)
 
 
+def explicit_table(results: dict[str, list[dict]]) -> str:
+    """A markdown table of each right-hand side over the explicit stage of the same
+    process (module doc): a row per right-hand side and size, a column per tree."""
+    names = list(results)
+    lines = ["| rhs / explicit stage | cells | " + " | ".join(names) + " |",
+             "|---|---|" + "---|" * len(names)]
+    sizes = [r["n"] for r in results[names[0]]]
+    for key, label in FIGURES[:4]:
+        for k, n in enumerate(sizes):
+            vals = [results[name][k][key] / results[name][k]["explicit_square"]
+                    for name in names]
+            cells = " | ".join(f"{v:.2f}x" for v in vals)
+            lines.append(f"| {label.split(' (')[0]} | {n}^2 | {cells} |")
+    return "\n".join(lines)
+
+
 def main(argv=None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     if argv and argv[0] == "--child":
@@ -190,6 +233,8 @@ def main(argv=None) -> int:
             results[name].append(merge(runs[name]))
             print(json.dumps({"tree": name, **results[name][-1]}), flush=True)
     print(table(results))
+    print()
+    print(explicit_table(results))
     if a.output:
         Path(a.output).write_text(json.dumps({"sizes": sizes, "repeats": a.repeats,
                                               "rounds": a.rounds, "results": results},
