@@ -25,6 +25,20 @@ column per tree and their ratio.
 
     python benchmarks/surface_kernels.py --sizes 128,256,512 -o benchmarks/surface_kernels.json
     python benchmarks/surface_kernels.py --against ../main-checkout --rounds 3
+
+Measured (``--against`` the kernels before the planned paths, ``--rounds 3``, on two
+shared cores; ns per cell, before -> after, 128^2 / 256^2 / 512^2):
+
+* rhs MUSCL, square: 225 -> 157, 186 -> 105, 171 -> 83 (1.4x, 1.8x, 2.1x); round
+  table: 260 -> 199, 210 -> 133, 190 -> 103 (1.3x, 1.6x, 1.8x);
+* rhs upwind1, square: 190 -> 146, 149 -> 94, 134 -> 72 (1.3x, 1.6x, 1.9x);
+* first-order Jacobian, square: 2950 -> 441, 2840 -> 396, 3030 -> 420 (6.7x to 7.2x);
+  round table 5.5x to 6.3x; the line solve unchanged (150-170 ns per unknown);
+* the explicit stage: 8.2-9.0 ns per cell; the rhs over it, after: MUSCL 18.8x,
+  12.8x, 9.2x on the square (11.5x on the round table at 512^2), upwind1 17.5x, 11.5x,
+  8.0x.  The explicit stage is one vectorised pass of a fixed first-order scheme; the
+  right-hand side reads its faces' and cells' paths, limiters and laws at run time and
+  keeps the rim's and the domain edges' windows.
 """
 from __future__ import annotations
 
