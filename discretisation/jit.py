@@ -52,6 +52,7 @@ KERNEL_SOURCES = (
     "discretisation/stencils.py",
     "discretisation/reconstruction.py",
     "discretisation/lines.py",
+    "discretisation/sparsity.py",
     "laws/parameters.py",
     "laws/exchange.py",
     "laws/velocity.py",
