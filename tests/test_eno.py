@@ -22,8 +22,8 @@ import itertools
 import numpy as np
 import pytest
 from test_cutcells import _state as _cutcells_state
-from test_surface import (EXCHANGES, VELOCITIES, _fd_jacobian, _line_config, _state,
-                          _surface_config, _system, cone_metrics)
+from test_surface import (EXCHANGES, RAGGED_EDGES, RAGGED_TABLE, VELOCITIES, _fd_jacobian,
+                          _line_config, _state, _surface_config, _system, cone_metrics)
 
 import bcre_mol.models.surface.kernels as K
 from bcre_mol import simulate
@@ -102,14 +102,7 @@ def test_eno2_jacobian_on_a_ragged_table(periodic, advection):
     """Rims along both axes, runs of one and two cells (beside the rim, at a domain edge,
     across a periodic one): every value an ENO2 window resolved two cells away folds its
     partial onto the cells it is made of (tolerance: module doc)."""
-    table = np.array([[1, 0, 0, 0, 1, 1, 0],          # row j = 0 (y = 0) first
-                      [1, 1, 1, 1, 1, 1, 1],
-                      [0, 1, 0, 1, 1, 1, 1],
-                      [0, 1, 1, 1, 1, 0, 0],
-                      [1, 1, 0, 1, 1, 0, 0],
-                      [1, 1, 1, 1, 1, 1, 1]], dtype=bool)
-    edges = dict(left="periodic", right="periodic", bottom="wall", top="outflow") \
-        if periodic else None
+    table, edges = RAGGED_TABLE, RAGGED_EDGES if periodic else None
     for exchange, velocity in (("alamino-prado", "descent"), ("bcre", "constant"),
                                ("thermodynamic", "descent")):
         system = _system(exchange, velocity, advection=advection, table=table, edges=edges,

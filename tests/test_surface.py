@@ -119,19 +119,24 @@ def test_jacobian_other_schemes_and_table_and_periodic(advection, slope):
     np.testing.assert_allclose(J, Jfd, rtol=0, atol=1e-6 * np.abs(Jfd).max())
 
 
+#: a table with rims along both axes and runs of one and two cells (beside the rim, at a
+#: domain edge, across a periodic one), row j = 0 (y = 0) first; RAGGED_EDGES: the edges
+#: that make its x edges periodic
+RAGGED_TABLE = np.array([[1, 0, 0, 0, 1, 1, 0],
+                         [1, 1, 1, 1, 1, 1, 1],
+                         [0, 1, 0, 1, 1, 1, 1],
+                         [0, 1, 1, 1, 1, 0, 0],
+                         [1, 1, 0, 1, 1, 0, 0],
+                         [1, 1, 1, 1, 1, 1, 1]], dtype=bool)
+RAGGED_EDGES = dict(left="periodic", right="periodic", bottom="wall", top="outflow")
+
+
 @pytest.mark.parametrize("periodic", [False, True])
 def test_jacobian_on_a_ragged_table_with_muscl(periodic):
     """A table with rims along both axes, runs of one cell (beside the rim, at a domain
     edge and across a periodic one) and MUSCL faces: every mirrored value's partials
     reach the cells it is made of (tolerance as above)."""
-    table = np.array([[1, 0, 0, 0, 1, 1, 0],          # row j = 0 (y = 0) first
-                      [1, 1, 1, 1, 1, 1, 1],
-                      [0, 1, 0, 1, 1, 1, 1],
-                      [0, 1, 1, 1, 1, 0, 0],
-                      [1, 1, 0, 1, 1, 0, 0],
-                      [1, 1, 1, 1, 1, 1, 1]], dtype=bool)
-    edges = dict(left="periodic", right="periodic", bottom="wall", top="outflow") \
-        if periodic else None
+    table, edges = RAGGED_TABLE, RAGGED_EDGES if periodic else None
     for exchange, velocity in (("alamino-prado", "descent"), ("bcre", "constant"),
                                ("thermodynamic", "descent")):
         system = _system(exchange, velocity, table=table, edges=edges)
