@@ -12,7 +12,7 @@ os.environ["BCRE_MOL_COMPILE_NOTICE"] = "0"
 #: the line the test command starts with (the compile notice of a run is turned off above)
 COMPILE_LINE = ("bcre-mol: the numba kernels compile on first use and are then cached on "
                 "disk: the first run after an install or a change to a kernel takes about "
-                "half an hour on two cores (mostly compiling), a rerun a few minutes")
+                "25 minutes on two cores (mostly compiling), a rerun about 3 minutes")
 
 
 @pytest.hookimpl(trylast=True)          # after pytest's terminal reporter is set up
