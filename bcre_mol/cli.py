@@ -41,6 +41,7 @@ import numpy as np
 from bcre_mol import examples
 from bcre_mol.config.schema import did_you_mean, parse_set_option, slug
 from bcre_mol.config.docs import json_schema
+from bcre_mol.discretisation.jit import specialised_kernels
 from bcre_mol.errors import ConfigError, one_line
 from bcre_mol.pipeline.control import DEFAULT_CHECKPOINT_EVERY
 from bcre_mol.studies.cli import register as register_studies
@@ -279,6 +280,10 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     args.argv = argv
     try:
+        try:
+            specialised_kernels()       # an environment the kernels cannot take: say so now
+        except ValueError as exc:
+            raise ConfigError(str(exc)) from None
         return int(args.func(args) or 0)
     except ConfigError as exc:
         print(f"{PROG}: error: {exc}", file=sys.stderr)

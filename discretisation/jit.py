@@ -36,8 +36,8 @@ from pathlib import Path
 import numba
 import numba.core.event
 
-__all__ = ["jit", "KERNEL_SOURCES", "NOTICE_VARIABLE", "CompileClock", "kernel_stamp",
-           "compile_notice"]
+__all__ = ["jit", "KERNEL_SOURCES", "NOTICE_VARIABLE", "KERNELS_VARIABLE", "KERNEL_CHOICES",
+           "CompileClock", "kernel_stamp", "compile_notice", "specialised_kernels"]
 
 #: the folder of the package ``bcre_mol`` as it was imported (in a checkout its
 #: ``discretisation`` is a link to the repository's folder: not resolved here)
@@ -146,6 +146,29 @@ def jit(fn=None, **options):
     if fn is None:
         return lambda f: numba.njit(**opts)(f)
     return numba.njit(**opts)(fn)
+
+
+#: the environment variable that chooses the compiled right-hand sides of a line and of a
+#: mixture (:func:`specialised_kernels`)
+KERNELS_VARIABLE = "BCRE_MOL_KERNELS"
+#: its values: ``specialised`` (the default) and ``generic``
+KERNEL_CHOICES = ("specialised", "generic")
+
+
+def specialised_kernels() -> bool:
+    """Whether a line or a mixture runs the right-hand side compiled for its own laws and
+    stencils (``BCRE_MOL_KERNELS`` unset or ``specialised``: one compilation per
+    combination, a few seconds each, the fastest calls) or the generic one
+    (``BCRE_MOL_KERNELS=generic``: the same switches read at run time, compiled once for
+    every combination, each call 1.3-1.5x the time, the same result bit for bit).  Many
+    short runs over many laws (a test suite, a sweep over the exchange laws) compile
+    less with the generic one.  Any other value raises :class:`ValueError`, naming the
+    variable and the values allowed."""
+    value = os.environ.get(KERNELS_VARIABLE, "specialised")
+    if value not in KERNEL_CHOICES:
+        raise ValueError(f"{KERNELS_VARIABLE}={value!r} in the environment: allowed are "
+                         f"'specialised' (the default) and 'generic'")
+    return value == "specialised"
 
 
 class _CompileNotice(numba.core.event.Listener):

@@ -7,6 +7,12 @@ import pytest
 # variant: with a fresh cache (CI) that would be an extra line in the tests that count the
 # lines of an error.  The tests of the notice itself turn it on.
 os.environ["BCRE_MOL_COMPILE_NOTICE"] = "0"
+# The tests run every combination of laws and stencils of a line and a mixture: with the
+# generic right-hand side (laws and stencils read at run time) each compiles once instead
+# of once per combination.  test_kernels.py checks that it is the specialised one bit for
+# bit over a table that covers every law and stencil; ``BCRE_MOL_KERNELS=specialised``
+# in the environment runs the whole suite on the specialised ones instead.
+os.environ.setdefault("BCRE_MOL_KERNELS", "generic")
 
 
 #: the line the test command starts with (the compile notice of a run is turned off above)

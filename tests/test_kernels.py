@@ -10,8 +10,12 @@ import sys
 import numpy as np
 import pytest
 
+import importlib
+
 import bcre_mol
+import bcre_mol.examples
 from bcre_mol.pipeline.problem import build_problem
+from bcre_mol.pipeline.variants import variant_of
 from bcre_mol.discretisation import jit as jitmod
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
@@ -243,10 +247,98 @@ print(json.dumps({"diagnostics": len(K.diagnostics.signatures),
 def test_a_band_run_loads_only_the_kernels_it_uses():
     """The default run (band solver: CVODE's own difference quotients) loads one
     right-hand side, the diagnostics for one type of array, and no analytic Jacobian."""
-    env = {**os.environ}
+    env = {**os.environ, "BCRE_MOL_KERNELS": "specialised"}     # a user's default
     env.pop("NUMBA_DISABLE_JIT", None)
     out = subprocess.run([sys.executable, "-c", _LOADED], capture_output=True, text=True,
                          timeout=300, cwd=ROOT, env=env)
     assert out.returncode == 0, out.stderr[-2000:]
     assert json.loads(out.stdout.strip().splitlines()[-1]) == {
         "diagnostics": 1, "jacobian": 0, "rhs": 1}
+
+
+# --- the generic right-hand side against the specialised ones ---------------------------
+
+#: line variants over which the two right-hand sides are compared: between them every
+#: exchange law of a line, every velocity law, reconstruction, limiter and slope stencil
+#: (the test below checks that none is missing)
+GENERIC_LINE = [
+    {},
+    {"model.exchange": "bcre", "model.velocity": "gradient", "numerics.slope": "central",
+     "numerics.limiter": "minmod", "parameters.alpha": -0.2, "parameters.beta": 0.4},
+    {"model.exchange": "thermodynamic", "model.velocity": "equivalent",
+     "numerics.limiter": "vanleer", "boundary.left": "inflow", "boundary.inflow_flux": 0.2},
+    {"model.exchange": "boutreux", "model.velocity": "slope", "numerics.advection": "upwind1",
+     "parameters.slope_switch_width": 0.1, "model.rolling": "bcre"},
+    {"numerics.advection": "central", "numerics.slope": "eno2", "boundary.left": "periodic",
+     "boundary.right": "periodic"},
+    {"model.velocity": "descent", "numerics.limiter": "mc", "numerics.slope": "eno2"},
+    {"model.exchange": "bcre", "numerics.limiter": "superbee"},
+]
+#: mixture variants: both rolling equations, every reconstruction and slope stencil
+GENERIC_MIXTURE = [
+    {},
+    {"model.rolling": "makse", "numerics.advection": "upwind1", "numerics.slope": "central"},
+    {"numerics.advection": "central", "numerics.limiter": "minmod"},
+]
+
+
+def _both_right_hand_sides(cfg):
+    """The specialised and the generic right-hand side of a config's system at a rough
+    state (its initial state plus noise of up to 1e-3: every branch of a law and a
+    limiter)."""
+    problem = variant_of(cfg).build_problem(cfg)
+    s = problem.system
+    K = importlib.import_module(type(s).__module__.replace(".system", ".kernels"))
+    y = problem.y0.copy()
+    m = s.layout.nfields * s.layout.cells
+    y[:m] += 1e-3 * np.random.default_rng(7).random(m)
+    a, b = np.full(s.size, np.nan), np.full(s.size, np.nan)
+    K.rhs_kernel(*K.law_key(s.variant))(0.3, y, a, s._fw, s._iw)
+    K.rhs_generic(0.3, y, b, s._fw, s._iw)
+    return a, b
+
+
+def test_the_line_variants_compared_cover_every_law_and_stencil():
+    from bcre_mol.discretisation.reconstruction import LIMITER_NAMES, SCHEMES
+    from bcre_mol.discretisation.stencils import SLOPES
+    from bcre_mol.laws.exchange import EXCHANGE_LAWS
+    from bcre_mol.laws.velocity import VELOCITY_LAWS
+    base = bcre_mol.load_config(None)
+    seen = {k: {base.get(k)} | {v.get(k, base.get(k)) for v in GENERIC_LINE}
+            for k in ("model.exchange", "model.velocity", "numerics.advection",
+                      "numerics.limiter", "numerics.slope")}
+    assert seen["model.exchange"] == set(EXCHANGE_LAWS) - {"capture"}   # capture: a mixture
+    assert seen["model.velocity"] == set(VELOCITY_LAWS)
+    assert seen["numerics.advection"] == set(SCHEMES)
+    assert seen["numerics.limiter"] == set(LIMITER_NAMES)
+    assert seen["numerics.slope"] == set(SLOPES)
+
+
+@pytest.mark.parametrize("over", GENERIC_LINE + [dict(v, mixture=True) for v in GENERIC_MIXTURE],
+                         ids=[f"line{k}" for k in range(len(GENERIC_LINE))]
+                         + [f"mixture{k}" for k in range(len(GENERIC_MIXTURE))])
+def test_the_generic_right_hand_side_is_the_specialised_one_bit_for_bit(over):
+    """``BCRE_MOL_KERNELS=generic`` (the test suite's choice, tests/conftest.py) reads the
+    laws and stencils at run time instead of compiling them in: the same operations in
+    the same order, so no tolerance (exact equality, every entry, the mass states too)."""
+    over = dict(over)
+    if over.pop("mixture", False):
+        cfg = bcre_mol.examples.load_example("silo-segregation")
+    else:
+        cfg = bcre_mol.load_config(None)
+    cfg = cfg.with_overrides({"grid.cells": 40, **over})
+    a, b = _both_right_hand_sides(cfg)
+    assert np.isfinite(a).all()
+    assert np.array_equal(a, b)
+
+
+def test_the_kernel_choice_of_the_environment_is_checked_in_one_line(tmp_path):
+    env = {**os.environ, "BCRE_MOL_KERNELS": "fast"}
+    out = subprocess.run([sys.executable, "-m", "bcre_mol", "run", "-o",
+                          str(tmp_path / "x.nc")], capture_output=True, text=True,
+                         timeout=300, cwd=tmp_path, env=env)
+    assert out.returncode == 2
+    lines = out.stderr.strip().splitlines()
+    assert len(lines) == 1 and "BCRE_MOL_KERNELS='fast'" in lines[0], out.stderr
+    assert "'specialised'" in lines[0] and "'generic'" in lines[0]
+    assert not list(tmp_path.iterdir())

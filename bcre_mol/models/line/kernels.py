@@ -193,6 +193,55 @@ class Variant(NamedTuple):
     source_S: bool
 
 
+@jit(inline="always")
+def _rhs(t, y, ydot, fw, iw, EX, VEL, SCH, LIM, SLOPE, THERMO):
+    """``ydot = f(t, y)`` (module doc) for the laws ``EX``, ``VEL``, the reconstruction
+    ``SCH`` with limiter ``LIM``, the slope stencil ``SLOPE`` and ``THERMO`` (the exchange
+    reads the cell velocity); ``y = [R_0, S_0, ..., Q_out, Q_in, Q_src]``, the last three
+    the cumulative masses out, in and from sources.  Written once: :func:`rhs_kernel`
+    calls it with those switches as constants, :func:`rhs_generic` with them read from
+    ``iw``."""
+    o = I_VARIANT                  # the boundaries and sources, read at run time
+    LEFT, RIGHT = iw[o + 5], iw[o + 6]
+    HAS_SR, HAS_SS = iw[o + 8] == 1, iw[o + 9] == 1
+    n = iw[I_N]
+    p = params(fw)
+    dx, eps, phi, D, inflow = fw[F_DX], fw[F_EPS], fw[F_PHI], fw[F_D], fw[F_INFLOW]
+    floor = fw[F_FLOOR]
+    Re, Se = _extend_fields(y, fw, iw)
+    sR = fw[iw[I_O_SR]:iw[I_O_SR] + n]
+    sS = fw[iw[I_O_SS]:iw[I_O_SS] + n]
+    inv_dx = 1.0 / dx
+    total = 0.0
+    F_left = F_prev = 0.0
+    slope_l = cell_slope(SCH, LIM, eps, floor, Re[G - 2], Re[G - 1], Re[G])  # cell -1
+    for f in range(n + 1):                  # face f, then cell f - 1
+        e = G + f
+        slope_r = cell_slope(SCH, LIM, eps, floor, Re[e - 1], Re[e], Re[e + 1])
+        F = face_flux(f, Re, Se, p, slope_l, slope_r, VEL, SCH, LEFT, RIGHT, n, dx, D,
+                      inflow)[0]
+        slope_l = slope_r
+        if f == 0:
+            F_left = F
+        else:
+            i = f - 1
+            E = cell_exchange(i, Re, Se, p, EX, VEL, SLOPE, dx, THERMO)[0]
+            dR = (F_prev - F) * inv_dx - phi * E
+            dS = E
+            if HAS_SR:
+                dR += sR[i]
+                total += sR[i]
+            if HAS_SS:
+                dS += sS[i]
+                total += sS[i]
+            ydot[NF * i] = dR
+            ydot[NF * i + 1] = dS
+        F_prev = F
+    ydot[NF * n] = F_prev if RIGHT == OUTFLOW else 0.0       # Q_out
+    ydot[NF * n + 1] = F_left if LEFT == INFLOW else 0.0      # Q_in
+    ydot[NF * n + 2] = total * dx                                  # Q_src
+
+
 @functools.lru_cache(maxsize=None)
 def rhs_kernel(exchange: int, velocity: int, scheme: int, limiter: int, slope: int,
                thermodynamic: bool):
@@ -201,8 +250,9 @@ def rhs_kernel(exchange: int, velocity: int, scheme: int, limiter: int, slope: i
 
     The laws, the reconstruction, its limiter and the slope stencil are constants of the
     closure: numba compiles (and caches on disk, keyed by them) only the code a run uses,
-    with no branch on them in the cell loop (read at run time they cost 25-35 % of a call,
-    measured on the default avalanche and the silo at 10^5 cells).  The boundary kinds touch the first and last faces only
+    with no branch on them in the cell loop.  Read at run time (:func:`rhs_generic`) they
+    cost 25-50 % of a call, whichever of them is left to run time (measured on the default
+    avalanche at 10^5 cells).  The boundary kinds touch the first and last faces only
     and the sources one addition per cell: a branch on them costs nothing measurable, so
     another boundary or source compiles nothing.  It takes ``(t, y, ydot, fw, iw)``, the
     work arrays of :class:`bcre_mol.models.line.system.SemiDiscreteSystem`."""
@@ -210,49 +260,22 @@ def rhs_kernel(exchange: int, velocity: int, scheme: int, limiter: int, slope: i
 
     @jit(inline="never")
     def rhs(t, y, ydot, fw, iw):
-        """``ydot = f(t, y)`` (module doc); ``y = [R_0, S_0, ..., Q_out, Q_in, Q_src]``,
-        the last three the cumulative masses out, in and from sources."""
-        o = I_VARIANT                  # the boundaries and sources, read at run time
-        LEFT, RIGHT = iw[o + 5], iw[o + 6]
-        HAS_SR, HAS_SS = iw[o + 8] == 1, iw[o + 9] == 1
-        n = iw[I_N]
-        p = params(fw)
-        dx, eps, phi, D, inflow = fw[F_DX], fw[F_EPS], fw[F_PHI], fw[F_D], fw[F_INFLOW]
-        floor = fw[F_FLOOR]
-        Re, Se = _extend_fields(y, fw, iw)
-        sR = fw[iw[I_O_SR]:iw[I_O_SR] + n]
-        sS = fw[iw[I_O_SS]:iw[I_O_SS] + n]
-        inv_dx = 1.0 / dx
-        total = 0.0
-        F_left = F_prev = 0.0
-        slope_l = cell_slope(SCH, LIM, eps, floor, Re[G - 2], Re[G - 1], Re[G])  # cell -1
-        for f in range(n + 1):                  # face f, then cell f - 1
-            e = G + f
-            slope_r = cell_slope(SCH, LIM, eps, floor, Re[e - 1], Re[e], Re[e + 1])
-            F = face_flux(f, Re, Se, p, slope_l, slope_r, VEL, SCH, LEFT, RIGHT, n, dx, D,
-                          inflow)[0]
-            slope_l = slope_r
-            if f == 0:
-                F_left = F
-            else:
-                i = f - 1
-                E = cell_exchange(i, Re, Se, p, EX, VEL, SLOPE, dx, THERMO)[0]
-                dR = (F_prev - F) * inv_dx - phi * E
-                dS = E
-                if HAS_SR:
-                    dR += sR[i]
-                    total += sR[i]
-                if HAS_SS:
-                    dS += sS[i]
-                    total += sS[i]
-                ydot[NF * i] = dR
-                ydot[NF * i + 1] = dS
-            F_prev = F
-        ydot[NF * n] = F_prev if RIGHT == OUTFLOW else 0.0       # Q_out
-        ydot[NF * n + 1] = F_left if LEFT == INFLOW else 0.0      # Q_in
-        ydot[NF * n + 2] = total * dx                                  # Q_src
+        """``ydot = f(t, y)`` for one combination of laws and stencils (:func:`_rhs`)."""
+        _rhs(t, y, ydot, fw, iw, EX, VEL, SCH, LIM, SLOPE, THERMO)
 
     return rhs
+
+
+@jit(inline="never")
+def rhs_generic(t, y, ydot, fw, iw):
+    """The right-hand side of every :class:`Variant`, its laws and stencils read from
+    ``iw`` at run time: one compilation for all of them, each call 1.3-1.5x the time of
+    :func:`rhs_kernel`'s, bit for bit the same result (the same operations in the same
+    order).  Chosen by ``BCRE_MOL_KERNELS=generic``
+    (:func:`bcre_mol.discretisation.jit.specialised_kernels`)."""
+    o = I_VARIANT
+    _rhs(t, y, ydot, fw, iw, iw[o], iw[o + 1], iw[o + 2], iw[o + 3], iw[o + 4],
+         iw[o + 7] == 1)
 
 
 def law_key(variant: "Variant") -> tuple:
@@ -338,4 +361,4 @@ def diagnostics(y, v, E, fw, iw):
 
 
 
-__all__ = ["rhs_kernel", "law_key", "jacobian_blocks", "diagnostics", "Variant", "face_flux", "cell_exchange", "params", "CELL_BLOCKS", "G", "SLOPE_CODES"]
+__all__ = ["rhs_kernel", "rhs_generic", "law_key", "jacobian_blocks", "diagnostics", "Variant", "face_flux", "cell_exchange", "params", "CELL_BLOCKS", "G", "SLOPE_CODES"]

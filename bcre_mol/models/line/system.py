@@ -39,7 +39,7 @@ import numpy as np
 from bcre_mol.discretisation import GhostCells, JacobianAssembler, StateLayout, UniformGrid
 from bcre_mol.discretisation.boundaries import codes
 from bcre_mol.discretisation.ghost import pack_ghost_rules
-from bcre_mol.discretisation.jit import compile_notice
+from bcre_mol.discretisation.jit import compile_notice, specialised_kernels
 from bcre_mol.discretisation.reconstruction import LIMITERS_SMOOTH, limiter_index, scheme_index
 from bcre_mol.discretisation.sparsity import Block
 
@@ -229,7 +229,8 @@ class SemiDiscreteSystem(ModelSystem):
             thermodynamic="v" in self.exchange_law.needs,
             source_R=source_R is not None, source_S=source_S is not None)
         self._iw[K.I_VARIANT:K.I_VARIANT + len(self.variant)] = [int(x) for x in self.variant]
-        self._rhs_k = K.rhs_kernel(*K.law_key(self.variant))
+        self._rhs_k = (K.rhs_kernel(*K.law_key(self.variant)) if specialised_kernels()
+                       else K.rhs_generic)
         self.set_sources([("R", source_R), ("S", source_S)])
 
     # ------------------------------------------------------------- packing

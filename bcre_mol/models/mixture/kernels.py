@@ -242,6 +242,77 @@ def mixture_cell(i, y, R1e, R2e, Se, p, m, slope, dx):
     return (E1, E2, P, (d1[0], d1[1], d1[2]), (d2[0], d2[1], d2[2]), pl, e1, e2, pS)
 
 
+@jit(inline="always")
+def _rhs(t, y, ydot, fw, iw, VEL, SCH, LIM, SLOPE, MAKSE):
+    """``ydot = f(t, y)`` of the mixture (module doc) for the velocity law ``VEL``, the
+    reconstruction ``SCH`` with limiter ``LIM``, the slope stencil ``SLOPE`` and ``MAKSE``;
+    written once, called by :func:`rhs_kernel` with those switches as constants and by
+    :func:`rhs_generic` with them read from ``iw``."""
+    o = I_VARIANT                  # the boundaries and sources, read at run time
+    LEFT, RIGHT = iw[o + 4], iw[o + 5]
+    HAS_1, HAS_2, HAS_S = iw[o + 7] == 1, iw[o + 8] == 1, iw[o + 9] == 1
+    n = iw[I_N]
+    p = base_params(fw)
+    m = mixture_params(fw)
+    dx, eps, floor = fw[F_DX], fw[F_EPS], fw[F_FLOOR]
+    inflow, frac = fw[F_INFLOW], fw[F_FRACTION]
+    R1e, R2e, Se = extend_fields(y, fw, iw)
+    src1 = fw[iw[I_O_SR1]:iw[I_O_SR1] + n]
+    src2 = fw[iw[I_O_SR2]:iw[I_O_SR2] + n]
+    ss1 = fw[iw[I_O_SS1]:iw[I_O_SS1] + n]
+    ss2 = fw[iw[I_O_SS2]:iw[I_O_SS2] + n]
+    sphi = fw[iw[I_O_SPHI]:iw[I_O_SPHI] + n]
+    inv_dx = 1.0 / dx
+    tot1 = tot2 = 0.0
+    F1_left = F2_left = F1_prev = F2_prev = 0.0
+    sl1 = species_slope(SCH, LIM, eps, floor, R1e, R2e, G - 1)   # cell -1
+    sl2 = species_slope(SCH, LIM, eps, floor, R2e, R1e, G - 1)
+    for f in range(n + 1):
+        e = G + f
+        sr1 = species_slope(SCH, LIM, eps, floor, R1e, R2e, e)
+        sr2 = species_slope(SCH, LIM, eps, floor, R2e, R1e, e)
+        fl = mixture_face(f, R1e, R2e, Se, p, sl1, sr1, sl2, sr2, VEL, SCH, MAKSE,
+                          LEFT, RIGHT, n, dx, inflow, frac, m.v_1, m.v_2)
+        F1, F2 = fl[0], fl[1]
+        sl1, sl2 = sr1, sr2
+        if f == 0:
+            F1_left, F2_left = F1, F2
+        else:
+            i = f - 1
+            c = mixture_cell(i, y, R1e, R2e, Se, p, m, SLOPE, dx)
+            E1, E2 = c[0], c[1]
+            d1 = (F1_prev - F1) * inv_dx - E1
+            d2 = (F2_prev - F2) * inv_dx - E2
+            if HAS_1:
+                d1 += src1[i]
+                tot1 += src1[i]
+            if HAS_2:
+                d2 += src2[i]
+                tot2 += src2[i]
+            P = c[2]
+            if HAS_S:
+                E1 += ss1[i]
+                E2 += ss2[i]
+                P += sphi[i]
+                tot1 += ss1[i]
+                tot2 += ss2[i]
+            k = NF * i
+            ydot[k + R1] = d1
+            ydot[k + R2] = d2
+            ydot[k + S1] = E1
+            ydot[k + S2] = E2
+            ydot[k + PHI] = P
+        F1_prev, F2_prev = F1, F2
+    o = NF * n
+    out = RIGHT == OUTFLOW
+    ydot[o] = F1_prev if out else 0.0                  # Q_out1
+    ydot[o + 1] = F2_prev if out else 0.0              # Q_out2
+    ydot[o + 2] = F1_left if LEFT == INFLOW else 0.0
+    ydot[o + 3] = F2_left if LEFT == INFLOW else 0.0
+    ydot[o + 4] = tot1 * dx
+    ydot[o + 5] = tot2 * dx
+
+
 @functools.lru_cache(maxsize=None)
 def rhs_kernel(velocity: int, scheme: int, limiter: int, slope: int, makse: bool):
     """The right-hand side compiled for the laws and stencils of a :class:`Variant`
@@ -251,72 +322,19 @@ def rhs_kernel(velocity: int, scheme: int, limiter: int, slope: int, makse: bool
 
     @jit(inline="never")
     def rhs(t, y, ydot, fw, iw):
-        """``ydot = f(t, y)`` of the mixture (module doc)."""
-        o = I_VARIANT                  # the boundaries and sources, read at run time
-        LEFT, RIGHT = iw[o + 4], iw[o + 5]
-        HAS_1, HAS_2, HAS_S = iw[o + 7] == 1, iw[o + 8] == 1, iw[o + 9] == 1
-        n = iw[I_N]
-        p = base_params(fw)
-        m = mixture_params(fw)
-        dx, eps, floor = fw[F_DX], fw[F_EPS], fw[F_FLOOR]
-        inflow, frac = fw[F_INFLOW], fw[F_FRACTION]
-        R1e, R2e, Se = extend_fields(y, fw, iw)
-        src1 = fw[iw[I_O_SR1]:iw[I_O_SR1] + n]
-        src2 = fw[iw[I_O_SR2]:iw[I_O_SR2] + n]
-        ss1 = fw[iw[I_O_SS1]:iw[I_O_SS1] + n]
-        ss2 = fw[iw[I_O_SS2]:iw[I_O_SS2] + n]
-        sphi = fw[iw[I_O_SPHI]:iw[I_O_SPHI] + n]
-        inv_dx = 1.0 / dx
-        tot1 = tot2 = 0.0
-        F1_left = F2_left = F1_prev = F2_prev = 0.0
-        sl1 = species_slope(SCH, LIM, eps, floor, R1e, R2e, G - 1)   # cell -1
-        sl2 = species_slope(SCH, LIM, eps, floor, R2e, R1e, G - 1)
-        for f in range(n + 1):
-            e = G + f
-            sr1 = species_slope(SCH, LIM, eps, floor, R1e, R2e, e)
-            sr2 = species_slope(SCH, LIM, eps, floor, R2e, R1e, e)
-            fl = mixture_face(f, R1e, R2e, Se, p, sl1, sr1, sl2, sr2, VEL, SCH, MAKSE,
-                              LEFT, RIGHT, n, dx, inflow, frac, m.v_1, m.v_2)
-            F1, F2 = fl[0], fl[1]
-            sl1, sl2 = sr1, sr2
-            if f == 0:
-                F1_left, F2_left = F1, F2
-            else:
-                i = f - 1
-                c = mixture_cell(i, y, R1e, R2e, Se, p, m, SLOPE, dx)
-                E1, E2 = c[0], c[1]
-                d1 = (F1_prev - F1) * inv_dx - E1
-                d2 = (F2_prev - F2) * inv_dx - E2
-                if HAS_1:
-                    d1 += src1[i]
-                    tot1 += src1[i]
-                if HAS_2:
-                    d2 += src2[i]
-                    tot2 += src2[i]
-                P = c[2]
-                if HAS_S:
-                    E1 += ss1[i]
-                    E2 += ss2[i]
-                    P += sphi[i]
-                    tot1 += ss1[i]
-                    tot2 += ss2[i]
-                k = NF * i
-                ydot[k + R1] = d1
-                ydot[k + R2] = d2
-                ydot[k + S1] = E1
-                ydot[k + S2] = E2
-                ydot[k + PHI] = P
-            F1_prev, F2_prev = F1, F2
-        o = NF * n
-        out = RIGHT == OUTFLOW
-        ydot[o] = F1_prev if out else 0.0                  # Q_out1
-        ydot[o + 1] = F2_prev if out else 0.0              # Q_out2
-        ydot[o + 2] = F1_left if LEFT == INFLOW else 0.0
-        ydot[o + 3] = F2_left if LEFT == INFLOW else 0.0
-        ydot[o + 4] = tot1 * dx
-        ydot[o + 5] = tot2 * dx
+        """``ydot = f(t, y)`` of the mixture for one combination (:func:`_rhs`)."""
+        _rhs(t, y, ydot, fw, iw, VEL, SCH, LIM, SLOPE, MAKSE)
 
     return rhs
+
+
+@jit(inline="never")
+def rhs_generic(t, y, ydot, fw, iw):
+    """The right-hand side of every mixture :class:`Variant`, its switches read from
+    ``iw`` at run time: one compilation for all, bit for bit :func:`rhs_kernel`'s result
+    (as :func:`bcre_mol.models.line.kernels.rhs_generic`)."""
+    o = I_VARIANT
+    _rhs(t, y, ydot, fw, iw, iw[o], iw[o + 1], iw[o + 2], iw[o + 3], iw[o + 6] == 1)
 
 
 def law_key(variant: "Variant") -> tuple:

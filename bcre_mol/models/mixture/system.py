@@ -28,7 +28,7 @@ import numpy as np
 
 from bcre_mol.discretisation import GhostCells, JacobianAssembler, StateLayout, UniformGrid
 from bcre_mol.discretisation.ghost import pack_ghost_rules
-from bcre_mol.discretisation.jit import compile_notice
+from bcre_mol.discretisation.jit import compile_notice, specialised_kernels
 from bcre_mol.discretisation.reconstruction import LIMITERS_SMOOTH, limiter_index, scheme_index
 from bcre_mol.discretisation.sparsity import Block
 
@@ -157,7 +157,8 @@ class MixtureSystem(ModelSystem):
             makse=rolling == "makse", source_1=source_R1 is not None,
             source_2=source_R2 is not None, source_static=source_static is not None)
         self._fw, self._iw = self._pack()
-        self._rhs_k = K.rhs_kernel(*K.law_key(self.variant))
+        self._rhs_k = (K.rhs_kernel(*K.law_key(self.variant)) if specialised_kernels()
+                       else K.rhs_generic)
         sources = [(K.I_O_SR1, source_R1), (K.I_O_SR2, source_R2)]
         if source_static is not None:
             sources += list(zip((K.I_O_SS1, K.I_O_SS2, K.I_O_SPHI), source_static))
