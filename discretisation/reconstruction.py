@@ -35,7 +35,7 @@ from __future__ import annotations
 import numpy as np
 
 from .jit import jit
-from .stencils import face_view
+from .stencils import face_view, minmod as minmod2
 
 LIMITERS_TVD = ("minmod", "vanleer", "mc", "superbee")
 LIMITERS_SMOOTH = ("vanalbada",)
@@ -45,12 +45,10 @@ SCHEMES = ("upwind1", "muscl", "central")
 
 @jit
 def minmod(a, b, eps):
-    """``minmod(a, b)``: the smaller one-sided slope, 0 at extrema (TVD)."""
-    if a * b <= 0.0:
-        return 0.0, 0.0, 0.0
-    if abs(a) <= abs(b):
-        return a, 1.0, 0.0
-    return b, 0.0, 1.0
+    """``minmod(a, b)``: the smaller one-sided slope, 0 at extrema (TVD); the stencils'
+    :func:`~bcre_mol.discretisation.stencils.minmod` (``eps`` is the smooth limiters'
+    and unused here)."""
+    return minmod2(a, b)
 
 
 @jit

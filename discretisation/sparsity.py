@@ -31,11 +31,14 @@ from .jit import jit
 def scatter_values(values, pos, g_pos, g_w, g_src, data) -> None:
     """``data = sum of values[k] at pos[k]``, then ``data[g_pos[t]] += g_w[t] values[
     g_src[t]]``, each in order (the sums of ``np.bincount`` and ``np.add.at``, bit for
-    bit); ``data`` has one bin more than the pattern, for the values that reach the
-    matrix only through ghost cells."""
+    bit).  A value whose ``pos`` is ``len(data)`` or more (one that reaches the matrix
+    only through ghost cells) is left out of the first sum."""
+    m = data.shape[0]
     data[:] = 0.0
     for k in range(pos.shape[0]):
-        data[pos[k]] += values[k]
+        q = pos[k]
+        if q < m:
+            data[q] += values[k]
     for t in range(g_pos.shape[0]):
         data[g_pos[t]] += g_w[t] * values[g_src[t]]
 
@@ -68,8 +71,8 @@ class AssembledJacobian:
     (``indices``, ``indptr``, ``nnz``, ``size``) and the map that sums the block values a
     kernel writes (:attr:`flat_values`) into its data.  A subclass builds the pattern and
     hands the map to :meth:`_set_map`: ``pos`` the CSC position of every value (``nnz``
-    for a value that only reaches the matrix through ghost cells), and the ghost terms
-    ``data[g_pos] += g_w * values[g_src]``."""
+    for a value that only reaches the matrix through ghost cells: left out of the sum),
+    and the ghost terms ``data[g_pos] += g_w * values[g_src]``."""
 
     nnz: int
     size: int
@@ -80,7 +83,6 @@ class AssembledJacobian:
         self._pos_main, self._g_pos = pos, np.asarray(g_pos, np.int64)
         self._g_w, self._g_src = np.asarray(g_w, float), np.asarray(g_src, np.int64)
         self._values = np.zeros(nvalues)
-        self._data = np.zeros(self.nnz + 1)
 
     @property
     def flat_values(self) -> np.ndarray:
@@ -94,12 +96,18 @@ class AssembledJacobian:
 
     def assemble(self, out: np.ndarray | None = None) -> np.ndarray:
         """Sum the block values (already written into :attr:`flat_values`) into CSC data
-        (:func:`scatter_values`)."""
+        (:func:`scatter_values`): into ``out`` itself when it is a contiguous float array
+        of ``nnz`` values (no copy of the matrix is kept: its values are 200-230 bytes
+        per cell on a surface), else into a new array that is copied into ``out``."""
+        direct = (out is not None and out.dtype == np.float64 and out.ndim == 1
+                  and out.shape[0] == self.nnz and out.flags.c_contiguous
+                  and out.flags.writeable)
+        data = out if direct else np.empty(self.nnz)
         scatter_values(self._values, self._pos_main, self._g_pos, self._g_w, self._g_src,
-                       self._data)
-        if out is None:
-            return self._data[:self.nnz].copy()
-        out[:] = self._data[:self.nnz]
+                       data)
+        if out is None or direct:
+            return data
+        out[:] = data
         return out
 
     def matrix(self) -> sp.csc_matrix:
@@ -142,7 +150,7 @@ class JacobianAssembler(AssembledJacobian):
         ukeys, inv = np.unique(np.concatenate([keys_inner, keys_ghost]), return_inverse=True)
         self.nnz = int(ukeys.size)
         itype = np.int32 if self.nnz < 2**31 - 1 else np.int64
-        pos_main = np.full(total, self.nnz, dtype=itype)     # ghost entries -> dummy bin
+        pos_main = np.full(total, self.nnz, dtype=itype)     # ghost entries: left out
         pos_main[inner] = inv[:keys_inner.size]
         self._set_map(pos_main, inv[keys_inner.size:], g_w, g_src, total)
         cols = ukeys // self.size

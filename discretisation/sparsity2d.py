@@ -112,7 +112,7 @@ class SurfaceJacobianAssembler(AssembledJacobian):
         ukeys, inv = np.unique(np.concatenate([inner_keys[has], g_keys]), return_inverse=True)
         self.nnz = int(ukeys.size)
         itype = np.int32 if self.nnz < 2**31 - 1 else np.int64
-        pos_main = np.full(nb * ncell + nline, self.nnz, dtype=itype)  # -> dummy bin
+        pos_main = np.full(nb * ncell + nline, self.nnz, dtype=itype)  # ghost only: left out
         pos_main[:nb * ncell][has] = inv[:int(has.sum())]
         self._set_map(pos_main, inv[int(has.sum()):], np.concatenate(g_w),
                       np.concatenate(g_src), nb * ncell + nline)

@@ -256,6 +256,40 @@ def test_a_band_run_loads_only_the_kernels_it_uses():
         "diagnostics": 1, "jacobian": 0, "rhs": 1}
 
 
+_ONE_TYPE = """
+import json
+import bcre_mol
+from bcre_mol.examples import load_example
+from bcre_mol.models.line import kernels as L
+from bcre_mol.models.surface import kernels as K
+from bcre_mol.models.mixture import kernels as M
+bcre_mol.simulate(load_example("table-pile").with_overrides(
+    {"grid.cells": [12, 12], "time.t_end": 0.5, "time.outputs": 3}))
+bcre_mol.simulate(load_example("silo-segregation").with_overrides(
+    {"grid.cells": 20, "time.t_end": 0.2, "time.outputs": 3}))
+print(json.dumps({name: len(f.signatures) for name, f in [
+    ("surface_rhs", K.surface_rhs), ("surface_diagnostics", K.surface_diagnostics),
+    ("surface_jacobian", K.surface_jacobian), ("outflow_jacobian", K.outflow_jacobian),
+    ("mixture_diagnostics", M.diagnostics), ("mixture_generic", M.rhs_generic)]}))
+"""
+
+
+def test_each_kernel_of_a_surface_and_a_mixture_run_compiles_for_one_type_of_state():
+    """The warm-up, CVODE's callbacks, the Jacobian and the diagnostics hand every
+    kernel a read-only state (CVODE's own type): a writable one would compile the same
+    kernel a second time (the surface's right-hand side once took 40-70 s more on a
+    first run for that).  The mixture runs the generic right-hand side here."""
+    env = {**os.environ, "BCRE_MOL_KERNELS": "generic"}
+    env.pop("NUMBA_DISABLE_JIT", None)
+    out = subprocess.run([sys.executable, "-c", _ONE_TYPE], capture_output=True, text=True,
+                         timeout=1800, cwd=ROOT, env=env)
+    assert out.returncode == 0, out.stderr[-2000:]
+    counts = json.loads(out.stdout.strip().splitlines()[-1])
+    assert counts == {"surface_rhs": 1, "surface_diagnostics": 1, "surface_jacobian": 1,
+                      "outflow_jacobian": 1, "mixture_diagnostics": 1,
+                      "mixture_generic": 1}, counts
+
+
 # --- the generic right-hand side against the specialised ones ---------------------------
 
 #: line variants over which the two right-hand sides are compared: between them every

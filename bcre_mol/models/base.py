@@ -105,10 +105,11 @@ class ModelSystem:
 
     def rhs(self, t: float, y: np.ndarray, ydot: np.ndarray) -> None:
         """Write ``f(t, y)`` into ``ydot`` (in place, no allocation): the time-dependent
-        sources at ``t``, then one compiled pass (:meth:`kernel_call`)."""
+        sources at ``t``, then one compiled pass (:meth:`kernel_call`) over a read-only
+        ``y`` (:func:`read_only`: the type CVODE's states have)."""
         for key, fn in self._dynamic:
             self._source_view(key)[:] = np.asarray(fn(t), float).ravel()
-        self._kernel(float(t), y, ydot)
+        self._kernel(float(t), read_only(y), ydot)
 
     @functools.cached_property
     def _kernel(self) -> Callable[[float, np.ndarray, np.ndarray], None]:

@@ -346,6 +346,7 @@ class SemiDiscreteSystem(ModelSystem):
     def jacobian(self, t: float, y: np.ndarray, JJ: np.ndarray) -> None:
         """Write the analytic Jacobian ``df/dy`` into ``JJ`` (CSC data of :meth:`pattern`)."""
         asm = self.assembler
+        y = read_only(y)
         if self._jacobian_ready:
             K.jacobian_blocks(float(t), y, asm.flat_values, self._fw, self._iw)
         else:                                  # the first call loads or compiles it

@@ -36,7 +36,7 @@ import bcre_mol.models.mixture.kernels as K
 from bcre_mol.laws.capture import MixtureParameters
 from bcre_mol.models.line.kernels import SLOPE_CENTRAL, SLOPE_UPWIND
 from bcre_mol.laws.parameters import Parameters
-from bcre_mol.models.base import ModelSystem
+from bcre_mol.models.base import ModelSystem, read_only
 from bcre_mol.models.line.system import (GHOSTS, LEFT_KINDS, LIMITER_THRESHOLD, POSITIVITY_FLOOR,
                                          RIGHT_KINDS)
 from bcre_mol.laws.velocity import VELOCITY_LAWS
@@ -226,10 +226,9 @@ class MixtureSystem(ModelSystem):
         with compile_notice("the two-species kernels"):
             z = np.zeros(self.n)
             ref1, ref2 = self.S_ref
-            y = self.pack({"R1": z, "R2": z, "S1": ref1, "S2": ref2,
-                           "phi": np.full(self.n, 0.5)})
+            y = read_only(self.pack({"R1": z, "R2": z, "S1": ref1, "S2": ref2,
+                                     "phi": np.full(self.n, 0.5)}))
             self.diagnostics(y)
-            y.flags.writeable = False
             self._rhs_k(0.0, y, np.empty(self.size), self._fw, self._iw)
 
     # ------------------------------------------------------------ jacobian
@@ -260,7 +259,7 @@ class MixtureSystem(ModelSystem):
     def jacobian(self, t: float, y: np.ndarray, JJ: np.ndarray) -> None:
         """Write the analytic Jacobian into ``JJ`` (CSC data of :meth:`pattern`)."""
         asm = self.assembler
-        K.jacobian_blocks(float(t), y, asm.flat_values, self._fw, self._iw)
+        K.jacobian_blocks(float(t), read_only(y), asm.flat_values, self._fw, self._iw)
         asm.assemble(out=JJ)
 
     # --------------------------------------------------------- diagnostics
@@ -275,4 +274,4 @@ class MixtureSystem(ModelSystem):
 
     def diagnose(self, y: np.ndarray, v: np.ndarray, E1: np.ndarray, E2: np.ndarray) -> None:
         """Velocity at the cell centres and the exchanges ``E_1``, ``E_2`` of one state."""
-        K.diagnostics(y, v, E1, E2, self._fw, self._iw)
+        K.diagnostics(read_only(y), v, E1, E2, self._fw, self._iw)

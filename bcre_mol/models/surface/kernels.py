@@ -173,16 +173,17 @@ def resolve(q, s, ks, e, ke, axis, field, c, nrim, edge, work, out_q, out_w):
 
     The static phase's first ghost beyond a ``RIM`` end is the ghost-fluid value of
     the true rim (:mod:`bcre_mol.discretisation.cutcells`): ``const + w S_end`` with
-    ``(w, const) = edge[3][axis, c, side]`` of the stencil's cell ``c``, which puts the
+    ``(w, const) = edge[4][edge[3][axis, c, side]]`` of the stencil's cell ``c`` (a row
+    of the distinct rim rows, by the cell's index into them), which puts the
     rim value at the rim's crossing of the line instead of on the face (``(-1, 2
     S_rim)`` there: the rule of the table).  With ``nrim = 2`` (the cell stencils, whose
     ENO2 differences read two cells each way) the second ghost is the ghost-fluid value
-    too: ``const2 + w2 S_{end-1}``, ``(w2, const2) = edge[3][axis, c, side, 2:]`` (the
+    too: ``const2 + w2 S_{end-1}``, ``(w2, const2) = edge[4][edge[3][axis, c, side], 2:]`` (the
     line through the cell before the end and the rim value at the crossing, read two
     cells beyond the end: :func:`~bcre_mol.discretisation.cutcells.
     second_ghost_weights`; ``(-1, 2 S_rim)`` on the face: the table's mirror again).  The
     face stencils (``nrim = 1``) read the table's rule there."""
-    rm, rw, rc, rim = edge[0], edge[1], edge[2], edge[3]
+    rm, rw, rc, rim_index, rim = edge[0], edge[1], edge[2], edge[3], edge[4]
     stack_q, stack_w = work[0], work[1]
     stack_q[0] = q
     stack_w[0] = 1.0
@@ -202,15 +203,17 @@ def resolve(q, s, ks, e, ke, axis, field, c, nrim, edge, work, out_q, out_w):
             count += 1
             continue
         if kind == RIM and field == 1 and k == 1:    # the ghost-fluid rim value
-            const += a * rim[axis, c, side, 1]
+            row = rim_index[axis, c, side]
+            const += a * rim[row, 1]
             stack_q[top] = end
-            stack_w[top] = a * rim[axis, c, side, 0]
+            stack_w[top] = a * rim[row, 0]
             top += 1
             continue
         if kind == RIM and field == 1 and k == 2 and nrim == 2:   # and the second one
-            const += a * rim[axis, c, side, 3]
+            row = rim_index[axis, c, side]
+            const += a * rim[row, 3]
             stack_q[top] = end + sgn
-            stack_w[top] = a * rim[axis, c, side, 2]
+            stack_w[top] = a * rim[row, 2]
             top += 1
             continue
         const += a * rc[axis, field, kind, side, k - 1]

@@ -48,7 +48,7 @@ import bcre_mol.models.surface.kernels as K
 from bcre_mol.laws.exchange import EXCHANGE_LAWS
 from bcre_mol.laws.parameters import Parameters
 from bcre_mol.laws.rolling import rolling_law
-from bcre_mol.models.base import ModelSystem
+from bcre_mol.models.base import ModelSystem, read_only
 from bcre_mol.models.line.system import LIMITER_THRESHOLD, POSITIVITY_FLOOR
 from bcre_mol.laws.velocity import VELOCITY_LAWS
 
@@ -165,7 +165,7 @@ class SurfaceSystem(ModelSystem):
                             for axis, field in ((0, 0), (0, 1), (1, 0), (1, 1)))
         self._runs = np.zeros((2, self.n, 4), np.int8)   # distances <= REACH, kinds
         K.table_runs(self._on, iw, self._runs)
-        self._edge = self.edge_rules() + (self.rim_rules(),)
+        self._edge = self.edge_rules() + self.rim_rules()
         self._work = K.work_arrays()
         self._plan = K.plan_arrays(self._on, iw, self._runs)
         self._assembler: SurfaceJacobianAssembler | None = None
@@ -218,16 +218,19 @@ class SurfaceSystem(ModelSystem):
                         c[axis, field, kind, side, k - 1] = const[r]
         return m, w, c
 
-    def rim_rules(self) -> np.ndarray:
+    def rim_rules(self) -> tuple[np.ndarray, np.ndarray]:
         """The static phase's first two ghosts beyond the table's rim, per cell and end
-        of its runs: ``rim[axis, c, side] = (w, const, w2, const2)``, the ghost-fluid
-        values ``const + w S_end`` and ``const2 + w2 S_{end-1}`` (one cell in from the
-        end) of :func:`~bcre_mol.discretisation.cutcells.ghost_fluid_weights` and
+        of its runs, as ``(index, rows)``: ``rows[index[axis, c, side]] = (w, const, w2,
+        const2)``, the ghost-fluid values ``const + w S_end`` and ``const2 + w2
+        S_{end-1}`` (one cell in from the end) of
+        :func:`~bcre_mol.discretisation.cutcells.ghost_fluid_weights` and
         :func:`~bcre_mol.discretisation.cutcells.second_ghost_weights` at the
         fractional distance ``theta`` of the run's end cell to the rim
-        (``grid.rim``); ``theta = 1/2`` (the rim on the face: the table's rule) where
-        the grid has no crossings or the run does not end at the rim.  The second ghost
-        is read by the cell stencils of the ENO2 slope alone (kernels' ``resolve``)."""
+        (``grid.rim``); ``theta = 1/2`` (the rim on the face: the table's rule, row 0)
+        where the grid has no crossings or the run does not end at the rim.  The rows
+        are the distinct ones (a few per rim cell), so the table costs 16 bytes per cell
+        (the index) instead of the 128 of a row per cell and end.  The second ghost is
+        read by the cell stencils of the ENO2 slope alone (kernels' ``resolve``)."""
         theta = np.full((2, self.n, 2), 0.5)
         crossings = self.grid.rim
         if crossings is not None:
@@ -243,9 +246,13 @@ class SurfaceSystem(ModelSystem):
                     endc = cells + (end - pos) * step
                     t = crossings[axis, side].ravel()[endc]
                     theta[axis, :, side] = np.where(rim & np.isfinite(t), t, 0.5)
-        w, const = ghost_fluid_weights(theta, RIM_VALUE)
-        w2, const2 = second_ghost_weights(theta, RIM_VALUE)
-        return np.ascontiguousarray(np.stack([w, const, w2, const2], axis=-1))
+        values, index = np.unique(np.concatenate([[0.5], theta.ravel()]),
+                                  return_inverse=True)       # theta = 1/2 first: row 0
+        index = index[1:]
+        w, const = ghost_fluid_weights(values, RIM_VALUE)
+        w2, const2 = second_ghost_weights(values, RIM_VALUE)
+        rows = np.ascontiguousarray(np.stack([w, const, w2, const2], axis=-1))
+        return (np.ascontiguousarray(index.reshape(theta.shape), dtype=np.int32), rows)
 
     @staticmethod
     def _rule_arrays(ghost: GhostCells):
@@ -269,7 +276,7 @@ class SurfaceSystem(ModelSystem):
         """Load (or, the first time this variant runs, compile) the kernels before the
         clock starts; a compilation says so in one line on stderr."""
         with compile_notice("the surface kernels"):
-            y = np.zeros(self.size)
+            y = read_only(np.zeros(self.size))      # CVODE's states are read-only
             self.diagnostics(y)
             self.rhs(0.0, y, np.empty(self.size))
 
@@ -331,12 +338,13 @@ class SurfaceSystem(ModelSystem):
     def jacobian(self, t: float, y: np.ndarray, JJ: np.ndarray) -> None:
         """Write the analytic Jacobian into ``JJ`` (CSC data of :meth:`pattern`)."""
         asm = self.assembler
-        K.surface_jacobian(np.asarray(y, float), asm.flat_values, len(asm.blocks),
+        y = read_only(np.asarray(y, float))
+        K.surface_jacobian(y, asm.flat_values, len(asm.blocks),
                            self._fw, self._iw,
                            self._Re, self._Se, self._S_ref, self._on, self._vol, self._T,
                            self._px, self._py, self._rules, self._runs, self._edge,
                            self._work, self._plan)
-        K.outflow_jacobian(np.asarray(y, float), asm.flat_values, asm.nblock_values,
+        K.outflow_jacobian(y, asm.flat_values, asm.nblock_values,
                            self._out_faces, self._fw, self._iw, self._Re, self._Se,
                            self._S_ref, self._on, self._px, self._py, self._rules,
                            self._runs, self._edge, self._work)
@@ -369,7 +377,7 @@ class SurfaceSystem(ModelSystem):
     def diagnose(self, y: np.ndarray, vx: np.ndarray, vy: np.ndarray, E: np.ndarray) -> None:
         """``v_x``, ``v_y`` and the exchange ``E`` at the cell centres of one state (flat
         over the cells)."""
-        K.surface_diagnostics(y, vx, vy, E, self._fw, self._iw, self._Re, self._Se,
+        K.surface_diagnostics(read_only(y), vx, vy, E, self._fw, self._iw, self._Re, self._Se,
                               self._S_ref, self._on, self._px, self._py, self._rules,
                               self._runs, self._edge, self._work)
 
