@@ -18,7 +18,7 @@ os.environ.setdefault("BCRE_MOL_KERNELS", "generic")
 #: the line the test command starts with (the compile notice of a run is turned off above)
 COMPILE_LINE = ("bcre-mol: the numba kernels compile on first use and are then cached on "
                 "disk: the first run after an install or a change to a kernel takes about "
-                "15 minutes on two cores (mostly compiling), a rerun about 4 minutes")
+                "10 minutes on two cores (mostly compiling), a rerun about 4 minutes")
 
 
 @pytest.hookimpl(trylast=True)          # after pytest's terminal reporter is set up

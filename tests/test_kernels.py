@@ -150,18 +150,25 @@ def test_first_run_with_an_empty_cache_compiles_once_and_says_so(tmp_path):
     """With ``NUMBA_CACHE_DIR`` a new folder, a run compiles into it and says so in one
     line on stderr; the next process finds the kernels there and says nothing.  Other
     boundaries compile nothing (the right-hand side reads them at run time); another
-    exchange law compiles its right-hand side, and says so in one line."""
+    exchange law compiles its right-hand side, and says so in one line (with the
+    specialised kernels, a user's default).  The generic right-hand side (the test
+    suite's) compiles once, on its first run, and nothing for another law."""
     cache = tmp_path / "numba-cache"
-    env = {**os.environ, "NUMBA_CACHE_DIR": str(cache), "BCRE_MOL_COMPILE_NOTICE": "1"}
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(cache), "BCRE_MOL_COMPILE_NOTICE": "1",
+           "BCRE_MOL_KERNELS": "specialised"}
     env.pop("NUMBA_DISABLE_JIT", None)
     lines = []
-    for k, extra in enumerate([[], [], ["--set", "boundary.right='wall'"],
-                               ["--set", "model.exchange='bcre'"],
-                               ["--set", "model.exchange='bcre'"]]):
+    generic = {**env, "BCRE_MOL_KERNELS": "generic"}
+    for k, (extra, run_env) in enumerate([
+            ([], env), ([], env), (["--set", "boundary.right='wall'"], env),
+            (["--set", "model.exchange='bcre'"], env),
+            (["--set", "model.exchange='bcre'"], env),
+            (["--set", "model.exchange='boutreux'"], generic),
+            (["--set", "model.exchange='thermodynamic'"], generic)]):
         p = subprocess.run([sys.executable, "-m", "bcre_mol", "run", "--quiet",
                             "--set", "grid.cells=40", "--set", "time.t_end=0.1", *extra,
                             "-o", str(tmp_path / f"run{k}.nc")],
-                           capture_output=True, text=True, env=env, cwd=tmp_path,
+                           capture_output=True, text=True, env=run_env, cwd=tmp_path,
                            timeout=600)
         assert p.returncode == 0, p.stderr
         lines.append([line for line in p.stderr.splitlines() if line.strip()])
@@ -170,6 +177,8 @@ def test_first_run_with_an_empty_cache_compiles_once_and_says_so(tmp_path):
     assert lines[2] == [], lines[2]
     assert len(lines[3]) == 1 and "compiling the line kernels" in lines[3][0], lines[3]
     assert lines[4] == []
+    assert len(lines[5]) == 1 and "compiling the line kernels" in lines[5][0], lines[5]
+    assert lines[6] == [], lines[6]
     assert list(cache.rglob("*.nbi")) and list(cache.rglob("*.nbc"))
 
 
