@@ -129,6 +129,11 @@ WRONG = {
     "a linear solver with erk": {"solver": {"method": "erk", "linear_solver": "band"}},
     "an order cap with ssp": {"solver": {"method": "ssp", "max_order": 3}},
     "fd Jacobians with erk": {"solver": {"method": "erk", "jacobian": "fd"}},
+    # auto may choose an explicit method: none of CVODE's options (found by the sample
+    # below, which the schema once let through)
+    "fd Jacobians with auto": {"solver": {"method": "auto", "jacobian": "fd"}},
+    "a linear solver with auto": {"solver": {"method": "auto", "linear_solver": "band"}},
+    "an order cap with auto": {"solver": {"method": "auto", "max_order": 3}},
 }
 
 
@@ -148,6 +153,7 @@ RIGHT = [
     {"initial": {"h": "1 - 0.1 * x", "r": 0.05}},
     {"initial": {"from": "earlier.nc"}},
     {"solver": {"method": "adams", "max_order": 12}},
+    {"solver": {"method": "auto", "jacobian": "analytic", "rtol": 1e-5}},   # the default
     *([{"solver": {"method": "erk", "linear_solver": "auto"}},
        {"solver": {"method": "ssp", "rtol": 1e-4}}] if ARKODE else []),
     {"model": {"velocity": "equivalent"}, "parameters": {"beta_e": 0.5}},
