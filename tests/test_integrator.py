@@ -2,6 +2,7 @@
 import numpy as np
 import pytest
 
+from bcre_mol.integrators.base import IntegrationResult, joined
 from bcre_mol.integrators.cvode import (BDF_ORDERS, STABLE_OSCILLATION, TRAP_FALL, TRAPPED,
                                  _Unconstrained, constraint_options, integrate, order_cap,
                                  trapped)
@@ -163,3 +164,30 @@ def test_automatic_order_restarts_at_each_lower_cap():
     # rtol 1e-8 per step; 1e-6 leaves room for thousands of steps through the forcing
     np.testing.assert_allclose(res.y[-1], exact, atol=1e-6)
     np.testing.assert_allclose(fixed.y[-1], exact, atol=1e-6)
+
+
+def test_joined_results_read_as_one_run():
+    """Two consecutive parts (the second starts where the first stopped): the shared
+    output once, counts and seconds summed, status and message of the last part, each
+    method named once in order; one part is returned as it is; none is an error."""
+    first = IntegrationResult(t=np.array([0.0, 1.0]), y=np.array([[0.0], [1.0]]),
+                              success=True, message="ok", steps=3, rhs_evals=20,
+                              wall_time_s=0.5, linear_solver="none",
+                              method="mol-arkode-erk")
+    second = IntegrationResult(t=np.array([1.0, 2.0, 2.5]),
+                               y=np.array([[1.0], [2.0], [2.5]]), success=False,
+                               message="stopped", status="interrupted", steps=4,
+                               rhs_evals=9, jac_evals=1, linear_setups=2, wall_time_s=0.25,
+                               linear_solver="band", order_caps=(5,),
+                               stats={"k": 1}, method="mol-cvode-bdf")
+    both = joined([first, second])
+    np.testing.assert_array_equal(both.t, [0.0, 1.0, 2.0, 2.5])
+    np.testing.assert_array_equal(both.y[:, 0], [0.0, 1.0, 2.0, 2.5])
+    assert (both.steps, both.rhs_evals, both.jac_evals, both.linear_setups) == (7, 29, 1, 2)
+    assert both.wall_time_s == 0.75 and both.order_caps == (5,)
+    assert (both.status, both.message, both.stats) == ("interrupted", "stopped", {"k": 1})
+    assert both.method == "mol-arkode-erk+mol-cvode-bdf"
+    assert both.linear_solver == "none+band"
+    assert joined([first]) is first
+    with pytest.raises(ValueError):
+        joined([])

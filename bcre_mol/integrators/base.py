@@ -67,6 +67,38 @@ class IntegrationResult:
             raise ValueError(f"status {self.status!r}: must be one of {STATUSES}")
 
 
+def joined(parts: list[IntegrationResult]) -> IntegrationResult:
+    """One result of consecutive integrations, each started at the state where the one
+    before it stopped (a run whose method changes on the way): the outputs in order (each
+    part's first output is the last of the part before it, kept once), the counts and the
+    seconds summed, the status, message and ``stats`` of the last part; ``method``,
+    ``linear_solver`` and ``preconditioner`` list each part's in order, once each
+    (``"mol-arkode-erk+mol-cvode-bdf"``)."""
+    if not parts:
+        raise ValueError("joined: no parts")
+    if len(parts) == 1:
+        return parts[0]
+    t = np.concatenate([parts[0].t] + [p.t[1:] for p in parts[1:]])
+    y = np.concatenate([parts[0].y] + [p.y[1:] for p in parts[1:]])
+    last = parts[-1]
+
+    def names(attr: str) -> str:
+        seen = dict.fromkeys(getattr(p, attr) for p in parts if getattr(p, attr))
+        return "+".join(seen)
+
+    def total(attr: str):
+        return sum(getattr(p, attr) for p in parts)
+
+    return IntegrationResult(
+        t=t, y=y, success=last.success, message=last.message, status=last.status,
+        steps=total("steps"), rhs_evals=total("rhs_evals"), jac_evals=total("jac_evals"),
+        linear_setups=total("linear_setups"), wall_time_s=total("wall_time_s"),
+        compile_time_s=total("compile_time_s"), linear_solver=names("linear_solver"),
+        preconditioner=names("preconditioner"),
+        preconditioner_solves=total("preconditioner_solves"), stats=dict(last.stats),
+        order_caps=tuple(q for p in parts for q in p.order_caps), method=names("method"))
+
+
 #: ``progress(t, steps)``
 Progress = Callable[[float, int], None]
 #: ``monitor(t, steps, snapshot) -> stop``
