@@ -16,14 +16,16 @@ kappa = 0.05, 10^4 cells       6.35       71.6       33.2       bdf
 table under rain 32^2, t = 2   0.813      0.470      0.784      erk
 ============================  =========  =========  =========  ============
 
-and the measured misses (recorded as such: the day the rule changes its choice there, the
-record fails and the documentation is due): a large exchange rate, ``gamma = 1000`` on 400 cells (bdf 0.864 s, erk 2.08 s,
-ssp 1.43 s: the fast exchange is an initial transient, which is all the trial sees, so it
-predicts BDF's step 10 times too small), and the table pile to its steady state (64^2, t =
-20; three measurements under different loads: bdf 3.93, 11.9, 5.39 s, erk 6.93, 14.9, 6.04
-s, ssp 5.13, 8.28, 2.75 s: BDF's and SSP's steps grow once the pile settles, after the
-trial, and auto runs erk, never the fastest).  The choice is tested through :func:`decide` on the package's own estimate,
+The choice before the run is tested through :func:`decide` on the package's own estimate,
 which needs no ARKODE, so the table runs on Python 3.11 too.
+
+Where that first choice is wrong (:data:`SWITCHES`), the run itself is tested: a large
+exchange rate, ``gamma = 1000`` on 400 cells (bdf 0.39-0.86 s, erk 0.92-2.08 s, ssp
+0.65-1.43 s: the fast exchange is an initial transient, which is all the trial sees, so it
+predicts BDF's step 10 times too small), and the table pile to its steady state (64^2, t =
+20: BDF's and SSP's steps grow once the pile settles, after the trial).  Both start with
+erk; a recheck on the way (past a tenth of the run) hands the rest to BDF (the
+exchange) or to SSP (the pile), and the reason says when.
 """
 from __future__ import annotations
 
@@ -55,8 +57,9 @@ ROWS = {
 SLOW_ROWS = {
     "curvature": (None, {"grid.cells": 10000, "parameters.kappa": 0.05}, "bdf"),
 }
-#: row -> (example, overrides, the measured fastest: any of these)
-MISSES = {
+#: row -> (example, overrides, the measured fastest: any of these): where the first choice
+#: is erk and the run gives way to the fastest at a recheck
+SWITCHES = {
     "large gamma": (None, {"grid.cells": 400, "parameters.gamma": 1000.0}, {"bdf"}),
     "pile to steady": ("table-pile", {"grid.cells": [64, 64], "time.t_end": 20.0},
                        {"bdf", "ssp"}),
@@ -83,17 +86,101 @@ def test_auto_chooses_bdf_where_curvature_makes_the_run_stiff(row):
     assert choice.method == fastest, choice.reason
 
 
+def switched_run(row):
+    """The auto run of a row of SWITCHES: ``(result, first choice)``."""
+    example, overrides, _ = SWITCHES[row]
+    p = problem(example, overrides)
+    first = decide(runner.estimate_of(p), explicit_available=True)
+    return runner.solve(p, method="auto"), first
+
+
+def check_switch(row):
+    """The first choice is erk, which the measurement puts behind the fastest (what the
+    first output interval shows: a fast transient, a pile not yet settled); a recheck
+    hands the rest of the run to one of the fastest, and the reason says when."""
+    result, first = switched_run(row)
+    fastest = SWITCHES[row][2]
+    assert first.method == "erk" and first.method not in fastest, first.reason
+    assert result.status == "ok", result.message
+    ran = result.method.split("+")
+    assert ran[0] == "mol-arkode-erk" and len(ran) >= 2, result.method
+    assert ran[-1].rsplit("-", 1)[1] in fastest, result.method
+    reason = result.stats["auto_reason"]
+    assert reason.count("; then at t = ") == len(ran) - 1, reason
+
+
+@pytest.mark.skipif(not HAVE, reason="the explicit choice needs sundials4py (Python >= 3.12)")
+def test_a_fast_exchange_starts_explicit_and_gives_way_to_bdf():
+    check_switch("large gamma")
+
+
 @pytest.mark.slow
-@pytest.mark.parametrize("row", list(MISSES))
-def test_the_measured_misses_of_auto_are_the_documented_ones(row):
-    """The rule's known misses (module doc; docs/model.md, "Time integration"): auto runs
-    ``erk`` there, which the measurement puts behind the fastest.  Not a success: the
-    record of what the documentation says auto does, which fails the day the rule
-    changes its choice (then the documentation and this table are due)."""
-    example, overrides, fastest = MISSES[row]
-    choice = choice_of(example, overrides)
-    assert choice.method == "erk", choice.reason
-    assert choice.method not in fastest
+@pytest.mark.skipif(not HAVE, reason="the explicit choice needs sundials4py (Python >= 3.12)")
+def test_the_pile_to_its_steady_state_leaves_erk_at_a_recheck():
+    check_switch("pile to steady")
+
+
+@pytest.mark.skipif(not HAVE, reason="the explicit choice needs sundials4py (Python >= 3.12)")
+def test_a_switched_run_agrees_with_bdf_and_keeps_mass_and_r_nonnegative():
+    """The fast exchange run by auto (erk, then BDF from t = 1.5) against BDF alone: the
+    same output times, the final R and S within 2e-4 in the mean (each method is within
+    6e-5 of a tight reference, benchmarks/methods.py: the bound is their sum with a
+    margin of 1.7), the mass balance to 1e-12 of the mass (BDF's own: 2e-9 absolute on a
+    mass of 27, i.e. 7e-11 relative; the hand-over clips R by at most a round-off) and
+    R >= 0 at every output."""
+    overrides = {"grid.cells": 400, "parameters.gamma": 1000.0}
+    a = simulate(overrides={**overrides, "solver.method": "auto"})
+    b = simulate(overrides={**overrides, "solver.method": "bdf"})
+    assert "+" in a.attrs["method"] and a.attrs["steps"] > 0
+    np.testing.assert_array_equal(a.t, b.t)
+    for name in ("R", "S"):
+        assert float(np.abs(a[name].isel(t=-1) - b[name].isel(t=-1)).mean()) < 2e-4
+    assert float(np.abs(a.mass_error).max()) < 1e-12 * float(a.mass.max())
+    assert float(a.R.min()) >= 0.0
+
+
+@pytest.mark.skipif(not HAVE, reason="the explicit choice needs sundials4py (Python >= 3.12)")
+def test_a_switched_run_stops_and_checkpoints_as_one_run():
+    """A monitor that stops the fast exchange after the hand-over to BDF: the snapshot it
+    is given holds every output of both parts in order from t = 0, its steps count both,
+    and the stopped result says it is auto's, so a checkpoint written from it would."""
+    p = problem(None, {"grid.cells": 400, "parameters.gamma": 1000.0})
+    seen = {}
+
+    def monitor(t, steps, snapshot):
+        if t > 2.0:
+            seen["snap"], seen["steps"] = snapshot(), steps
+            return True
+        return False
+
+    result = runner.solve(p, monitor=monitor, method="auto")
+    assert result.status == "interrupted"
+    snap = seen["snap"]
+    assert snap.method == "mol-arkode-erk+mol-cvode-bdf"
+    assert snap.t[0] == p.t_out[0] and np.all(np.diff(snap.t) > 0)
+    np.testing.assert_array_equal(snap.t[:-1], p.t_out[:snap.t.size - 1])
+    assert snap.steps == seen["steps"] == result.steps
+    assert snap.stats["solver_method_requested"] == "auto"
+    assert "then at t = " in snap.stats["auto_reason"]
+
+
+def test_an_explicit_run_is_looked_at_again_past_a_tenth_and_three_tenths():
+    assert auto.recheck_indices(np.linspace(0.0, 10.0, 11)) == [1, 3]
+    assert auto.recheck_indices(np.linspace(0.0, 10.0, 101)) == [10, 30]
+    assert auto.recheck_indices(np.array([0.0, 1.0])) == []          # no output between
+    assert auto.recheck_indices(np.array([0.0, 0.5, 10.0])) == []   # both past: the end
+    assert auto.recheck_indices(np.array([0.0, 2.0, 4.0, 10.0])) == [1, 2]
+
+
+def test_a_recheck_needs_stability_held_steps_and_a_rest_worth_ten_estimates():
+    """Only where the explicit steps are at the stability limit may BDF's be much
+    longer, and only a long enough rest pays for an estimate."""
+    rho, limit = 100.0, auto.BETA["erk"] / 100.0
+    assert auto.worth_rechecking("erk", rho, 0.9 * limit, 1e4, 100.0)
+    assert not auto.worth_rechecking("erk", rho, 0.5 * limit, 1e4, 100.0)   # accuracy-held
+    assert not auto.worth_rechecking("erk", rho, 0.9 * limit, 900.0, 100.0)  # short rest
+    assert not auto.worth_rechecking("ssp", rho, 0.9 * limit, 1e4, 100.0)   # ssp's beta
+    assert not auto.worth_rechecking("erk", 0.0, 1.0, 1e4, 100.0)           # rho = 0
 
 
 def test_the_decision_compares_predicted_work():

@@ -823,8 +823,8 @@ class SolverSection(Section):
                           "methods; erk (explicit Runge-Kutta, Dormand-Prince 5(4)) or ssp "
                           "(strong-stability-preserving SSP(4,3)), ARKODE's, on Python >= "
                           "3.12; auto: bdf or an explicit method, chosen before the run from "
-                          "the Jacobian's spectral radius and a short BDF trial (bdf where "
-                          "ARKODE is missing)")
+                          "the Jacobian's spectral radius and a short BDF trial, and again "
+                          "on the way while explicit (bdf where ARKODE is missing)")
     max_order: int | None = _key("int", None, "highest order of the method (BDF 1..5, Adams "
                                  "1..12); chosen automatically when absent", lower=1)
 

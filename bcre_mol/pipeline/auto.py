@@ -1,4 +1,5 @@
-"""``solver.method = "auto"``: BDF or an explicit method, chosen before the run.
+"""``solver.method = "auto"``: BDF or an explicit method, chosen before the run and, for
+an explicit one, again on the way.
 
 An explicit step is held by stability, ``h <= beta / rho`` (``rho`` the spectral radius of
 the Jacobian, ``beta`` the method's stability interval), or by accuracy; BDF's step by
@@ -25,11 +26,19 @@ is not reused.  The predicted work over the run's length ``T``:
   :data:`BETA`) of their stages.
 
 The least wins, BDF on a tie.  Neither the estimate nor :func:`decide` needs ARKODE;
-without it (Python 3.11) ``auto`` is ``bdf`` and nothing is estimated.  What the first
-output interval cannot show is not seen: a run that settles later (the pile on a table,
-whose BDF steps then grow) or whose exchange speeds up later (a large ``gamma``); the
-measured misses are in ``tests/test_auto.py``.  The constants are measured
-(``benchmarks/methods.py``, ``tests/test_auto.py``; docs/model.md, "Time integration").
+without it (Python 3.11) ``auto`` is ``bdf`` and nothing is estimated.
+
+What the first output interval cannot show, a run that settles later (the pile on a
+table, whose BDF steps then grow) or a fast transient that is all the trial sees (a large
+``gamma``), is caught on the way: an explicit run stops at the output times of
+:func:`recheck_indices` (past a tenth and three tenths of the run), and where its steps
+are held by stability and its rest is worth it (:func:`worth_rechecking`), a new estimate
+from the state reached chooses the method of the rest.  BDF, once chosen, runs to the end
+(its steps grow by themselves).  The run is then one result of its parts
+(:func:`bcre_mol.integrators.base.joined`), its ``method`` naming each
+(``mol-arkode-erk+mol-cvode-bdf``) and its reason every choice.  The constants are
+measured (``benchmarks/methods.py``, ``tests/test_auto.py``; docs/model.md, "Time
+integration").
 """
 from __future__ import annotations
 
@@ -63,6 +72,15 @@ TRIAL_FRACTION = 0.05
 TRIAL_STEPS = 40
 #: products of the power iteration
 POWER_ITERATIONS = 40
+#: an explicit run is looked at again at the first output time past each of these
+#: fractions of the run (:func:`recheck_indices`) ...
+RECHECKS = (0.1, 0.3)
+#: ... when its steps are held by stability, at least this fraction of ``beta / rho`` ...
+STABILITY_HELD = 0.7
+#: ... and its rest, at the pace so far, would cost at least this many times the estimate
+#: made before the run, in right-hand sides (a recheck costs at most about a tenth of what
+#: it may save)
+RECHECK_WORTH = 10.0
 #: the methods ``auto`` chooses among, BDF first (it wins a tie)
 CANDIDATES = ("bdf", "erk", "ssp")
 
@@ -97,6 +115,12 @@ class Estimate:
             return self.h_bdf
         limit = BETA[method] / self.rho if self.rho > 0 else math.inf
         return min(ACCURACY[method] * self.h_acc, limit)
+
+    @property
+    def work_of_estimate(self) -> float:
+        """What the estimate cost, in right-hand sides: its BDF trial steps at
+        :data:`WORK_PER_STEP` and the power iteration's products."""
+        return WORK_PER_STEP["bdf"] * self.steps + POWER_ITERATIONS
 
     def work(self, method: str) -> float:
         """The predicted right-hand sides of ``method`` over the run (module doc)."""
@@ -136,6 +160,29 @@ def trial_times(t_out: np.ndarray) -> np.ndarray:
     """``[t0, t1]``: the trials' interval (module doc)."""
     t0, t_end = float(t_out[0]), float(t_out[-1])
     return np.array([t0, min(float(t_out[1]), t0 + TRIAL_FRACTION * (t_end - t0))])
+
+
+def recheck_indices(t_out: np.ndarray) -> list[int]:
+    """The output indices at which an explicit ``auto`` run is estimated again: the first
+    output time past each fraction of :data:`RECHECKS` of the run, neither the first nor
+    the last."""
+    t_out = np.asarray(t_out, float)
+    t0, length = float(t_out[0]), float(t_out[-1] - t_out[0])
+    found = {int(np.searchsorted(t_out, t0 + f * length)) for f in RECHECKS}
+    return sorted(k for k in found if 0 < k < t_out.size - 1)
+
+
+def worth_rechecking(method: str, rho: float, mean_step: float, rest_work: float,
+                     estimate_work: float) -> bool:
+    """Whether an explicit ``method`` run is estimated again at a recheck: its mean step
+    so far ``mean_step`` is held by stability (at least :data:`STABILITY_HELD` of
+    ``beta / rho``, ``rho`` at the state reached: only then may BDF's steps be much
+    longer), and ``rest_work``, the right-hand sides of the rest of the run at its pace
+    so far, is at least :data:`RECHECK_WORTH` times ``estimate_work``, those of an
+    estimate (:attr:`Estimate.work_of_estimate`).  Counts, not seconds: the same run
+    decides the same way on a loaded machine."""
+    held = rho > 0 and mean_step >= STABILITY_HELD * BETA[method] / rho
+    return held and rest_work >= RECHECK_WORTH * estimate_work
 
 
 def _steps_of(trial: Trial, problem: Problem, method: str, max_steps: int):

@@ -31,6 +31,7 @@ import sys
 from collections.abc import Callable, Mapping
 from pathlib import Path
 
+import numpy as np
 import xarray as xr
 
 from bcre_mol.discretisation.jit import CompileClock
@@ -38,9 +39,11 @@ from bcre_mol.config.schema import Config, load_config
 from bcre_mol.errors import ConfigError, one_line
 from bcre_mol.integrators.arkode import METHODS as ARKODE_METHODS, integrate_arkode
 from bcre_mol.integrators.arkode import available as arkode_available
+from bcre_mol.integrators.base import joined
 from bcre_mol.integrators.cvode import IntegrationResult, integrate
 from bcre_mol.io.dataset import history_line, write_netcdf
-from bcre_mol.pipeline.auto import Choice, Estimate, decide, estimate
+from bcre_mol.pipeline.auto import (Estimate, decide, estimate, recheck_indices,
+                                    spectral_radius, worth_rechecking)
 from bcre_mol.pipeline.problem import Problem, choose_max_order
 from bcre_mol.pipeline.resources import check_output_path
 from bcre_mol.pipeline.variants import variant_of
@@ -99,8 +102,9 @@ def solve(problem: Problem, progress: Progress | None = None,
     ``progress`` and ``monitor`` go to :func:`bcre_mol.integrators.cvode.integrate` (a monitor
     may stop the run or checkpoint it: :mod:`bcre_mol.pipeline.control`).  ``method`` and
     ``max_steps`` replace ``solver.method`` and ``solver.max_steps``.  With ``auto`` the
-    method is chosen first (:func:`choose_method`); the result's ``stats`` then hold
-    ``solver_method_requested = "auto"`` and ``auto_reason``.  A kernel compiled after
+    method is chosen first, and an explicit one again on the way (:func:`_solve_auto`);
+    the result's ``stats`` then hold ``solver_method_requested = "auto"`` and
+    ``auto_reason``.  A kernel compiled after
     the warm-up (by the preconditioner's set-up, or first called during the integration)
     is timed apart: its seconds are the result's ``compile_time_s``, and those spent
     inside the integration are taken out of its ``wall_time_s``."""
@@ -108,20 +112,7 @@ def solve(problem: Problem, progress: Progress | None = None,
     method = method or s.method
     max_steps = max_steps or s.max_steps
     if method == "auto":
-        choice = choose_method(problem)
-        tags = {"solver_method_requested": "auto", "auto_reason": choice.reason}
-
-        def tagged(t: float, steps: int, snapshot: Callable[[], IntegrationResult]) -> bool:
-            def tagged_snapshot() -> IntegrationResult:    # a checkpoint says it too
-                res = snapshot()
-                res.stats.update(tags)
-                return res
-            return monitor(t, steps, tagged_snapshot)
-
-        result = solve(problem, progress, tagged if monitor is not None else None,
-                       method=choice.method, max_steps=max_steps)
-        result.stats.update(tags)
-        return result
+        return _solve_auto(problem, progress, monitor, max_steps)
     system = problem.system
     if integrator(method) is integrate_arkode:   # explicit: no Jacobian, no linear solver
         with CompileClock() as during:
@@ -151,6 +142,76 @@ def solve(problem: Problem, progress: Progress | None = None,
     return _compile_apart(result, before.seconds, during.seconds)
 
 
+def _solve_auto(problem: Problem, progress: Progress | None, monitor: Monitor | None,
+                max_steps: int) -> IntegrationResult:
+    """``solver.method = "auto"`` (:mod:`bcre_mol.pipeline.auto`): the method chosen
+    before the run; an explicit one is looked at again at the output times of
+    :func:`~bcre_mol.pipeline.auto.recheck_indices`: the estimate from the state reached
+    chooses again for the rest of the run (BDF, once chosen, runs to the end: its steps
+    grow by themselves).  One
+    result (:func:`~bcre_mol.integrators.base.joined`): its ``stats`` hold
+    ``solver_method_requested = "auto"`` and ``auto_reason`` (every choice, with its
+    numbers), and so does every checkpoint."""
+    first = estimate_of(problem) if arkode_available() else None
+    choice = decide(first, explicit_available=first is not None)
+    reasons = [choice.reason]
+    t_out = problem.t_out
+    stops = [*recheck_indices(t_out), t_out.size - 1] if choice.method != "bdf" else [
+        t_out.size - 1]
+    parts: list[IntegrationResult] = []
+    start, method, y0 = 0, choice.method, problem.y0
+
+    def tags() -> dict:
+        return {"solver_method_requested": "auto", "auto_reason": "; then ".join(reasons)}
+
+    for stop in stops:
+        if stop <= start:
+            continue
+        if method == "bdf":
+            stop = t_out.size - 1                  # BDF runs on to the end
+        done = parts[:]
+        steps_before = sum(p.steps for p in done)
+
+        def part_progress(t: float, steps: int) -> None:
+            progress(t, steps_before + steps)
+
+        def part_monitor(t: float, steps: int,
+                         snapshot: Callable[[], IntegrationResult]) -> bool:
+            def joined_snapshot() -> IntegrationResult:    # a checkpoint says it too
+                res = joined([*done, snapshot()])
+                res.stats.update(tags())
+                return res
+            return monitor(t, steps_before + steps, joined_snapshot)
+
+        part = solve(dataclasses.replace(problem, t_out=t_out[start:stop + 1], y0=y0),
+                     part_progress if progress is not None else None,
+                     part_monitor if monitor is not None else None,
+                     method=method, max_steps=max_steps - steps_before)
+        parts.append(part)
+        if part.status != "ok" or stop == t_out.size - 1:
+            break
+        length = float(t_out[stop] - t_out[start])
+        start, y0 = stop, np.array(part.y[-1])
+        # an explicit method keeps R >= 0 to within its tolerances; CVODE's constraints
+        # refuse a first state below 0 by round-off
+        keep = problem.system.nonnegative()
+        y0[keep] = np.maximum(y0[keep], 0.0)
+        rho = spectral_radius(problem.system, float(t_out[start]), y0)
+        rest_work = part.rhs_evals * float(t_out[-1] - t_out[start]) / length
+        if not worth_rechecking(method, rho, length / max(part.steps, 1), rest_work,
+                                first.work_of_estimate):
+            continue
+        rest = dataclasses.replace(problem, t_out=t_out[start:], y0=y0)
+        again = decide(estimate_of(rest), explicit_available=True)
+        if again.method != method:
+            reasons.append(f"at t = {float(t_out[start]):.6g}: {again.method} "
+                           f"({again.reason})")
+            method = again.method
+    result = joined(parts)
+    result.stats.update(tags())
+    return result
+
+
 def _compile_apart(result: IntegrationResult, before: float,
                    during: float) -> IntegrationResult:
     """``result`` with the compilations ``before`` its clock started and ``during`` the
@@ -160,15 +221,6 @@ def _compile_apart(result: IntegrationResult, before: float,
     return dataclasses.replace(
         result, wall_time_s=max(result.wall_time_s - during, 0.0),
         compile_time_s=result.compile_time_s + before + during)
-
-
-def choose_method(problem: Problem) -> Choice:
-    """What ``solver.method = "auto"`` runs for ``problem``, and why
-    (:mod:`bcre_mol.pipeline.auto`): ``bdf`` without ARKODE, else from an estimate with a
-    short BDF trial (:func:`estimate_of`)."""
-    if not arkode_available():
-        return decide(None, explicit_available=False)
-    return decide(estimate_of(problem), explicit_available=True)
 
 
 def estimate_of(problem: Problem) -> Estimate:
