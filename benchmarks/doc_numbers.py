@@ -327,7 +327,8 @@ def methods_table(d: Data) -> str:
         best = min(names[1:], key=lambda k: methods[k]["wall_s"])
         fastest = min(methods[k]["wall_s"] for k in names)
         auto = methods.get("auto")
-        ran = (f"{auto['ran'].removeprefix('mol-')}, {auto['wall_s'] / fastest:.2f}x"
+        parts = "+".join(m.removeprefix("mol-") for m in auto["ran"].split("+")) if auto else ""
+        ran = (f"{parts}, {auto['wall_s'] / fastest:.2f}x"
                if auto and auto["status"] == "ok" else (auto or {}).get("status", "not run"))
         rows.append(f"| {row['what']} | " + " | ".join(cells)
                     + f" | {best} {methods[best]['wall_s'] / bdf:.2f}x | {ran} |")

@@ -1,6 +1,7 @@
 """The time integrators side by side: CVODE BDF against ARKODE's erk (Dormand-Prince 5(4))
-and ssp (SSP(4,3)), and ``auto`` (which chooses among them before the run, its estimate
-timed with it), on the same problems in one process, one run after the other.
+and ssp (SSP(4,3)), and ``auto`` (which chooses among them before the run and, while
+explicit, again on the way; its estimates timed with it), on the same problems in one
+process, one run after the other.
 
     python benchmarks/methods.py                 # every case; writes benchmarks/methods.json
     python benchmarks/methods.py --cases aval800,aval1600 --repeat 3
@@ -10,12 +11,13 @@ The last column is auto's time over the better of bdf, erk and ssp (goal: <= 1.2
 
 Needs Python >= 3.12 (sundials4py).  Cases: the default example (avalanche) at 800, 1600
 and 3200 cells to t = 5; the table-pile example at 64^2 to t = 20 (CVODE: GMRES with the
-line relaxation, as the pipeline chooses); the default example with kappa = 0.05 at 10^4
-cells (curvature: stiff).  Every run is the pipeline's integration (``solve`` of a built
+line relaxation, as the pipeline chooses); the default example with gamma = 1000 at 400
+cells (a fast exchange, whose transient is all that auto's first estimate sees); the
+default example with kappa = 0.05 at 10^4 cells (curvature: stiff).  Every run is the pipeline's integration (``solve`` of a built
 problem, the default tolerances rtol 1e-6, atol 1e-9), timed alone: building the problem
 and the Dataset are left out.  Each case first runs every method on a small grid, so the
 kernels' compilation stays out of the timings; the wall time is the best of ``--repeat``
-runs (1 for the two large cases).  The error is the mean |difference| of the final R
+runs (1 for the two large cases, 3 for the fast exchange).  The error is the mean |difference| of the final R
 (and S) to a reference: BDF at rtol 1e-9, atol 1e-12.
 """
 from __future__ import annotations
@@ -37,7 +39,7 @@ from bcre_mol.pipeline.variants import variant_of
 
 METHODS = ("bdf", "erk", "ssp", "auto")
 #: the cases of --quick
-QUICK = ("aval800", "aval1600", "aval3200", "pile64")
+QUICK = ("aval800", "aval1600", "aval3200", "pile64", "gamma1000")
 #: case -> (what, config, overrides, the small grid of the warm-up, repeats)
 CASES = {
     "aval800": ("default avalanche, 800 cells", None, {"grid.cells": 800}, 50, 3),
@@ -45,6 +47,8 @@ CASES = {
     "aval3200": ("default avalanche, 3 200 cells", None, {"grid.cells": 3200}, 50, 2),
     "pile64": ("table-pile 64^2, t = 20", "table-pile",
                {"grid.cells": [64, 64], "time.t_end": 20.0}, [8, 8], 1),
+    "gamma1000": ("gamma = 1000, 400 cells (fast exchange)", None,
+                  {"grid.cells": 400, "parameters.gamma": 1000.0}, 50, 3),
     "kappa1e4": ("kappa = 0.05, 10^4 cells (stiff)", None,
                  {"grid.cells": 10000, "parameters.kappa": 0.05}, 50, 1),
 }
@@ -107,7 +111,8 @@ def auto_ratio(row: dict) -> tuple[str, float]:
     """``(what auto ran, its time over the better of the other methods)``."""
     best = min(row["methods"][k]["wall_s"] for k in METHODS if k != "auto")
     auto = row["methods"]["auto"]
-    return auto["ran"].removeprefix("mol-"), auto["wall_s"] / best
+    ran = "+".join(m.removeprefix("mol-") for m in auto["ran"].split("+"))
+    return ran, auto["wall_s"] / best
 
 
 def table(rows: list[dict]) -> str:
