@@ -163,6 +163,13 @@ def _values(section, key, field):
         return (st.sampled_from(field.choices),
                 st.one_of(st.sampled_from([c.upper() for c in field.choices] + ["", "none"]),
                           _WRONG_TYPES))
+    if field.kind in ("numbers", "matrix"):     # a mixture's per-species lists
+        number, wrong = _float_values(field)
+        row = st.lists(number, min_size=1, max_size=3)
+        valid = st.lists(row, min_size=2, max_size=2) if field.kind == "matrix" else row
+        return (st.one_of(valid, st.just([[30.0, 32.0], [34.0, 36.0]] if field.kind == "matrix"
+                                          else [0.5, 0.5])),
+                st.one_of(st.lists(wrong, min_size=1, max_size=2), st.just([]), _WRONG_TYPES))
     raise AssertionError(f"no strategy for {name} ({field.kind})")   # a new kind: add one
 
 

@@ -5,6 +5,7 @@ what bcre-mol checks (the gaps listed in ``docs/config.md``, pinned at the end).
 from __future__ import annotations
 
 import copy
+import dataclasses
 import importlib.util
 import json
 import math
@@ -134,6 +135,20 @@ WRONG = {
     "fd Jacobians with auto": {"solver": {"method": "auto", "jacobian": "fd"}},
     "a linear solver with auto": {"solver": {"method": "auto", "linear_solver": "band"}},
     "an order cap with auto": {"solver": {"method": "auto", "max_order": 3}},
+    "the matrix of angles and a numbered angle": {
+        "model": {"species": 2},
+        "parameters": {"repose": [[28, 30], [32, 34]], "repose_12": 30.0}},
+    "a row too many for two species": {
+        "model": {"species": 2}, "parameters": {"repose": [[28, 30], [32, 34], [1, 1]]}},
+    "a ragged matrix of angles": {
+        "model": {"species": 2}, "parameters": {"repose": [[28, 30], [32]]}},
+    "an angle of the matrix out of range": {
+        "model": {"species": 2}, "parameters": {"repose": [[28, 95], [32, 34]]}},
+    "a speed per species without makse": {
+        "model": {"species": 2}, "parameters": {"speeds": [1.0, 2.0]}},
+    "one fraction for two species": {
+        "model": {"species": 2}, "boundary": {"inflow_fractions": [1.0]}},
+    "per-species lists with one species": {"parameters": {"repose": [[28.0]]}},
 }
 
 
@@ -145,6 +160,9 @@ def test_the_schema_refuses_what_load_config_refuses(what):
 
 
 RIGHT = [
+    {"model": {"species": 2}, "parameters": {"repose": [[28, 30], [32, 34]]},
+     "boundary": {"left": "inflow", "inflow_flux": 0.1, "inflow_fractions": [0.4, 0.6]}},
+    {"model": {"species": 2, "rolling": "makse"}, "parameters": {"speeds": [1.0, 0.5]}},
     {"model": {"rolling": "bcre"}, "parameters": {"diffusion": 0.1}},
     {"boundary": {"left": "periodic", "right": "periodic"}},
     {"boundary": {"left": "inflow", "inflow_flux": 0.5}},
@@ -220,6 +238,16 @@ def _values(section: str, key: str, field):
                 st.sampled_from(["", "  ", True, [1], {"a": 1}]))
     if field.kind == "path":
         return st.sampled_from(["run.nc", "/data/out.nc"]), st.sampled_from(["", " ", 3])
+    if field.kind in ("numbers", "matrix"):     # a mixture's per-species lists
+        number, wrong = _values(section, key, dataclasses.replace(field, kind="float"))
+        if key == "inflow_fractions":           # the sum is a gap: fractions summing to 1
+            row = st.sampled_from([[0.5, 0.5], [0.25, 0.75], [1.0, 0.0]])
+        else:
+            row = st.lists(number, min_size=2, max_size=2)
+        valid = st.lists(row, min_size=2, max_size=2) if field.kind == "matrix" else row
+        sizes = [[], [1.0], [1.0, 1.0, 1.0]] + ([[[1.0], [1.0]]] if field.kind == "matrix"
+                                                 else [[[1.0, 1.0]]])
+        return valid, st.one_of(st.sampled_from(sizes), wrong.map(lambda v: [v, v]))
     raise AssertionError(f"no values for {section}.{key} ({field.kind})")
 
 
@@ -274,6 +302,8 @@ GAPS = {
     "a bad expression": {"initial": {"R": "exp(x"}},
     "x_max below x_min": {"grid": {"x_min": 5.0, "x_max": 1.0}},
     "output times out of order": {"time": {"outputs": [2.0, 1.0]}},
+    "an inflow composition that does not sum to 1": {
+        "model": {"species": 2}, "boundary": {"inflow_fractions": [0.5, 0.6]}},
     "an output time after t_end": {"time": {"t_end": 1.0, "outputs": [0.0, 2.0]}},
 }
 

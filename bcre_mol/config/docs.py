@@ -10,6 +10,7 @@ the JSON Schema.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import re
 import sys
 from pathlib import Path
@@ -40,7 +41,8 @@ def _pairs(section: str) -> list[tuple[str, str, str]]:
 # --------------------------------------------------------------------------------------
 _KIND_NAMES = {"float": "number", "int": "integer", "choice": "string",
                "outputs": "integer or list", "expression": "string", "path": "string",
-               "text": "string", "cells": "integer or list", "table": "string"}
+               "text": "string", "cells": "integer or list", "table": "string",
+               "numbers": "list", "matrix": "list of lists"}
 
 
 def _allowed_text(field: Field) -> str:
@@ -59,6 +61,15 @@ def _allowed_text(field: Field) -> str:
         return "boolean or numeric expression of " + " and ".join(field.variables)
     if field.kind == "text":
         return "non-empty"
+    if field.kind in ("numbers", "matrix"):
+        shape = "a number per species" if field.kind == "numbers" else (
+            "a row of numbers per species, as many as the rows")
+        return f"{shape}, each {_number_range(dataclasses.replace(field, kind='float'))}"
+    return _number_range(field)
+
+
+def _number_range(field: Field) -> str:
+    """The range of a number field's values, for the reference."""
     if field.lower is None and field.upper is None:
         return f"any finite {_KIND_NAMES.get(field.kind, field.kind)}"
     if field.lower is not None and field.upper is not None:
@@ -182,6 +193,12 @@ def _property(field: Field) -> dict[str, Any]:
         schema = {"type": "string", "pattern": _NOT_BLANK, "maxLength": MAX_LENGTH}
     elif field.kind == "text":
         schema = {"type": "string", "pattern": _NOT_BLANK, "not": {"pattern": "\\u0000"}}
+    elif field.kind in ("numbers", "matrix"):
+        number = _property(dataclasses.replace(field, kind="float", doc="", default=None))
+        number.pop("description")
+        schema = {"type": "array", "minItems": 1, "items": number}
+        if field.kind == "matrix":      # square: checked where the config is read
+            schema["items"] = {"type": "array", "minItems": 1, "items": number}
     else:
         raise ValueError(f"json_schema: no JSON Schema for fields of kind {field.kind!r}")
     schema["description"] = field.doc
@@ -197,6 +214,12 @@ def _given(key: str, value: Any) -> dict[str, Any]:
 
 def _then(key: str, schema: dict[str, Any]) -> dict[str, Any]:
     return {"properties": {key: schema}}
+
+
+def _sized(kind: str, n: int) -> dict[str, Any]:
+    """A per-species list of ``n`` entries (``matrix``: of ``n`` rows of ``n``)."""
+    size = {"minItems": n, "maxItems": n}
+    return {**size, "items": size} if kind == "matrix" else size
 
 
 def _none_of(keys) -> dict[str, Any]:
@@ -262,7 +285,14 @@ _CONFIG_RULES: list[dict[str, Any]] = [
      "then": {"properties": {"initial": _none_of(("R", "r")),
                              "source": _none_of(("R", "S"))}}},
     {"if": {"allOf": [_MIXTURE, {"not": _MAKSE}]},
-     "then": _then("parameters", _none_of(("v_1", "v_2")))},
+     "then": _then("parameters", _none_of(("v_1", "v_2", "speeds")))},
+    # the per-species lists: an entry per species (the angles: a row and a column)
+    *({"if": {"properties": {"model": _given("species", n)}, "required": ["model"]},
+       "then": {"properties": {section: {"properties": {
+           key: _sized(FIELDS[section][key].kind, n) for key in keys
+           if FIELDS[section][key].kind in ("numbers", "matrix")}}
+           for section, keys in Config.MIXTURE_KEYS.items()}}}
+      for n in range(2, int(FIELDS["model"]["species"].upper) + 1)),
     # a line: no surface keys, its own edges; a surface: the laws with a direction
     {"if": {"not": _SURFACE},
      "then": {"properties": {

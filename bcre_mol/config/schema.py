@@ -52,9 +52,11 @@ class Field:
     Kinds: ``float`` (a finite number, kept as a float), ``int``, ``choice`` (one of
     ``choices``), ``outputs`` (an integer >= 2 or increasing times), ``expression`` (text
     in the variables ``variables``, or a number), ``path`` (a file path) and ``text`` (a
-    non-empty string), ``cells`` (an integer, or ``[nx, ny]``: a surface) and ``table`` (a
-    boolean or numeric expression of ``x`` and ``y``). ``why`` is appended to the message of a value
-    out of range.
+    non-empty string), ``cells`` (an integer, or ``[nx, ny]``: a surface), ``table`` (a
+    boolean or numeric expression of ``x`` and ``y``), ``numbers`` (a non-empty list of
+    numbers, one per species, each within the limits) and ``matrix`` (a square list of such
+    lists: row ``a``, column ``b``). ``why`` is appended to the message of a value out of
+    range.
     """
 
     kind: str
@@ -250,10 +252,32 @@ def _check_table(name: str, value: Any, field: Field) -> str:
     return compile_expression(value, key=name, variables=field.variables).text
 
 
+def _check_numbers(name: str, value: Any, field: Field) -> tuple[float, ...]:
+    """A non-empty list of numbers, each as :func:`_check_float` (kept as a tuple)."""
+    if not isinstance(value, (list, tuple)) or not value:
+        raise ConfigError(f"{name} = {_show(value)}: must be a non-empty list of numbers "
+                          f"(one per species), not {_kind_of(value)}")
+    return tuple(_check_float(f"{name}[{k}]", item, field) for k, item in enumerate(value))
+
+
+def _check_matrix(name: str, value: Any, field: Field) -> tuple[tuple[float, ...], ...]:
+    """A square list of lists of numbers (row ``a``, column ``b``), each as
+    :func:`_check_float` (kept as a tuple of tuples)."""
+    square = (isinstance(value, (list, tuple)) and value
+              and all(isinstance(row, (list, tuple)) and len(row) == len(value)
+                      for row in value))
+    if not square:
+        raise ConfigError(f"{name} = {_show(value)}: must be a square list of lists of "
+                          f"numbers, a row per species ([[a11, a12], [a21, a22]] for two)")
+    return tuple(tuple(_check_float(f"{name}[{a}][{b}]", item, field)
+                       for b, item in enumerate(row)) for a, row in enumerate(value))
+
+
 _CHECKERS: dict[str, Callable[[str, Any, Field], Any]] = {
     "float": _check_float, "int": _check_int, "choice": _check_choice,
     "outputs": _check_outputs, "expression": _check_expression, "path": _check_path,
-    "text": _check_text, "cells": _check_cells, "table": _check_table}
+    "text": _check_text, "cells": _check_cells, "table": _check_table,
+    "numbers": _check_numbers, "matrix": _check_matrix}
 
 
 # --------------------------------------------------------------------------------------
@@ -351,8 +375,13 @@ class Section:
         for name, key, _, _ in _layout(type(self)):
             value = getattr(self, name)
             if value is not None:
-                out[key] = list(value) if isinstance(value, tuple) else value
+                out[key] = _lists(value)
         return out
+
+
+def _lists(value: Any) -> Any:
+    """``value`` with its tuples (nested ones too) as lists, as TOML writes them."""
+    return [_lists(item) for item in value] if isinstance(value, tuple) else value
 
 
 @functools.cache
@@ -504,7 +533,11 @@ class ParametersSection(Section):
 
     NAME = "parameters"
     PAIRS = (("tan_theta_r", "repose_angle_deg",
-              "the tangent of the angle of repose or the angle in degrees"),)
+              "the tangent of the angle of repose or the angle in degrees"),
+             *(("repose", f"repose_{ab}", "the matrix of angles or its numbered entries")
+               for ab in ("11", "12", "21", "22")),
+             *(("speeds", f"v_{a}", "the list of speeds or its numbered entries")
+               for a in ("1", "2")))
     INSTEAD = {"repose_angle_deg": ("tan_theta_r", Field(
         "float", None, lower=0.0, upper=90.0, upper_open=True,
         doc="angle of repose in degrees, instead of tan_theta_r (give one of the two)"),
@@ -558,6 +591,13 @@ class ParametersSection(Section):
                                 "(default v)")
     v_2: float | None = _number(None, "species = 2, rolling = 'makse': speed of species 2 "
                                 "(default v)")
+    repose: tuple[tuple[float, ...], ...] | None = _key(
+        "matrix", None, "species = 2: the repose angles (degrees) as one matrix, row a the "
+        "rolling species and column b the static one, [[repose_11, repose_12], [repose_21, "
+        "repose_22]]; instead of the numbered keys", **_ANGLE)
+    speeds: tuple[float, ...] | None = _key(
+        "numbers", None, "species = 2, rolling = 'makse': the speed of each species as one "
+        "list, [v_1, v_2]; instead of the numbered keys")
 
     #: the defaults of the mixture's keys that are absent (the angles: that of tan_theta_r;
     #: v_1, v_2: v)
@@ -566,16 +606,29 @@ class ParametersSection(Section):
 
     def mixture_value(self, name: str) -> float:
         """A mixture's key ``name`` (``model.species = 2``) with its default when absent:
-        a repose angle (degrees) that of ``tan_theta_r``, ``v_1`` and ``v_2`` the speed
-        ``v``, ``active_layer`` and ``switch_width`` those of :attr:`MIXTURE_DEFAULTS`."""
+        ``active_layer`` and ``switch_width`` those of :attr:`MIXTURE_DEFAULTS` (the
+        angles and speeds: :meth:`repose_angles`, :meth:`species_speeds`)."""
         value = getattr(self, name)
-        if value is not None:
-            return value
-        if name.startswith("repose_"):
-            return math.degrees(math.atan(self.tan_theta_r))
-        if name in ("v_1", "v_2"):
-            return self.v
-        return self.MIXTURE_DEFAULTS[name]
+        return self.MIXTURE_DEFAULTS[name] if value is None else value
+
+    def repose_angles(self, species: int) -> tuple[tuple[float, ...], ...]:
+        """The repose angles (degrees) of rolling species ``a`` (row) on static species
+        ``b`` (column), ``species x species``: ``repose`` when given, else the numbered
+        ``repose_ab``, each absent one the angle of ``tan_theta_r``."""
+        if self.repose is not None:
+            return self.repose
+        angle = math.degrees(math.atan(self.tan_theta_r))
+        return tuple(tuple(angle if (v := getattr(self, f"repose_{a}{b}", None)) is None
+                           else v for b in range(1, species + 1))
+                     for a in range(1, species + 1))
+
+    def species_speeds(self, species: int) -> tuple[float, ...]:
+        """The speed of each species (``rolling = 'makse'``): ``speeds`` when given, else
+        the numbered ``v_a``, each absent one the speed ``v``."""
+        if self.speeds is not None:
+            return self.speeds
+        return tuple(self.v if (v := getattr(self, f"v_{a}", None)) is None else v
+                     for a in range(1, species + 1))
 
 
 @dataclass(frozen=True)
@@ -583,6 +636,8 @@ class BoundarySection(Section):
     """``[boundary]``: the boundary conditions of the rolling and of the static phase."""
 
     NAME = "boundary"
+    PAIRS = (("inflow_fraction", "inflow_fractions",
+              "the fraction of species 1 or the list of every species' fraction"),)
     RULES = ("`boundary.left = \"periodic\"` if and only if `boundary.right = \"periodic\"` "
              "(then both phases are periodic and `static_*` are not used); on a surface the "
              "same for `bottom` and `top`.",
@@ -616,6 +671,10 @@ class BoundarySection(Section):
                                              "(0: the edge of a table)")
     inflow_fraction: float | None = _number(None, "species = 2: fraction of species 1 in the "
                                             "inflow (default 0.5)", lower=0.0, upper=1.0)
+    inflow_fractions: tuple[float, ...] | None = _key(
+        "numbers", None, "species = 2: the composition of the inflow as one list, a "
+        "fraction per species summing to 1, [inflow_fraction, 1 - inflow_fraction]; instead "
+        "of inflow_fraction", lower=0.0, upper=1.0)
     # a surface's edges (grid.cells = [nx, ny]); absent: SURFACE_DEFAULTS
     bottom: str | None = _key("choice", None, "surface: rolling phase at y_min (default "
                               "wall)", choices=EDGES)
@@ -638,10 +697,15 @@ class BoundarySection(Section):
         value = getattr(self, name)
         return self.SURFACE_DEFAULTS[name] if value is None else value
 
-    def mixture_value(self, name: str) -> float:
-        """A mixture's key ``name`` with the default of :attr:`MIXTURE_DEFAULTS`."""
-        value = getattr(self, name)
-        return self.MIXTURE_DEFAULTS[name] if value is None else value
+    def inflow_composition(self, species: int) -> tuple[float, ...]:
+        """The fraction of each species in the inflow: ``inflow_fractions`` when given,
+        else ``inflow_fraction`` (species 1; default :attr:`MIXTURE_DEFAULTS`) and the
+        rest for species 2."""
+        if self.inflow_fractions is not None:
+            return self.inflow_fractions
+        first = self.inflow_fraction
+        first = self.MIXTURE_DEFAULTS["inflow_fraction"] if first is None else first
+        return (first, 1.0 - first)
 
     def check(self) -> None:
         """The rules between this section's keys (:attr:`RULES`): a :class:`ConfigError`
@@ -913,11 +977,17 @@ class Config:
     RULES: ClassVar[tuple[str, ...]] = (
         "`parameters.diffusion` != 0 only with `model.rolling = \"bcre\"`.",
         "`parameters.beta_e` > 0 with `model.velocity = \"equivalent\"`.",
-        "The mixture's keys (`parameters.repose_11` ... `repose_22`, `active_layer`, "
-        "`switch_width`, `v_1`, `v_2`, `boundary.inflow_fraction`, `initial.R1`, `R2`, `S1`, "
-        "`S2`, `phi`, `source.R1`, `R2`) only with `model.species = 2`; with it `initial.R`, "
-        "`r` and `source.R`, `S` and `numerics.slope = \"eno2\"` are refused, and `v_1`, "
-        "`v_2` need `model.rolling = \"makse\"`.",
+        "The mixture's keys (`parameters.repose_11` ... `repose_22` or `repose`, "
+        "`active_layer`, `switch_width`, `v_1`, `v_2` or `speeds`, "
+        "`boundary.inflow_fraction` or `inflow_fractions`, `initial.R1`, `R2`, `S1`, `S2`, "
+        "`phi`, `source.R1`, `R2`) only with `model.species = 2`; with it `initial.R`, `r` "
+        "and `source.R`, `S` and `numerics.slope = \"eno2\"` are refused, and `v_1`, `v_2`, "
+        "`speeds` need `model.rolling = \"makse\"`.",
+        "The per-species lists have an entry per species: `parameters.speeds` and "
+        "`boundary.inflow_fractions` one number each, `parameters.repose` a row of one angle "
+        "per static species for each rolling species; the fractions of "
+        "`boundary.inflow_fractions` sum to 1 (within 1e-9; the sum: checked by bcre-mol "
+        "only).",
         "A surface (`grid.cells = [nx, ny]`): `model.velocity` is `constant` or `descent`, "
         "one species; `[initial]` and `[source]` are expressions of `x`, `y` (and `t`), on "
         "a line of `x` (and `t`) alone.")
@@ -930,8 +1000,8 @@ class Config:
     #: the keys of a mixture, by section (absent unless given, see RULES)
     MIXTURE_KEYS: ClassVar[dict[str, tuple[str, ...]]] = {
         "parameters": ("repose_11", "repose_12", "repose_21", "repose_22", "active_layer",
-                       "switch_width", "v_1", "v_2"),
-        "boundary": ("inflow_fraction",),
+                       "switch_width", "v_1", "v_2", "repose", "speeds"),
+        "boundary": ("inflow_fraction", "inflow_fractions"),
         "initial": ("R1", "R2", "S1", "S2", "phi"),
         "source": ("R1", "R2")}
 
@@ -1021,8 +1091,9 @@ class Config:
             if getattr(self.source, key) is not None:
                 raise ConfigError(f"source.{key}: not with model.species = 2 (a mixture "
                                   f"has the sources source.R1, source.R2)")
+        self._check_species_lists()
         if self.model.rolling != "makse":
-            for key in ("v_1", "v_2"):
+            for key in ("v_1", "v_2", "speeds"):
                 if getattr(self.parameters, key) is not None:
                     raise ConfigError(f"parameters.{key}: only with model.rolling = 'makse' "
                                       f"(model.rolling is '{self.model.rolling}'; the "
@@ -1030,6 +1101,28 @@ class Config:
         if self.numerics.slope == "eno2":
             raise ConfigError("numerics.slope = 'eno2': not with model.species = 2 (the "
                               "mixture's exchange has the upwind and central slopes)")
+
+    #: tolerance of the inflow's composition: its fractions sum to 1 within it
+    COMPOSITION_TOLERANCE: ClassVar[float] = 1e-9
+
+    def _check_species_lists(self) -> None:
+        """A mixture's per-species lists: one entry (a row and a column for the angles)
+        per species, and an inflow composition that sums to 1."""
+        n = self.model.species
+        for section, key, shape in (("parameters", "repose", f"{n} x {n}"),
+                                    ("parameters", "speeds", f"{n}"),
+                                    ("boundary", "inflow_fractions", f"{n}")):
+            value = getattr(getattr(self, section), key)
+            if value is not None and len(value) != n:
+                raise ConfigError(f"{section}.{key}: has {len(value)} rows, model.species = "
+                                  f"{n} needs {shape} entries" if key == "repose" else
+                                  f"{section}.{key}: has {len(value)} "
+                                  f"entr{'y' if len(value) == 1 else 'ies'}, model.species "
+                                  f"= {n} needs {shape} (one per species)")
+        fractions = self.boundary.inflow_fractions
+        if fractions is not None and abs(sum(fractions) - 1.0) > self.COMPOSITION_TOLERANCE:
+            raise ConfigError(f"boundary.inflow_fractions = {_show(list(fractions))}: the "
+                              f"fractions must sum to 1 (they sum to {sum(fractions):.12g})")
 
     def __getitem__(self, section: str):
         """A section as a read-only mapping of its TOML keys (``"title"``: the string)."""
