@@ -30,6 +30,7 @@ import pytest
 
 import bcre_mol
 from bcre_mol import ConfigError, load_config
+from bcre_mol.examples import load_example
 from bcre_mol.pipeline.mixture import (build_mixture_problem, deposit_fraction,
                                       mixture_parameters)
 
@@ -570,3 +571,41 @@ def test_sweep_and_converge_run_on_a_mixture(dask_client, tmp_path):
     assert list(study["status"].values) == ["ok"] * 3
     errors = study["error"].sel(field="S", norm="L1").values
     assert errors[0] > errors[1] > 0.0, errors
+
+
+def _numbered_to_lists(cfg_dict: dict) -> dict:
+    """The silo's config with its numbered per-species keys spelt as lists."""
+    p, b = dict(cfg_dict["parameters"]), dict(cfg_dict["boundary"])
+    p["repose"] = [[p.pop(f"repose_{a}{c}") for c in "12"] for a in "12"]
+    fraction = b.pop("inflow_fraction")
+    b["inflow_fractions"] = [fraction, 1.0 - fraction]
+    return {**cfg_dict, "parameters": p, "boundary": b}
+
+
+def test_the_per_species_lists_are_spellings_of_the_numbered_keys():
+    """``parameters.repose`` (a matrix, row: rolling species) and
+    ``boundary.inflow_fractions`` give the silo the run of ``repose_ab`` and
+    ``inflow_fraction``, bit for bit; the lists survive the config's TOML; a swapped
+    matrix (its transpose) is another run, so the rows are read as rows."""
+    base = load_example("silo-segregation").with_overrides({"time.t_end": 0.5})
+    lists = load_config(_numbered_to_lists(base.to_dict()))
+    assert load_config(lists.to_toml()).to_dict() == lists.to_dict()
+    a, b = bcre_mol.simulate(base), bcre_mol.simulate(lists)
+    for name in ("R1", "R2", "S1", "S2", "phi"):
+        np.testing.assert_array_equal(a[name].values, b[name].values)
+    swapped = lists.to_dict()
+    swapped["parameters"]["repose"] = [list(r) for r in zip(*swapped["parameters"]["repose"])]
+    c = bcre_mol.simulate(load_config(swapped))
+    assert not np.array_equal(a["S1"].values, c["S1"].values)
+
+
+def test_the_makse_speeds_as_a_list_are_the_numbered_speeds():
+    from_keys = load_config({"model": {"species": 2, "rolling": "makse"},
+                             "parameters": {"v_1": 1.0, "v_2": 0.5}})
+    from_list = load_config({"model": {"species": 2, "rolling": "makse"},
+                             "parameters": {"speeds": [1.0, 0.5]}})
+    assert from_keys.parameters.species_speeds(2) == from_list.parameters.species_speeds(2)
+    assert from_keys.parameters.species_speeds(2) == (1.0, 0.5)
+    default = load_config({"model": {"species": 2, "rolling": "makse"},
+                           "parameters": {"v": 0.7, "v_2": 0.5}})
+    assert default.parameters.species_speeds(2) == (0.7, 0.5)     # v_1 absent: v

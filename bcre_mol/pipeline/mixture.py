@@ -41,16 +41,17 @@ DEPOSIT_THRESHOLD = 1e-4
 
 def mixture_parameters(cfg: Config) -> MixtureParameters:
     """The :class:`MixtureParameters` of ``[parameters]`` (angles as repose slopes)."""
-    p = cfg.parameters
-    angles = [p.mixture_value(f"repose_{ab}") for ab in ("11", "12", "21", "22")]
+    p, n = cfg.parameters, cfg.model.species
+    angles = [angle for row in p.repose_angles(n) for angle in row]
     return MixtureParameters(*repose_slopes(angles, p.rho_s),
-                             *(p.mixture_value(key) for key in ("active_layer", "switch_width",
-                                                                "v_1", "v_2")))
+                             *(p.mixture_value(key) for key in ("active_layer", "switch_width")),
+                             *p.species_speeds(n))
 
 
 def inflow_fraction(cfg: Config) -> float:
-    """``boundary.inflow_fraction``, default an even mixture."""
-    return cfg.boundary.mixture_value("inflow_fraction")
+    """The fraction of species 1 in the inflow (``boundary.inflow_fraction`` or the first
+    of ``boundary.inflow_fractions``), default an even mixture."""
+    return cfg.boundary.inflow_composition(cfg.model.species)[0]
 
 
 def build_mixture_system(cfg: Config, grid: UniformGrid, *, sources: bool = True,
