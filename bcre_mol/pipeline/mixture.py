@@ -21,7 +21,7 @@ from bcre_mol.discretisation import UniformGrid
 from bcre_mol.laws.capture import MixtureParameters, repose_slopes
 from bcre_mol.config.schema import Config
 from bcre_mol.errors import ConfigError
-from bcre_mol.models.mixture.system import MixtureBoundaries, MixtureSystem
+from bcre_mol.models.mixture.system import SPECIES, MixtureBoundaries, MixtureSystem
 from bcre_mol.integrators.cvode import IntegrationResult
 from bcre_mol.io.dataset import build_dataset, last_state, open_dataset
 from bcre_mol.pipeline.resources import StateSizes
@@ -41,17 +41,17 @@ DEPOSIT_THRESHOLD = 1e-4
 
 def mixture_parameters(cfg: Config) -> MixtureParameters:
     """The :class:`MixtureParameters` of ``[parameters]`` (angles as repose slopes)."""
-    p, n = cfg.parameters, cfg.model.species
-    angles = [angle for row in p.repose_angles(n) for angle in row]
+    p = cfg.parameters
+    angles = [angle for row in p.repose_angles(SPECIES) for angle in row]
     return MixtureParameters(*repose_slopes(angles, p.rho_s),
                              *(p.mixture_value(key) for key in ("active_layer", "switch_width")),
-                             *p.species_speeds(n))
+                             *p.species_speeds(SPECIES))
 
 
 def inflow_fraction(cfg: Config) -> float:
     """The fraction of species 1 in the inflow (``boundary.inflow_fraction`` or the first
     of ``boundary.inflow_fractions``), default an even mixture."""
-    return cfg.boundary.inflow_composition(cfg.model.species)[0]
+    return cfg.boundary.inflow_composition(SPECIES)[0]
 
 
 def build_mixture_system(cfg: Config, grid: UniformGrid, *, sources: bool = True,

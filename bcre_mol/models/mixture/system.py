@@ -44,6 +44,8 @@ from bcre_mol.laws.velocity import VELOCITY_LAWS
 FIELDS = ("R1", "R2", "s1", "s2", "phi")
 EXTRAS = ("Q_out1", "Q_out2", "Q_in1", "Q_in2", "Q_src1", "Q_src2")
 NONNEGATIVE = ("R1", "R2")
+#: the number of species of this system (its laws and kernels are written for two)
+SPECIES = 2
 assert len(FIELDS) == K.NF and len(EXTRAS) == K.NEXTRA, "the kernels' state layout"
 assert [FIELDS.index(f) for f in ("R1", "R2", "s1", "s2", "phi")] == [K.R1, K.R2, K.S1,
                                                                          K.S2, K.PHI]
