@@ -250,3 +250,17 @@ def test_cvode_only_options_with_auto_are_refused_in_one_line(key, value):
 def test_the_trial_covers_the_first_output_interval_at_most_a_twentieth():
     assert list(auto.trial_times(np.linspace(0.0, 5.0, 51))) == [0.0, 0.1]
     assert list(auto.trial_times(np.array([0.0, 5.0]))) == [0.0, 0.25]
+
+
+@pytest.mark.skipif(not HAVE, reason="the explicit choice needs sundials4py (Python >= 3.12)")
+def test_a_switched_run_keeps_to_the_runs_step_budget():
+    """solver.max_steps counts the steps of every part: the fast exchange stopped by a
+    budget that the hand-over to BDF leaves short fails in BDF, with the config's
+    budget in its message."""
+    p = problem(None, {"grid.cells": 400, "parameters.gamma": 1000.0})
+    whole = runner.solve(p, method="auto")
+    budget = whole.steps - 50
+    result = runner.solve(p, method="auto", max_steps=budget)
+    assert result.status == "failed" and result.steps <= budget
+    assert result.method.endswith("mol-cvode-bdf")
+    assert f"solver.max_steps = {budget} " in result.message

@@ -39,7 +39,7 @@ from bcre_mol.config.schema import Config, load_config
 from bcre_mol.errors import ConfigError, one_line
 from bcre_mol.integrators.arkode import METHODS as ARKODE_METHODS, integrate_arkode
 from bcre_mol.integrators.arkode import available as arkode_available
-from bcre_mol.integrators.base import joined
+from bcre_mol.integrators.base import joined, max_steps_message
 from bcre_mol.integrators.cvode import IntegrationResult, integrate
 from bcre_mol.io.dataset import history_line, write_netcdf
 from bcre_mol.pipeline.auto import (Estimate, decide, estimate, recheck_indices,
@@ -187,6 +187,10 @@ def _solve_auto(problem: Problem, progress: Progress | None, monitor: Monitor | 
                      part_progress if progress is not None else None,
                      part_monitor if monitor is not None else None,
                      method=method, max_steps=max_steps - steps_before)
+        if (steps_before and part.status == "failed"            # the run's budget spent
+                and part.steps >= max_steps - steps_before):
+            part = dataclasses.replace(part, message=max_steps_message(
+                max_steps, float(part.t[-1]), float(t_out[-1])))
         parts.append(part)
         if part.status != "ok" or stop == t_out.size - 1:
             break
