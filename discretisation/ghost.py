@@ -24,6 +24,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from .jit import jit
+from .workspace import Slots, WorkArrays
 
 KINDS = ("periodic", "even", "constant", "linear", "odd")
 
@@ -148,34 +149,37 @@ def fill_ghosts(out, n, g, dst, src, w, const):
 # --- ghost rules packed into a kernel's work arrays --------------------------------------
 #: The ghost header: the first slots of a kernel's integer work array ``iw`` (a line's or
 #: a mixture's), which say where the ghost rules of its two fields are (0: the rolling
-#: phase, every rolling species alike; 1: the static phase).  A kernel's own slots follow
-#: from :data:`GHOST_HEADER` on.
-I_N, I_NRULE, I_RWIDTH = 0, 1, 2          # cells, ghost rules per field, terms per rule
-I_O_RULES = 3                             # + field: offset (in iw) of the field's rules
-I_O_WEIGHTS = 5                           # + field: offset (in fw) of their weights
-GHOST_HEADER = 7
+#: phase, every rolling species alike; 1: the static phase): the cells, the ghost rules
+#: per field, the terms per rule, and per field the offsets of its rules (in ``iw``) and
+#: of their weights (in ``fw``).  A kernel's own slots follow from :data:`GHOST_HEADER`
+#: on (``GHOST_SLOTS.then(...)``).
+GHOST_SLOTS = Slots(start=0, slots=(("n", 1), ("nrule", 1), ("rwidth", 1),
+                                    ("o_rules", 2), ("o_weights", 2)))
+I_N, I_NRULE, I_RWIDTH = GHOST_SLOTS["n"], GHOST_SLOTS["nrule"], GHOST_SLOTS["rwidth"]
+I_O_RULES = GHOST_SLOTS["o_rules"]        # + field: offset (in iw) of the field's rules
+I_O_WEIGHTS = GHOST_SLOTS["o_weights"]    # + field: offset (in fw) of their weights
+GHOST_HEADER = GHOST_SLOTS.size
 
 
-def pack_ghost_rules(ghosts: tuple[GhostCells, GhostCells], iw: list[int],
-                     fw: list[float]) -> None:
-    """Write the ghost header of ``iw`` and append the rules of both fields' ghosts
-    (rolling, static) to ``iw`` (positions, padded to one width) and ``fw`` (weights, then
-    constants), for :func:`fill_packed_ghosts`."""
+def pack_ghost_rules(ghosts: tuple[GhostCells, GhostCells], work: WorkArrays) -> None:
+    """Write the ghost header (:data:`GHOST_SLOTS`) of ``work`` and append the rules of
+    both fields' ghosts (rolling, static) to its ``iw`` (positions, padded to one width)
+    and ``fw`` (weights, then constants), for :func:`fill_packed_ghosts`."""
     rules = [gh.rules() for gh in ghosts]
     nr = rules[0][0].size
     if rules[1][0].size != nr:
         raise ValueError("both fields need the same number of ghost cells")
     width = max(r[1].shape[1] for r in rules)
-    iw[I_N], iw[I_NRULE], iw[I_RWIDTH] = ghosts[0].n, nr, width
+    work.set_ints(n=ghosts[0].n, nrule=nr, rwidth=width)
     for field, (dst, src, w, const) in enumerate(rules):
         pad = np.zeros((nr, width), dtype=np.int64)
         pad[:, :src.shape[1]] = src
         wpad = np.zeros((nr, width))
         wpad[:, :w.shape[1]] = w
-        iw[I_O_RULES + field] = len(iw)
-        iw += [int(d) for d in dst] + [int(s) for s in pad.ravel()]
-        iw[I_O_WEIGHTS + field] = len(fw)
-        fw += [float(x) for x in wpad.ravel()] + [float(c) for c in const]
+        work.append_ints("o_rules", [int(d) for d in dst] + [int(s) for s in pad.ravel()],
+                         at=field)
+        work.append_floats("o_weights", [float(x) for x in wpad.ravel()]
+                           + [float(c) for c in const], at=field)
 
 
 @jit(inline="always")

@@ -43,8 +43,9 @@ __all__ = ["jit", "KERNEL_SOURCES", "NOTICE_VARIABLE", "KERNELS_VARIABLE", "KERN
 #: ``discretisation`` is a link to the repository's folder: not resolved here)
 _ROOT = Path(os.path.abspath(__file__)).parent.parent
 
-#: the files whose functions are compiled (relative to the package's folder); a test
-#: checks that every module using :func:`jit` is listed
+#: the files whose functions are compiled (relative to the package's folder), and those
+#: whose values the compiled code takes as constants (the layouts of the parameters and of
+#: the work arrays); a test checks that every module using :func:`jit` is listed
 KERNEL_SOURCES = (
     "discretisation/jit.py",
     "discretisation/boundaries.py",
@@ -53,6 +54,7 @@ KERNEL_SOURCES = (
     "discretisation/reconstruction.py",
     "discretisation/lines.py",
     "discretisation/sparsity.py",
+    "discretisation/workspace.py",
     "laws/parameters.py",
     "laws/exchange.py",
     "laws/velocity.py",

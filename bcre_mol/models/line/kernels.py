@@ -28,12 +28,13 @@ import functools
 from typing import NamedTuple
 
 from bcre_mol.discretisation.boundaries import INFLOW, INFLOW_UP, NO_FLUX, OUTFLOW, edge_face
-from bcre_mol.discretisation.ghost import GHOST_HEADER, I_N, fill_packed_ghosts
+from bcre_mol.discretisation.ghost import GHOST_SLOTS, I_N, fill_packed_ghosts
 from bcre_mol.discretisation.jit import jit
 from bcre_mol.discretisation.reconstruction import cell_slope, face_states
 from bcre_mol.discretisation.stencils import (SLOPES, central, face_difference, face_mean,
                                               face_second, second, slope_abs,
                                               slope_difference)
+from bcre_mol.discretisation.workspace import Slots
 
 from bcre_mol.laws.exchange import exchange_rate
 from bcre_mol.laws.parameters import Parameters
@@ -44,17 +45,51 @@ G = 2                      # ghost cells per side (MUSCL and face_second read tw
 #: :data:`bcre_mol.models.line.system.FIELDS`), then the scalar states ``Q_out, Q_in, Q_src``
 NF = 2
 
-# --- layout of the int work array ``iw`` -------------------------------------------------
-# slots 0 .. GHOST_HEADER - 1: the ghost header (cells, where the ghost rules are)
-I_O_RE, I_O_SE, I_O_SR, I_O_SS = (GHOST_HEADER + k for k in range(4))   # (in fw) scratch, sources
-I_O_SLOT, I_NUSED, I_O_QSLOT = (GHOST_HEADER + 4 + k for k in range(3))  # Jacobian: block slots, blocks used, Q_out slots
-I_VARIANT = GHOST_HEADER + 7                # the Variant's fields, for the generic kernels
-I_O_SREF = I_VARIANT + 10                   # offset (in fw) of the static reference S_ref
-I_HEADER = I_O_SREF + 1
-# --- layout of the float work array ``fw`` -----------------------------------------------
+class Variant(NamedTuple):
+    """The discrete choices of a run, which select the code of its kernels: law numbers,
+    reconstruction, limiter, slope stencil, boundary kinds, sources."""
+
+    exchange: int
+    velocity: int
+    scheme: int
+    limiter: int
+    slope: int
+    left: int
+    right: int
+    thermodynamic: bool     # the exchange reads the cell velocity
+    source_R: bool
+    source_S: bool
+
+
+# --- layout of the work arrays ----------------------------------------------------------
+#: the int work array ``iw``: the ghost header (cells, where the ghost rules are), the
+#: offsets (in ``fw``) of the scratch arrays and the sources, the Jacobian's block slots,
+#: blocks used and ``Q_out`` slots (offsets in ``iw``), the :class:`Variant`'s fields (for
+#: the generic kernels) and the offset (in ``fw``) of the static reference ``S_ref``
+IW = GHOST_SLOTS.then((
+    ("o_Re", 1), ("o_Se", 1), ("o_sR", 1), ("o_sS", 1),
+    ("o_slot", 1), ("nused", 1), ("o_qslot", 1),
+    *((name, 1) for name in Variant._fields),
+    ("o_Sref", 1),
+))
+I_O_RE, I_O_SE, I_O_SR, I_O_SS = IW["o_Re"], IW["o_Se"], IW["o_sR"], IW["o_sS"]
+I_O_SLOT, I_NUSED, I_O_QSLOT = IW["o_slot"], IW["nused"], IW["o_qslot"]
+I_EXCHANGE, I_VELOCITY, I_SCHEME = IW["exchange"], IW["velocity"], IW["scheme"]
+I_LIMITER, I_SLOPE, I_LEFT, I_RIGHT = IW["limiter"], IW["slope"], IW["left"], IW["right"]
+I_THERMODYNAMIC = IW["thermodynamic"]
+I_SOURCE_R, I_SOURCE_S = IW["source_R"], IW["source_S"]
+I_O_SREF = IW["o_Sref"]
+I_HEADER = IW.size
+#: the float work array ``fw``: the :class:`Parameters`, the cell width, the smooth
+#: limiters' threshold, the exchange factor ``phi``, the diffusion ``D``, the inflow flux
+#: and the positivity cap's floor; the scratch arrays, the sources and ``S_ref`` follow
 NP = len(Parameters._fields)
-F_DX, F_EPS, F_PHI, F_D, F_INFLOW, F_FLOOR = NP, NP + 1, NP + 2, NP + 3, NP + 4, NP + 5
-F_HEADER = NP + 6
+FW = Slots(start=0, slots=(("params", NP), ("dx", 1), ("eps", 1), ("phi", 1), ("D", 1),
+                           ("inflow", 1), ("floor", 1)))
+F_PARAMS = FW["params"]
+F_DX, F_EPS, F_PHI, F_D = FW["dx"], FW["eps"], FW["phi"], FW["D"]
+F_INFLOW, F_FLOOR = FW["inflow"], FW["floor"]
+F_HEADER = FW.size
 
 #: ``numerics.slope`` as the kernels read it: its index in
 #: :data:`bcre_mol.discretisation.stencils.SLOPES`
@@ -69,9 +104,16 @@ CELL_BLOCKS = tuple((a, b, k) for a in (0, 1) for b in (0, 1) for k in range(-2,
 
 @jit(inline="always")
 def params(fw):
-    """The :class:`Parameters` stored at the start of ``fw``."""
-    return Parameters(fw[0], fw[1], fw[2], fw[3], fw[4], fw[5], fw[6], fw[7], fw[8],
-                      fw[9], fw[10], fw[11], fw[12], fw[13], fw[14], fw[15])
+    """The :class:`Parameters` stored in the slot ``params`` of ``fw`` (:data:`FW`)."""
+    o = F_PARAMS
+    return Parameters(fw[o], fw[o + 1], fw[o + 2], fw[o + 3], fw[o + 4], fw[o + 5],
+                      fw[o + 6], fw[o + 7], fw[o + 8], fw[o + 9], fw[o + 10], fw[o + 11],
+                      fw[o + 12], fw[o + 13], fw[o + 14], fw[o + 15])
+
+
+# every field of the Parameters read, in order, from its slot: a new parameter must be
+# read here too (its default would be taken silently)
+FW.check_reader("params", params)
 
 
 @jit(inline="always")
@@ -177,22 +219,6 @@ def cell_exchange(i, Re, Se, p, e_kind, v_kind, slope, dx, with_velocity):
     return E, er, es, v
 
 
-class Variant(NamedTuple):
-    """The discrete choices of a run, which select the code of its kernels: law numbers,
-    reconstruction, limiter, slope stencil, boundary kinds, sources."""
-
-    exchange: int
-    velocity: int
-    scheme: int
-    limiter: int
-    slope: int
-    left: int
-    right: int
-    thermodynamic: bool     # the exchange reads the cell velocity
-    source_R: bool
-    source_S: bool
-
-
 @jit(inline="always")
 def _rhs(t, y, ydot, fw, iw, EX, VEL, SCH, LIM, SLOPE, THERMO):
     """``ydot = f(t, y)`` (module doc) for the laws ``EX``, ``VEL``, the reconstruction
@@ -201,9 +227,8 @@ def _rhs(t, y, ydot, fw, iw, EX, VEL, SCH, LIM, SLOPE, THERMO):
     the cumulative masses out, in and from sources.  Written once: :func:`rhs_kernel`
     calls it with those switches as constants, :func:`rhs_generic` with them read from
     ``iw``."""
-    o = I_VARIANT                  # the boundaries and sources, read at run time
-    LEFT, RIGHT = iw[o + 5], iw[o + 6]
-    HAS_SR, HAS_SS = iw[o + 8] == 1, iw[o + 9] == 1
+    LEFT, RIGHT = iw[I_LEFT], iw[I_RIGHT]   # the boundaries and sources, read at run time
+    HAS_SR, HAS_SS = iw[I_SOURCE_R] == 1, iw[I_SOURCE_S] == 1
     n = iw[I_N]
     p = params(fw)
     dx, eps, phi, D, inflow = fw[F_DX], fw[F_EPS], fw[F_PHI], fw[F_D], fw[F_INFLOW]
@@ -273,9 +298,8 @@ def rhs_generic(t, y, ydot, fw, iw):
     :func:`rhs_kernel`'s, bit for bit the same result (the same operations in the same
     order).  Chosen by ``BCRE_MOL_KERNELS=generic``
     (:func:`bcre_mol.discretisation.jit.specialised_kernels`)."""
-    o = I_VARIANT
-    _rhs(t, y, ydot, fw, iw, iw[o], iw[o + 1], iw[o + 2], iw[o + 3], iw[o + 4],
-         iw[o + 7] == 1)
+    _rhs(t, y, ydot, fw, iw, iw[I_EXCHANGE], iw[I_VELOCITY], iw[I_SCHEME], iw[I_LIMITER],
+         iw[I_SLOPE], iw[I_THERMODYNAMIC] == 1)
 
 
 def law_key(variant: "Variant") -> tuple:
@@ -297,9 +321,9 @@ def jacobian_blocks(t, y, values, fw, iw):
     Generic over the variant (its fields are read from ``iw``): compiled once for all
     variants, since it runs once per Newton setup, not once per step."""
     n = iw[I_N]
-    o = I_VARIANT
-    EX, VEL, SCH, LIM = iw[o], iw[o + 1], iw[o + 2], iw[o + 3]
-    SLOPE, LEFT, RIGHT, THERMO = iw[o + 4], iw[o + 5], iw[o + 6], iw[o + 7] == 1
+    EX, VEL, SCH, LIM = iw[I_EXCHANGE], iw[I_VELOCITY], iw[I_SCHEME], iw[I_LIMITER]
+    SLOPE, LEFT, RIGHT = iw[I_SLOPE], iw[I_LEFT], iw[I_RIGHT]
+    THERMO = iw[I_THERMODYNAMIC] == 1
     p = params(fw)
     dx, eps, phi, D, inflow = fw[F_DX], fw[F_EPS], fw[F_PHI], fw[F_D], fw[F_INFLOW]
     floor = fw[F_FLOOR]
@@ -352,7 +376,7 @@ def diagnostics(y, v, E, fw, iw):
     """Velocity at cell centres and exchange ``E = dS/dt`` (without sources); generic over
     the variant like :func:`jacobian_blocks` (it runs once per output time)."""
     n = iw[I_N]
-    EX, VEL, SLOPE = iw[I_VARIANT], iw[I_VARIANT + 1], iw[I_VARIANT + 4]
+    EX, VEL, SLOPE = iw[I_EXCHANGE], iw[I_VELOCITY], iw[I_SLOPE]
     p = params(fw)
     Re, Se = _extend_fields(y, fw, iw)
     dx = fw[F_DX]

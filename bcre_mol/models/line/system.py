@@ -38,10 +38,11 @@ import numpy as np
 
 from bcre_mol.discretisation import GhostCells, JacobianAssembler, StateLayout, UniformGrid
 from bcre_mol.discretisation.boundaries import codes
-from bcre_mol.discretisation.ghost import pack_ghost_rules
+from bcre_mol.discretisation.ghost import GHOST_SLOTS, pack_ghost_rules
 from bcre_mol.discretisation.jit import compile_notice, specialised_kernels
 from bcre_mol.discretisation.reconstruction import LIMITERS_SMOOTH, limiter_index, scheme_index
 from bcre_mol.discretisation.sparsity import Block
+from bcre_mol.discretisation.workspace import WorkArrays
 
 import bcre_mol.models.line.kernels as K
 from bcre_mol.laws.exchange import EXCHANGE_LAWS
@@ -221,42 +222,37 @@ class SemiDiscreteSystem(ModelSystem):
         self._assembler: JacobianAssembler | None = None
         self._jacobian_ready = False
         self._structure = self._reach()
-        self._fw, self._iw = self._pack()
         self.variant = K.Variant(
             exchange=self.exchange_law.kind, velocity=self.velocity_law.kind,
             scheme=scheme_index(advection), limiter=limiter_index(limiter),
             slope=_SLOPE[slope], left=LEFT_KINDS[boundaries.left], right=RIGHT_KINDS[boundaries.right],
             thermodynamic="v" in self.exchange_law.needs,
             source_R=source_R is not None, source_S=source_S is not None)
-        self._iw[K.I_VARIANT:K.I_VARIANT + len(self.variant)] = [int(x) for x in self.variant]
+        self._fw, self._iw = self._pack()
         self._rhs_k = (K.rhs_kernel(*K.law_key(self.variant)) if specialised_kernels()
                        else K.rhs_generic)
         self.set_sources([("R", source_R), ("S", source_S)])
 
     # ------------------------------------------------------------- packing
     def _pack(self):
-        n, p = self.n, self.p
-        iw: list[int] = [0] * K.I_HEADER
-        fw: list[float] = list(p) + [0.0] * (K.F_HEADER - K.NP)
-        fw[K.F_DX], fw[K.F_EPS] = self.dx, self.eps
-        fw[K.F_PHI], fw[K.F_D] = self.rolling.exchange_factor, self.rolling.diffusion
-        fw[K.F_INFLOW] = self.bc.inflow_flux
-        fw[K.F_FLOOR] = self.floor
-        pack_ghost_rules((self.ghost_R, self.ghost_S), iw, fw)
+        """The work arrays ``(fw, iw)`` of the kernels, by the names of their slots
+        (:data:`bcre_mol.models.line.kernels.IW`, :data:`~bcre_mol.models.line.kernels.FW`)."""
+        n = self.n
+        work = WorkArrays(ints=(GHOST_SLOTS, K.IW), floats=K.FW)
+        work.set_floats(params=tuple(self.p), dx=self.dx, eps=self.eps,
+                        phi=self.rolling.exchange_factor, D=self.rolling.diffusion,
+                        inflow=self.bc.inflow_flux, floor=self.floor)
+        work.set_ints(**self.variant._asdict())
+        pack_ghost_rules((self.ghost_R, self.ghost_S), work)
         slot, qslot, nused = self._slots()
-        iw[K.I_O_SLOT] = len(iw)
-        iw += slot
-        iw[K.I_O_QSLOT] = len(iw)
-        iw += qslot
-        iw[K.I_NUSED] = nused
+        work.append_ints("o_slot", slot)
+        work.append_ints("o_qslot", qslot)
+        work.set_ints(nused=nused)
         m = n + 2 * GHOSTS
-        head = len(fw)
-        iw[K.I_O_RE], iw[K.I_O_SE] = head, head + m
-        iw[K.I_O_SR], iw[K.I_O_SS] = head + 2 * m, head + 2 * m + n
-        iw[K.I_O_SREF] = head + 2 * m + 2 * n
-        fw_arr = np.zeros(head + 2 * m + 3 * n)
-        fw_arr[:head] = fw
-        return fw_arr, np.array(iw, dtype=np.int64)
+        for name, length in (("o_Re", m), ("o_Se", m), ("o_sR", n), ("o_sS", n),
+                             ("o_Sref", n)):
+            work.append_floats(name, length)
+        return work.arrays()
 
     @property
     def S_ref(self) -> np.ndarray:
