@@ -45,6 +45,7 @@ G = 2                      # ghost cells per side (MUSCL and face_second read tw
 #: :data:`bcre_mol.models.line.system.FIELDS`), then the scalar states ``Q_out, Q_in, Q_src``
 NF = 2
 
+
 class Variant(NamedTuple):
     """The discrete choices of a run, which select the code of its kernels: law numbers,
     reconstruction, limiter, slope stencil, boundary kinds, sources."""

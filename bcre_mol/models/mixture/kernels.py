@@ -30,11 +30,12 @@ from __future__ import annotations
 import functools
 from typing import NamedTuple
 
-from bcre_mol.discretisation.ghost import GHOST_HEADER, I_N, fill_packed_ghosts
+from bcre_mol.discretisation.ghost import GHOST_SLOTS, I_N, fill_packed_ghosts
 from bcre_mol.discretisation.jit import jit
 from bcre_mol.discretisation.reconstruction import MUSCL, cell_slope, face_states
 from bcre_mol.discretisation.stencils import (central, face_difference, face_mean, face_second,
                                      forward, second)
+from bcre_mol.discretisation.workspace import Slots
 
 from bcre_mol.laws.capture import MixtureParameters, capture, surface_layer
 from bcre_mol.discretisation.boundaries import INFLOW, INFLOW_UP, NO_FLUX, OUTFLOW, edge_face
@@ -48,27 +49,6 @@ from bcre_mol.laws.velocity import velocity
 NF = 5
 R1, R2, S1, S2, PHI = 0, 1, 2, 3, 4
 NEXTRA = 6
-
-# --- the int work array ``iw`` ----------------------------------------------------------
-# slots 0 .. GHOST_HEADER - 1: the ghost header (cells, where the ghost rules are)
-I_O_R1E, I_O_R2E, I_O_SE = (GHOST_HEADER + k for k in range(3))   # (in fw) the extended arrays
-I_O_SR1, I_O_SR2, I_O_REF1, I_O_REF2 = (GHOST_HEADER + 3 + k for k in range(4))  # sources, static references
-I_O_JL = GHOST_HEADER + 7                       # the local Jacobian block (5 x 5 x 5)
-I_O_SLOT, I_NUSED, I_O_QSLOT = (GHOST_HEADER + 8 + k for k in range(3))
-I_VARIANT = GHOST_HEADER + 11
-I_O_SS1, I_O_SS2, I_O_SPHI = I_VARIANT + 10, I_VARIANT + 11, I_VARIANT + 12   # sources
-I_HEADER = I_VARIANT + 13
-# --- the float work array ``fw`` --------------------------------------------------------
-NP = len(Parameters._fields)
-NM = len(MixtureParameters._fields)
-F_DX, F_EPS, F_FLOOR, F_INFLOW, F_FRACTION = (NP + NM + k for k in range(5))
-F_HEADER = NP + NM + 5
-
-#: the Jacobian blocks of a cell: ``(row field a, column field b, offset k)``, numbered
-#: ``(a NF + b) 5 + k + 2``
-CELL_BLOCKS = tuple((a, b, k) for a in range(NF) for b in range(NF) for k in range(-2, 3))
-#: the ``Q_out`` rows' partials: ``(species a, field b, m)`` by cell ``n - 2 + m``
-QOUT_BLOCKS = tuple((a, b, m) for a in range(2) for b in range(NF) for m in range(4))
 
 
 class Variant(NamedTuple):
@@ -86,12 +66,61 @@ class Variant(NamedTuple):
     source_static: bool     # sources of S_1, S_2 and phi (manufactured solutions)
 
 
+# --- the work arrays -------------------------------------------------------------------
+#: the int work array ``iw``: the ghost header (cells, where the ghost rules are), the
+#: offsets (in ``fw``) of the extended arrays, of the rolling sources, of the static
+#: references and of the local Jacobian block (5 x 5 x 5), the Jacobian's block slots,
+#: blocks used and ``Q_out`` slots (offsets in ``iw``), the :class:`Variant`'s fields and
+#: the offsets (in ``fw``) of the sources of ``S_1``, ``S_2`` and ``phi``
+IW = GHOST_SLOTS.then((
+    ("o_R1e", 1), ("o_R2e", 1), ("o_Se", 1),
+    ("o_sR1", 1), ("o_sR2", 1), ("o_ref1", 1), ("o_ref2", 1),
+    ("o_JL", 1),
+    ("o_slot", 1), ("nused", 1), ("o_qslot", 1),
+    *((name, 1) for name in Variant._fields),
+    ("o_sS1", 1), ("o_sS2", 1), ("o_sphi", 1),
+))
+I_O_R1E, I_O_R2E, I_O_SE = IW["o_R1e"], IW["o_R2e"], IW["o_Se"]
+I_O_SR1, I_O_SR2, I_O_REF1, I_O_REF2 = IW["o_sR1"], IW["o_sR2"], IW["o_ref1"], IW["o_ref2"]
+I_O_JL = IW["o_JL"]
+I_O_SLOT, I_NUSED, I_O_QSLOT = IW["o_slot"], IW["nused"], IW["o_qslot"]
+I_VELOCITY, I_SCHEME, I_LIMITER = IW["velocity"], IW["scheme"], IW["limiter"]
+I_SLOPE, I_LEFT, I_RIGHT, I_MAKSE = IW["slope"], IW["left"], IW["right"], IW["makse"]
+I_SOURCE_1, I_SOURCE_2 = IW["source_1"], IW["source_2"]
+I_SOURCE_STATIC = IW["source_static"]
+I_O_SS1, I_O_SS2, I_O_SPHI = IW["o_sS1"], IW["o_sS2"], IW["o_sphi"]
+I_HEADER = IW.size
+#: the float work array ``fw``: the :class:`Parameters`, the :class:`MixtureParameters`,
+#: the cell width, the smooth limiters' threshold, the positivity cap's floor, the inflow
+#: flux and its fraction of species 1; the arrays of ``IW``'s offsets follow
+NP = len(Parameters._fields)
+NM = len(MixtureParameters._fields)
+FW = Slots(start=0, slots=(("params", NP), ("mixture", NM), ("dx", 1), ("eps", 1),
+                           ("floor", 1), ("inflow", 1), ("fraction", 1)))
+F_PARAMS, F_MIXTURE = FW["params"], FW["mixture"]
+F_DX, F_EPS, F_FLOOR = FW["dx"], FW["eps"], FW["floor"]
+F_INFLOW, F_FRACTION = FW["inflow"], FW["fraction"]
+F_HEADER = FW.size
+
+#: the Jacobian blocks of a cell: ``(row field a, column field b, offset k)``, numbered
+#: ``(a NF + b) 5 + k + 2``
+CELL_BLOCKS = tuple((a, b, k) for a in range(NF) for b in range(NF) for k in range(-2, 3))
+#: the ``Q_out`` rows' partials: ``(species a, field b, m)`` by cell ``n - 2 + m``
+QOUT_BLOCKS = tuple((a, b, m) for a in range(2) for b in range(NF) for m in range(4))
+
+
 @jit(inline="always")
 def mixture_params(fw):
-    """The :class:`MixtureParameters` stored after the :class:`Parameters` in ``fw``."""
-    o = NP
+    """The :class:`MixtureParameters` stored in the slot ``mixture`` of ``fw`` (:data:`FW`)."""
+    o = F_MIXTURE
     return MixtureParameters(fw[o], fw[o + 1], fw[o + 2], fw[o + 3], fw[o + 4], fw[o + 5],
                              fw[o + 6], fw[o + 7])
+
+
+# both parameter sets read whole and in order from their slots (the line's reader of the
+# Parameters included: its slot must be where this declaration puts it)
+FW.check_reader("params", base_params)
+FW.check_reader("mixture", mixture_params)
 
 
 @jit(inline="always")
@@ -248,9 +277,9 @@ def _rhs(t, y, ydot, fw, iw, VEL, SCH, LIM, SLOPE, MAKSE):
     reconstruction ``SCH`` with limiter ``LIM``, the slope stencil ``SLOPE`` and ``MAKSE``;
     written once, called by :func:`rhs_kernel` with those switches as constants and by
     :func:`rhs_generic` with them read from ``iw``."""
-    o = I_VARIANT                  # the boundaries and sources, read at run time
-    LEFT, RIGHT = iw[o + 4], iw[o + 5]
-    HAS_1, HAS_2, HAS_S = iw[o + 7] == 1, iw[o + 8] == 1, iw[o + 9] == 1
+    LEFT, RIGHT = iw[I_LEFT], iw[I_RIGHT]   # the boundaries and sources, read at run time
+    HAS_1, HAS_2 = iw[I_SOURCE_1] == 1, iw[I_SOURCE_2] == 1
+    HAS_S = iw[I_SOURCE_STATIC] == 1
     n = iw[I_N]
     p = base_params(fw)
     m = mixture_params(fw)
@@ -333,8 +362,8 @@ def rhs_generic(t, y, ydot, fw, iw):
     """The right-hand side of every mixture :class:`Variant`, its switches read from
     ``iw`` at run time: one compilation for all, bit for bit :func:`rhs_kernel`'s result
     (as :func:`bcre_mol.models.line.kernels.rhs_generic`)."""
-    o = I_VARIANT
-    _rhs(t, y, ydot, fw, iw, iw[o], iw[o + 1], iw[o + 2], iw[o + 3], iw[o + 6] == 1)
+    _rhs(t, y, ydot, fw, iw, iw[I_VELOCITY], iw[I_SCHEME], iw[I_LIMITER], iw[I_SLOPE],
+         iw[I_MAKSE] == 1)
 
 
 def law_key(variant: "Variant") -> tuple:
@@ -375,9 +404,8 @@ def jacobian_blocks(t, y, values, fw, iw):
     partials (:data:`QOUT_BLOCKS`) at ``values[nused n + qslot]``.  Generic over the
     variant (read from ``iw``): it runs once per Newton setup."""
     n = iw[I_N]
-    o = I_VARIANT
-    VEL, SCH, LIM, SLOPE = iw[o], iw[o + 1], iw[o + 2], iw[o + 3]
-    LEFT, RIGHT, MAKSE = iw[o + 4], iw[o + 5], iw[o + 6] == 1
+    VEL, SCH, LIM, SLOPE = iw[I_VELOCITY], iw[I_SCHEME], iw[I_LIMITER], iw[I_SLOPE]
+    LEFT, RIGHT, MAKSE = iw[I_LEFT], iw[I_RIGHT], iw[I_MAKSE] == 1
     p = base_params(fw)
     m = mixture_params(fw)
     dx, eps, floor = fw[F_DX], fw[F_EPS], fw[F_FLOOR]
@@ -437,7 +465,7 @@ def diagnostics(y, v, E1, E2, fw, iw):
     mass-weighted mean ``(v_1 R_1 + v_2 R_2) / (R_1 + R_2)``) and the exchanges
     ``E_1``, ``E_2`` (without sources)."""
     n = iw[I_N]
-    VEL, SLOPE, MAKSE = iw[I_VARIANT], iw[I_VARIANT + 3], iw[I_VARIANT + 6] == 1
+    VEL, SLOPE, MAKSE = iw[I_VELOCITY], iw[I_SLOPE], iw[I_MAKSE] == 1
     p = base_params(fw)
     m = mixture_params(fw)
     dx = fw[F_DX]

@@ -27,10 +27,11 @@ from typing import Callable
 import numpy as np
 
 from bcre_mol.discretisation import GhostCells, JacobianAssembler, StateLayout, UniformGrid
-from bcre_mol.discretisation.ghost import pack_ghost_rules
+from bcre_mol.discretisation.ghost import GHOST_SLOTS, pack_ghost_rules
 from bcre_mol.discretisation.jit import compile_notice, specialised_kernels
 from bcre_mol.discretisation.reconstruction import LIMITERS_SMOOTH, limiter_index, scheme_index
 from bcre_mol.discretisation.sparsity import Block
+from bcre_mol.discretisation.workspace import WorkArrays
 
 import bcre_mol.models.mixture.kernels as K
 from bcre_mol.laws.capture import MixtureParameters
@@ -159,20 +160,22 @@ class MixtureSystem(ModelSystem):
         self._fw, self._iw = self._pack()
         self._rhs_k = (K.rhs_kernel(*K.law_key(self.variant)) if specialised_kernels()
                        else K.rhs_generic)
-        sources = [(K.I_O_SR1, source_R1), (K.I_O_SR2, source_R2)]
+        sources = [("o_sR1", source_R1), ("o_sR2", source_R2)]
         if source_static is not None:
-            sources += list(zip((K.I_O_SS1, K.I_O_SS2, K.I_O_SPHI), source_static))
+            sources += list(zip(("o_sS1", "o_sS2", "o_sphi"), source_static))
         self.set_sources(sources)
 
     # ------------------------------------------------------------- packing
     def _pack(self):
+        """The work arrays ``(fw, iw)`` of the kernels, by the names of their slots
+        (:data:`bcre_mol.models.mixture.kernels.IW`,
+        :data:`~bcre_mol.models.mixture.kernels.FW`)."""
         n = self.n
-        iw: list[int] = [0] * K.I_HEADER
-        fw: list[float] = list(self.p) + list(self.m) + [0.0] * 5
-        fw[K.F_DX], fw[K.F_EPS], fw[K.F_FLOOR] = self.dx, self.eps, self.floor
-        fw[K.F_INFLOW] = self.bc.inflow_flux
-        fw[K.F_FRACTION] = self.bc.inflow_fraction
-        pack_ghost_rules((self.ghost_R, self.ghost_S), iw, fw)
+        work = WorkArrays(ints=(GHOST_SLOTS, K.IW), floats=K.FW)
+        work.set_floats(params=tuple(self.p), mixture=tuple(self.m), dx=self.dx,
+                        eps=self.eps, floor=self.floor, inflow=self.bc.inflow_flux,
+                        fraction=self.bc.inflow_fraction)
+        pack_ghost_rules((self.ghost_R, self.ghost_S), work)
         used, qout = self._structure
         slot, nused = [], 0
         for key in K.CELL_BLOCKS:
@@ -182,31 +185,21 @@ class MixtureSystem(ModelSystem):
         for key in K.QOUT_BLOCKS:
             qslot.append(nq if key in qout else -1)
             nq += key in qout
-        iw[K.I_O_SLOT] = len(iw)
-        iw += slot
-        iw[K.I_O_QSLOT] = len(iw)
-        iw += qslot
-        iw[K.I_NUSED] = nused
-        iw[K.I_VARIANT:K.I_VARIANT + len(self.variant)] = [int(x) for x in self.variant]
+        work.append_ints("o_slot", slot)
+        work.append_ints("o_qslot", qslot)
+        work.set_ints(nused=nused, **self.variant._asdict())
         m = n + 2 * GHOSTS
-        head = len(fw)
-        offsets = {}
-        pos = head
-        for key, length in ((K.I_O_R1E, m), (K.I_O_R2E, m), (K.I_O_SE, m), (K.I_O_SR1, n),
-                            (K.I_O_SR2, n), (K.I_O_REF1, n), (K.I_O_REF2, n),
-                            (K.I_O_JL, K.NF * K.NF * 5), (K.I_O_SS1, n), (K.I_O_SS2, n),
-                            (K.I_O_SPHI, n)):
-            offsets[key] = pos
-            pos += length
-        for key, o in offsets.items():
-            iw[key] = o
-        fw_arr = np.zeros(pos)
-        fw_arr[:head] = fw
-        return fw_arr, np.array(iw, dtype=np.int64)
+        for name, length in (("o_R1e", m), ("o_R2e", m), ("o_Se", m), ("o_sR1", n),
+                             ("o_sR2", n), ("o_ref1", n), ("o_ref2", n),
+                             ("o_JL", K.NF * K.NF * 5), ("o_sS1", n), ("o_sS2", n),
+                             ("o_sphi", n)):
+            work.append_floats(name, length)
+        return work.arrays()
 
-    def _view(self, key: int) -> np.ndarray:
-        """The ``n`` values of ``fw`` from the offset in slot ``key`` of ``iw``."""
-        o = self._iw[key]
+    def _view(self, name: str) -> np.ndarray:
+        """The ``n`` values of ``fw`` from the offset in the slot ``name`` of ``iw``
+        (:data:`bcre_mol.models.mixture.kernels.IW`)."""
+        o = self._iw[K.IW[name]]
         return self._fw[o:o + self.n]
 
     _source_view = _view
@@ -214,7 +207,7 @@ class MixtureSystem(ModelSystem):
     @property
     def S_ref(self) -> tuple[np.ndarray, np.ndarray]:
         """The static references ``(S_1(0), S_2(0))``: the state holds the changes."""
-        return self._view(K.I_O_REF1), self._view(K.I_O_REF2)
+        return self._view("o_ref1"), self._view("o_ref2")
 
     def reference(self, stored: str) -> np.ndarray:
         """The reference of ``s1`` or ``s2`` (a view of the kernels' work array)."""
