@@ -75,6 +75,7 @@ from bcre_mol.discretisation.ghost import fill_ghosts
 from bcre_mol.discretisation.jit import jit
 from bcre_mol.discretisation.reconstruction import MUSCL, cell_slope
 from bcre_mol.discretisation.stencils import SLOPES, second, slope_abs, slope_difference
+from bcre_mol.discretisation.workspace import Slots
 
 from bcre_mol.laws.exchange import exchange_rate
 from bcre_mol.models.line.kernels import face_flux
@@ -87,13 +88,32 @@ NF = 2                      # fields per cell: R, s
 #: SLOPES`): the ENO2 stencils read two cells each way
 SLOPE_ENO2 = SLOPES.index("eno2")
 
-# int work array ``iw``
-I_NX, I_NY, I_EX, I_VEL, I_SCH, I_LIM, I_SLOPE = 0, 1, 2, 3, 4, 5, 6
-I_LEFT, I_RIGHT, I_BOTTOM, I_TOP, I_THERMO, I_SR, I_SS = 7, 8, 9, 10, 11, 12, 13
-NI = 14
-# float work array ``fw``
-F_DX, F_DY, F_EPSX, F_EPSY, F_FLOOR, F_PHI, F_D, F_INFLOW, F_VHX, F_VHY = range(10)
-NFW = 10
+#: the int work array ``iw``: the cells along each axis, the law numbers, reconstruction,
+#: limiter and slope stencil, the boundary kinds of the four edges, whether the exchange
+#: reads the cell velocity and which sources there are
+IW = Slots(start=0, slots=(
+    ("nx", 1), ("ny", 1),
+    ("exchange", 1), ("velocity", 1), ("scheme", 1), ("limiter", 1), ("slope", 1),
+    ("left", 1), ("right", 1), ("bottom", 1), ("top", 1),
+    ("thermodynamic", 1), ("source_R", 1), ("source_S", 1),
+))
+I_NX, I_NY = IW["nx"], IW["ny"]
+I_EX, I_VEL, I_SCH, I_LIM = IW["exchange"], IW["velocity"], IW["scheme"], IW["limiter"]
+I_SLOPE = IW["slope"]
+I_LEFT, I_RIGHT, I_BOTTOM, I_TOP = IW["left"], IW["right"], IW["bottom"], IW["top"]
+I_THERMO, I_SR, I_SS = IW["thermodynamic"], IW["source_R"], IW["source_S"]
+NI = IW.size
+#: the float work array ``fw``: the cell widths, the smooth limiters' thresholds along
+#: each axis, the positivity cap's floor, the exchange factor ``phi``, the diffusion ``D``,
+#: the inflow flux and the direction ``v_hat`` of the constant velocity
+FW = Slots(start=0, slots=(
+    ("dx", 1), ("dy", 1), ("eps_x", 1), ("eps_y", 1), ("floor", 1), ("phi", 1), ("D", 1),
+    ("inflow", 1), ("vhat_x", 1), ("vhat_y", 1),
+))
+F_DX, F_DY, F_EPSX, F_EPSY = FW["dx"], FW["dy"], FW["eps_x"], FW["eps_y"]
+F_FLOOR, F_PHI, F_D, F_INFLOW = FW["floor"], FW["phi"], FW["D"], FW["inflow"]
+F_VHX, F_VHY = FW["vhat_x"], FW["vhat_y"]
+NFW = FW.size
 
 
 @jit(inline="always")

@@ -43,6 +43,7 @@ from bcre_mol.discretisation.lines import LineRelaxation
 from bcre_mol.discretisation.reconstruction import LIMITERS_SMOOTH, limiter_index, scheme_index
 from bcre_mol.discretisation.sparsity2d import SurfaceJacobianAssembler
 from bcre_mol.discretisation.stencils import SLOPES
+from bcre_mol.discretisation.workspace import WorkArrays
 
 import bcre_mol.models.surface.kernels as K
 from bcre_mol.laws.exchange import EXCHANGE_LAWS
@@ -137,20 +138,21 @@ class SurfaceSystem(ModelSystem):
         smooth = limiter in LIMITERS_SMOOTH
         vv = math.hypot(self.p.v, self.p.v_y)
         vhx, vhy = (self.p.v / vv, self.p.v_y / vv) if vv > 0 else (0.0, 0.0)
-        self._fw = np.array([self.dx, self.dy, (thr * self.dx) ** 2 if smooth else 0.0,
-                             (thr * self.dy) ** 2 if smooth else 0.0,
-                             float(positivity_floor), self.rolling.exchange_factor,
-                             self.rolling.diffusion, float(inflow_flux), vhx, vhy])
-        iw = np.zeros(K.NI, dtype=np.int64)
-        iw[K.I_NX], iw[K.I_NY] = nx, ny
-        iw[K.I_EX], iw[K.I_VEL] = self.exchange_law.kind, self.velocity_law.kind
-        iw[K.I_SCH], iw[K.I_LIM] = scheme_index(advection), limiter_index(limiter)
-        iw[K.I_SLOPE] = SLOPES.index(slope)
-        for key, edge in zip((K.I_LEFT, K.I_RIGHT, K.I_BOTTOM, K.I_TOP), EDGES):
-            iw[key] = KINDS[self.edges[edge]]
-        iw[K.I_THERMO] = int("v" in self.exchange_law.needs)
-        iw[K.I_SR], iw[K.I_SS] = int(source_R is not None), int(source_S is not None)
-        self._iw = iw
+        work = WorkArrays(ints=K.IW, floats=K.FW)
+        work.set_floats(dx=self.dx, dy=self.dy,
+                        eps_x=(thr * self.dx) ** 2 if smooth else 0.0,
+                        eps_y=(thr * self.dy) ** 2 if smooth else 0.0,
+                        floor=float(positivity_floor), phi=self.rolling.exchange_factor,
+                        D=self.rolling.diffusion, inflow=float(inflow_flux),
+                        vhat_x=vhx, vhat_y=vhy)
+        work.set_ints(nx=nx, ny=ny, exchange=self.exchange_law.kind,
+                      velocity=self.velocity_law.kind, scheme=scheme_index(advection),
+                      limiter=limiter_index(limiter), slope=SLOPES.index(slope),
+                      **{edge: KINDS[self.edges[edge]] for edge in EDGES},
+                      thermodynamic="v" in self.exchange_law.needs,
+                      source_R=source_R is not None, source_S=source_S is not None)
+        self._fw, self._iw = work.arrays()
+        iw = self._iw
         self._px = self.p
         self._py = self.p._replace(v=self.p.v_y)
         self._Re = np.zeros((ny + 2 * K.G, nx + 2 * K.G))
