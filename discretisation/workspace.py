@@ -123,7 +123,8 @@ class WorkArrays:
     """The work arrays of a kernel being packed: a header of zeros for the declarations
     ``ints`` (of ``iw``) and ``floats`` (of ``fw``), each a :class:`Slots` or a sequence
     of consecutive ones (:meth:`Slots.join`) that starts at 0, then the arrays appended
-    by :meth:`append_ints` and :meth:`append_floats`."""
+    by :meth:`append_ints` and :meth:`append_floats` (zeros are only counted until
+    :meth:`arrays` allocates them: a scratch array over a million cells costs no list)."""
 
     def __init__(self, ints: Slots | Sequence[Slots], floats: Slots | Sequence[Slots]) -> None:
         self.ints = ints if isinstance(ints, Slots) else Slots.join(ints)
@@ -132,54 +133,92 @@ class WorkArrays:
             if slots.start != 0:
                 raise ValueError(f"{what}: a work array's header starts at 0, "
                                  f"not {slots.start}")
-        self.iw: list[int] = [0] * self.ints.size
-        self.fw: list[float] = [0.0] * self.floats.size
+        self._iw: list[int] = [0] * self.ints.size
+        self._fw_header: list[float] = [0.0] * self.floats.size
+        self._fw_parts: list[tuple[int, list[float] | None]] = []   # (offset, values or zeros)
+        self._fw_size = self.floats.size
+        self._written: tuple[set[int], set[int]] = (set(), set())     # iw, fw
+
+    @property
+    def int_size(self) -> int:
+        """The length of ``iw`` so far."""
+        return len(self._iw)
+
+    @property
+    def float_size(self) -> int:
+        """The length of ``fw`` so far."""
+        return self._fw_size
 
     @staticmethod
-    def _write(slots: Slots, array: list, values: dict, cast: type) -> None:
+    def _write(slots: Slots, array: list, written: set[int], values: dict,
+               cast: type) -> None:
         for name, value in values.items():
             o, length = slots[name], slots.length(name)
             items = [value] if np.ndim(value) == 0 else list(value)
             if len(items) != length:
                 raise ValueError(f"slot {name!r} holds {length} value(s), got {len(items)}")
             array[o:o + length] = [cast(x) for x in items]
+            written.update(range(o, o + length))
 
     def set_ints(self, **values: int | Sequence[int]) -> None:
         """Write header slots of ``iw`` by name: a scalar, or exactly as many values as
-        the slot's length."""
-        self._write(self.ints, self.iw, values, int)
+        the slot's length (:class:`ValueError` otherwise)."""
+        self._write(self.ints, self._iw, self._written[0], values, int)
 
     def set_floats(self, **values: float | Sequence[float]) -> None:
         """Write header slots of ``fw`` by name (as :meth:`set_ints`)."""
-        self._write(self.floats, self.fw, values, float)
+        self._write(self.floats, self._fw_header, self._written[1], values, float)
 
-    def _offset_slot(self, name: str, at: int) -> int:
+    def _offset_slot(self, name: str, at: int, offset: int) -> None:
+        """Store ``offset`` in position ``at`` of the ``iw`` slot ``name``."""
         if not 0 <= at < self.ints.length(name):
             raise IndexError(f"slot {name!r} has {self.ints.length(name)} position(s), "
                              f"not {at + 1}")
-        return self.ints[name] + at
+        self._iw[self.ints[name] + at] = offset
+        self._written[0].add(self.ints[name] + at)
 
     def append_ints(self, name: str, values: Sequence[int], at: int = 0) -> int:
         """Append ``values`` to ``iw`` and store their offset in position ``at`` of the
         ``iw`` slot ``name``; returns the offset."""
-        slot = self._offset_slot(name, at)
-        offset = len(self.iw)
-        self.iw[slot] = offset
-        self.iw += [int(x) for x in values]
+        offset = len(self._iw)
+        self._offset_slot(name, at, offset)
+        self._iw += [int(x) for x in values]
         return offset
 
     def append_floats(self, name: str, values: Sequence[float] | int, at: int = 0) -> int:
         """Append ``values`` (an int: that many zeros) to ``fw`` and store their offset in
         position ``at`` of the ``iw`` slot ``name``; returns the offset."""
-        slot = self._offset_slot(name, at)
-        offset = len(self.fw)
-        self.iw[slot] = offset
+        offset = self._fw_size
+        self._offset_slot(name, at, offset)
         if isinstance(values, (int, np.integer)):
-            self.fw += [0.0] * int(values)
+            if values < 0:
+                raise ValueError(f"slot {name!r}: {values} zeros")
+            self._fw_parts.append((offset, None))
+            self._fw_size += int(values)
         else:
-            self.fw += [float(x) for x in values]
+            part = [float(x) for x in values]
+            self._fw_parts.append((offset, part))
+            self._fw_size += len(part)
         return offset
 
+    def unwritten(self) -> tuple[tuple[str, ...], tuple[str, ...]]:
+        """The header slots of ``iw`` and of ``fw`` with a position not yet written."""
+        return tuple(tuple(name for name in slots.names
+                           if not set(range(slots[name], slots[name] + slots.length(name)))
+                           <= written)
+                     for slots, written in ((self.ints, self._written[0]),
+                                            (self.floats, self._written[1])))
+
     def arrays(self) -> tuple[np.ndarray, np.ndarray]:
-        """``(fw, iw)`` as the kernels take them: ``float64`` and ``int64`` arrays."""
-        return np.array(self.fw, dtype=np.float64), np.array(self.iw, dtype=np.int64)
+        """``(fw, iw)`` as the kernels take them: ``float64`` and ``int64`` arrays;
+        :class:`ValueError` if a header slot was never written (a slot declared and
+        forgotten by the packer)."""
+        ints, floats = self.unwritten()
+        if ints or floats:
+            raise ValueError(f"slots never written: iw {list(ints)}, fw {list(floats)}")
+        fw = np.zeros(self._fw_size, dtype=np.float64)
+        fw[:len(self._fw_header)] = self._fw_header
+        for offset, part in self._fw_parts:
+            if part is not None:
+                fw[offset:offset + len(part)] = part
+        return fw, np.array(self._iw, dtype=np.int64)
