@@ -8,6 +8,7 @@ import pytest
 import bcre_mol
 from bcre_mol.discretisation.ghost import GHOST_HEADER, GHOST_SLOTS
 from bcre_mol.discretisation.workspace import Slots, WorkArrays
+from bcre_mol.examples import load_example
 from bcre_mol.laws.capture import MixtureParameters
 from bcre_mol.laws.parameters import Parameters
 from bcre_mol.models.line import kernels as L
@@ -92,7 +93,8 @@ def test_a_reader_that_misses_or_swaps_a_slot_is_refused():
 def test_a_misdeclared_slot_or_a_value_of_the_wrong_length_raises():
     """A length below 1 or not an int, a repeated or non-identifier name, an unknown name,
     parts that leave a gap or overlap, a header not from 0, a value of another length than
-    its slot's and an offset position beyond a slot: each raises."""
+    its slot's (the line's parameters one short among them) and an offset position beyond
+    a slot: each raises."""
     for slots in ((("a", 0),), (("a", 1.0),), (("a", 1), ("a", 2)), (("1a", 1),)):
         with pytest.raises(ValueError):
             Slots(start=0, slots=slots)
@@ -111,6 +113,9 @@ def test_a_misdeclared_slot_or_a_value_of_the_wrong_length_raises():
         work.set_ints(o=5)
     with pytest.raises(IndexError):
         work.append_ints("o", [1], at=2)
+    line = WorkArrays(ints=(GHOST_SLOTS, L.IW), floats=L.FW)    # one parameter short
+    with pytest.raises(ValueError, match="params"):
+        line.set_floats(params=tuple(Parameters())[:-1])
 
 
 def test_the_packer_writes_named_values_and_records_appended_offsets():
@@ -172,8 +177,7 @@ def test_a_line_packer_writes_the_declared_header():
 def test_a_mixture_packer_writes_the_declared_header():
     """A mixture system's header holds both parameter sets, the inflow fraction and its
     Variant at the declared slots; its eleven arrays lie end to end after the header."""
-    cfg = bcre_mol.load_config(bcre_mol.examples.example_text("silo-segregation"))
-    s = build_problem(cfg.with_overrides({"grid.cells": 30})).system
+    s = build_problem(load_example("silo-segregation").with_overrides({"grid.cells": 30})).system
     fw, iw = s._fw, s._iw
     assert tuple(fw[M.FW["params"]:M.FW["params"] + M.NP]) == tuple(s.p)
     assert tuple(fw[M.F_MIXTURE:M.F_MIXTURE + M.NM]) == tuple(s.m)
@@ -189,8 +193,7 @@ def test_a_mixture_packer_writes_the_declared_header():
 def test_a_surface_packer_writes_exactly_the_declared_slots():
     """A surface system's work arrays are the 14 int and 10 float slots declared, holding
     its grid, laws, edges and widths by name."""
-    cfg = bcre_mol.load_config(bcre_mol.examples.example_text("table-pile"))
-    s = build_problem(cfg.with_overrides({"grid.cells": [8, 6]})).system
+    s = build_problem(load_example("table-pile").with_overrides({"grid.cells": [8, 6]})).system
     fw, iw = s._fw, s._iw
     assert (iw.size, fw.size) == (S.IW.size, S.FW.size)
     assert (iw[S.I_NX], iw[S.I_NY]) == (s.nx, s.ny)
