@@ -88,20 +88,20 @@ class Slots:
     def check_reader(self, name: str, read: Callable[[np.ndarray], Sequence[float]]) -> None:
         """Check that ``read(array)`` returns the values of slot ``name``, every one of
         them and in order: :class:`ValueError` if not.  ``read`` (a compiled function is
-        run as plain Python) is called on an array of :attr:`size` whose every position
-        holds its own index."""
+        run as plain Python) is called on an array of :attr:`size` whose position ``k``
+        holds ``k + 0.25`` (a value no default of a field is likely to equal)."""
         fn = getattr(read, "py_func", read)
+        label = getattr(fn, "__name__", repr(fn))
         try:
-            got = tuple(float(x) for x in fn(np.arange(self.size, dtype=np.float64)))
+            got = tuple(float(x) for x in fn(np.arange(self.size, dtype=np.float64) + 0.25))
         except IndexError as exc:
-            raise ValueError(f"{getattr(fn, '__name__', fn)!r} reads beyond the "
-                             f"{self.size} slots declared") from exc
-        first = self[name]
-        want = tuple(float(k) for k in range(first, first + self.length(name)))
+            raise ValueError(f"{label!r} reads beyond the {self.size} slots declared") from exc
+        first, length = self[name], self.length(name)
+        want = tuple(k + 0.25 for k in range(first, first + length))
         if got != want:
-            raise ValueError(f"{getattr(fn, '__name__', fn)!r} reads the positions "
-                             f"{[int(x) for x in got]}, not those of slot {name!r} "
-                             f"({first} .. {first + self.length(name) - 1})")
+            seen = [int(x) if x - int(x) == 0.25 else f"not an index: {x}" for x in got]
+            raise ValueError(f"{label!r} reads {seen}, not the positions of slot {name!r} "
+                             f"({first} .. {first + length - 1})")
 
     def then(self, slots: Iterable[tuple[str, int]]) -> "Slots":
         """The slots declared right after these (from :attr:`size` on)."""

@@ -14,7 +14,7 @@ from bcre_mol.laws.parameters import Parameters
 from bcre_mol.models.line import kernels as L
 from bcre_mol.models.mixture import kernels as M
 from bcre_mol.models.surface import kernels as S
-from bcre_mol.pipeline.problem import build_problem
+from bcre_mol.pipeline.variants import variant_of
 
 #: every declaration of the kernels: (label, slots, the header it starts after)
 DECLARATIONS = [
@@ -139,6 +139,11 @@ def test_the_packer_writes_named_values_and_records_appended_offsets():
     assert fw.tolist() == [1.5, 2.5, 0.25, 0.0, 0.0, 0.0, 4.0, 5.0]
 
 
+def _system(cfg):
+    """The model system of a config, built by its variant (line, mixture or surface)."""
+    return variant_of(cfg).build_problem(cfg).system
+
+
 def _regions(system, K, lengths):
     """The ``fw`` regions ``[offset, offset + length)`` of the offset slots ``lengths``."""
     return sorted((int(system._iw[K.IW[name]]), length, name) for name, length in lengths.items())
@@ -160,7 +165,7 @@ def test_a_line_packer_writes_the_declared_header():
     ghost weights, and the block and ``Q_out`` slot tables after the ghost rules."""
     cfg = bcre_mol.load_config(None).with_overrides({"grid.cells": 40,
                                                      "boundary.left": "inflow"})
-    s = build_problem(cfg).system
+    s = _system(cfg)
     fw, iw = s._fw, s._iw
     assert tuple(fw[L.FW["params"]:L.FW["params"] + L.NP]) == tuple(s.p)
     assert (fw[L.F_DX], fw[L.F_EPS], fw[L.F_FLOOR]) == (s.dx, s.eps, s.floor)
@@ -177,7 +182,7 @@ def test_a_line_packer_writes_the_declared_header():
 def test_a_mixture_packer_writes_the_declared_header():
     """A mixture system's header holds both parameter sets, the inflow fraction and its
     Variant at the declared slots; its eleven arrays lie end to end after the header."""
-    s = build_problem(load_example("silo-segregation").with_overrides({"grid.cells": 30})).system
+    s = _system(load_example("silo-segregation").with_overrides({"grid.cells": 30}))
     fw, iw = s._fw, s._iw
     assert tuple(fw[M.FW["params"]:M.FW["params"] + M.NP]) == tuple(s.p)
     assert tuple(fw[M.F_MIXTURE:M.F_MIXTURE + M.NM]) == tuple(s.m)
@@ -193,7 +198,7 @@ def test_a_mixture_packer_writes_the_declared_header():
 def test_a_surface_packer_writes_exactly_the_declared_slots():
     """A surface system's work arrays are the 14 int and 10 float slots declared, holding
     its grid, laws, edges and widths by name."""
-    s = build_problem(load_example("table-pile").with_overrides({"grid.cells": [8, 6]})).system
+    s = _system(load_example("table-pile").with_overrides({"grid.cells": [8, 6]}))
     fw, iw = s._fw, s._iw
     assert (iw.size, fw.size) == (S.IW.size, S.FW.size)
     assert (iw[S.I_NX], iw[S.I_NY]) == (s.nx, s.ny)
