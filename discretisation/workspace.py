@@ -63,6 +63,7 @@ class Slots:
             raise KeyError(f"no slot {name!r} (declared: {', '.join(self.names)})") from None
 
     def __contains__(self, name: object) -> bool:
+        """Whether a slot ``name`` is declared."""
         return name in self._index
 
     def __len__(self) -> int:
