@@ -7,8 +7,9 @@ accuracy (and, on advection, by its order cap).  :func:`decide` predicts the wor
 method over the run, in right-hand-side evaluations, from an :class:`Estimate` of the
 built problem:
 
-``rho``     ``|lambda|_max`` of the analytic Jacobian by a power iteration
-            (:func:`spectral_radius`) at the end of the trial (the Gershgorin bound is no
+``rho``     ``|lambda|_max`` of the Jacobian by a power iteration on central
+            differences of the right-hand side (:func:`spectral_radius`) at the end of
+            the trial (the Gershgorin bound of the analytic Jacobian is no
             substitute: on a surface the coupling of ``R`` to the slope of ``S`` makes it
             100 times too large; ARPACK took up to 5 s);
 ``h_bdf``   BDF's mean step over the second half of a short trial from the initial state
@@ -70,7 +71,7 @@ ACCURACY = {"erk": 4.0, "ssp": 0.62}
 TRIAL_FRACTION = 0.05
 #: ... and at most this many steps
 TRIAL_STEPS = 40
-#: products of the power iteration
+#: products of the power iteration (two right-hand sides each)
 POWER_ITERATIONS = 40
 #: an explicit run is looked at again at the first output time past each of these
 #: fractions of the run (:func:`recheck_indices`) ...
@@ -119,8 +120,8 @@ class Estimate:
     @property
     def work_of_estimate(self) -> float:
         """What the estimate cost, in right-hand sides: its BDF trial steps at
-        :data:`WORK_PER_STEP` and the power iteration's products."""
-        return WORK_PER_STEP["bdf"] * self.steps + POWER_ITERATIONS
+        :data:`WORK_PER_STEP` and the power iteration's products (two each)."""
+        return WORK_PER_STEP["bdf"] * self.steps + 2 * POWER_ITERATIONS
 
     def work(self, method: str) -> float:
         """The predicted right-hand sides of ``method`` over the run (module doc)."""
@@ -138,16 +139,31 @@ class Choice:
 
 def spectral_radius(system, t: float, y: np.ndarray, iterations: int = POWER_ITERATIONS
                     ) -> float:
-    """``|lambda|_max`` of the analytic Jacobian at ``(t, y)`` by the power iteration: the
-    geometric mean growth of ``|J^k x|`` over the second half of ``iterations`` products
-    from a fixed random ``x`` (within 1-3 % of ARPACK's on the measured cases, at a few
-    milliseconds)."""
-    J = system.jacobian_matrix(t, y)
-    x = np.random.default_rng(0).standard_normal(J.shape[0])
+    """``|lambda|_max`` of the Jacobian at ``(t, y)`` by the power iteration: the geometric
+    mean growth of ``|J^k x|`` over the second half of ``iterations`` products from a
+    fixed random ``x``, each product the central difference of the right-hand side
+
+        J x ~ (f(y + d x) - f(y - d x)) / (2 d),    d = eps^(1/3) (1 + max |y|) sqrt(N)
+
+    (``|x| = 1``: a change of ``eps^(1/3)`` times the state's scale per component).  No
+    Jacobian is assembled: a run whose linear solver does without the analytic one (the
+    band) neither compiles nor stores it for the estimate.  Where a law switches (``R+``
+    at ``R = 0``) the central difference takes the mean of the two sides' slopes, a
+    linear map still.  Measured against the power iteration on the analytic Jacobian at
+    the trial's end: the same to 1e-3 on eight cases (lines, mixtures, surfaces), 5 %
+    below it on the 200-cell avalanche; 1-78 ms (within 1-3 % of ARPACK's)."""
+    y = np.ascontiguousarray(y, dtype=float)
+    n = y.size
+    x = np.random.default_rng(0).standard_normal(n)
     x /= np.linalg.norm(x)
+    d = float(np.cbrt(np.finfo(float).eps)) * (1.0 + float(np.abs(y).max(initial=0.0))) \
+        * math.sqrt(n)
+    plus, minus = np.empty(n), np.empty(n)
     logs = []
     for _ in range(iterations):
-        x = J @ x
+        system.rhs(t, y + d * x, plus)
+        system.rhs(t, y - d * x, minus)
+        x = (plus - minus) / (2.0 * d)
         norm = float(np.linalg.norm(x))
         if not norm > 0.0:
             return 0.0
