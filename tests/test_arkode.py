@@ -78,7 +78,8 @@ def test_cvode_methods_keep_their_options_and_the_bdf_attribute():
     """The CVODE path as before: the options load, and the Dataset says mol-cvode-bdf."""
     cfg = load_config({"solver": {"method": "bdf", "linear_solver": "band", "max_order": 3}})
     assert cfg.solver.max_order == 3
-    ds = simulate({"grid": {"cells": 40}, "time": {"t_end": 0.2, "outputs": 3}})
+    ds = simulate({"grid": {"cells": 40}, "time": {"t_end": 0.2, "outputs": 3},
+                   "solver": {"method": "bdf"}})
     assert ds.attrs["method"] == "mol-cvode-bdf" and ds.attrs["linear_solver"] == "band"
 
 

@@ -236,15 +236,29 @@ def test_another_method_records_itself_as_requested():
     assert "auto_reason" not in ds.attrs
 
 
-@pytest.mark.parametrize("key, value", [("solver.max_order", 3),
-                                        ("solver.linear_solver", "band"),
-                                        ("solver.jacobian", "fd"),
-                                        ("solver.preconditioner", "lu")])
-def test_cvode_only_options_with_auto_are_refused_in_one_line(key, value):
+def test_auto_is_the_default_method():
+    assert load_config({}).solver.method == "auto"
+
+
+def test_cvode_only_options_with_auto_apply_to_its_bdf_parts():
+    """A stiff run (strong curvature, ``kappa = 2`` on 3000 cells: BDF on either Python)
+    with ``linear_solver = "sparse"`` and an order cap of 2: its Newton iteration takes
+    the sparse LU and its order stays at 2 or below, bit for bit what ``bdf`` with the
+    same keys gives."""
+    keys = {"grid.cells": 3000, "time.t_end": 0.1, "parameters.kappa": 2.0,
+            "solver.linear_solver": "sparse", "solver.max_order": 2}
+    ds = simulate(overrides={**keys, "solver.method": "auto"})
+    assert ds.attrs["method"] == "mol-cvode-bdf"
+    assert ds.attrs["linear_solver"] == "sparse" and ds.attrs["max_order"] == "2"
+    bdf = simulate(overrides={**keys, "solver.method": "bdf"})
+    assert np.array_equal(ds.R.values, bdf.R.values)
+
+
+def test_an_order_cap_above_bdfs_with_auto_is_refused_in_one_line():
     with pytest.raises(ConfigError) as err:
-        load_config({}).with_overrides({"solver.method": "auto", key: value})
+        load_config({}).with_overrides({"solver.method": "auto", "solver.max_order": 6})
     message = str(err.value)
-    assert "\n" not in message and key in message and "'auto'" in message
+    assert "\n" not in message and "solver.max_order" in message and "'auto'" in message
 
 
 def test_the_trial_covers_the_first_output_interval_at_most_a_twentieth():

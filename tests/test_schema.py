@@ -130,11 +130,8 @@ WRONG = {
     "a linear solver with erk": {"solver": {"method": "erk", "linear_solver": "band"}},
     "an order cap with ssp": {"solver": {"method": "ssp", "max_order": 3}},
     "fd Jacobians with erk": {"solver": {"method": "erk", "jacobian": "fd"}},
-    # auto may choose an explicit method: none of CVODE's options (found by the sample
-    # below, which the schema once let through)
-    "fd Jacobians with auto": {"solver": {"method": "auto", "jacobian": "fd"}},
-    "a linear solver with auto": {"solver": {"method": "auto", "linear_solver": "band"}},
-    "an order cap with auto": {"solver": {"method": "auto", "max_order": 3}},
+    # auto takes CVODE's options for its BDF parts, and BDF's order cap
+    "an Adams order cap with auto": {"solver": {"method": "auto", "max_order": 6}},
     "the matrix of angles and a numbered angle": {
         "model": {"species": 2},
         "parameters": {"repose": [[28, 30], [32, 34]], "repose_12": 30.0}},
@@ -172,6 +169,8 @@ RIGHT = [
     {"initial": {"from": "earlier.nc"}},
     {"solver": {"method": "adams", "max_order": 12}},
     {"solver": {"method": "auto", "jacobian": "analytic", "rtol": 1e-5}},   # the default
+    {"solver": {"method": "auto", "jacobian": "fd"}},          # for the parts run by BDF
+    {"solver": {"method": "auto", "linear_solver": "band", "max_order": 3}},
     *([{"solver": {"method": "erk", "linear_solver": "auto"}},
        {"solver": {"method": "ssp", "rtol": 1e-4}}] if ARKODE else []),
     {"model": {"velocity": "equivalent"}, "parameters": {"beta_e": 0.5}},

@@ -362,9 +362,9 @@ def test_mass_balance_at_round_off(edges, table):
 def test_line_relaxation_and_sparse_lu_precondition_the_same_run(edges, table):
     """Only GMRES' preconditioner differs, so both runs meet the same tolerances: the
     fields agree to ~10 rtol of their size (rtol = 1e-7 here), the steps within a
-    quarter.  The line relaxation is what ``auto`` picks on a surface."""
+    quarter.  The line relaxation is what ``auto`` picks on a surface (BDF's runs)."""
     base = load_config(_mass_config(edges, table)).with_overrides(
-        {"solver.rtol": 1e-7, "solver.atol": 1e-10})
+        {"solver.rtol": 1e-7, "solver.atol": 1e-10, "solver.method": "bdf"})
     runs = {kind: simulate(base.with_overrides({"solver.preconditioner": kind}))
             for kind in ("lines", "lu")}
     auto = simulate(base)
@@ -424,10 +424,11 @@ def test_hadeler_kuttler_pile_converges_to_the_exact_steady_state():
 
 
 def hk_steps(cells: int, **solver) -> tuple[int, int, float]:
-    """Steps of the Hadeler-Kuttler pile on ``cells^2`` cells: all of them, those taken
-    after ``t = 10`` (the pile at rest) and the largest step."""
+    """Steps of the Hadeler-Kuttler pile on ``cells^2`` cells with BDF: all of them, those
+    taken after ``t = 10`` (the pile at rest) and the largest step."""
     cfg = load_config(HK).with_overrides(
-        {"grid.cells": [cells, cells]} | {f"solver.{k}": v for k, v in solver.items()})
+        {"grid.cells": [cells, cells], "solver.method": "bdf"}
+        | {f"solver.{k}": v for k, v in solver.items()})
     times = []
     ds = run(cfg, notify=None, progress=lambda t, steps: times.append(t))
     t = np.array(times)

@@ -240,10 +240,10 @@ _RULE_SCHEMAS: dict[str, list[dict[str, Any]]] = {
         {"if": {"properties": {"preconditioner": {"enum": ["lines", "lu"]}},
                 "required": ["preconditioner"]},
          "then": _then("linear_solver", {"enum": ["gmres", "auto"]})},
-        # an explicit method, and auto (which may choose one), takes none of CVODE's
-        # options but at their defaults (that an explicit one needs sundials4py depends
-        # on the Python, not on the file: not stated here)
-        {"if": {"properties": {"method": {"enum": [*SECTIONS["solver"].EXPLICIT, "auto"]}},
+        # an explicit method takes none of CVODE's options but at their defaults (auto
+        # takes them for its BDF parts; that an explicit one needs sundials4py depends on
+        # the Python, not on the file: not stated here)
+        {"if": {"properties": {"method": {"enum": list(SECTIONS["solver"].EXPLICIT)}},
                 "required": ["method"]},
          "then": {"allOf": [
              {"properties": {key: {"const": default}

@@ -858,14 +858,16 @@ class SolverSection(Section):
     #: the keys only CVODE's methods take, with their defaults
     IMPLICIT_ONLY = {"linear_solver": "auto", "jacobian": "analytic",
                      "preconditioner": "auto", "max_order": None}
-    RULES = ("`solver.max_order` <= 5 with `solver.method = \"bdf\"`, <= 12 with `\"adams\"`.",
+    RULES = ("`solver.max_order` <= 5 with `solver.method = \"bdf\"` or `\"auto\"`, <= 12 "
+             "with `\"adams\"`.",
              "`solver.preconditioner` other than `auto` only with `solver.linear_solver` "
              "`gmres` or `auto`, and `lines` only on a surface.",
              "`solver.method = \"erk\"` or `\"ssp\"` (ARKODE) needs Python >= 3.12 (the "
              "`sundials4py` package) and takes none of `solver.linear_solver`, "
              "`solver.jacobian`, `solver.preconditioner`, `solver.max_order`.",
-             "`solver.method = \"auto\"` takes none of them either (it may choose an "
-             "explicit method; its BDF runs with the defaults); on Python 3.11 it is `bdf`.")
+             "`solver.method = \"auto\"` (the default) takes them for the parts it runs "
+             "with BDF (`max_order` <= 5); its explicit parts have no Newton iteration. On "
+             "Python 3.11 it is `bdf`.")
 
     rtol: float = _number(1e-6, "relative tolerance of the integrator", lower=0.0,
                           lower_open=True, upper=1.0, upper_open=True)
@@ -882,7 +884,7 @@ class SolverSection(Section):
                                   "(sparse LU); auto: lines on a surface, lu on a line")
     max_steps: int = _key("int", 1_000_000, "most integrator steps before the run is stopped "
                           "as failed", lower=1)
-    method: str = _choice("bdf", ("bdf", "adams", "erk", "ssp", "auto"),
+    method: str = _choice("auto", ("auto", "bdf", "adams", "erk", "ssp"),
                           "time integration: bdf (stiff) or adams, CVODE's linear multistep "
                           "methods; erk (explicit Runge-Kutta, Dormand-Prince 5(4)) or ssp "
                           "(strong-stability-preserving SSP(4,3)), ARKODE's, on Python >= "
@@ -895,13 +897,6 @@ class SolverSection(Section):
     def check(self) -> None:
         """The rules between this section's keys (:attr:`RULES`): a :class:`ConfigError`
         naming the first one broken."""
-        if self.method == "auto":
-            for key, default in self.IMPLICIT_ONLY.items():
-                if getattr(self, key) != default:
-                    raise ConfigError(f"solver.{key} = {_show(getattr(self, key))}: not "
-                                      f"taken by solver.method = 'auto' (it may choose an "
-                                      f"explicit method); remove it or use 'bdf' / 'adams'")
-            return
         if self.method in self.EXPLICIT:
             if importlib.util.find_spec("sundials4py") is None:
                 raise ConfigError(f"solver.method = '{self.method}': needs SUNDIALS ARKODE "
@@ -915,7 +910,7 @@ class SolverSection(Section):
                                       f"explicit method has no Newton iteration); remove it "
                                       f"or use 'bdf' / 'adams'")
             return
-        top = self.MAX_ORDERS[self.method]
+        top = self.MAX_ORDERS["bdf" if self.method == "auto" else self.method]
         if self.max_order is not None and self.max_order > top:
             raise ConfigError(f"solver.max_order = {self.max_order}: must be an integer in "
                               f"[1, {top}] for solver.method = '{self.method}'")
