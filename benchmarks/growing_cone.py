@@ -11,6 +11,10 @@ compiled kernels.
 
     python benchmarks/growing_cone.py --gammas 20,200 --sizes 32,64,128 -o benchmarks/growing_cone.json
     python benchmarks/growing_cone.py --gammas 50,200 --sizes 64,128 --slopes upwind --seed 1e-3
+    python benchmarks/growing_cone.py --plot docs/growing-cone.png
+
+(``--plot``: the rolling layer at ``t = 2`` on 64^2 cells with ``upwind``, at ``gamma =
+20``, at ``gamma = 200``, and at ``gamma = 200`` from the seed, side by side; no table.)
 """
 from __future__ import annotations
 
@@ -48,6 +52,30 @@ def markdown(rows: list[dict]) -> str:
     return "\n".join(lines)
 
 
+def plot(path: str, n: int = 64) -> None:
+    """The maps of ``--plot`` (module doc)."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    cases = [(20.0, 0.0, "gamma = 20: a round cone"),
+             (200.0, 0.0, "gamma = 200: arms on the diagonals"),
+             (200.0, 1e-3, "gamma = 200, seeded: the arms turned")]
+    fig, axes = plt.subplots(1, 3, figsize=(12, 4.2), constrained_layout=True)
+    for ax, (gamma, seed, title) in zip(axes, cases):
+        ds = run(growing_cone(n, gamma=gamma, seed=seed), notify=None)
+        m = cone_symmetry(ds)
+        image = ax.pcolormesh(ds.x.values, ds.y.values, ds.R.values[-1], cmap="magma",
+                              shading="nearest")
+        ax.set_aspect("equal")
+        ax.set_title(f"{title}\n|c_4|/c_0 = {m.grid_mode:.2g}, dominant m = "
+                     f"{m.dominant_mode}", fontsize=10)
+        ax.set_xlabel("x")
+        fig.colorbar(image, ax=ax, shrink=0.8, label="R at t = 2")
+    axes[0].set_ylabel("y")
+    fig.savefig(path, dpi=80)
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--gammas", default="20,200", help="exchange rates")
@@ -57,7 +85,11 @@ def main(argv=None) -> int:
                     help="amplitude of the initial perturbation of S (0: none)")
     ap.add_argument("--kappa", type=float, default=0.0, help="curvature coefficient")
     ap.add_argument("-o", "--output", help="write the rows as JSON")
+    ap.add_argument("--plot", help="draw the three maps of the module doc to this file")
     args = ap.parse_args(argv)
+    if args.plot:
+        plot(args.plot)
+        return 0
     slopes = args.slopes.split(",")
     for slope in slopes:                                   # load the compiled kernels
         run(growing_cone(8, gamma=1.0, slope=slope, t_end=1e-3), notify=None)
