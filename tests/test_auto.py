@@ -204,7 +204,7 @@ def test_the_decision_compares_predicted_work():
 def test_without_arkode_auto_is_bdf_and_estimates_nothing(monkeypatch):
     assert decide(None, explicit_available=False).method == "bdf"
     monkeypatch.setattr(runner, "arkode_available", lambda: False)
-    monkeypatch.setattr(runner, "estimate_of", lambda p: pytest.fail("estimated"))
+    monkeypatch.setattr(runner, "estimate_of", lambda *a: pytest.fail("estimated"))
     ds = simulate(overrides={"grid.cells": 50, "time.t_end": 0.2, "solver.method": "auto"})
     assert ds.attrs["method"] == "mol-cvode-bdf"
     assert ds.attrs["solver_method_requested"] == "auto"
@@ -259,6 +259,16 @@ def test_an_order_cap_above_bdfs_with_auto_is_refused_in_one_line():
         load_config({}).with_overrides({"solver.method": "auto", "solver.max_order": 6})
     message = str(err.value)
     assert "\n" not in message and "solver.max_order" in message and "'auto'" in message
+
+
+def test_the_runs_step_budget_bounds_its_trial():
+    """``solver.max_steps`` below the trial's 40 steps bounds the trial too: a config whose
+    steps cost seconds each (a source of 1e300) must not spend 40 of them before its
+    budget of one is looked at."""
+    p = problem(None, {"grid.cells": 200, "solver.max_steps": 3})
+    assert runner.estimate_of(p).steps <= 3
+    assert runner.estimate_of(p, 2).steps <= 2
+    assert runner.estimate_of(problem(None, {"grid.cells": 200})).steps > 3
 
 
 def test_the_trial_covers_the_first_output_interval_at_most_a_twentieth():

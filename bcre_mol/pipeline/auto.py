@@ -213,13 +213,15 @@ def _mean_of_second_half(dh: np.ndarray) -> float:
     return float(half.mean()) if half.size else 0.0
 
 
-def estimate(problem: Problem, trial: Trial) -> Estimate:
+def estimate(problem: Problem, trial: Trial, max_steps: int = TRIAL_STEPS) -> Estimate:
     """The :class:`Estimate` of a built problem; ``trial`` integrates a short problem with
-    BDF (:func:`bcre_mol.pipeline.runner.solve`).  The problem is not changed."""
+    BDF (:func:`bcre_mol.pipeline.runner.solve`) in at most ``max_steps`` steps (and
+    :data:`TRIAL_STEPS`: a run's ``solver.max_steps`` bounds its trial too).  The problem
+    is not changed."""
     start = time.perf_counter()
     system, t_out = problem.system, problem.t_out
     short = dataclasses.replace(problem, t_out=trial_times(t_out))
-    result, dh = _steps_of(trial, short, "bdf", TRIAL_STEPS)
+    result, dh = _steps_of(trial, short, "bdf", max(1, min(TRIAL_STEPS, max_steps)))
     h_acc = float(dh[:-1].max()) if dh.size > 1 else float(dh.max(initial=0.0))
     rho = spectral_radius(system, float(result.t[-1]), np.asarray(result.y[-1], float))
     return Estimate(rho=rho, h_bdf=_mean_of_second_half(dh), h_acc=h_acc,

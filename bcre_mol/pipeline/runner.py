@@ -152,7 +152,7 @@ def _solve_auto(problem: Problem, progress: Progress | None, monitor: Monitor | 
     result (:func:`~bcre_mol.integrators.base.joined`): its ``stats`` hold
     ``solver_method_requested = "auto"`` and ``auto_reason`` (every choice, with its
     numbers), and so does every checkpoint."""
-    first = estimate_of(problem) if arkode_available() else None
+    first = estimate_of(problem, max_steps) if arkode_available() else None
     choice = decide(first, explicit_available=first is not None)
     reasons = [choice.reason]
     t_out = problem.t_out
@@ -206,7 +206,8 @@ def _solve_auto(problem: Problem, progress: Progress | None, monitor: Monitor | 
                                 first.work_of_estimate):
             continue
         rest = dataclasses.replace(problem, t_out=t_out[start:], y0=y0)
-        again = decide(estimate_of(rest), explicit_available=True)
+        again = decide(estimate_of(rest, max_steps - sum(p.steps for p in parts)),
+                       explicit_available=True)
         if again.method != method:
             reasons.append(f"at t = {float(t_out[start]):.6g}: {again.method} "
                            f"({again.reason})")
@@ -227,14 +228,16 @@ def _compile_apart(result: IntegrationResult, before: float,
         compile_time_s=result.compile_time_s + before + during)
 
 
-def estimate_of(problem: Problem) -> Estimate:
+def estimate_of(problem: Problem, max_steps: int | None = None) -> Estimate:
     """The estimate ``auto`` decides from (:func:`bcre_mol.pipeline.auto.estimate`, with
-    CVODE: no ARKODE needed)."""
+    CVODE: no ARKODE needed); its trial takes at most ``max_steps`` steps (default: the
+    config's ``solver.max_steps``)."""
     def trial(short: Problem, method: str, progress: Progress, steps: int
               ) -> IntegrationResult:
         return solve(short, progress, method=method, max_steps=steps)
 
-    return estimate(problem, trial)
+    return estimate(problem, trial, problem.config.solver.max_steps if max_steps is None
+                    else max_steps)
 
 
 def integrator(method: str) -> Callable[..., IntegrationResult]:
