@@ -609,3 +609,55 @@ def test_the_makse_speeds_as_a_list_are_the_numbered_speeds():
     default = load_config({"model": {"species": 2, "rolling": "makse"},
                            "parameters": {"v": 0.7, "v_2": 0.5}})
     assert default.parameters.species_speeds(2) == (0.7, 0.5)     # v_1 absent: v
+
+
+_SPECIES_FIELDS = {"model": {"species": 2},
+                   "grid": {"cells": 60},
+                   "time": {"t_end": 0.3, "outputs": 3}}
+_NUMBERED = {"initial": {"R1": "0.1 * exp(-((x - 2) / 0.3)**2)", "R2": "0.05",
+                         "S1": "0.3 * (10 - x)", "S2": "0.2 * (10 - x)", "phi": "0.6"},
+             "source": {"R1": "0.02 * (x < 1)", "R2": "0.01 * (x < 1) * (1 + t)"}}
+_LISTS = {"initial": {"rolling": ["0.1 * exp(-((x - 2) / 0.3)**2)", "0.05"],
+                      "static": ["0.3 * (10 - x)", "0.2 * (10 - x)"], "phi": "0.6"},
+          "source": {"rolling": ["0.02 * (x < 1)", "0.01 * (x < 1) * (1 + t)"]}}
+
+
+def test_the_initial_and_source_lists_are_spellings_of_the_numbered_keys():
+    """``initial.rolling``, ``initial.static`` and ``source.rolling`` (an expression per
+    species, in the species' order) give the run of ``R1, R2, S1, S2`` and ``source.R1,
+    R2``, bit for bit (a time-dependent source among them); the lists survive the TOML;
+    the entries swapped are another run, so the order is the species'."""
+    numbered = load_config({**_SPECIES_FIELDS, **_NUMBERED})
+    lists = load_config({**_SPECIES_FIELDS, **_LISTS})
+    assert load_config(lists.to_toml()).to_dict() == lists.to_dict()
+    a, b = bcre_mol.simulate(numbered), bcre_mol.simulate(lists)
+    for name in ("R1", "R2", "S1", "S2", "phi"):
+        np.testing.assert_array_equal(a[name].values, b[name].values)
+    swapped = {**_SPECIES_FIELDS, "initial": {**_LISTS["initial"],
+                                              "rolling": _LISTS["initial"]["rolling"][::-1]},
+               "source": _LISTS["source"]}
+    c = bcre_mol.simulate(load_config(swapped))
+    assert not np.array_equal(a["R1"].values, c["R1"].values)
+
+
+@pytest.mark.parametrize("change, words", [
+    ({"initial": {"rolling": ["0.1", "-0.1"]}}, ["initial.rolling[1]", ">= 0"]),
+    ({"initial": {"rolling": ["0.1"]}}, ["initial.rolling", "1 entry", "species = 2"]),
+    ({"initial": {"static": ["x", "y"]}}, ["initial.static[1]"]),
+    ({"initial": {"rolling": ["0.1", "0.1"], "R1": "0.1"}},
+     ["initial.rolling", "initial.R1", "at most one"]),
+    ({"initial": {"static": ["1", "1"], "S": "1"}}, ["initial.static", "initial.S"]),
+    ({"source": {"rolling": ["0", "0"], "R2": "0"}}, ["source.rolling", "source.R2"]),
+    ({"source": {"rolling": ["0", "0", "0"]}}, ["source.rolling", "3 entries"]),
+])
+def test_a_bad_per_species_expression_list_is_refused_in_one_line(change, words):
+    raw = {**_SPECIES_FIELDS, **change}
+    with pytest.raises(ConfigError) as err:
+        bcre_mol.simulate(load_config(raw))
+    message = str(err.value)
+    assert "\n" not in message and all(w in message for w in words), message
+
+
+def test_the_expression_lists_need_a_mixture():
+    with pytest.raises(ConfigError, match=r"initial\.rolling: only with model.species = 2"):
+        load_config({"initial": {"rolling": ["0", "0"]}})

@@ -237,6 +237,12 @@ def _values(section: str, key: str, field):
                 st.sampled_from(["", "  ", True, [1], {"a": 1}]))
     if field.kind == "path":
         return st.sampled_from(["run.nc", "/data/out.nc"]), st.sampled_from(["", " ", 3])
+    if field.kind == "expressions":             # a mixture's per-species expressions
+        expression, wrong = _values(section, key, dataclasses.replace(field,
+                                                                      kind="expression"))
+        return (st.lists(expression, min_size=2, max_size=2),
+                st.one_of(st.sampled_from([[], ["0.1"], ["0.1", "0.2", "0.3"], "0.1"]),
+                          wrong.map(lambda v: [v, v])))
     if field.kind in ("numbers", "matrix"):     # a mixture's per-species lists
         number, wrong = _values(section, key, dataclasses.replace(field, kind="float"))
         if key == "inflow_fractions":           # the sum is a gap: fractions summing to 1

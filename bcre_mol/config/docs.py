@@ -42,7 +42,7 @@ def _pairs(section: str) -> list[tuple[str, str, str]]:
 _KIND_NAMES = {"float": "number", "int": "integer", "choice": "string",
                "outputs": "integer or list", "expression": "string", "path": "string",
                "text": "string", "cells": "integer or list", "table": "string",
-               "numbers": "list", "matrix": "list of lists"}
+               "numbers": "list", "matrix": "list of lists", "expressions": "list"}
 
 
 def _allowed_text(field: Field) -> str:
@@ -53,6 +53,8 @@ def _allowed_text(field: Field) -> str:
         return "integer >= 2, or strictly increasing times <= t_end"
     if field.kind == "expression":
         return "expression of " + " and ".join(field.variables)
+    if field.kind == "expressions":
+        return "an expression of " + " and ".join(field.variables) + " per species"
     if field.kind == "path":
         return "a file path"
     if field.kind == "cells":
@@ -182,6 +184,10 @@ def _property(field: Field) -> dict[str, Any]:
     elif field.kind == "expression":
         schema = {"type": ["string", "number"], "pattern": _NOT_BLANK,
                   "maxLength": MAX_LENGTH}
+    elif field.kind == "expressions":
+        schema = {"type": "array", "minItems": 1,
+                  "items": {"type": ["string", "number"], "pattern": _NOT_BLANK,
+                            "maxLength": MAX_LENGTH}}
     elif field.kind == "path":
         schema = {"type": "string", "pattern": _NOT_BLANK}
     elif field.kind == "cells":
@@ -290,7 +296,7 @@ _CONFIG_RULES: list[dict[str, Any]] = [
     *({"if": {"properties": {"model": _given("species", n)}, "required": ["model"]},
        "then": {"properties": {section: {"properties": {
            key: _sized(FIELDS[section][key].kind, n) for key in keys
-           if FIELDS[section][key].kind in ("numbers", "matrix")}}
+           if FIELDS[section][key].kind in ("numbers", "matrix", "expressions")}}
            for section, keys in Config.MIXTURE_KEYS.items()}}}
       for n in range(2, int(FIELDS["model"]["species"].upper) + 1)),
     # a line: no surface keys, its own edges; a surface: the laws with a direction

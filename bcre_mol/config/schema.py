@@ -273,11 +273,21 @@ def _check_matrix(name: str, value: Any, field: Field) -> tuple[tuple[float, ...
                        for b, item in enumerate(row)) for a, row in enumerate(value))
 
 
+def _check_expressions(name: str, value: Any, field: Field) -> tuple[str, ...]:
+    """A non-empty list of expressions (one per species), each as
+    :func:`_check_expression` under the name ``name[k]`` (kept as a tuple of texts)."""
+    if not isinstance(value, (list, tuple)) or not value:
+        raise ConfigError(f"{name} = {_show(value)}: must be a non-empty list of expressions "
+                          f"(one per species), not {_kind_of(value)}")
+    return tuple(_check_expression(f"{name}[{k}]", item, field)
+                 for k, item in enumerate(value))
+
+
 _CHECKERS: dict[str, Callable[[str, Any, Field], Any]] = {
     "float": _check_float, "int": _check_int, "choice": _check_choice,
     "outputs": _check_outputs, "expression": _check_expression, "path": _check_path,
     "text": _check_text, "cells": _check_cells, "table": _check_table,
-    "numbers": _check_numbers, "matrix": _check_matrix}
+    "numbers": _check_numbers, "matrix": _check_matrix, "expressions": _check_expressions}
 
 
 # --------------------------------------------------------------------------------------
@@ -732,12 +742,16 @@ class InitialSection(Section):
              *(("from", key, "a restart takes R and S from the file") for key in "ShRr"),
              *((a, b, "a mixture's static phase as S1 and S2, or S and phi")
                for a in ("S", "h") for b in ("S1", "S2")),
-             *((a, b, "a mixture rolls as R1 and R2") for a in ("R", "r")
-               for b in ("R1", "R2")),
+             *((a, b, "a mixture rolls as R1 and R2, or the list rolling")
+               for a in ("R", "r") for b in ("R1", "R2", "rolling")),
              *(("from", key, "a restart takes the mixture from the file")
-               for key in ("R1", "R2", "S1", "S2", "phi")))
+               for key in ("R1", "R2", "S1", "S2", "phi", "rolling", "static")),
+             *(("rolling", key, "the rolling mass of every species as one list or its "
+                "numbered entries") for key in ("R1", "R2")),
+             *(("static", key, "the static mass of every species as one list, its numbered "
+                "entries, or S and phi") for key in ("S1", "S2", "S", "h")))
     #: a mixture's initial keys, and the defaults it takes for those not given
-    MIXTURE_KEYS = ("R1", "R2", "S1", "S2", "S", "h", "phi", "from")
+    MIXTURE_KEYS = ("R1", "R2", "S1", "S2", "S", "h", "phi", "from", "rolling", "static")
     MIXTURE_DEFAULTS = {"R1": "0.15 * exp(-((x - 2) / 0.3)**2)",
                         "R2": "0.15 * exp(-((x - 2) / 0.3)**2)", "phi": "0.5"}
 
@@ -766,6 +780,12 @@ class InitialSection(Section):
     phi: str | None = _key("expression", None, "species = 2: fraction of species 1 in the "
                            "static surface layer, in [0, 1]; with S also that of the whole "
                            "static phase (default 0.5)", variables=("x",))
+    rolling: tuple[str, ...] | None = _key(
+        "expressions", None, "species = 2: the initial rolling mass of each species as one "
+        "list, [R1, R2], each >= 0; instead of the numbered keys", variables=("x",))
+    static: tuple[str, ...] | None = _key(
+        "expressions", None, "species = 2: the initial static mass of each species as one "
+        "list, [S1, S2]; instead of the numbered keys or S and phi", variables=("x",))
 
     def check(self) -> None:
         """The rules between this section's keys (:attr:`RULES`): a :class:`ConfigError`
@@ -784,7 +804,29 @@ class InitialSection(Section):
                 raise ConfigError(f"initial.{key}: not with model.species = 2 (a mixture "
                                   f"starts from initial.R1, R2, S1, S2 or S, and phi, or "
                                   f"from a file)")
-        return dict(table) if "from" in table else {**cls.MIXTURE_DEFAULTS, **table}
+        if "from" in table:
+            return dict(table)
+        defaults = {key: value for key, value in cls.MIXTURE_DEFAULTS.items()
+                    if not (key.startswith("R") and "rolling" in table)}
+        return {**defaults, **table}
+
+    def rolling_entries(self, species: int) -> tuple[tuple[str, str], ...]:
+        """``(key, expression)`` of each species' initial rolling mass: ``rolling[k]``
+        when the list is given, else the numbered ``R1, R2, ...`` (their defaults filled
+        in by :meth:`mixture_table`)."""
+        if self.rolling is not None:
+            return tuple((f"rolling[{k}]", text) for k, text in enumerate(self.rolling))
+        return tuple((f"R{a}", getattr(self, f"R{a}")) for a in range(1, species + 1))
+
+    def static_entries(self, species: int) -> tuple[tuple[str, str], ...] | None:
+        """``(key, expression)`` of each species' initial static mass (``static[k]`` or
+        the numbered ``S1, S2, ...``), or ``None`` when the static phase is ``S`` (or
+        ``h``) split by ``phi``."""
+        if self.static is not None:
+            return tuple((f"static[{k}]", text) for k, text in enumerate(self.static))
+        if self.S1 is None:
+            return None
+        return tuple((f"S{a}", getattr(self, f"S{a}")) for a in range(1, species + 1))
 
 
 @dataclass(frozen=True)
@@ -801,6 +843,19 @@ class SourceSection(Section):
                           "(per length and time)", variables=("x", "t"))
     R2: str | None = _key("expression", None, "species = 2: mass source of rolling species 2 "
                           "(per length and time)", variables=("x", "t"))
+    rolling: tuple[str, ...] | None = _key(
+        "expressions", None, "species = 2: the mass source of each rolling species as one "
+        "list, [R1, R2]; instead of the numbered keys", variables=("x", "t"))
+
+    PAIRS = tuple(("rolling", key, "the source of every rolling species as one list or its "
+                   "numbered entries") for key in ("R1", "R2"))
+
+    def rolling_entries(self, species: int) -> tuple[tuple[str, str | None], ...]:
+        """``(key, expression or None)`` of each rolling species' source: ``rolling[k]``
+        when the list is given, else the numbered ``R1, R2, ...``."""
+        if self.rolling is not None:
+            return tuple((f"rolling[{k}]", text) for k, text in enumerate(self.rolling))
+        return tuple((f"R{a}", getattr(self, f"R{a}")) for a in range(1, species + 1))
 
 
 @dataclass(frozen=True)
@@ -974,12 +1029,14 @@ class Config:
         "`parameters.beta_e` > 0 with `model.velocity = \"equivalent\"`.",
         "The mixture's keys (`parameters.repose_11` ... `repose_22` or `repose`, "
         "`active_layer`, `switch_width`, `v_1`, `v_2` or `speeds`, "
-        "`boundary.inflow_fraction` or `inflow_fractions`, `initial.R1`, `R2`, `S1`, `S2`, "
-        "`phi`, `source.R1`, `R2`) only with `model.species = 2`; with it `initial.R`, `r` "
+        "`boundary.inflow_fraction` or `inflow_fractions`, `initial.R1`, `R2` or "
+        "`rolling`, `S1`, `S2` or `static`, `phi`, `source.R1`, `R2` or `rolling`) only with "
+        "`model.species = 2`; with it `initial.R`, `r` "
         "and `source.R`, `S` and `numerics.slope = \"eno2\"` are refused, and `v_1`, `v_2`, "
         "`speeds` need `model.rolling = \"makse\"`.",
         "The per-species lists have an entry per species: `parameters.speeds` and "
-        "`boundary.inflow_fractions` one number each, `parameters.repose` a row of one angle "
+        "`boundary.inflow_fractions` one number each, `initial.rolling`, `initial.static` "
+        "and `source.rolling` one expression each, `parameters.repose` a row of one angle "
         "per static species for each rolling species; the fractions of "
         "`boundary.inflow_fractions` sum to 1 (within 1e-9; the sum: checked by bcre-mol "
         "only).",
@@ -997,8 +1054,8 @@ class Config:
         "parameters": ("repose_11", "repose_12", "repose_21", "repose_22", "active_layer",
                        "switch_width", "v_1", "v_2", "repose", "speeds"),
         "boundary": ("inflow_fraction", "inflow_fractions"),
-        "initial": ("R1", "R2", "S1", "S2", "phi"),
-        "source": ("R1", "R2")}
+        "initial": ("R1", "R2", "S1", "S2", "phi", "rolling", "static"),
+        "source": ("R1", "R2", "rolling")}
 
     def __init__(self, data: Mapping | None = None, base_dir: str | os.PathLike | None = None):
         data = {} if data is None else data
@@ -1106,7 +1163,10 @@ class Config:
         n = self.model.species
         for section, key, shape in (("parameters", "repose", f"{n} x {n}"),
                                     ("parameters", "speeds", f"{n}"),
-                                    ("boundary", "inflow_fractions", f"{n}")):
+                                    ("boundary", "inflow_fractions", f"{n}"),
+                                    ("initial", "rolling", f"{n}"),
+                                    ("initial", "static", f"{n}"),
+                                    ("source", "rolling", f"{n}")):
             value = getattr(getattr(self, section), key)
             if value is not None and len(value) != n:
                 raise ConfigError(f"{section}.{key}: has {len(value)} rows, model.species = "

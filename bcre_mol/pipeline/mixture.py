@@ -65,8 +65,9 @@ def build_mixture_system(cfg: Config, grid: UniformGrid, *, sources: bool = True
         rolling=m.rolling, velocity=m.velocity, advection=num.advection,
         limiter=num.limiter, slope=num.slope, ghost_R=gR, ghost_S=gS,
         boundaries=MixtureBoundaries(b.left, b.right, b.inflow_flux, inflow_fraction(cfg)),
-        source_R1=source_function(cfg, "R1", {"x": grid.centres}) if sources else None,
-        source_R2=source_function(cfg, "R2", {"x": grid.centres}) if sources else None)
+        **({f"source_R{a}": source_function(cfg, key, {"x": grid.centres}, text)
+            if sources else None
+            for a, (key, text) in enumerate(cfg.source.rolling_entries(SPECIES), start=1)}))
 
 
 def initial_mixture(cfg: Config, grid: UniformGrid):
@@ -74,15 +75,18 @@ def initial_mixture(cfg: Config, grid: UniformGrid):
     by ``phi`` (``S_1 = phi S``)."""
     x = grid.centres
     mesh = {"x": x}
-    R1, R2, phi = (initial_field(cfg, key, mesh) for key in ("R1", "R2", "phi"))
-    for key, R in (("R1", R1), ("R2", R2)):
+    rolling = cfg.initial.rolling_entries(SPECIES)
+    R1, R2 = (initial_field(cfg, key, mesh, text) for key, text in rolling)
+    phi = initial_field(cfg, "phi", mesh)
+    for (key, _), R in zip(rolling, (R1, R2)):
         check_rolling(key, R, mesh)
     if np.any((phi < 0) | (phi > 1)):
         bad = x[np.argmax((phi < 0) | (phi > 1))]
         raise ConfigError(f"initial.phi: a fraction must be in [0, 1], but is "
                           f"{phi[np.argmax((phi < 0) | (phi > 1))]:.3g} at x = {bad:.6g}")
-    if cfg.initial.S1 is not None:
-        S1, S2 = initial_field(cfg, "S1", mesh), initial_field(cfg, "S2", mesh)
+    static = cfg.initial.static_entries(SPECIES)
+    if static is not None:
+        S1, S2 = (initial_field(cfg, key, mesh, text) for key, text in static)
     else:
         S = initial_field(cfg, "S", mesh)
         S1, S2 = phi * S, (1.0 - phi) * S

@@ -64,14 +64,17 @@ def _where(mesh: Mapping[str, np.ndarray], k: int) -> str:
     return ", ".join(f"{axis} = {c.flat[k]:.6g}" for axis, c in mesh.items())
 
 
-def source_function(cfg: Config, name: str, mesh: Mapping[str, np.ndarray]):
-    """``s(t) -> array`` at the cell centres ``mesh`` for ``source.<name>``, or ``None``.
+def source_function(cfg: Config, name: str, mesh: Mapping[str, np.ndarray],
+                    text: str | None = None):
+    """``s(t) -> array`` at the cell centres ``mesh`` for ``source.<name>``, or ``None``
+    (``text``: the expression, when ``name`` is an entry of a list such as
+    ``rolling[0]``; else the key's).
 
     ``mesh`` maps each axis to the coordinates of the cell centres (``{"x": x}`` on a line,
     ``{"x": X, "y": Y}`` on a surface): the expression's variables are the axes and ``t``.
     A source that does not depend on ``t`` is evaluated once and marked ``constant``, so
     that the system hands CVODE its bare compiled kernel."""
-    text = getattr(cfg.source, name)
+    text = getattr(cfg.source, name) if text is None else text
     if text is None:
         return None
     expr = compile_expression(text, key=f"source.{name}", variables=(*mesh, "t"))
@@ -92,10 +95,12 @@ def source_function(cfg: Config, name: str, mesh: Mapping[str, np.ndarray]):
     return evaluate
 
 
-def initial_field(cfg: Config, key: str, mesh: Mapping[str, np.ndarray]) -> np.ndarray:
-    """``initial.<key>`` at the cell centres ``mesh`` (as :func:`source_function`)."""
-    expr = compile_expression(getattr(cfg.initial, key), key=f"initial.{key}",
-                              variables=tuple(mesh))
+def initial_field(cfg: Config, key: str, mesh: Mapping[str, np.ndarray],
+                  text: str | None = None) -> np.ndarray:
+    """``initial.<key>`` at the cell centres ``mesh`` (as :func:`source_function`;
+    ``text``, the expression of a list's entry ``key``)."""
+    expr = compile_expression(getattr(cfg.initial, key) if text is None else text,
+                              key=f"initial.{key}", variables=tuple(mesh))
     shape = next(iter(mesh.values())).shape
     val = np.broadcast_to(expr(**mesh), shape).astype(float)
     if not np.all(np.isfinite(val)):
