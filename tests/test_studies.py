@@ -274,6 +274,10 @@ def test_richardson_recovers_a_power_law(h):
     assert f0 == pytest.approx(1.5, abs=1e-9) and p == pytest.approx(1.7, abs=1e-8)
     assert err == pytest.approx(0.7 * h[-1] ** 1.7, rel=1e-6)
     assert all(math.isnan(v) for v in richardson(h, [1.0, 1.2, 1.1]))  # not monotone
+    # a conserved functional: differences of round-off that happen to shrink
+    x = 0.58226377140886
+    assert all(math.isnan(v) for v in richardson(h, [x, x + 4e-15, x + 5e-15]))
+    assert not math.isnan(richardson(h, [x, x + 4e-10, x + 5e-10])[0])   # 1e-9: real
 
 
 @pytest.fixture(scope="module")

@@ -139,14 +139,26 @@ def observed_orders(h: Sequence[float], e: np.ndarray, tiny: float = 0.0) -> np.
     return out
 
 
+#: differences of a functional within this many times the float epsilon of its values
+#: are round-off (:func:`richardson`): 1000 eps, 2.2e-13 relative, far below any
+#: tolerance a ladder runs at, and the typical round-off (``sqrt(N) eps``) of a sum over
+#: 10^6 cells
+ROUND_OFF = 1000 * 2.220446049250313e-16
+
+
 def richardson(h: Sequence[float], f: Sequence[float]) -> tuple[float, float, float]:
     """``(f_0, p, |f_0 - f_3|)`` for ``f(h) = f_0 + C h^p`` through three points
-    ``h_1 > h_2 > h_3``; ``NaN`` if the differences do not shrink monotonically."""
+    ``h_1 > h_2 > h_3``; ``NaN`` if the differences do not shrink monotonically, or if
+    both are round-off (within :data:`ROUND_OFF` of the values: a functional the
+    scheme conserves exactly, whose differences are noise, has nothing to
+    extrapolate)."""
     h1, h2, h3 = (float(v) for v in h)
     f1, f2, f3 = (float(v) for v in f)
     e21, e32 = f2 - f1, f3 - f2
     nan = (math.nan, math.nan, math.nan)
     if not all(map(math.isfinite, (f1, f2, f3))) or e32 == 0.0 or e21 / e32 <= 1.0:
+        return nan
+    if max(abs(e21), abs(e32)) <= ROUND_OFF * max(abs(f1), abs(f2), abs(f3)):
         return nan
     ratio = e21 / e32                 # = (h1^p - h2^p) / (h2^p - h3^p), > 1 if converging
     r21, r32 = h1 / h2, h2 / h3
