@@ -78,6 +78,26 @@ def test_restart_equals_one_run(tmp_path):
     np.testing.assert_allclose(second.S.isel(t=-1), full.S.isel(t=-1), atol=1e-6)
 
 
+@pytest.mark.parametrize("undershoot, runs", [(-2.3e-10, True), (-1e-3, False)])
+def test_restart_clips_an_explicit_methods_undershoot_and_refuses_a_deeper_one(
+        ds, tmp_path, undershoot, runs):
+    """An explicit method keeps R >= 0 only to within its tolerance (erk left -2.3e-10 in
+    the default example's tail): a restart clips undershoots of at most 100 atol (1e-7
+    at the default atol) at 0 and starts there; -1e-3 is refused in one line."""
+    low = ds.copy(deep=True)
+    low["R"].values[-1, -3] = undershoot
+    path = write_netcdf(low, tmp_path / "low.nc")
+    cfg = bcre_mol.load_config(SMALL).with_overrides(
+        {"initial.from": str(path), "time.t_end": float(ds.t[-1]) + 0.1, "time.outputs": 2})
+    if runs:
+        again = bcre_mol.simulate(cfg)
+        assert again.R.values[0, -3] == 0.0 and again.attrs["status"] == "ok"
+    else:
+        with pytest.raises(bcre_mol.ConfigError, match=r"initial\.from: the rolling phase "
+                                                         r"must be >= 0, but is -0\.001"):
+            bcre_mol.simulate(cfg)
+
+
 def test_restart_on_another_grid_is_a_config_error(ds, tmp_path):
     path = write_netcdf(ds, tmp_path / "a.nc")
     cfg = bcre_mol.load_config(SMALL).with_overrides({"initial.from": str(path), "grid.cells": 61})

@@ -26,8 +26,8 @@ from bcre_mol.integrators.cvode import IntegrationResult
 from bcre_mol.io.dataset import build_dataset, last_state, open_dataset
 from bcre_mol.pipeline.resources import StateSizes
 from bcre_mol.pipeline.problem import (Problem, check_rolling, ghost_cells, grid_of,
-                                      initial_field, output_times, parameters_of,
-                                      source_function, timed_warm_up)
+                                       initial_field, output_times, parameters_of,
+                                       restart_rolling, source_function, timed_warm_up)
 
 __all__ = ["build_mixture_problem", "build_mixture_system", "deposit_fraction",
            "mixture_dataset", "mixture_parameters", "mixture_sizes",
@@ -117,6 +117,7 @@ def build_mixture_problem(cfg: Config) -> Problem:
     system = build_mixture_system(cfg, grid)
     if cfg.initial.restart is not None:
         t0, R1, R2, S1, S2, phi = last_mixture_state(cfg.initial.restart, grid)
+        R1, R2 = (restart_rolling(cfg, R, {"x": grid.centres}) for R in (R1, R2))
     else:
         t0 = 0.0
         R1, R2, S1, S2, phi = initial_mixture(cfg, grid)

@@ -126,12 +126,32 @@ def check_rolling(key: str, R: np.ndarray, mesh: Mapping[str, np.ndarray]) -> No
                           f"{R.min():.3g} at {_where(mesh, k)}")
 
 
+#: a restart's rolling phase may undershoot 0 by this many times ``solver.atol``: the
+#: explicit methods keep ``R >= 0`` only to within their tolerances (measured: -0.23
+#: atol in the tail of the default example under ``erk``), and such a state is clipped
+#: at 0 (:func:`restart_rolling`); a deeper one is refused
+RESTART_UNDERSHOOT = 100.0
+
+
+def restart_rolling(cfg: Config, R: np.ndarray, mesh: Mapping[str, np.ndarray]
+                    ) -> np.ndarray:
+    """The rolling phase read from ``initial.from``, its undershoots of at most
+    :data:`RESTART_UNDERSHOOT` ``solver.atol`` below 0 clipped at 0 (what an explicit
+    method leaves within its tolerance; CVODE's ``R >= 0`` constraint refuses a first
+    state below 0); a deeper one is refused in one line (:func:`check_rolling`)."""
+    R = np.asarray(R, float)
+    if np.all(R >= -RESTART_UNDERSHOOT * cfg.solver.atol):
+        return np.maximum(R, 0.0)
+    check_rolling("from", R, mesh)
+    return R
+
+
 def initial_state(cfg: Config, grid: UniformGrid, params: Parameters):
     """``(t0, R, S)``: from the expressions, or from the last time of ``initial.from``."""
     mesh = {"x": grid.centres}
     if cfg.initial.restart is not None:
         t0, R, S = last_state(cfg.initial.restart, x_expected=grid.centres)
-        key_R = "from"
+        R, key_R = restart_rolling(cfg, R, mesh), "from"
     else:
         t0 = 0.0
         R, key_R = initial_phase(cfg, mesh, "R", "r", params.rho_r)

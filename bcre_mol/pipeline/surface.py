@@ -20,7 +20,8 @@ from bcre_mol.errors import ConfigError
 from bcre_mol.config.expressions import compile_expression
 from bcre_mol.integrators.cvode import IntegrationResult
 from bcre_mol.pipeline.problem import (Problem, check_rolling, initial_phase, output_times,
-                                      parameters_of, source_function, timed_warm_up)
+                                       parameters_of, restart_rolling, source_function,
+                                       timed_warm_up)
 from bcre_mol.pipeline.resources import MEMORY_FRACTION, available_memory
 from bcre_mol.models.surface.system import RIM_VALUE, SurfaceSystem
 from bcre_mol.io.surface import build_surface_dataset, last_surface_state
@@ -103,7 +104,7 @@ def surface_initial_state(cfg: Config, grid: SurfaceGrid, params):
     if cfg.initial.restart is not None:
         t0, R, S = last_surface_state(cfg.initial.restart, x_expected=grid.axes[0].centres,
                                       y_expected=grid.axes[1].centres)
-        key = "from"
+        R, key = restart_rolling(cfg, R, _mesh(grid)), "from"
     else:
         t0 = 0.0
         R, key = initial_phase(cfg, _mesh(grid), "R", "r", params.rho_r)
